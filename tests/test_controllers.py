@@ -33,11 +33,29 @@ def test_T_reproduces_thesis_eq_121(msd):
     np.testing.assert_allclose(T @ msd.B, [[0.1536, 0.0833], [-0.0169, 0.6807]], atol=5e-5)
 
 
-def test_lqr_gain_matches_scipy_riccati(msd):
+@pytest.mark.parametrize("cart", [1, 3])
+def test_lqr_gain_matches_python_control(msd, cart):
+    import control
+
+    d = msd_design(cart)
+    K = controllers.lqr_gain(msd, d)
+    K_ref, _, closed_loop = control.lqr(msd.A, msd.B, d.Q, d.R)
+    np.testing.assert_allclose(K, K_ref, rtol=1e-10, atol=0)
+    # And the gain stabilises: the closed loop's eigenvalues are python-control's.
+    eig = np.sort_complex(np.linalg.eigvals(msd.A - msd.B @ K))
+    np.testing.assert_allclose(eig, np.sort_complex(closed_loop), rtol=1e-8)
+    assert eig.real.max() < 0
+
+
+def test_lqr_gain_solves_the_riccati_equation(msd):
+    # K = R^-1 B^T X with X the stabilising solution of A^T X + X A - X B R^-1 B^T X + Q = 0.
     d = msd_design(3)
     K = controllers.lqr_gain(msd, d)
-    P = solve_continuous_are(msd.A, msd.B, d.Q, d.R)
-    np.testing.assert_allclose(K, np.linalg.solve(d.R, msd.B.T @ P), rtol=1e-8)
+    X = solve_continuous_are(msd.A, msd.B, d.Q, d.R)
+    A, B = msd.A, msd.B
+    residual = A.T @ X + X @ A - X @ B @ np.linalg.solve(d.R, B.T @ X) + d.Q
+    assert np.abs(residual).max() < 1e-6 * np.abs(d.Q).max()
+    np.testing.assert_allclose(K, np.linalg.solve(d.R, B.T @ X), rtol=1e-12)
 
 
 @pytest.mark.parametrize("seed", range(5))

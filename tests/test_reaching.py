@@ -28,7 +28,7 @@ def test_exact_law_sat_keeps_s_in_the_boundary_layer_equivalent_control_does_not
     spec = reaching_spec(12.0, EXACT, EXACT_SAT)
     prepared, trajectories = simulate.run(spec)
     # The disturbance bound in s-coordinates, |T B d| per component, is below eta = 5.
-    design = prepared.designs["squaring_exact"]
+    design = prepared.designs["sat"]
     TB = design.T @ spec.plant.B
     bound = np.abs(TB).sum(axis=1) * 1.0  # |d_j| <= 1 on both inputs
     assert np.all(bound < 5.0)

@@ -161,7 +161,7 @@ def test_digital_controller_matches_an_independent_zoh_loop():
     digital = ControllerSpec("dig", "squaring", sample_time=0.001)
     spec = dataclasses.replace(spec, controllers=(digital,))
     tr = simulate.run(spec)[1]["dig"]
-    law = simulate.prepare(spec).designs["squaring"]
+    law = simulate.prepare(spec).designs["dig"]
     Ad, Bd, *_ = cont2discrete((spec.plant.A, spec.plant.B, np.eye(8), 0.0), 0.001, "zoh")
     x = spec.x0.copy()
     xs = [x]

@@ -91,7 +91,7 @@ def _summary(outcome, out_dir: Path | None) -> str:
         tr = outcome.trajectories[c.name]
         status = (f"DIVERGED at t = {tr.divergence_time:.4g} s in {tr.divergence_state} "
                   "(metrics up to then)" if tr.diverged else "ok")
-        design = outcome.prepared.designs[c.law]
+        design = outcome.prepared.designs[c.name]
         if design.stability != "stable":
             status += f"  [closed loop {design.stability}]"
         lines.append("  " + c.name.ljust(name_w) + "".join(f"{v:.4g}".rjust(width)
@@ -211,13 +211,15 @@ def design(file: Annotated[Path, typer.Argument(exists=True, dir_okay=False,
     np.set_printoptions(precision=4, suppress=True, linewidth=110)
     typer.echo(f"scenario {spec.name}: plant {spec.plant.name}, n = {spec.plant.n}, "
                f"m = {spec.plant.m}, gamma = {spec.design.gamma:g}")
-    shown: set[str] = set()
+    shown: dict[int, str] = {}
     for c in spec.controllers:
-        if c.law in shown:
+        d = prepared.designs[c.name]
+        if id(d) in shown:
             continue
-        shown.add(c.law)
-        d = prepared.designs[c.law]
-        typer.echo(f"\n== {c.law} ==")
+        shown[id(d)] = c.name
+        same = [o.name for o in spec.controllers if prepared.designs[o.name] is d]
+        title = c.law if same == [c.law] or c.design is None else f"{c.law} ({', '.join(same)})"
+        typer.echo(f"\n== {title} ==")
         for label, M in (("K (LQR gain)", d.K), ("T (squaring matrix, eq. 74)", d.T),
                          ("law matrix L: u = -L[(A+gI)x - g x_d - xdot_d]", d.L),
                          ("feedback Kx: u = -Kx x + ...", d.Kx)):

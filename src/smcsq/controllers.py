@@ -21,7 +21,6 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 from typing import ClassVar
 
-import control
 import numpy as np
 
 from .errors import InputError
@@ -185,13 +184,27 @@ def _psd_sqrt(Q: Array) -> Array:
 
 
 def lqr_gain(plant: Plant, design: Design) -> Array:
-    """Continuous LQR gain ``K`` (``u = -K x``) from python-control."""
+    """Continuous LQR gain ``K`` (``u = -K x``): ``K = R^-1 B^T X`` with ``X`` the
+    stabilising solution of the algebraic Riccati equation.
+
+    The same two calls python-control's ``lqr`` makes without slycot (its
+    ``care(method="scipy")``), so the gains agree bit for bit; the test suite checks
+    them against ``control.lqr``. python-control itself is not imported here: it pulls
+    in ``scipy.signal`` and ``matplotlib`` and would cost every run a second.
+    """
+    from scipy.linalg import solve_continuous_are
+
+    A, B, Q, R = (np.asarray(M, dtype=float) for M in (plant.A, plant.B, design.Q, design.R))
     try:
-        K, _, _ = control.lqr(plant.A, plant.B, design.Q, design.R)
-    except Exception as exc:  # python-control raises several types for ill-posed problems
+        X = solve_continuous_are(A, B, Q, R)
+        K = np.linalg.solve(R, B.T @ X)
+    except (np.linalg.LinAlgError, ValueError) as exc:
         raise InputError.single(f"the LQR problem could not be solved: {exc}",
                                 ("design",)) from None
-    return np.asarray(K, dtype=float)
+    if not np.all(np.isfinite(K)):
+        raise InputError.single("the LQR problem could not be solved: the Riccati solution "
+                                "is not finite", ("design",))
+    return K
 
 
 def squaring_matrix(plant: Plant, design: Design, K: Array) -> Array:

@@ -10,13 +10,16 @@ from __future__ import annotations
 
 from collections.abc import Iterator
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
-import pandas as pd
 
 from .results import scenario_metrics
 from .simulate import Prepared, exogenous_inputs, prepare, realisation_seeds, run_controller
 from .spec import ScenarioSpec
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 BATCH = 16
 MC_COLUMNS = ("realisation", "seed", "scenario", "controller", "variable", "metric", "value")
@@ -34,6 +37,8 @@ class MonteCarlo:
     rows: list[tuple]
 
     def frame(self) -> pd.DataFrame:
+        import pandas as pd  # only when tables are built: pandas costs 0.5 s to import
+
         return pd.DataFrame(self.rows, columns=list(MC_COLUMNS))
 
     def summary(self) -> pd.DataFrame:

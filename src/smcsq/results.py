@@ -61,11 +61,17 @@ def scenario_metrics(spec: ScenarioSpec, trajectories: dict[str, Trajectory]
 
 
 def versions() -> dict[str, str]:
-    import control
-    import scipy
+    """Versions of smcsq, Python and the numerical stack (read from the installed
+    distributions: importing python-control just to ask costs a second)."""
+    from importlib.metadata import PackageNotFoundError, version
 
-    return {"smcsq": __version__, "python": platform.python_version(),
-            "numpy": np.__version__, "scipy": scipy.__version__, "control": control.__version__}
+    out = {"smcsq": __version__, "python": platform.python_version()}
+    for dist in ("numpy", "scipy", "control"):
+        try:
+            out[dist] = version(dist)
+        except PackageNotFoundError:
+            out[dist] = "unknown"
+    return out
 
 
 def _json_safe(value: Any) -> Any:
@@ -86,7 +92,7 @@ def manifest(prepared: Prepared, trajectories: dict[str, Trajectory], resolved: 
     spec = prepared.spec
     controllers = {}
     for c in spec.controllers:
-        design = prepared.designs[c.law]
+        design = prepared.designs[c.name]
         facts = design.facts()
         faulted = faulted_eigenvalues(spec.plant, design, spec)
         if faulted is not None:

@@ -17,7 +17,7 @@ from . import dryden
 from .closedloop import Channel, ClosedLoop, build
 from .controllers import LawDesign, design_laws
 from .engine import Solution, simulate
-from .spec import Array, ControllerSpec, Plant, ScenarioSpec, Sinusoid, WhiteNoise
+from .spec import Array, ControllerSpec, Design, Plant, ScenarioSpec, Sinusoid, WhiteNoise
 
 
 @dataclass
@@ -47,6 +47,8 @@ class Trajectory:
     step: float
     switches: int = 0
     divergence_state: str | None = None
+    # Instants worth marking in figures: (time [s], label), e.g. an actuator failure.
+    events: tuple[tuple[float, str], ...] = ()
 
     @property
     def error(self) -> Array:
@@ -104,23 +106,47 @@ def disturbance_channels(spec: ScenarioSpec) -> tuple[Channel, ...]:
     return tuple(out)
 
 
+def _design_key(design: Design) -> tuple[bytes, bytes, float]:
+    return design.Q.tobytes(), design.R.tobytes(), design.gamma
+
+
+def design_controllers(spec: ScenarioSpec) -> tuple[dict[str, LawDesign], list[str]]:
+    """Each controller's law designed on the nominal plant with its Q, R and gamma
+    (controllers sharing a design share one LQR solution), keyed by controller name,
+    and the warnings about ill-conditioned inversions."""
+    groups: dict[tuple, tuple[Design, list[ControllerSpec]]] = {}
+    for c in spec.controllers:
+        d = spec.controller_design(c)
+        groups.setdefault(_design_key(d), (d, []))[1].append(c)
+    designs: dict[str, LawDesign] = {}
+    warnings: list[str] = []
+    for key, (design, members) in groups.items():
+        laws = design_laws(spec.nominal_plant, design, [c.law for c in members])
+        for c in members:
+            designs[c.name] = laws[c.law]
+        own = key != _design_key(spec.design)
+        for law, d in laws.items():
+            if d.condition_number > 1e8:
+                who = ", ".join(c.name for c in members if c.law == law) if own else law
+                warnings.append(f"{who}: the inverted matrix has condition number "
+                                f"{d.condition_number:.3g}; expect a loss of about "
+                                f"{np.log10(d.condition_number):.0f} digits in its gains")
+    return designs, warnings
+
+
 def prepare(spec: ScenarioSpec) -> Prepared:
     """Design every controller once and build its closed loop."""
-    designs = design_laws(spec.plant, spec.design, [c.law for c in spec.controllers])
+    designs, design_warnings = design_controllers(spec)
     channels = disturbance_channels(spec)
     step = spec.simulation.internal_step
     loops: dict[str, ClosedLoop] = {}
     warnings: list[str] = []
     for c in spec.controllers:
-        loop = build(spec.plant, designs[c.law], c, spec.references, spec.x0, spec.actuators,
-                     channels, gamma=spec.design.gamma)
+        loop = build(spec.plant, designs[c.name], c, spec.references, spec.x0, spec.actuators,
+                     channels, gamma=spec.controller_design(c).gamma)
         loops[c.name] = loop
-        warnings.extend(_step_warnings(spec, c, designs[c.law], step))
-    for law, design in designs.items():
-        if design.condition_number > 1e8:
-            warnings.append(f"{law}: the inverted matrix has condition number "
-                            f"{design.condition_number:.3g}; expect a loss of about "
-                            f"{np.log10(design.condition_number):.0f} digits in its gains")
+        warnings.extend(_step_warnings(spec, c, designs[c.name], step))
+    warnings.extend(design_warnings)
     return Prepared(spec=spec, designs=designs, loops=loops, channels=channels, step=step,
                     warnings=warnings)
 

@@ -148,6 +148,7 @@ class ControllerSpec:
     reaching: Reaching | None = None
     filter_cutoff_hz: float | None = None
     sample_time: float | None = None
+    design: Design | None = None  # this controller's own Q, R, gamma (default: the scenario's)
 
 
 @dataclass(frozen=True)
@@ -265,6 +266,17 @@ class ScenarioSpec:
     gust: Gust | None = None
     seed: int = 0
     tracked: tuple[int, ...] = ()
+    # The plant the controllers are designed on; ``None``: the simulated ``plant`` itself.
+    design_plant: Plant | None = None
+
+    @property
+    def nominal_plant(self) -> Plant:
+        """The plant the laws are designed on (``design_plant`` or ``plant``)."""
+        return self.design_plant if self.design_plant is not None else self.plant
+
+    def controller_design(self, controller: ControllerSpec) -> Design:
+        """The Q, R and gamma of ``controller`` (its own, else the scenario's)."""
+        return controller.design if controller.design is not None else self.design
 
     @property
     def stochastic(self) -> bool:

@@ -40,6 +40,11 @@ class LoadedScenario:
         data["name"] = self.spec.name
         return data
 
+    def identity(self) -> dict[str, Any]:
+        """What identifies the experiment: the fields set to other than their defaults
+        (so adding a schema field with a default changes no sweep point ID)."""
+        return self.model.model_dump(mode="json", by_alias=True, exclude_defaults=True)
+
 
 _TAG_KEYS = ("model", "type", "law")
 

@@ -123,6 +123,33 @@ PlantModel = Annotated[MassSpringDamper | Aircraft | InlinePlant | FilePlant,
                        Field(discriminator="model")]
 
 
+# --- Design ---------------------------------------------------------------------------
+
+class TrackWeight(Strict):
+    """``Q`` shortcut: identity (times ``base``) with ``weight`` on the tracked state(s)."""
+
+    track: str | list[str]
+    weight: Positive = 1e9
+    base: NonNegative = 1.0
+
+
+Matrix = list[list[Finite]]
+
+
+class DesignModel(Strict):
+    Q: TrackWeight | Matrix | list[Finite] = Field(
+        description="full matrix, diagonal list, or {track: <state>, weight: 1e9}")
+    R: Matrix | list[Finite] | Finite = Field(description="full matrix, diagonal list or scalar")
+    gamma: Finite = Field(description="sliding-surface constant, > 0")
+
+    @field_validator("gamma")
+    @classmethod
+    def _gamma(cls, v: float) -> float:
+        if v <= 0:
+            raise PydanticCustomError("gamma", "gamma must be > 0, got {v}", {"v": v})
+        return v
+
+
 # --- Controllers ----------------------------------------------------------------------
 
 class ReachingModel(Strict):
@@ -156,38 +183,14 @@ class ControllerModel(Strict):
     sample_time: Positive | None = Field(
         None, description="digital controller: evaluate the law every sample_time s and "
                           "hold it (zero-order hold); default continuous")
+    design: DesignModel | None = Field(
+        None, description="this controller's own Q, R and gamma (default: the scenario's "
+                          "design)")
 
     @model_validator(mode="before")
     @classmethod
     def _from_name(cls, data: Any) -> Any:
         return {"law": data} if isinstance(data, str) else data
-
-
-# --- Design ---------------------------------------------------------------------------
-
-class TrackWeight(Strict):
-    """``Q`` shortcut: identity (times ``base``) with ``weight`` on the tracked state(s)."""
-
-    track: str | list[str]
-    weight: Positive = 1e9
-    base: NonNegative = 1.0
-
-
-Matrix = list[list[Finite]]
-
-
-class DesignModel(Strict):
-    Q: TrackWeight | Matrix | list[Finite] = Field(
-        description="full matrix, diagonal list, or {track: <state>, weight: 1e9}")
-    R: Matrix | list[Finite] | Finite = Field(description="full matrix, diagonal list or scalar")
-    gamma: Finite = Field(description="sliding-surface constant, > 0")
-
-    @field_validator("gamma")
-    @classmethod
-    def _gamma(cls, v: float) -> float:
-        if v <= 0:
-            raise PydanticCustomError("gamma", "gamma must be > 0, got {v}", {"v": v})
-        return v
 
 
 # --- References -----------------------------------------------------------------------
@@ -434,9 +437,18 @@ def _design(model: DesignModel, plant: Plant) -> tuple[Design, tuple[int, ...]]:
     return Design(Q=frozen_array(Q), R=frozen_array(R), gamma=float(model.gamma)), tracked
 
 
-def _controllers(models: list[ControllerModel]) -> tuple[ControllerSpec, ...]:
+def _controllers(models: list[ControllerModel], plant: Plant) -> tuple[ControllerSpec, ...]:
     out = []
     for i, c in enumerate(models):
+        own = None
+        if c.design is not None:
+            try:
+                own, _ = _design(c.design, plant)
+                check_design(plant, own)
+            except InputError as exc:
+                for p in exc.problems:
+                    p.path = ("controllers", i, *p.path)
+                raise
         name = c.name
         if name is None:
             name = c.law if c.reaching is None else f"{c.law}_{c.reaching.function}"
@@ -453,7 +465,8 @@ def _controllers(models: list[ControllerModel]) -> tuple[ControllerSpec, ...]:
                                         "reaching law", ("controllers", i, "reaching"))
         out.append(ControllerSpec(name=name, law=c.law, reaching=reach,
                                   filter_cutoff_hz=None if c.output_filter is None
-                                  else c.output_filter.cutoff_hz, sample_time=c.sample_time))
+                                  else c.output_filter.cutoff_hz, sample_time=c.sample_time,
+                                  design=own))
     names = [c.name for c in out]
     for i, name in enumerate(names):
         if names.index(name) != i:
@@ -613,7 +626,7 @@ def to_spec(model: Scenario, *, name: str, base_dir: Path) -> ScenarioSpec:
                 problems.items.append(Problem(
                     f"sample_time {d.source.sample_time} s must be a whole multiple of the "
                     f"internal step {h:g} s", ("disturbances", i, "sample_time")))
-    controllers = problems.attempt(_controllers, model.controllers)
+    controllers = problems.attempt(_controllers, model.controllers, plant)
     for i, c in enumerate(model.controllers):
         if c.sample_time is not None:
             ratio = c.sample_time / h

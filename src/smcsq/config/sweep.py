@@ -170,9 +170,14 @@ def point_name(values: dict[str, Scalar]) -> str:
     return name
 
 
-def point_id(resolved: dict[str, Any]) -> str:
-    """Hash of the resolved scenario without its name and description."""
-    content = {k: v for k, v in resolved.items() if k not in ("name", "description")}
+def point_id(identity: dict[str, Any]) -> str:
+    """Hash of a point's scenario (its non-default fields, see
+    :meth:`LoadedScenario.identity`) without name and description, and of the smcsq
+    version (whose defaults it relies on)."""
+    from .. import __version__
+
+    content = {k: v for k, v in identity.items() if k not in ("name", "description")}
+    content["smcsq_version"] = __version__
     text = json.dumps(content, sort_keys=True, separators=(",", ":"), allow_nan=True)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
@@ -283,7 +288,7 @@ def load_sweep(path: Path | str) -> LoadedSweep:
             problems.append(Problem(f"points {seen[name]} and {index} have the same name "
                                     f"{name!r}; values must differ per axis", ("axes",), None))
         seen[name] = index
-        points.append(Point(index=index, name=name, id=point_id(loaded.resolved()), data=data,
+        points.append(Point(index=index, name=name, id=point_id(loaded.identity()), data=data,
                             values=values))
         if len(problems) > 20:
             break
@@ -325,9 +330,9 @@ def _check_outputs(model: SweepModel, axis_names: list[str], source: Source) -> 
 def _design(spec: Any) -> None:
     """Design the point's laws now, so that an LQR or (TB)^-1 failure stops the sweep
     before anything runs (as ``smcsq validate`` would)."""
-    from ..controllers import design_laws
+    from ..simulate import design_controllers
 
-    design_laws(spec.plant, spec.design, [c.law for c in spec.controllers])
+    design_controllers(spec)
 
 
 def _value_path(axis: Axis, a_i: int, value: Scalar, values: list[Scalar]) -> FieldPath:
