@@ -134,9 +134,13 @@ def design_controllers(spec: ScenarioSpec) -> tuple[dict[str, LawDesign], list[s
     return designs, warnings
 
 
-def prepare(spec: ScenarioSpec) -> Prepared:
-    """Design every controller once and build its closed loop."""
-    designs, design_warnings = design_controllers(spec)
+def prepare(spec: ScenarioSpec,
+            designs: tuple[dict[str, LawDesign], list[str]] | None = None) -> Prepared:
+    """Design every controller once and build its closed loop.
+
+    ``designs`` (the output of :func:`design_controllers`) reuses laws already designed
+    on the nominal plant, for instance for each drawn plant of an uncertain scenario."""
+    designs, design_warnings = designs if designs is not None else design_controllers(spec)
     channels = disturbance_channels(spec)
     step = spec.simulation.internal_step
     loops: dict[str, ClosedLoop] = {}
