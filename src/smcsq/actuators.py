@@ -14,7 +14,7 @@ Per input, in this order (see :class:`~smcsq.spec.Actuator`)::
 
 Actuator states start at 0 (trim). The saturations and rate limits make the loop
 piecewise linear; :mod:`smcsq.engine` integrates it exactly between switching
-instants, which it locates. The assembly lives in :mod:`smcsq.closedloop`; this module
+instants, which it locates. The blocks live in :mod:`smcsq.blocks.actuation`; this module
 runs one actuator open loop on a known command, for checks and plots.
 """
 
@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .closedloop import build
+from .blocks import build
 from .controllers import LawDesign
 from .engine import simulate
 from .plants import matrix_plant

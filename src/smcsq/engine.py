@@ -8,18 +8,22 @@ held inputs are made states of ``z``:
 * *modes* are regions of state space in which a piecewise-affine element (a
   saturation, a rate limit, a boundary layer) is affine; the mode is a function of
   ``z`` (and, for hysteretic elements, of the previous mode);
-* *held inputs* are states reset at every internal step: exogenous signals
-  (first-order hold: value and slope) and sampled discontinuous terms (``sign``).
+* *held inputs* are states reset at step boundaries by *actions*: exogenous signals
+  (first-order hold: value and slope), samplers (a discontinuous ``sign`` term every
+  internal step, a digital controller every sample time) and delay lines
+  (``u(t - tau)`` for a signal ``u`` of the loop, from a ring of its past samples).
 
 Three paths, chosen by what the system has:
 
 ``exact``
     One mode per segment and nothing held: the solution at the output grid is
     ``Phi^k z0`` with ``Phi = expm(M dt)``, evaluated in blocks of matrix powers
-    (no Python loop over time steps). Exact up to rounding.
+    (no Python loop over time steps). Exact up to rounding. Delay lines keep this path:
+    their rings become states of an augmented discrete-time system whose one-step map
+    is ``(ring shift and hold update) o expm(M h)``, powered in the same way.
 ``linear``
     One mode per segment, held inputs precomputed: a loop ``z <- Phi z + f_k``,
-    vectorised over a batch of realisations.
+    vectorised over a batch of realisations (delay lines are pushed in the loop).
 ``hybrid``
     State-dependent modes and/or sampled terms: a fixed internal step ``h``; in each
     step the mode is frozen and the step is exact for it (the exponential Euler /
@@ -27,6 +31,17 @@ Three paths, chosen by what the system has:
     the switching instant is located (Illinois method on the element's guard) and the
     step is finished in the new mode. Sampled terms are held over each step (the
     discontinuous ``sign`` law is thus realised with switching frequency ``1/h``).
+
+Delay lines
+-----------
+A delay line realises ``u_d(t) = u(t - tau)`` with ``tau = d h`` a whole number of
+internal steps, the pre-history ``u(t < 0) = u(0)``. The samples ``u(k h)`` are exact
+(the loop is integrated exactly between boundaries); between them the delayed signal is
+held: first-order (``u_d`` interpolates ``u((k-d) h)`` and ``u((k-d+1) h)``, both known
+at ``k h`` since ``d >= 1``, so the line is causal; error ``O(h^2)``) or, for a signal
+that is itself piecewise constant on the grid (a digital controller's output), zero-order
+-- which is then exact. Actions run at each boundary in the order given, so a sensor
+delay updated before a digital controller's sample is seen by it.
 """
 
 from __future__ import annotations
@@ -44,6 +59,35 @@ Mode = Hashable
 
 _BLOCK = 256
 _MAX_SWITCHES_PER_STEP = 32
+
+
+@dataclass(frozen=True)
+class Sampler:
+    """Held states ``z[index] = fn(segment, mode, z)`` set at step boundaries: every
+    internal step, or every ``period`` seconds (a whole multiple of the internal step)."""
+
+    index: Array
+    fn: Callable[[int, Mode, Array], Array]
+    period: float | None = None
+
+
+@dataclass(frozen=True)
+class DelayLine:
+    """``z[value_index](t) = u(t - delay)`` for the signal ``u = rows(segment, mode) z``.
+
+    ``slope_index`` names the first-order-hold slope states (``value' = slope``);
+    ``None`` holds zero-order. ``modal``: the rows depend on the mode (the engine then
+    judges the mode at the boundary before reading the signal).
+    """
+
+    rows: Callable[[int, Mode], Array]
+    delay: float
+    value_index: Array
+    slope_index: Array | None = None
+    modal: bool = False
+
+
+Action = Sampler | DelayLine
 
 
 @dataclass
@@ -68,10 +112,9 @@ class HybridSystem:
         Indices of states reset at every internal step (exogenous and sampled inputs).
     exo_index, exo_slope_index
         Indices receiving exogenous values and (first-order hold) slopes.
-    sampled
-        ``sampled(segment, mode, z) -> (index, values)`` for state-dependent held terms,
-        evaluated every internal step or, with ``sample_time``, every that many seconds
-        (a digital controller; it must be a whole multiple of the internal step).
+    actions
+        :class:`Sampler` and :class:`DelayLine` objects, run in this order at every
+        internal step boundary (after the exogenous inputs are set).
     watch
         Indices of states checked for divergence.
     """
@@ -85,8 +128,7 @@ class HybridSystem:
     exo_index: Array = field(default_factory=lambda: np.zeros(0, dtype=int))
     exo_slope_index: Array = field(default_factory=lambda: np.zeros(0, dtype=int))
     exo_foh: Array = field(default_factory=lambda: np.zeros(0, dtype=bool))
-    sampled: Callable[[int, Mode, Array], tuple[Array, Array]] | None = None
-    sample_time: float | None = None
+    actions: tuple[Action, ...] = ()
     watch: Array = field(default_factory=lambda: np.zeros(0, dtype=int))
 
     @property
@@ -96,6 +138,19 @@ class HybridSystem:
     @property
     def has_exogenous(self) -> bool:
         return self.exo_index.size > 0
+
+    @property
+    def samplers(self) -> tuple[Sampler, ...]:
+        return tuple(a for a in self.actions if isinstance(a, Sampler))
+
+    @property
+    def delay_lines(self) -> tuple[DelayLine, ...]:
+        return tuple(a for a in self.actions if isinstance(a, DelayLine))
+
+    @property
+    def hybrid(self) -> bool:
+        """Integrated one step at a time (modes or state-dependent samplers)."""
+        return self.modal or bool(self.samplers)
 
 
 @dataclass
@@ -212,7 +267,9 @@ def simulate(system: HybridSystem, z0: Array, t_final: float, dt: float, *,
     ratio = round(dt / h)
     if abs(ratio * h - dt) > 1e-9 * dt or ratio < 1:
         raise ValueError(f"internal step {h} must divide the output step {dt}")
-    if system.modal or system.sampled is not None:
+    for line in system.delay_lines:
+        _delay_steps(line, h)  # a delay must be a whole number of internal steps
+    if system.hybrid:
         if z0.shape[0] != 1:
             raise ValueError("the hybrid path integrates one realisation at a time")
         return _hybrid(system, _snap(system.event_times, h), z0[0], times, h, ratio,
@@ -220,7 +277,51 @@ def simulate(system: HybridSystem, z0: Array, t_final: float, dt: float, *,
     if system.has_exogenous:
         return _linear(system, _snap(system.event_times, h), z0, times, h, ratio, exogenous,
                        threshold)
+    if system.delay_lines:
+        return _exact_delayed(system, _snap(system.event_times, h), z0, times, h, ratio,
+                              threshold)
     return _exact(system, _snap(system.event_times, dt), z0, times, threshold)
+
+
+def _delay_steps(line: DelayLine, h: float) -> int:
+    """``d`` with ``delay = d h``; a ValueError unless the delay is a whole number >= 1
+    of internal steps (the config layer chooses the step so)."""
+    d = round(line.delay / h)
+    if d < 1 or abs(d * h - line.delay) > 1e-9 * max(line.delay, h):
+        raise ValueError(f"delay {line.delay} s is not a whole number of internal steps "
+                         f"of {h} s")
+    return d
+
+
+class _Ring:
+    """The last ``d`` samples of a delayed signal, oldest first (a circular buffer)."""
+
+    def __init__(self, line: DelayLine, h: float):
+        self.line = line
+        self.d = _delay_steps(line, h)
+        self.h = h
+        self.buf: Array | None = None
+        self.pos = 0
+
+    def fill(self, z: Array, u0: Array) -> None:
+        """Pre-history ``u(t < 0) = u(0)``: every slot and the held value are ``u0``."""
+        self.buf = np.repeat(u0[None], self.d, axis=0)
+        self.pos = 0
+        z[self.line.value_index] = u0
+        if self.line.slope_index is not None:
+            z[self.line.slope_index] = 0.0
+
+    def push(self, z: Array, u_new: Array) -> None:
+        """Sample ``u(k h)``; hold ``u((k-d) h)`` (and the slope to ``u((k-d+1) h)``)."""
+        buf = self.buf
+        assert buf is not None
+        old = buf[self.pos].copy()
+        z[self.line.value_index] = old
+        if self.line.slope_index is not None:
+            nxt = buf[(self.pos + 1) % self.d] if self.d > 1 else u_new
+            z[self.line.slope_index] = (nxt - old) / self.h
+        buf[self.pos] = u_new
+        self.pos = (self.pos + 1) % self.d
 
 
 def _exact(system: HybridSystem, events: tuple[float, ...], z0: Array, times: Array,
@@ -299,6 +400,198 @@ def _powers_into(out: Array, Phi: Array, z: Array, start: int, stop: int, watch:
     return None
 
 
+_BLOCK_DELAYED = 128
+
+
+class _Augmented:
+    """Delay lines as states of a discrete-time system: ``zeta = [z, ring_1, ..]``.
+
+    Ring ``l`` holds the last ``d_l`` samples of its signal, oldest first. One internal
+    step free of events maps ``zeta`` by ``boundary(seg) @ flow(seg, h)``: the loop flows
+    exactly for ``h`` with the held values fixed in ``z`` (``flow`` leaves the rings
+    alone), then each line in turn samples its signal, shifts its ring and sets its held
+    value (and slope) -- the same update :class:`_Ring` performs, written as a matrix.
+    """
+
+    def __init__(self, system: HybridSystem, h: float):
+        self.system = system
+        self.h = h
+        self.n = system.n
+        self.lines = system.delay_lines
+        self.d = [_delay_steps(line, h) for line in self.lines]
+        self.offsets = []
+        size = self.n
+        for line, d in zip(self.lines, self.d, strict=True):
+            self.offsets.append(size)
+            size += d * line.value_index.size
+        self.size = size
+        self.cache = _Expm(system)
+        self._flows: dict[tuple[int, float], Array] = {}
+        self._boundaries: dict[int, Array] = {}
+        self._steps: dict[tuple[int, int], Array] = {}
+
+    def initial(self, z0: Array) -> Array:
+        """``zeta`` at t = 0 for initial states ``z0`` (batch, n): pre-history ``u(0)``."""
+        zeta = np.zeros((self.size, z0.shape[0]))
+        z = z0.T.copy()
+        for line, off, d in zip(self.lines, self.offsets, self.d, strict=True):
+            u0 = line.rows(0, None) @ z
+            z[line.value_index] = u0
+            if line.slope_index is not None:
+                z[line.slope_index] = 0.0
+            k = line.value_index.size
+            zeta[off:off + d * k] = np.tile(u0, (d, 1))
+        zeta[:self.n] = z
+        return zeta
+
+    def flow(self, seg: int, tau: float) -> Array:
+        key = (seg, tau)
+        F = self._flows.get(key)
+        if F is None:
+            F = np.eye(self.size)
+            F[:self.n, :self.n] = self.cache.step(seg, None, tau)
+            if len(self._flows) < 256:
+                self._flows[key] = F
+        return F
+
+    def boundary(self, seg: int) -> Array:
+        """The actions at an internal step boundary in segment ``seg``, in order."""
+        B = self._boundaries.get(seg)
+        if B is not None:
+            return B
+        n, h = self.n, self.h
+        B = np.eye(self.size)
+        for line, off, d in zip(self.lines, self.offsets, self.d, strict=True):
+            A = np.eye(self.size)
+            C = np.asarray(line.rows(seg, None), dtype=float)
+            k = line.value_index.size
+            eye = np.eye(k)
+
+            def slot(j: int, off: int = off, k: int = k) -> slice:
+                return slice(off + j * k, off + (j + 1) * k)
+
+            A[line.value_index] = 0.0
+            A[line.value_index, slot(0)] = eye
+            if line.slope_index is not None:
+                A[line.slope_index] = 0.0
+                if d > 1:
+                    A[line.slope_index, slot(1)] = eye / h
+                else:
+                    A[line.slope_index, :n] = C / h
+                A[line.slope_index, slot(0)] -= eye / h
+            for j in range(d - 1):
+                A[slot(j)] = 0.0
+                A[slot(j), slot(j + 1)] = eye
+            A[slot(d - 1)] = 0.0
+            A[slot(d - 1), :n] = C
+            B = A @ B
+        self._boundaries[seg] = B
+        return B
+
+    def output_step(self, seg: int, ratio: int) -> Array:
+        """``ratio`` internal steps of segment ``seg`` free of events."""
+        key = (seg, ratio)
+        F = self._steps.get(key)
+        if F is None:
+            F = np.linalg.matrix_power(self.boundary(seg) @ self.flow(seg, self.h), ratio)
+            self._steps[key] = F
+        return F
+
+    def internal_step(self, zeta: Array, seg: int, k: int, events: tuple[float, ...]
+                      ) -> tuple[Array, int]:
+        """Step ``k`` (from ``k h`` to ``(k + 1) h``), applying events on the way."""
+        h = self.h
+        t, t1 = k * h, (k + 1) * h
+        while seg < len(events) and events[seg] <= t1:
+            tau = events[seg] - t
+            if tau > 0:
+                zeta = self.flow(seg, tau) @ zeta
+            zeta[:self.n] = self.system.reset(seg, None) @ zeta[:self.n]
+            t = events[seg]
+            seg += 1
+        if t1 > t:
+            zeta = self.flow(seg, h if t == k * h else t1 - t) @ zeta
+        return self.boundary(seg) @ zeta, seg
+
+
+def _exact_delayed(system: HybridSystem, events: tuple[float, ...], z0: Array, times: Array,
+                   h: float, ratio: int, threshold: float) -> Solution:
+    """Blocked powers of the augmented one-step map (see :class:`_Augmented`); an output
+    step containing an event is composed internal step by internal step."""
+    aug = _Augmented(system, h)
+    batch, n = z0.shape
+    N = times.size
+    out = np.empty((N, n, batch))
+    segs = np.zeros(N, dtype=int)
+    zeta = aug.initial(z0)
+    out[0] = zeta[:n]
+    watch = system.watch
+    culprit = np.full(batch, -1)
+    length = N
+    seg = 0
+    i = 0  # output sample reached
+    with np.errstate(over="ignore", invalid="ignore"):
+        while i < N - 1:
+            next_event = events[seg] if seg < len(events) else math.inf
+            # Output steps (i, j] that end before the next event run as powers.
+            j = min(N - 1, int(np.searchsorted(times, next_event, side="left")) - 1)
+            if j > i:
+                F = aug.output_step(seg, ratio)
+                stop = _powers_top_into(out, F, zeta, i, j + 1, watch, threshold)
+                segs[i:j + 1] = seg
+                if stop is not None:
+                    length = stop
+                    break
+                zeta = np.linalg.matrix_power(F, j - i) @ zeta
+                i = j
+                continue
+            for k in range(i * ratio, (i + 1) * ratio):
+                zeta, seg = aug.internal_step(zeta, seg, k, events)
+            i += 1
+            out[i], segs[i] = zeta[:n], seg
+            if watch.size and _first_bad(out[i:i + 1, watch, :], threshold) is not None:
+                length = i
+                break
+    if length < N:
+        culprit = np.array([_culprit(out[length, watch, b]) for b in range(batch)])
+    zs = np.ascontiguousarray(np.transpose(out[:length], (2, 0, 1)))
+    return Solution(z=zs, segments=segs[:length], modes=None,
+                    length=np.full(batch, length), path="exact", step=float(h),
+                    culprit=culprit)
+
+
+def _powers_top_into(out: Array, F: Array, z: Array, start: int, stop: int, watch: Array,
+                     threshold: float) -> int | None:
+    """``out[start:stop] = (F^(k-start) z)[:n]`` for an augmented map ``F`` whose
+    leading ``n = out.shape[1]`` states are recorded: only those rows of the powers are
+    formed (``P_j[:n] = P_(j-1)[:n] F``), the block starts use ``F^b`` by squaring."""
+    n_out = out.shape[1]
+    size = F.shape[0]
+    batch = z.shape[1]
+    count = stop - start
+    b = min(_BLOCK_DELAYED, count)
+    n_blocks = -(-count // b)
+    P = np.empty((b, n_out, size))
+    P[0] = np.eye(n_out, size)
+    starts = np.empty((n_blocks, size, batch))
+    with np.errstate(over="ignore", invalid="ignore"):
+        for j in range(1, b):
+            P[j] = P[j - 1] @ F
+        Pb = np.linalg.matrix_power(F, b)
+        zk = z
+        for i in range(n_blocks):
+            starts[i] = zk
+            zk = Pb @ zk
+        allv = (P.reshape(b * n_out, size) @ starts.transpose(1, 0, 2).reshape(size, -1))
+        allv = allv.reshape(b, n_out, n_blocks, batch).transpose(2, 0, 1, 3)
+        out[start:stop] = allv.reshape(n_blocks * b, n_out, batch)[:count]
+    if watch.size:
+        bad = _first_bad(out[start:stop, watch, :], threshold)
+        if bad is not None:
+            return start + bad
+    return None
+
+
 def _foh_inputs(system: HybridSystem, exogenous: Array, h: float) -> Array:
     """Values and slopes of the held inputs at each internal step: (batch, K+1, 2c).
 
@@ -350,6 +643,9 @@ def _linear(system: HybridSystem, events: tuple[float, ...], z0: Array, times: A
     seg = 0
     z = z0.T.copy()
     z[held] = inputs[:, 0].T
+    rings = [_Ring(line, h) for line in system.delay_lines]
+    for ring in rings:
+        ring.fill(z, ring.line.rows(0, None) @ z)
     out[0] = z
     lengths = np.full(batch, N)
     culprit = np.full(batch, -1)
@@ -370,6 +666,8 @@ def _linear(system: HybridSystem, events: tuple[float, ...], z0: Array, times: A
                     z = Pk @ z[keep] + forced[j]
                     kk = k + j + 1
                     z[held] = inputs[:, kk].T
+                    for ring in rings:
+                        ring.push(z, ring.line.rows(seg, None) @ z)
                     if kk % ratio == 0:
                         out[kk // ratio] = z
                         segs[kk // ratio] = seg
@@ -378,6 +676,8 @@ def _linear(system: HybridSystem, events: tuple[float, ...], z0: Array, times: A
                 z, seg = _advance(cache, system, events, z, seg, k * h, (k + 1) * h, h)
                 k += 1
                 z[held] = inputs[:, k].T
+                for ring in rings:
+                    ring.push(z, ring.line.rows(seg, None) @ z)
                 if k % ratio == 0:
                     out[k // ratio] = z
                     segs[k // ratio] = seg
@@ -451,23 +751,38 @@ def _hybrid(system: HybridSystem, events: tuple[float, ...], z0: Array, times: A
     watch = system.watch
     tol_t = 1e-12 * max(1.0, times[-1])
 
-    every = 1
-    if system.sample_time is not None:
-        every = round(system.sample_time / h)
-        if every < 1 or abs(every * h - system.sample_time) > 1e-9 * system.sample_time:
-            raise ValueError(f"sample time {system.sample_time} must be a whole multiple of "
-                             f"the internal step {h}")
+    every: dict[int, int] = {}
+    rings: dict[int, _Ring] = {}
+    for a in system.actions:
+        if isinstance(a, Sampler):
+            every[id(a)] = 1 if a.period is None else round(a.period / h)
+            if a.period is not None and (every[id(a)] < 1 or abs(every[id(a)] * h - a.period)
+                                         > 1e-9 * a.period):
+                raise ValueError(f"sample time {a.period} must be a whole multiple of the "
+                                 f"internal step {h}")
+        else:
+            rings[id(a)] = _Ring(a, h)
 
     def set_held(k: int, z: Array, mode: Mode) -> None:
         if inputs is not None:
             z[held] = inputs[k]
-        if system.sampled is not None and k % every == 0:
-            idx, vals = system.sampled(seg, mode, z)
-            z[idx] = vals
+        for a in system.actions:
+            if isinstance(a, Sampler):
+                if k % every[id(a)] == 0:
+                    z[a.index] = a.fn(seg, mode, z)
+                continue
+            # An earlier action may have moved the state: judge the mode the signal's
+            # rows need afresh (not kept: the mode proper is judged after all actions).
+            m = mode_of(seg, z, mode) if a.modal and mode_of is not None else mode
+            ring = rings[id(a)]
+            if k == 0:
+                ring.fill(z, a.rows(seg, m) @ z)
+            else:
+                ring.push(z, a.rows(seg, m) @ z)
 
     # Held values change at step boundaries; a mode is always judged after they are set
     # (a held jump can cross a limit, or outrun a rate limiter, like an event).
-    rejudge = mode_of is not None and (inputs is not None or system.sampled is not None)
+    rejudge = mode_of is not None and (inputs is not None or bool(system.actions))
     set_held(0, z, mode)
     if mode_of is not None:
         mode = mode_of(seg, z, None)

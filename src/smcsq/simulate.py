@@ -1,7 +1,7 @@
 """The simulation core: a :class:`~smcsq.spec.ScenarioSpec` in, trajectories out.
 
 No file I/O here. Each controller is designed once, assembled into a closed loop
-(:mod:`smcsq.closedloop`) and integrated by :mod:`smcsq.engine`; every controller of
+(:mod:`smcsq.blocks`) and integrated by :mod:`smcsq.engine`; every controller of
 a scenario sees the same disturbance realisation.
 """
 
@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import dryden
-from .closedloop import Channel, ClosedLoop, build
+from .blocks import Channel, ClosedLoop, build
 from .controllers import LawDesign, design_laws
 from .engine import Solution, simulate
 from .spec import Array, ControllerSpec, Design, Plant, ScenarioSpec, Sinusoid, WhiteNoise
@@ -278,7 +278,7 @@ def run_controller(prepared: Prepared, name: str, seeds: Sequence[int] | None = 
     if exogenous is None:
         exogenous = exogenous_inputs(prepared, seeds)
     times = np.arange(sim.n_steps + 1) * sim.dt
-    hybrid = loop.system.modal or loop.system.sampled is not None
+    hybrid = loop.system.hybrid
     batch = len(seeds) if exogenous is not None else 1
     results: list[Trajectory] = []
     if hybrid or exogenous is None:

@@ -169,6 +169,7 @@ class Actuator:
     upper: float = math.inf
     rate_limit: float | None = None
     time_constant: float | None = None
+    delay: float = 0.0  # s, transport delay between controller and actuator
 
     @property
     def limited(self) -> bool:
@@ -177,7 +178,8 @@ class Actuator:
     @property
     def nominal(self) -> bool:
         return (self.effectiveness == 1.0 and self.stuck_onset is None and not self.limited
-                and self.rate_limit is None and self.time_constant is None)
+                and self.rate_limit is None and self.time_constant is None
+                and self.delay == 0.0)
 
 
 @dataclass(frozen=True)
