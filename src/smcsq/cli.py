@@ -204,7 +204,7 @@ def design(file: Annotated[Path, typer.Argument(exists=True, dir_okay=False,
     """Print K, T, the law matrix, closed-loop eigenvalues and condition numbers."""
     import numpy as np
 
-    from .simulate import faulted_eigenvalues
+    from .simulate import controller_facts, faulted_eigenvalues
 
     (item, prepared), = _load_all([file])
     spec = item.spec
@@ -235,6 +235,28 @@ def design(file: Annotated[Path, typer.Argument(exists=True, dir_okay=False,
         if faulted is not None:
             typer.echo(f"with the scenario's actuator effectiveness: max real part "
                        f"{np.max(faulted.real):.6g}")
+    typer.echo("\n== delay margins (smallest uniform input delay that destabilises the "
+               "loop) ==")
+    for c in spec.controllers:
+        facts = controller_facts(prepared, c.name)
+        rows = [("", facts["delay_margin"])]
+        for k, stage in enumerate(facts.get("reconfiguration", [])):  # type: ignore[attr-defined]
+            rows.append((f" after the switch at t = {stage['switch_time']:g} s",
+                         stage["delay_margin"]))
+            if k == 0:
+                typer.echo(f"{c.name}: reconfigures at t = {stage['switch_time']:g} s "
+                           f"(believed effectiveness {stage['believed_effectiveness']})")
+        for label, dm in rows:
+            typer.echo(f"{c.name}{label}: {_margin_text(dm)}")  # type: ignore[arg-type]
+
+
+def _margin_text(dm: dict) -> str:
+    tau, w, note = dm["delay_s"], dm["crossover_rad_s"], dm["note"]
+    if not math.isfinite(tau):
+        return f"none ({note})" if math.isinf(tau) else f"not computed ({note})"
+    if tau == 0:
+        return f"0 ({note})"
+    return f"{tau * 1e3:.4g} ms at {w:.4g} rad/s" + (f" ({note})" if note else "")
 
 
 @app.command()

@@ -22,6 +22,10 @@ METRIC_NAMES = ("rms_error", "iae", "max_abs_error", "nrms_error", "tracking_acc
                 "divergence_time")
 
 
+# Facts about the whole run: never windowed.
+RUN_METRICS = ("diverged", "simulated_time", "divergence_time")
+
+
 def horizon(t: Array) -> float:
     return float(t[-1] - t[0]) if t.size > 1 else 0.0
 
@@ -150,3 +154,46 @@ def controller_rows(t: Array, y: Array, x_ref: Array, u_cmd: Array, u_applied: A
     if diverged and divergence_time is not None:
         rows.append(("total", "divergence_time", float(divergence_time)))
     return rows
+
+
+def _in_window(t: Array, window: tuple[float, float]) -> Array:
+    """Indices of the samples in ``[t0, t1]`` (with a rounding allowance)."""
+    t0, t1 = window
+    tol = 1e-9 * max(1.0, abs(t1))
+    return np.flatnonzero((t >= t0 - tol) & (t <= t1 + tol))
+
+
+def run_rows(t: Array, y: Array, x_ref: Array, u_cmd: Array, u_applied: Array,
+             s: Array | None, state_names: tuple[str, ...], input_names: tuple[str, ...],
+             settings: MetricSettings, diverged: bool, divergence_time: float | None
+             ) -> list[Row]:
+    """:func:`controller_rows` over the windows of ``settings``.
+
+    Every metric covers ``settings.window`` (default the run), a metric listed in
+    ``settings.metric_windows`` its own window, and each named window of
+    ``settings.windows`` adds every metric again as ``<metric>@<name>``. The run facts
+    (``diverged``, ``simulated_time``, ``divergence_time``) always cover the run. A
+    window that a diverged run does not reach gives no rows.
+    """
+    def over(window: tuple[float, float] | None) -> list[Row]:
+        if window is None:
+            return controller_rows(t, y, x_ref, u_cmd, u_applied, s, state_names,
+                                   input_names, settings, diverged, divergence_time)
+        k = _in_window(t, window)
+        if k.size < 2:
+            return []
+        return [r for r in controller_rows(t[k], y[k], x_ref[k], u_cmd[k], u_applied[k],
+                                           None if s is None else s[k], state_names,
+                                           input_names, settings, diverged, divergence_time)
+                if r[1] not in RUN_METRICS]
+
+    if settings.window is None and not settings.metric_windows and not settings.windows:
+        return over(None)
+    whole = over(None)
+    rows = [r for r in over(settings.window) if r[1] not in RUN_METRICS] if (
+        settings.window is not None) else [r for r in whole if r[1] not in RUN_METRICS]
+    for metric, window in settings.metric_windows:
+        rows = [r for r in rows if r[1] != metric] + [r for r in over(window) if r[1] == metric]
+    for name, window in settings.windows:
+        rows += [(v, f"{m}@{name}", val) for v, m, val in over(window)]
+    return rows + [r for r in whole if r[1] in RUN_METRICS]

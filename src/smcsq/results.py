@@ -20,8 +20,8 @@ from typing import Any
 import numpy as np
 
 from . import __version__
-from .metrics import controller_rows
-from .simulate import Prepared, Trajectory, faulted_eigenvalues
+from .metrics import run_rows
+from .simulate import Prepared, Trajectory, controller_facts, faulted_eigenvalues
 from .spec import Plant, ScenarioSpec
 
 METRIC_COLUMNS = ("scenario", "controller", "variable", "metric", "value")
@@ -53,7 +53,7 @@ def scenario_metrics(spec: ScenarioSpec, trajectories: dict[str, Trajectory]
     out: list[MetricRow] = []
     plant = spec.plant
     for name, tr in trajectories.items():
-        for variable, metric, value in controller_rows(
+        for variable, metric, value in run_rows(
                 tr.t, tr.y, tr.x_ref, tr.u_cmd, tr.u_applied, tr.s, plant.state_names,
                 plant.input_names, spec.metrics, tr.diverged, tr.divergence_time):
             out.append((spec.name, name, variable, metric, value))
@@ -85,8 +85,8 @@ def _json_safe(value: Any) -> Any:
 
 
 def manifest(prepared: Prepared, trajectories: dict[str, Trajectory], resolved: dict[str, Any],
-             source: str | None, files: Sequence[str], extra: dict[str, Any] | None = None
-             ) -> dict[str, Any]:
+             source: str | None, files: Sequence[str], extra: dict[str, Any] | None = None,
+             margins: bool = True) -> dict[str, Any]:
     """Everything needed to reproduce and interpret a run (no timestamps: identical
     inputs give identical files)."""
     spec = prepared.spec
@@ -107,7 +107,8 @@ def manifest(prepared: Prepared, trajectories: dict[str, Trajectory], resolved: 
             "divergence_state": tr.divergence_state}
         controllers[c.name] = {"law": c.law, "design": facts, "simulation": sim,
                                "reaching": None if c.reaching is None else vars(c.reaching),
-                               "filter_cutoff_hz": c.filter_cutoff_hz}
+                               "filter_cutoff_hz": c.filter_cutoff_hz,
+                               **controller_facts(prepared, c.name, margins)}
     plant = spec.plant
     out = {
         "scenario": spec.name, "source": source, "versions": versions(), "seed": spec.seed,

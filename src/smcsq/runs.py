@@ -57,7 +57,8 @@ def simulate_scenario(spec: ScenarioSpec, prepared: Prepared | None = None) -> R
 
 def write_run(outcome: RunOutcome, target: Path, *, resolved: dict[str, Any],
               source: str | None, plots: bool, timeseries: bool, stride: int,
-              extra_manifest: dict[str, Any] | None = None) -> RunOutcome:
+              extra_manifest: dict[str, Any] | None = None, margins: bool = True
+              ) -> RunOutcome:
     """Write ``target`` atomically: metrics, manifest, optionally time series and plots."""
     spec = outcome.spec
 
@@ -75,7 +76,7 @@ def write_run(outcome: RunOutcome, target: Path, *, resolved: dict[str, Any],
         files.append("manifest.json")
         write_json(folder / "manifest.json",
                    manifest(outcome.prepared, outcome.trajectories, resolved, source, files,
-                            extra_manifest))
+                            extra_manifest, margins))
         outcome.files = files
 
     atomic_directory(target, fill)

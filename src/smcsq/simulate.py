@@ -14,9 +14,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import dryden
-from .blocks import Channel, ClosedLoop, build
+from .blocks import Channel, ClosedLoop, LawStage, build
 from .controllers import LawDesign, design_laws
 from .engine import Solution, simulate
+from .errors import InputError
+from .reconfigure import believed_effectiveness, failure_onset, redesign
 from .spec import Array, ControllerSpec, Design, Plant, ScenarioSpec, Sinusoid, WhiteNoise
 
 
@@ -65,6 +67,10 @@ class Prepared:
     channels: tuple[Channel, ...]
     step: float
     warnings: list[str] = field(default_factory=list)
+    # Laws that take over after a reconfiguration, per controller.
+    stages: dict[str, tuple[LawStage, ...]] = field(default_factory=dict)
+    # Instants worth marking (failures, law switches), per controller.
+    events: dict[str, tuple[tuple[float, str], ...]] = field(default_factory=dict)
 
 
 def disturbance_channels(spec: ScenarioSpec) -> tuple[Channel, ...]:
@@ -141,18 +147,67 @@ def prepare(spec: ScenarioSpec,
     ``designs`` (the output of :func:`design_controllers`) reuses laws already designed
     on the nominal plant, for instance for each drawn plant of an uncertain scenario."""
     designs, design_warnings = designs if designs is not None else design_controllers(spec)
+    stages = reconfiguration_stages(spec)
     channels = disturbance_channels(spec)
     step = spec.simulation.internal_step
     loops: dict[str, ClosedLoop] = {}
     warnings: list[str] = []
+    events: dict[str, tuple[tuple[float, str], ...]] = {}
+    failures = failure_events(spec)
     for c in spec.controllers:
+        later = stages.get(c.name, ())
         loop = build(spec.plant, designs[c.name], c, spec.references, spec.x0, spec.actuators,
-                     channels, gamma=spec.controller_design(c).gamma)
+                     channels, gamma=spec.controller_design(c).gamma,
+                     sensor_delays=spec.sensor_delays, later_laws=later)
         loops[c.name] = loop
-        warnings.extend(_step_warnings(spec, c, designs[c.name], step))
+        events[c.name] = failures + tuple((st.start, f"{c.name}: law switched")
+                                          for st in later)
+        for law in (designs[c.name], *(st.law for st in later)):
+            warnings.extend(_step_warnings(spec, c, law, step))
     warnings.extend(design_warnings)
     return Prepared(spec=spec, designs=designs, loops=loops, channels=channels, step=step,
-                    warnings=warnings)
+                    warnings=warnings, stages=stages, events=events)
+
+
+def reconfiguration_stages(spec: ScenarioSpec) -> dict[str, tuple[LawStage, ...]]:
+    """The law each reconfiguring controller switches to, and when
+    (:mod:`smcsq.reconfigure`); :class:`InputError` where a redesign is impossible."""
+    out: dict[str, tuple[LawStage, ...]] = {}
+    onset = failure_onset(spec.actuators)
+    for i, c in enumerate(spec.controllers):
+        r = c.reconfigure
+        if r is None:
+            continue
+        if onset is None:
+            raise InputError.single("reconfigure needs an actuator failure",
+                                    ("controllers", i, "reconfigure"))
+        t_switch = onset + r.detection_delay
+        own = spec.controller_design(c)
+        try:
+            if r.auto:
+                law = redesign(spec.nominal_plant, own, c.law,
+                               believed_effectiveness(spec.actuators, t_switch))
+            else:
+                assert r.design is not None
+                law = design_laws(spec.nominal_plant, r.design, [c.law])[c.law]
+        except InputError as exc:
+            for p in exc.problems:
+                p.path = ("controllers", i, "reconfigure", *p.path)
+            raise
+        gamma = own.gamma if r.design is None else r.design.gamma
+        out[c.name] = (LawStage(t_switch, law, gamma),)
+    return out
+
+
+def failure_events(spec: ScenarioSpec) -> tuple[tuple[float, str], ...]:
+    """Actuator failures as (time, label), for figures."""
+    out = []
+    for name, a in zip(spec.plant.input_names, spec.actuators, strict=True):
+        if a.effectiveness != 1.0:
+            out.append((a.effectiveness_onset, f"{name} effectiveness {a.effectiveness:g}"))
+        if a.stuck_onset is not None:
+            out.append((a.stuck_onset, f"{name} stuck"))
+    return tuple(sorted(out))
 
 
 def _step_warnings(spec: ScenarioSpec, c: ControllerSpec, law: LawDesign, h: float
@@ -220,7 +275,8 @@ _RECORDED = frozenset({"x", "y", "x_ref", "xdot_ref", "u_law", "u_cmd", "u_appli
 
 
 def _trajectory(loop: ClosedLoop, name: str, sol: Solution, b: int, times: Array,
-                spec: ScenarioSpec) -> Trajectory:
+                spec: ScenarioSpec, events: tuple[tuple[float, str], ...] = ()
+                ) -> Trajectory:
     length = int(sol.length[b])
     z = sol.z[b, :length]
     seg = np.asarray(sol.segments[:length])
@@ -262,7 +318,7 @@ def _trajectory(loop: ClosedLoop, name: str, sol: Solution, b: int, times: Array
         xdot_ref=out["xdot_ref"], u_law=out["u_law"], u_cmd=out["u_cmd"],
         u_applied=out["u_applied"], s=out.get("s"), channels=channels, diverged=diverged,
         divergence_time=float(times[length]) if diverged else None, path=sol.path,
-        step=sol.step, switches=sol.switches,
+        step=sol.step, switches=sol.switches, events=events,
         divergence_state=(spec.plant.state_names[int(sol.culprit[b])]
                           if diverged and sol.culprit is not None and sol.culprit[b] >= 0
                           else None))
@@ -273,6 +329,7 @@ def run_controller(prepared: Prepared, name: str, seeds: Sequence[int] | None = 
     """Simulate one controller for each seed (one run when the scenario is deterministic)."""
     spec = prepared.spec
     loop = prepared.loops[name]
+    events = prepared.events.get(name, ())
     sim = spec.simulation
     seeds = [spec.seed] if seeds is None else list(seeds)
     if exogenous is None:
@@ -286,14 +343,15 @@ def run_controller(prepared: Prepared, name: str, seeds: Sequence[int] | None = 
             exo = None if exogenous is None else exogenous[b:b + 1]
             sol = simulate(loop.system, loop.z0, sim.t_final, sim.dt, step=prepared.step,
                            exogenous=exo, threshold=sim.divergence_threshold)
-            results.append(_trajectory(loop, name, sol, 0, times, spec))
+            results.append(_trajectory(loop, name, sol, 0, times, spec, events))
         if exogenous is None:
             results = results * len(seeds)
     else:
         z0 = np.repeat(loop.z0[None], batch, axis=0)
         sol = simulate(loop.system, z0, sim.t_final, sim.dt, step=prepared.step,
                        exogenous=exogenous, threshold=sim.divergence_threshold)
-        results = [_trajectory(loop, name, sol, b, times, spec) for b in range(batch)]
+        results = [_trajectory(loop, name, sol, b, times, spec, events)
+                   for b in range(batch)]
     return results
 
 
@@ -316,3 +374,35 @@ def faulted_eigenvalues(plant: Plant, law: LawDesign, spec: ScenarioSpec) -> Arr
     if np.all(scale == 1.0):
         return None
     return np.linalg.eigvals(plant.A - plant.B @ np.diag(scale) @ law.Kx)
+
+
+def controller_facts(prepared: Prepared, name: str, margins: bool = True) -> dict[str, object]:
+    """Facts about one controller beyond its design (for the manifest and ``design``):
+    the delay margin of each of its laws and, after a reconfiguration, when it switches
+    and to what."""
+    from .margins import delay_margin
+
+    spec = prepared.spec
+    c = next(c for c in spec.controllers if c.name == name)
+    lags = tuple(a.time_constant for a in spec.actuators)
+
+    def margin(law: LawDesign, t: float) -> dict[str, object]:
+        e = np.array([a.effectiveness if a.effectiveness_onset <= t else 1.0
+                      for a in spec.actuators])
+        return delay_margin(spec.plant.A, spec.plant.B, law.Kx, effectiveness=e,
+                            cutoff_hz=c.filter_cutoff_hz, lags=lags).facts()
+
+    out: dict[str, object] = {}
+    if margins:
+        out["delay_margin"] = margin(prepared.designs[name], 0.0)
+    stages = prepared.stages.get(name, ())
+    if stages:
+        out["reconfiguration"] = [
+            {"switch_time": st.start, "failure_onset": failure_onset(spec.actuators),
+             "auto": c.reconfigure.auto if c.reconfigure else None,
+             "believed_effectiveness": believed_effectiveness(spec.actuators,
+                                                              st.start).tolist(),
+             "gamma": st.gamma, "design": st.law.facts(),
+             **({"delay_margin": margin(st.law, st.start)} if margins else {})}
+            for st in stages]
+    return out

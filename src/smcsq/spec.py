@@ -135,6 +135,21 @@ class Reaching:
 
 
 @dataclass(frozen=True)
+class Reconfigure:
+    """Redesign after an actuator failure is detected (thesis section 5.2).
+
+    ``detection_delay`` seconds after the first failure's onset the law switches to a
+    new design: ``design`` (new Q, R, gamma on the nominal plant) or, with ``auto``, a
+    redesign on the plant the controller then believes in (see
+    :mod:`smcsq.reconfigure`).
+    """
+
+    detection_delay: float
+    design: Design | None = None
+    auto: bool = False
+
+
+@dataclass(frozen=True)
 class ControllerSpec:
     """One controller to compare: a law plus optional reaching law and output filter.
 
@@ -149,6 +164,7 @@ class ControllerSpec:
     filter_cutoff_hz: float | None = None
     sample_time: float | None = None
     design: Design | None = None  # this controller's own Q, R, gamma (default: the scenario's)
+    reconfigure: Reconfigure | None = None
 
 
 @dataclass(frozen=True)
@@ -229,6 +245,7 @@ class SimulationSettings:
     dt: float = 1e-3
     max_step: float | None = None
     divergence_threshold: float = 1e6
+    delays: tuple[float, ...] = ()  # transport delays: whole multiples of the internal step
 
     @property
     def n_steps(self) -> int:
@@ -236,10 +253,29 @@ class SimulationSettings:
 
     @property
     def internal_step(self) -> float:
-        """``dt``, or the largest divisor of ``dt`` not above ``max_step``."""
-        if self.max_step is None or self.max_step >= self.dt:
-            return self.dt
-        return self.dt / math.ceil(self.dt / self.max_step - 1e-9)
+        """``dt / k`` for the smallest ``k`` with ``dt / k <= max_step`` that makes every
+        delay a whole number of steps (at most :data:`MAX_STEP_DIVISOR`); without delays
+        ``dt`` or the largest divisor of ``dt`` not above ``max_step``."""
+        k0 = 1
+        if self.max_step is not None and self.max_step < self.dt:
+            k0 = math.ceil(self.dt / self.max_step - 1e-9)
+        if not self.delays:
+            return self.dt if k0 == 1 else self.dt / k0
+        for k in range(k0, MAX_STEP_DIVISOR + 1):
+            h = self.dt if k == 1 else self.dt / k
+            if all(whole_steps(tau, h) for tau in self.delays):
+                return h
+        raise ValueError(f"no internal step dt/k (k <= {MAX_STEP_DIVISOR}) divides the "
+                         f"delays {list(self.delays)}")
+
+
+MAX_STEP_DIVISOR = 1000
+
+
+def whole_steps(tau: float, h: float) -> bool:
+    """``tau`` is a whole number (>= 1) of steps ``h`` (within rounding)."""
+    d = round(tau / h)
+    return d >= 1 and abs(d * h - tau) <= 1e-9 * max(tau, h)
 
 
 @dataclass(frozen=True)
@@ -249,6 +285,12 @@ class MetricSettings:
     tracking_guard: float = 0.1
     sliding_band: float = 1e-2
     steady_from: float = 0.5
+    # [t0, t1] every metric is computed over (None: the whole run)
+    window: tuple[float, float] | None = None
+    # extra named windows: metric rows "<metric>@<name>"
+    windows: tuple[tuple[str, tuple[float, float]], ...] = ()
+    # one metric over its own window (instead of ``window``)
+    metric_windows: tuple[tuple[str, tuple[float, float]], ...] = ()
 
 
 @dataclass(frozen=True)
@@ -270,6 +312,8 @@ class ScenarioSpec:
     tracked: tuple[int, ...] = ()
     # The plant the controllers are designed on; ``None``: the simulated ``plant`` itself.
     design_plant: Plant | None = None
+    # Transport delay of each measured state (s; empty or 0: none).
+    sensor_delays: tuple[float, ...] = ()
 
     @property
     def nominal_plant(self) -> Plant:

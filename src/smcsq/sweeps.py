@@ -79,7 +79,8 @@ def run_point(task: PointTask) -> PointResult:
                       plots=task.plots, timeseries=task.timeseries,
                       stride=loaded.output.timeseries_stride,
                       extra_manifest={"sweep_point": {"id": task.id, "index": task.index,
-                                                      "values": task.values}})
+                                                      "values": task.values}},
+                      margins=False)  # ~20 ms a law: `smcsq design` reports them
             result.files = {p.name: p.read_bytes() for p in sorted(target.iterdir())}
     except Exception:  # one failing point must not stop the sweep; its error is recorded
         result.error = traceback.format_exc(limit=8)

@@ -8,6 +8,7 @@ shapes, state names, Q and R properties, stabilisability) happen in
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from difflib import get_close_matches
 from pathlib import Path
@@ -26,8 +27,10 @@ from pydantic_core import PydanticCustomError
 
 from .. import dryden, plants
 from ..controllers import LAWS, check_design
-from ..errors import InputError, Problem
+from ..errors import FieldPath, InputError, Problem
+from ..reconfigure import failure_onset
 from ..spec import (
+    MAX_STEP_DIVISOR,
     Actuator,
     ControllerSpec,
     Design,
@@ -36,6 +39,7 @@ from ..spec import (
     MetricSettings,
     Plant,
     Reaching,
+    Reconfigure,
     ScenarioSpec,
     Signal,
     SimulationSettings,
@@ -175,6 +179,25 @@ class OutputFilter(Strict):
     cutoff_hz: Positive
 
 
+class ReconfigureModel(Strict):
+    """Reconfiguration after a failure (thesis section 5.2): ``detection_delay`` s after
+    the first failure's onset the law switches to ``design`` (new Q, R, gamma on the
+    nominal plant) or, with ``auto: true``, to a redesign on the plant the controller
+    then believes in (``B diag(effectiveness)``, R divided by effectiveness squared, lost
+    inputs removed)."""
+
+    detection_delay: NonNegative = Field(description="s after the failure's onset")
+    design: DesignModel | None = Field(None, description="the new Q, R and gamma")
+    auto: bool = Field(False, description="redesign on the believed plant")
+
+    @model_validator(mode="after")
+    def _one(self) -> ReconfigureModel:
+        if (self.design is None) == (not self.auto):
+            raise PydanticCustomError("reconfigure", "give either design (the new Q, R, "
+                                      "gamma) or auto: true, not both and not neither")
+        return self
+
+
 class ControllerModel(Strict):
     law: Literal["pseudo_inverse", "squaring", "squaring_exact", "lqr"]
     name: str | None = Field(None, pattern=r"^[A-Za-z0-9_.+-]+$")
@@ -186,6 +209,8 @@ class ControllerModel(Strict):
     design: DesignModel | None = Field(
         None, description="this controller's own Q, R and gamma (default: the scenario's "
                           "design)")
+    reconfigure: ReconfigureModel | None = Field(
+        None, description="switch to a new design once an actuator failure is detected")
 
     @model_validator(mode="before")
     @classmethod
@@ -252,6 +277,8 @@ class ActuatorModel(Strict):
         None, description="[lower, upper] position limits")
     rate_limit: Positive | None = Field(None, description="units per second")
     time_constant: Positive | None = Field(None, description="first-order lag, s")
+    delay: NonNegative = Field(0.0, description="transport delay between the controller "
+                                                "and this actuator, s (added to input_delay)")
 
     @field_validator("limits")
     @classmethod
@@ -323,12 +350,29 @@ class SimulationModel(Strict):
         return self
 
 
+Window = Annotated[list[NonNegative], Field(min_length=2, max_length=2)]
+
+
 class MetricsModel(Strict):
     tracking_guard: Annotated[float, Field(gt=0, lt=1)] = Field(
         0.1, description="tracking accuracy skips |x_d| below this fraction of max|x_d|")
     sliding_band: Positive = Field(1e-2, description="band for the reaching time")
     steady_from: Annotated[float, Field(ge=0, lt=1)] = Field(
         0.5, description="steady RMS of s over the last (1 - steady_from) of the run")
+    window: Window | None = Field(
+        None, description="[t0, t1] s: every metric over this window (default: the run)")
+    windows: dict[Annotated[str, Field(pattern=r"^[A-Za-z0-9_]+$")], Window] = Field(
+        default_factory=dict, description="extra named windows [t0, t1]: rows with metric "
+                                          "'<metric>@<name>'")
+    metric_windows: dict[str, Window] = Field(
+        default_factory=dict, description="a window [t0, t1] for one metric, e.g. "
+                                          "chattering: [1.0, 30.0]")
+
+
+class SensorModel(Strict):
+    """A measured state (what the controller sees of it)."""
+
+    delay: NonNegative = Field(0.0, description="transport delay of the measurement, s")
 
 
 class OutputModel(Strict):
@@ -350,6 +394,9 @@ class Scenario(Strict):
     references: dict[str, SignalModel] = Field(default_factory=dict)
     initial_state: dict[str, Finite] | list[Finite] = Field(default_factory=dict)
     actuators: dict[str, ActuatorModel] = Field(default_factory=dict)
+    input_delay: NonNegative = Field(0.0, description="transport delay of every input, s")
+    sensors: dict[str, SensorModel] = Field(default_factory=dict,
+                                            description="per measured state")
     disturbances: list[DisturbanceModel] = Field(default_factory=list)
     gust: GustModel | None = None
     simulation: SimulationModel = Field(default_factory=SimulationModel)
@@ -437,18 +484,44 @@ def _design(model: DesignModel, plant: Plant) -> tuple[Design, tuple[int, ...]]:
     return Design(Q=frozen_array(Q), R=frozen_array(R), gamma=float(model.gamma)), tracked
 
 
-def _controllers(models: list[ControllerModel], plant: Plant) -> tuple[ControllerSpec, ...]:
+def _own_design(model: DesignModel, plant: Plant, path: FieldPath) -> Design:
+    """A controller's own (or reconfigured) design, problems reported under ``path``."""
+    try:
+        design, _ = _design(model, plant)
+        check_design(plant, design)
+    except InputError as exc:
+        for p in exc.problems:
+            p.path = (*path, *p.path)
+        raise
+    return design
+
+
+def _reconfigure(model: ReconfigureModel, plant: Plant,
+                 actuators: tuple[Actuator, ...] | None, t_final: float, path: FieldPath
+                 ) -> Reconfigure:
+    new = None if model.design is None else _own_design(model.design, plant, path)
+    onset = None if actuators is None else failure_onset(actuators)
+    if actuators is not None and onset is None:
+        raise InputError.single(
+            "reconfigure needs an actuator failure in the scenario (an effectiveness other "
+            "than 1 or a stuck surface under 'actuators'); there is none", path)
+    if onset is not None and onset + model.detection_delay >= t_final:
+        raise InputError.single(
+            f"the switch at t = {onset + model.detection_delay:g} s (failure at {onset:g} s "
+            f"+ detection_delay) is not before the end of the run ({t_final} s)",
+            (*path, "detection_delay"))
+    return Reconfigure(detection_delay=float(model.detection_delay), design=new,
+                       auto=model.auto)
+
+
+def _controllers(models: list[ControllerModel], plant: Plant,
+                 actuators: tuple[Actuator, ...] | None = None, t_final: float = math.inf
+                 ) -> tuple[ControllerSpec, ...]:
     out = []
     for i, c in enumerate(models):
-        own = None
-        if c.design is not None:
-            try:
-                own, _ = _design(c.design, plant)
-                check_design(plant, own)
-            except InputError as exc:
-                for p in exc.problems:
-                    p.path = ("controllers", i, *p.path)
-                raise
+        own = None if c.design is None else _own_design(c.design, plant, ("controllers", i))
+        reconf = None if c.reconfigure is None else _reconfigure(
+            c.reconfigure, plant, actuators, t_final, ("controllers", i, "reconfigure"))
         name = c.name
         if name is None:
             name = c.law if c.reaching is None else f"{c.law}_{c.reaching.function}"
@@ -466,7 +539,7 @@ def _controllers(models: list[ControllerModel], plant: Plant) -> tuple[Controlle
         out.append(ControllerSpec(name=name, law=c.law, reaching=reach,
                                   filter_cutoff_hz=None if c.output_filter is None
                                   else c.output_filter.cutoff_hz, sample_time=c.sample_time,
-                                  design=own))
+                                  design=own, reconfigure=reconf))
     names = [c.name for c in out]
     for i, name in enumerate(names):
         if names.index(name) != i:
@@ -476,9 +549,12 @@ def _controllers(models: list[ControllerModel], plant: Plant) -> tuple[Controlle
     return tuple(out)
 
 
-def _actuators(models: dict[str, ActuatorModel], plant: Plant, t_final: float
-               ) -> tuple[Actuator, ...]:
-    acts = [Actuator() for _ in range(plant.m)]
+def _actuators(models: dict[str, ActuatorModel], plant: Plant, t_final: float,
+               input_delay: float = 0.0) -> tuple[Actuator, ...]:
+    if input_delay >= t_final:
+        raise InputError.single(f"input_delay {input_delay} s is not shorter than the run "
+                                f"({t_final} s)", ("input_delay",))
+    acts = [Actuator(delay=input_delay) for _ in range(plant.m)]
     for name, a in models.items():
         j = _input(plant, name, ("actuators", name))
         eff = a.effectiveness
@@ -489,6 +565,11 @@ def _actuators(models: dict[str, ActuatorModel], plant: Plant, t_final: float
             if t is not None and t > t_final:
                 raise InputError.single(f"onset {t} s is after the end of the run "
                                         f"({t_final} s)", ("actuators", name, label))
+        delay = input_delay + a.delay
+        if delay >= t_final:
+            raise InputError.single(f"the delay of {name} ({delay} s, with input_delay) is "
+                                    f"not shorter than the run ({t_final} s)",
+                                    ("actuators", name, "delay"))
         if a.stuck is not None and a.stuck.position is not None and not (
                 lower <= a.stuck.position <= upper):
             raise InputError.single(f"stuck position {a.stuck.position} is outside the limits "
@@ -497,8 +578,95 @@ def _actuators(models: dict[str, ActuatorModel], plant: Plant, t_final: float
                            stuck_onset=None if a.stuck is None else a.stuck.onset,
                            stuck_position=None if a.stuck is None else a.stuck.position,
                            lower=float(lower), upper=float(upper), rate_limit=a.rate_limit,
-                           time_constant=a.time_constant)
+                           time_constant=a.time_constant, delay=float(delay))
     return tuple(acts)
+
+
+def _sensor_delays(model: Scenario, plant: Plant) -> tuple[float, ...]:
+    delays = [0.0] * plant.n
+    t_final = model.simulation.t_final
+    for state, sensor in model.sensors.items():
+        i = _state(plant, state, ("sensors", state))
+        if sensor.delay >= t_final:
+            raise InputError.single(f"delay {sensor.delay} s is not shorter than the run "
+                                    f"({t_final} s)", ("sensors", state, "delay"))
+        delays[i] = float(sensor.delay)
+    return tuple(delays) if any(delays) else ()
+
+
+def _delay_paths(model: Scenario, plant: Plant) -> list[tuple[float, FieldPath]]:
+    """Every positive delay with the field that sets it."""
+    out: list[tuple[float, FieldPath]] = []
+    if model.input_delay > 0:
+        out.append((model.input_delay, ("input_delay",)))
+    for name, a in model.actuators.items():
+        if a.delay > 0:
+            out.append((model.input_delay + a.delay, ("actuators", name, "delay")))
+    out += [(sn.delay, ("sensors", state, "delay")) for state, sn in model.sensors.items()
+            if sn.delay > 0]
+    return out
+
+
+def _settings(model: Scenario, plant: Plant, problems: _Problems) -> SimulationSettings:
+    """Horizon and steps; with delays, an internal step that divides every delay."""
+    sim = model.simulation
+    base = SimulationSettings(t_final=sim.t_final, dt=sim.dt, max_step=sim.max_step,
+                              divergence_threshold=sim.divergence_threshold)
+    delays = _delay_paths(model, plant)
+    if not delays:
+        return base
+    settings = dataclasses.replace(base, delays=tuple(sorted({d for d, _ in delays})))
+    if _step_exists(settings):
+        return settings
+    rule = (f"the internal step is dt/k (dt = {sim.dt:g} s, k <= {MAX_STEP_DIVISOR}"
+            + (f", dt/k <= max_step = {sim.max_step:g} s" if sim.max_step else "") + ")")
+    alone = [(d, p) for d, p in delays
+             if not _step_exists(dataclasses.replace(base, delays=(d,)))]
+    for d, path in alone or delays[:1]:
+        what = (f"delay {d:g} s is not a whole number of internal steps" if alone else
+                f"the delays {sorted({x for x, _ in delays})} have no common internal step")
+        problems.items.append(Problem(f"{what}: {rule}; choose delays that are whole "
+                                      "multiples of one such step", path))
+    return base
+
+
+def _step_exists(settings: SimulationSettings) -> bool:
+    try:
+        return settings.internal_step > 0
+    except ValueError:
+        return False
+
+
+def _window(value: list[float], t_final: float, path: FieldPath) -> tuple[float, float]:
+    t0, t1 = (float(v) for v in value)
+    if not t0 < t1:
+        raise InputError.single(f"a window is [t0, t1] with t0 < t1, got {value}", path)
+    if t1 > t_final * (1 + 1e-12):
+        raise InputError.single(f"window {value} ends after the run ({t_final} s)", path)
+    return t0, t1
+
+
+def _metric_settings(model: MetricsModel, t_final: float) -> MetricSettings:
+    from ..metrics import METRIC_NAMES, RUN_METRICS
+
+    windowed = [m for m in METRIC_NAMES if m not in RUN_METRICS]
+    for metric in model.metric_windows:
+        if metric not in windowed:
+            close = get_close_matches(metric, windowed, n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            raise InputError.single(f"unknown metric {metric!r}{hint}; windowed metrics: "
+                                    f"{', '.join(windowed)}", ("metrics", "metric_windows",
+                                                               metric))
+    return MetricSettings(
+        tracking_guard=model.tracking_guard, sliding_band=model.sliding_band,
+        steady_from=model.steady_from,
+        window=None if model.window is None else _window(model.window, t_final,
+                                                         ("metrics", "window")),
+        windows=tuple((name, _window(w, t_final, ("metrics", "windows", name)))
+                      for name, w in model.windows.items()),
+        metric_windows=tuple((metric, _window(w, t_final, ("metrics", "metric_windows",
+                                                           metric)))
+                             for metric, w in model.metric_windows.items()))
 
 
 def _disturbances(models: list[DisturbanceModel], plant: Plant, dt: float, t_final: float
@@ -613,11 +781,12 @@ def to_spec(model: Scenario, *, name: str, base_dir: Path) -> ScenarioSpec:
     sim = model.simulation
     refs = _references(model, plant, problems)
     x0 = _initial_state(model, plant, problems)
-    actuators = problems.attempt(_actuators, model.actuators, plant, sim.t_final)
+    actuators = problems.attempt(_actuators, model.actuators, plant, sim.t_final,
+                                 model.input_delay)
+    sensor_delays = problems.attempt(_sensor_delays, model, plant, default=())
     disturbances = problems.attempt(_disturbances, model.disturbances, plant, sim.dt,
                                     sim.t_final, default=())
-    settings = SimulationSettings(t_final=sim.t_final, dt=sim.dt, max_step=sim.max_step,
-                                  divergence_threshold=sim.divergence_threshold)
+    settings = _settings(model, plant, problems)
     h = settings.internal_step
     for i, d in enumerate(disturbances):
         if isinstance(d.source, WhiteNoise):
@@ -626,7 +795,9 @@ def to_spec(model: Scenario, *, name: str, base_dir: Path) -> ScenarioSpec:
                 problems.items.append(Problem(
                     f"sample_time {d.source.sample_time} s must be a whole multiple of the "
                     f"internal step {h:g} s", ("disturbances", i, "sample_time")))
-    controllers = problems.attempt(_controllers, model.controllers, plant)
+    controllers = problems.attempt(_controllers, model.controllers, plant, actuators,
+                                   sim.t_final)
+    metrics = problems.attempt(_metric_settings, model.metrics, sim.t_final)
     for i, c in enumerate(model.controllers):
         if c.sample_time is not None:
             ratio = c.sample_time / h
@@ -638,11 +809,8 @@ def to_spec(model: Scenario, *, name: str, base_dir: Path) -> ScenarioSpec:
     gust = problems.attempt(_gust, model.gust, plant)
     if problems.items:
         raise InputError(problems.items)
-    metrics = MetricSettings(tracking_guard=model.metrics.tracking_guard,
-                             sliding_band=model.metrics.sliding_band,
-                             steady_from=model.metrics.steady_from)
     return ScenarioSpec(
         name=name, plant=plant, design=design, controllers=controllers,
         references=tuple(refs), x0=frozen_array(x0), actuators=actuators,
         simulation=settings, metrics=metrics, disturbances=disturbances,
-        gust=gust, seed=model.seed, tracked=tracked)
+        gust=gust, seed=model.seed, tracked=tracked, sensor_delays=sensor_delays)
