@@ -1,4 +1,4 @@
-"""Command line: ``smcsq run | validate | design | schema | diff | sweep``.
+"""Command line: ``smcsq run | validate | design | schema | diff | sweep | trim``.
 
 Thin: every command loads and validates its inputs up front (bad input: message on
 stderr naming file, field and line, exit status 2, nothing written), then calls the
@@ -328,6 +328,58 @@ def diff(reference: Annotated[Path, typer.Argument(help="Reference results (dir 
     typer.echo(report.render(max_lines=max_lines))
     if not report.same:
         raise typer.Exit(code=1)
+
+
+_TRIM_OPTIONS = {"vt": "--vt", "altitude": "--altitude", "gamma": "--gamma", "xcg": "--xcg"}
+
+
+@app.command("trim")
+def trim_command(
+        vt: Annotated[float, typer.Option("--vt", help="True airspeed V_t (ft/s).")],
+        altitude: Annotated[float, typer.Option("--altitude", help="Altitude h (ft), "
+                                                "0 to 50000.")],
+        gamma: Annotated[float, typer.Option("--gamma", help="Flight-path angle (deg).")
+                         ] = 0.0,
+        xcg: Annotated[float, typer.Option("--xcg", help="Centre of gravity (fraction of "
+                                           "cbar); 0.35 is the book's nominal, its Example "
+                                           "3.8-1 uses 0.30.")] = 0.35,
+        linearise: Annotated[bool, typer.Option("--linearise/--no-linearise",
+                                                help="Also print the linear model.")] = True,
+        form: Annotated[str, typer.Option("--form", help="Linear model in the book's states "
+                                          "[V_t, alpha, theta, q] ('book'), in smcsq's "
+                                          "[V_t, gamma_fp, q, theta] ('flight-path'), or "
+                                          "both.")] = "both",
+        power: Annotated[bool, typer.Option("--power/--no-power", help="Keep the engine "
+                                            "power-lag state (default: eliminated, as the "
+                                            "published model).")] = False,
+        json_out: Annotated[bool, typer.Option("--json", help="Print JSON instead of "
+                                               "tables.")] = False) -> None:
+    """Trim the nonlinear Stevens & Lewis F-16 (longitudinal) and linearise it there."""
+    import json
+    import math
+
+    from .f16 import report
+    from .f16.linearise import linearise as linearise_at
+    from .f16.model import F16Parameters
+    from .f16.trim import trim
+
+    if form not in ("book", "flight-path", "both"):
+        raise typer.BadParameter("choose book, flight-path or both", param_hint="--form")
+    try:
+        point = trim(vt, altitude, math.radians(gamma), params=F16Parameters(xcg=xcg))
+    except InputError as exc:
+        lines = [f"{_TRIM_OPTIONS.get(str(p.path[0]), str(p.path[0])) + ': ' if p.path else ''}"
+                 f"{p.message}" for p in exc.problems]
+        typer.echo("\n".join(f"error: {line}" for line in lines), err=True)
+        raise typer.Exit(code=EXIT_INPUT) from None
+    lin = linearise_at(point, power=power) if linearise else None
+    if json_out:
+        typer.echo(json.dumps(report.as_json(point, lin, form), indent=2))
+        return
+    typer.echo(report.trim_text(point))
+    if lin is not None:
+        typer.echo("")
+        typer.echo(report.linear_text(lin, form))
 
 
 def main() -> None:
