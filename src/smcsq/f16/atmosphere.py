@@ -11,7 +11,11 @@ Source: Stevens and Lewis, *Aircraft Control and Simulation*, 2nd ed. (2003) / 3
 * dynamic pressure ``qbar = rho V_t^2 / 2`` lbf/ft^2.
 
 It is a fit to the 1976 US Standard Atmosphere (sea-level density 2.3769e-3 slug/ft^3,
-temperature 518.67 R): the tests compare it against tabulated standard values.
+temperature 518.67 R). Against the standard (computed in the tests from its defining
+constants) the density is within 0.2 %, the temperature within 0.7 % and the speed of sound
+within 0.4 % up to 34 000 ft; above the tropopause the temperature is right (390 R) but
+the density, still ``tfac^4.14``, lies 3.2 % above the standard at 40 000 ft and 8.7 % at
+50 000 ft. That is the book's model and is kept.
 Cross-checked against the ``ADC`` routine in AlexS12/FlightMechanicsSimulator.jl
 (``adc.f``) and the AeroBenchVVPython / archimedes ports (same constants in each).
 """

@@ -32,10 +32,12 @@ except one idle entry (Mach 0.6, 10 000 ft): AeroBench has ``-170``, the other t
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .tables import cell, cell_one
+from .tables import cell
 
 Array = NDArray[np.float64]
 
@@ -167,17 +169,23 @@ class ScalarEngine:
 
     def thrust(self, power: float, altitude: float, mach: float) -> float:
         """:func:`thrust` for one point."""
-        i, fh = cell_one(altitude, 0.0, ALTITUDE_STEP_FT, 6)
-        j, fm = cell_one(mach, 0.0, MACH_STEP, 6)
-
-        def look(t: tuple[tuple[float, ...], ...]) -> float:
-            r0, r1 = t[i], t[i + 1]
-            low = r0[j] + fh * (r1[j] - r0[j])
-            high = r0[j + 1] + fh * (r1[j + 1] - r0[j + 1])
-            return low + fm * (high - low)
-
-        t_mil = look(self.mil)
+        s = altitude / ALTITUDE_STEP_FT
+        i = math.floor(s)
+        i = 0 if i < 0 else (4 if i > 4 else i)
+        fh = s - i
+        s = mach / MACH_STEP
+        j = math.floor(s)
+        j = 0 if j < 0 else (4 if j > 4 else j)
+        fm = s - j
+        r0, r1 = self.mil[i], self.mil[i + 1]
+        lo = r0[j] + fh * (r1[j] - r0[j])
+        t_mil = lo + fm * (r0[j + 1] + fh * (r1[j + 1] - r0[j + 1]) - lo)
         if power < MILITARY_POWER:
-            t_idle = look(self.idle)
+            r0, r1 = self.idle[i], self.idle[i + 1]
+            lo = r0[j] + fh * (r1[j] - r0[j])
+            t_idle = lo + fm * (r0[j + 1] + fh * (r1[j + 1] - r0[j + 1]) - lo)
             return t_idle + (t_mil - t_idle) * power * 0.02
-        return t_mil + (look(self.max) - t_mil) * (power - MILITARY_POWER) * 0.02
+        r0, r1 = self.max[i], self.max[i + 1]
+        lo = r0[j] + fh * (r1[j] - r0[j])
+        t_max = lo + fm * (r0[j + 1] + fh * (r1[j + 1] - r0[j + 1]) - lo)
+        return t_mil + (t_max - t_mil) * (power - MILITARY_POWER) * 0.02

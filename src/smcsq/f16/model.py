@@ -162,12 +162,11 @@ def state_derivative(x: ArrayLike, u: ArrayLike, params: F16Parameters = DEFAULT
         raise ValueError(f"engine_mode must be 'lag' or 'static', got {engine_mode!r}")
     thrust = engine.thrust(power, h, mach)
 
-    alpha_deg = alpha * RAD_TO_DEG
-    cxq, czq, cmq = tables.damping(alpha_deg, p.cmq_corrected)
+    cx, cz, cm, cxq, czq, cmq = tables.coefficients(alpha * RAD_TO_DEG, el, p.cmq_corrected)
     cq = p.chord * q / (2.0 * vt)
-    cxt = tables.cx(alpha_deg, el) + cq * cxq
-    czt = tables.cz(alpha_deg, el) + cq * czq
-    cmt = tables.cm(alpha_deg, el) + cq * cmq + czt * (p.xcg_reference - p.xcg)
+    cxt = cx + cq * cxq
+    czt = cz + cq * czq
+    cmt = cm + cq * cmq + czt * (p.xcg_reference - p.xcg)
 
     ca, sa = np.cos(alpha), np.sin(alpha)
     ct, st = np.cos(theta), np.sin(theta)
@@ -186,16 +185,21 @@ def state_derivative(x: ArrayLike, u: ArrayLike, params: F16Parameters = DEFAULT
 def state_derivative_one(x: ArrayLike, u: ArrayLike,
                          params: F16Parameters = DEFAULT_PARAMETERS,
                          engine_mode: EngineMode = "lag") -> Array:
-    """:func:`state_derivative` for one state, in plain floats (about 10x faster than the
-    vectorised path for a single point; same equations, cross-checked in the tests).
+    """:func:`state_derivative` for one state, in plain floats: the path for an ODE
+    integrator. On the development machine it takes about 13 us against about 0.4 ms for
+    the vectorised path on one state (numpy's per-call cost dominates there; a batch of
+    1000 states takes about 1.7 ms). Same equations, cross-checked in the tests.
 
     ``x`` is a length-6 sequence, ``u`` a length-2 sequence (``[elevator deg,
     throttle]``); returns a length-6 array.
     """
-    vt, alpha, theta, q, h, pw = (float(v) for v in x)
-    el, thtl = float(u[0]), float(u[1])  # type: ignore[index]
+    vt, alpha, theta, q, h, pw = x.tolist() if isinstance(x, np.ndarray) else map(float, x)
+    el, thtl = u.tolist() if isinstance(u, np.ndarray) else map(float, u)  # type: ignore[union-attr]
     p = params
-    mach, qbar = atmosphere.air_data_one(vt, h)
+    tfac = 1.0 - 0.703e-5 * h  # atmosphere.air_data_one, inlined
+    temp = 390.0 if h >= atmosphere.TROPOPAUSE_FT else 519.0 * tfac
+    mach = vt / math.sqrt(1.4 * 1716.3 * temp)
+    qbar = 0.5 * atmosphere.SEA_LEVEL_DENSITY * tfac ** 4.14 * vt * vt
     cpow = engine.tgear_one(thtl)
     if engine_mode == "static":
         power, pdot = cpow, 0.0

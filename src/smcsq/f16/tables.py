@@ -117,25 +117,24 @@ def cell(x: ArrayLike, start: float, step: float, count: int) -> tuple[NDArray[n
     interval: the book's rule (module docstring).
     """
     s = (np.asarray(x, dtype=float) - start) / step
-    i = np.clip(np.floor(s), 0, count - 2).astype(np.intp)
-    return i, s - i
+    i = np.minimum(np.maximum(np.floor(s), 0.0), count - 2.0)
+    return i.astype(np.intp), s - i
 
 
-def cell_one(x: float, start: float, step: float, count: int) -> tuple[int, float]:
-    """:func:`cell` for one float (no numpy overhead; used by the single-state path)."""
-    s = (x - start) / step
-    i = math.floor(s)
-    if i < 0:
-        i = 0
-    elif i > count - 2:
-        i = count - 2
-    return i, s - i
+def _lerp_alpha(table: Array, i: NDArray[np.intp], fa: Array) -> Array:
+    return table[i] + fa * (table[i + 1] - table[i])
+
+
+def _bilerp(table: Array, i: NDArray[np.intp], fa: Array, j: NDArray[np.intp], fe: Array
+            ) -> Array:
+    low = table[i, j] + fa * (table[i + 1, j] - table[i, j])
+    high = table[i, j + 1] + fa * (table[i + 1, j + 1] - table[i, j + 1])
+    return low + fe * (high - low)
 
 
 def interp_alpha(table: Array, alpha_deg: ArrayLike) -> Array:
     """A 12-point alpha table at ``alpha_deg`` (book rule, vectorised)."""
-    i, f = cell(alpha_deg, ALPHA_START_DEG, ALPHA_STEP_DEG, 12)
-    return table[i] + f * (table[i + 1] - table[i])
+    return _lerp_alpha(table, *cell(alpha_deg, ALPHA_START_DEG, ALPHA_STEP_DEG, 12))
 
 
 def interp_alpha_elevator(table: Array, alpha_deg: ArrayLike, elevator_deg: ArrayLike
@@ -144,9 +143,21 @@ def interp_alpha_elevator(table: Array, alpha_deg: ArrayLike, elevator_deg: Arra
     i, fa = cell(alpha_deg, ALPHA_START_DEG, ALPHA_STEP_DEG, 12)
     j, fe = cell(elevator_deg, ELEVATOR_START_DEG, ELEVATOR_STEP_DEG, 5)
     i, j, fa, fe = np.broadcast_arrays(i, j, fa, fe)
-    low = table[i, j] + fa * (table[i + 1, j] - table[i, j])
-    high = table[i, j + 1] + fa * (table[i + 1, j + 1] - table[i, j + 1])
-    return low + fe * (high - low)
+    return _bilerp(table, i, fa, j, fe)
+
+
+def coefficients(alpha_deg: ArrayLike, elevator_deg: ArrayLike, corrected_cmq: bool = False
+                 ) -> tuple[Array, Array, Array, Array, Array, Array]:
+    """``(CX, CZ, CM, CXq, CZq, Cmq)`` at once (one cell look-up per grid; vectorised)."""
+    el = np.asarray(elevator_deg, dtype=float)
+    i, fa = cell(alpha_deg, ALPHA_START_DEG, ALPHA_STEP_DEG, 12)
+    j, fe = cell(el, ELEVATOR_START_DEG, ELEVATOR_STEP_DEG, 5)
+    ib, jb, fab, feb = np.broadcast_arrays(i, j, fa, fe)
+    return (_bilerp(CX_TABLE, ib, fab, jb, feb),
+            _lerp_alpha(CZ_ALPHA, i, fa) + CZ_ELEVATOR_PER_DEG * el,
+            _bilerp(CM_TABLE, ib, fab, jb, feb),
+            _lerp_alpha(CXQ, i, fa), _lerp_alpha(CZQ, i, fa),
+            _lerp_alpha(CMQ_CORRECTED if corrected_cmq else CMQ, i, fa))
 
 
 def cx(alpha_deg: ArrayLike, elevator_deg: ArrayLike) -> Array:
@@ -190,16 +201,25 @@ class ScalarTables:
     def coefficients(self, alpha_deg: float, elevator_deg: float
                      ) -> tuple[float, float, float, float, float, float]:
         """``(CX, CZ, CM, CXq, CZq, Cmq)`` at one ``(alpha, el)`` point (deg)."""
-        i, fa = cell_one(alpha_deg, ALPHA_START_DEG, ALPHA_STEP_DEG, 12)
-        j, fe = cell_one(elevator_deg, ELEVATOR_START_DEG, ELEVATOR_STEP_DEG, 5)
-        out = []
-        for t in (self.cx, self.cm):
-            r0, r1 = t[i], t[i + 1]
-            low = r0[j] + fa * (r1[j] - r0[j])
-            high = r0[j + 1] + fa * (r1[j + 1] - r0[j + 1])
-            out.append(low + fe * (high - low))
-        cz0 = self.cz[i] + fa * (self.cz[i + 1] - self.cz[i])
-        cxq = self.cxq[i] + fa * (self.cxq[i + 1] - self.cxq[i])
-        czq = self.czq[i] + fa * (self.czq[i + 1] - self.czq[i])
-        cmq = self.cmq[i] + fa * (self.cmq[i + 1] - self.cmq[i])
-        return (out[0], cz0 + CZ_ELEVATOR_PER_DEG * elevator_deg, out[1], cxq, czq, cmq)
+        s = (alpha_deg - ALPHA_START_DEG) / ALPHA_STEP_DEG
+        i = math.floor(s)
+        i = 0 if i < 0 else (10 if i > 10 else i)
+        fa = s - i
+        s = (elevator_deg - ELEVATOR_START_DEG) / ELEVATOR_STEP_DEG
+        j = math.floor(s)
+        j = 0 if j < 0 else (3 if j > 3 else j)
+        fe = s - j
+        r0, r1 = self.cx[i], self.cx[i + 1]
+        lo = r0[j] + fa * (r1[j] - r0[j])
+        cx = lo + fe * (r0[j + 1] + fa * (r1[j + 1] - r0[j + 1]) - lo)
+        r0, r1 = self.cm[i], self.cm[i + 1]
+        lo = r0[j] + fa * (r1[j] - r0[j])
+        cm = lo + fe * (r0[j + 1] + fa * (r1[j + 1] - r0[j + 1]) - lo)
+        t = self.cz
+        cz = t[i] + fa * (t[i + 1] - t[i]) + CZ_ELEVATOR_PER_DEG * elevator_deg
+        t = self.cxq
+        cxq = t[i] + fa * (t[i + 1] - t[i])
+        t = self.czq
+        czq = t[i] + fa * (t[i + 1] - t[i])
+        t = self.cmq
+        return cx, cz, cm, cxq, czq, t[i] + fa * (t[i + 1] - t[i])
