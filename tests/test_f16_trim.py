@@ -14,38 +14,43 @@ from smcsq.f16.trim import trim
 # Stevens & Lewis, 3rd ed., Table 3.6-3 (p. 195): V_t = 502 ft/s, h = 0, gamma = 0.
 # (xcg, throttle, elevator deg, alpha rad)
 TABLE_3_6_3 = [
-    (0.30, 0.1485, -1.931, 0.03936),
-    (0.35, 0.1385, -0.7588, 0.03691),
-    (0.38, 0.1325, -0.05590, 0.03544),
+    (0.30, "0.1485", "-1.931", "0.03936"),
+    (0.35, "0.1385", "-0.7588", "0.03691"),
+    (0.38, "0.1325", "-0.05590", "0.03544"),
 ]
 # Stevens & Lewis, 3rd ed., Table 3.6-2 (p. 193): level flight at sea level, xcg = 0.35.
-# (V_t ft/s, throttle, alpha deg, elevator deg), three significant figures.
+# (V_t ft/s, throttle, alpha deg, elevator deg) as printed (three significant figures).
 TABLE_3_6_2 = [
-    (150, 0.619, 34.6, 0.173),
-    (200, 0.287, 19.7, 0.723),
-    (300, 0.122, 8.49, -0.591),
-    (400, 0.108, 4.16, -0.591),
-    (500, 0.137, 2.14, -0.756),
-    (640, 0.230, 0.742, -0.871),
-    (800, 0.378, -0.045, -0.943),
+    (150, "0.619", "34.6", "0.173"),
+    (200, "0.287", "19.7", "0.723"),
+    (300, "0.122", "8.49", "-0.591"),
+    (400, "0.108", "4.16", "-0.591"),
+    (500, "0.137", "2.14", "-0.756"),
+    (640, "0.230", "0.742", "-0.871"),
+    (800, "0.378", "-0.045", "-0.943"),
 ]
+
+
+def half_unit(printed: str) -> float:
+    """Half a unit in the last printed decimal place (plus float slack)."""
+    decimals = len(printed.split(".")[1]) if "." in printed else 0
+    return 0.5 * 10.0 ** -decimals + 1e-9
 
 
 @pytest.mark.parametrize(("xcg", "thtl", "el", "alpha"), TABLE_3_6_3)
 def test_table_3_6_3(xcg, thtl, el, alpha):
     t = trim(502.0, 0.0, 0.0, params=F16Parameters(xcg=xcg))
-    # To the printed digits (half a unit in the last place).
-    assert t.throttle == pytest.approx(thtl, abs=5e-5)
-    assert t.elevator_deg == pytest.approx(el, abs=5e-4 if abs(el) > 1 else 5e-5)
-    assert t.alpha == pytest.approx(alpha, abs=5e-6)
+    # To every printed digit (half a unit in the last place).
+    for got, printed in ((t.throttle, thtl), (t.elevator_deg, el), (t.alpha, alpha)):
+        assert got == pytest.approx(float(printed), abs=half_unit(printed))
 
 
 @pytest.mark.parametrize(("vt", "thtl", "alpha", "el"), TABLE_3_6_2)
 def test_table_3_6_2(vt, thtl, alpha, el):
     t = trim(float(vt))
-    assert t.throttle == pytest.approx(thtl, abs=6e-4)
-    assert t.alpha_deg == pytest.approx(alpha, rel=6e-3, abs=6e-4)
-    assert t.elevator_deg == pytest.approx(el, rel=6e-3, abs=6e-4)
+    # Agrees to every printed digit.
+    for got, printed in ((t.throttle, thtl), (t.alpha_deg, alpha), (t.elevator_deg, el)):
+        assert got == pytest.approx(float(printed), abs=half_unit(printed))
 
 
 def test_residual_tiny_and_trimmed_derivatives_zero():

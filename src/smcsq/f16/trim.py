@@ -22,7 +22,7 @@ level: throttle 0.1485 / 0.1385 / 0.1325, elevator -1.931 / -0.7588 / -0.0559 de
 alpha 0.03936 / 0.03691 / 0.03544 rad for ``xcg`` = 0.30 / 0.35 / 0.38 (values as quoted
 in the public test suites that check against the table; the 0.35 row also in a second,
 independent quote), and Table 3.6-2 (p. 193) the level-flight trims at sea level, xcg 0.35,
-from 130 to 900 ft/s. The tests compare :func:`trim` against both: it reproduces every
+over a range of airspeeds. The tests compare :func:`trim` against both: it reproduces every
 printed digit of Table 3.6-3 and of the Table 3.6-2 rows checked. Table 3.6-2's 130 ft/s
 row has alpha = 45.6 deg, beyond the tables (the book extrapolates); :func:`trim` refuses
 such a condition, since its search is bounded by the data range.
