@@ -32,7 +32,7 @@ def test_anchor_A_matches_the_published_matrix(anchor):
     rel, mask = relative_errors(np.asarray(lin.A), plants.F16_A_PUBLISHED, 1e-3)
     assert mask.sum() == 9
     assert rel.max() < 0.02          # the acceptance criterion
-    assert rel.max() < 5e-5          # what is achieved: the published rounding (5 digits)
+    assert rel.max() < 3e-5          # achieved: 2.5e-5, inside the published 5-digit rounding
     # The small entries: A[alpha, V_t] = -2.5372e-4 too; the rest are zeros (the book's
     # 7.9472e-11 in A[q, V_t] is differencing noise of an exact zero).
     assert lin.A[1, 0] == pytest.approx(-2.5372e-4, rel=1e-4)
@@ -50,13 +50,26 @@ def test_anchor_B_matches_the_f16_b(anchor):
     rel, mask = relative_errors(np.asarray(lin.B), B_book_published, 1e-6)
     assert mask.sum() == 5
     assert rel.max() < 0.05          # the acceptance criterion
-    assert rel.max() < 4e-3          # measured: 0.31 % (throttle -> alpha), the rest < 0.1 %
+    assert rel.max() < 4e-3          # measured: 0.31 % (throttle -> alpha)
+    el_rel, el_mask = relative_errors(np.asarray(lin.B)[:, 0], B_book_published[:, 0], 1e-6)
+    assert el_mask.sum() == 3 and el_rel.max() < 1e-3   # the elevator column within 0.1 %
     # Elevator per rad at this boundary, per deg on request (the book's unit).
     np.testing.assert_allclose(lin.elevator_per_degree()[:, 0], lin.B[:, 0] * math.pi / 180)
     A_z, B_z, names, _ = lin.flight_path()
     assert names == plants.AIRCRAFT_STATES
     np.testing.assert_allclose(B_z, P @ lin.B)
     np.testing.assert_allclose(A_z, P @ lin.A @ np.linalg.inv(P))
+
+
+def test_the_books_inertia_constant_reproduces_the_moment_row(anchor):
+    """1/I_yy = 1.792e-5 (the book program's C7) gives the dq/dt row to 2e-5; the tabulated
+    I_yy = 55 814 slug ft^2 would leave it 1.9e-4 off."""
+    published = plants.F16_A_PUBLISHED[3, [1, 3]]
+    own = np.asarray(linearise(anchor).A)[3, [1, 3]]
+    tabulated = trim(502.0, 0.0, 0.0, params=F16Parameters(xcg=0.30, iyy=55_814.0))
+    other = np.asarray(linearise(tabulated).A)[3, [1, 3]]
+    assert np.max(np.abs(own / published - 1)) < 2e-5
+    assert np.min(np.abs(other / published - 1)) > 1.5e-4
 
 
 def test_published_engine_treatment_is_the_eliminated_lag(anchor):

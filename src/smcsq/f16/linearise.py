@@ -19,8 +19,10 @@ look-ups use deg; the conversion ``180/pi`` is applied at this boundary, and
 (0..1), angles rad, V_t ft/s, h ft, power percent.
 
 At the anchor point this reproduces every entry of the published A larger than 1e-3 in
-magnitude within 0.01 % and the F-16 B within 0.02 % (tests/test_f16_linearise.py; the
-README states the measured worst entry).
+magnitude within 2.5e-5 relative (inside the published five-digit rounding; the mass and
+inertia constants that achieve it are in :mod:`smcsq.f16.model`) and the F-16 B of the
+design notes within 0.31 % (throttle -> ``gamma_fp``; the elevator column within 0.1 %),
+tests/test_f16_linearise.py.
 
 **Step per variable.** Central differences ``(f(x + h e_j) - f(x - h e_j)) / (2 h)`` with
 ``h_j = eps^(1/3) max(|x_j|, s_j)`` (``eps^(1/3)`` = 6.1e-6, which balances the O(h^2)

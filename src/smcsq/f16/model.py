@@ -33,8 +33,8 @@ Mass properties (book, from NASA TP-1538), taken as the book's program writes th
 ``1/m = 1.57e-3`` 1/slug (weight about 20 500 lbf, ``m = 636.9`` slug) and
 ``1/I_yy = 1.792e-5`` 1/(slug ft^2) (its inertia constant ``C7``; the tabulated
 ``I_yy = 55 814`` slug ft^2 differs by 0.02 %). With these constants the linearisation
-reproduces the published Example 3.8-1 matrix to 1e-5 relative (``dq/dt`` row included),
-which it does not with 55 814. Geometry: ``S = 300`` ft^2, ``cbar = 11.32`` ft,
+reproduces the published Example 3.8-1 matrix's ``dq/dt`` row to 2e-5 relative; with
+55 814 that row would be 1.9e-4 off. Geometry: ``S = 300`` ft^2, ``cbar = 11.32`` ft,
 reference cg ``0.35 cbar``; ``g = 32.17`` ft/s^2.
 """
 
