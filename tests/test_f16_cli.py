@@ -62,7 +62,7 @@ def test_trim_options_power_form_and_no_linearise():
     (["--vt", "1200", "--altitude", "0"], "--vt: V_t = 1200 ft/s is Mach"),
     (["--vt", "600", "--altitude", "60000"], "--altitude: altitude 60000 ft is outside"),
     (["--vt", "502", "--altitude", "0", "--xcg", "0.6"], "--xcg: xcg = 0.6 is outside"),
-    (["--vt", "100", "--altitude", "0"], "--vt: no trim found"),
+    (["--vt", "100", "--altitude", "0"], "error: no trim found for V_t = 100 ft/s"),
     (["--vt", "600", "--altitude", "30000", "--gamma", "30"], "limit of throttle = 1"),
     (["--vt", "502", "--altitude", "0", "--form", "wide"], "book, flight-path or both"),
     (["--altitude", "0"], "--vt"),

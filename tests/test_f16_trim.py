@@ -80,16 +80,16 @@ def test_climbing_trim():
     ({"airspeed": 600.0, "altitude": -5.0}, "altitude", "outside"),
     ({"airspeed": -1.0}, "vt", "> 0"),
     ({"airspeed": 600.0, "flight_path_angle": math.radians(95)}, "gamma", "-90 and 90"),
-    ({"airspeed": 100.0}, "vt", "no trim found"),           # needs alpha beyond 45 deg
+    ({"airspeed": 100.0}, None, "no trim found"),           # needs alpha beyond 45 deg
     # A 30 deg climb at 30 000 ft needs more than full afterburner.
-    ({"airspeed": 600.0, "altitude": 30_000.0, "flight_path_angle": math.radians(30)}, "vt",
+    ({"airspeed": 600.0, "altitude": 30_000.0, "flight_path_angle": math.radians(30)}, None,
      "throttle"),
 ])
 def test_bad_requests_raise_input_error(kwargs, field, text):
     with pytest.raises(InputError) as err:
         trim(**kwargs)
     problem = err.value.problems[0]
-    assert problem.path == (field,)
+    assert problem.path == (() if field is None else (field,))
     assert text in problem.message
 
 

@@ -219,7 +219,7 @@ def trim(airspeed: float, altitude: float = 0.0, flight_path_angle: float = 0.0,
             f"no trim found for V_t = {vt:g} ft/s, h = {h:g} ft, gamma = "
             f"{gamma * RAD_TO_DEG:g} deg, xcg = {params.xcg:g}: residual {res:.3g} "
             f"(> {tol:g}){why}. The condition needs controls or alpha outside the tables' "
-            "range (throttle 0..1, elevator -25..25 deg, alpha -10..45 deg)", ("vt",))
+            "range (throttle 0..1, elevator -25..25 deg, alpha -10..45 deg)")
     x, u = _state(z, vt, h, gamma)
     xdot = state_derivative_one(x, u, params)
     mach, qbar = atmosphere.air_data_one(vt, h)
