@@ -57,6 +57,7 @@ golden: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_simulation.py
+	$(BIN)/python benchmarks/bench_delay.py
 	$(BIN)/python benchmarks/bench_montecarlo.py
 	$(BIN)/python benchmarks/bench_sweep.py $(if $(BENCH_FULL),--memory,)
 	$(BIN)/python benchmarks/bench_f16.py

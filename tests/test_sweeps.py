@@ -185,7 +185,7 @@ def test_dask_executor_matches_local(tmp_path):
     path = write_sweep(tmp_path, GRID)
     run(path, tmp_path / "local", executor="local", jobs=2)
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                  host="127.0.0.1", dashboard_address=None) as cluster:
+                                  host="127.0.0.1", dashboard_address=":0") as cluster:
         assert cluster.scheduler_address.startswith("tcp://127.0.0.1:")
         outcome = run(path, tmp_path / "dask", executor="dask",
                       scheduler=cluster.scheduler_address, batch=2)

@@ -241,7 +241,7 @@ def _step_of(te: float, h: float) -> int:
 
 def simulate(system: HybridSystem, z0: Array, t_final: float, dt: float, *,
              step: float | None = None, exogenous: Array | None = None,
-             threshold: float = math.inf) -> Solution:
+             threshold: float = math.inf, stepwise: bool = False) -> Solution:
     """Integrate ``system`` from ``z0`` on the grid ``0, dt, .., t_final``.
 
     Parameters
@@ -259,6 +259,9 @@ def simulate(system: HybridSystem, z0: Array, t_final: float, dt: float, *,
     threshold
         Divergence bound on ``|z[watch]|``: the run of a realisation stops at the first
         output sample where it is exceeded or not finite.
+    stepwise
+        Integrate one internal step at a time (the hybrid path) even where a faster path
+        applies: an independent check of the ``exact`` and ``linear`` paths.
     """
     z0 = np.atleast_2d(np.asarray(z0, dtype=float))
     n_out = round(t_final / dt)
@@ -269,7 +272,7 @@ def simulate(system: HybridSystem, z0: Array, t_final: float, dt: float, *,
         raise ValueError(f"internal step {h} must divide the output step {dt}")
     for line in system.delay_lines:
         _delay_steps(line, h)  # a delay must be a whole number of internal steps
-    if system.hybrid:
+    if system.hybrid or stepwise:
         if z0.shape[0] != 1:
             raise ValueError("the hybrid path integrates one realisation at a time")
         return _hybrid(system, _snap(system.event_times, h), z0[0], times, h, ratio,
@@ -278,8 +281,13 @@ def simulate(system: HybridSystem, z0: Array, t_final: float, dt: float, *,
         return _linear(system, _snap(system.event_times, h), z0, times, h, ratio, exogenous,
                        threshold)
     if system.delay_lines:
-        return _exact_delayed(system, _snap(system.event_times, h), z0, times, h, ratio,
-                              threshold)
+        if _augmented_size(system, h) <= _MAX_AUGMENTED:
+            return _exact_delayed(system, _snap(system.event_times, h), z0, times, h, ratio,
+                                  threshold)
+        # Long rings: their matrix powers would cost more than stepping.
+        none = np.zeros((z0.shape[0], (times.size - 1) * ratio + 1, 0))
+        return _linear(system, _snap(system.event_times, h), z0, times, h, ratio, none,
+                       threshold)
     return _exact(system, _snap(system.event_times, dt), z0, times, threshold)
 
 
@@ -401,6 +409,13 @@ def _powers_into(out: Array, Phi: Array, z: Array, start: int, stop: int, watch:
 
 
 _BLOCK_DELAYED = 128
+# Above this many states (loop plus rings) the delayed loop is stepped, not powered.
+_MAX_AUGMENTED = 400
+
+
+def _augmented_size(system: HybridSystem, h: float) -> int:
+    return system.n + sum(_delay_steps(line, h) * line.value_index.size
+                          for line in system.delay_lines)
 
 
 class _Augmented:
