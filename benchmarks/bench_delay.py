@@ -21,7 +21,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 
 import smcsq  # noqa: E402, F401  (sets the one-thread BLAS default before numpy loads)
-from smcsq import simulate  # noqa: E402
+from smcsq import simulation  # noqa: E402
 from smcsq.config import load_scenario  # noqa: E402
 from smcsq.results import scenario_metrics  # noqa: E402
 
@@ -38,9 +38,9 @@ def only(spec, name):
 
 
 def run_once(spec):
-    prepared = simulate.prepare(spec)
+    prepared = simulation.prepare(spec)
     start = time.perf_counter()
-    _, trs = simulate.run(spec, prepared)
+    _, trs = simulation.run(spec, prepared)
     scenario_metrics(spec, trs)
     return time.perf_counter() - start, trs
 

@@ -21,7 +21,7 @@ import control
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from smcsq import plants, simulate
+from smcsq import plants, simulation
 from smcsq.config import load_scenario
 from smcsq.spec import Actuator, Design, Signal
 
@@ -68,14 +68,14 @@ def main() -> None:
     spec = load_scenario(ROOT / "configs" / "msd_track_cart3.yaml").spec
     spec = dataclasses.replace(spec, controllers=tuple(c for c in spec.controllers
                                                        if c.law == "squaring"))
-    prepared = simulate.prepare(spec)
+    prepared = simulation.prepare(spec)
     law = prepared.designs["squaring"]
     t = np.arange(spec.simulation.n_steps + 1) * spec.simulation.dt
     check = slice(None, None, 100)
     print("computing the Radau reference (rtol 1e-11) ...", flush=True)
     x_ref = radau(spec, law, t[check])
 
-    t_smcsq, traj = best(lambda: simulate.run_controller(prepared, "squaring")[0])
+    t_smcsq, traj = best(lambda: simulation.run_controller(prepared, "squaring")[0])
     err_smcsq = np.abs(traj.x[check] - x_ref).max()
 
     sys_cl = closed_loop(spec, law)
@@ -120,8 +120,8 @@ def main() -> None:
         s = dataclasses.replace(spec, plant=plant, design=Design(Q, 10 * np.eye(2), 20.0),
                                 references=refs, x0=np.zeros(2 * N),
                                 actuators=(Actuator(), Actuator()), tracked=(2,))
-        p = simulate.prepare(s)
-        secs, _ = best(lambda p=p: simulate.run_controller(p, "squaring")[0], repeat=3)
+        p = simulation.prepare(s)
+        secs, _ = best(lambda p=p: simulation.run_controller(p, "squaring")[0], repeat=3)
         print(f"  N = {N:3d} carts ({2 * N:3d} states, {p.loops['squaring'].layout.size:3d} "
               f"closed-loop states): {1e3 * secs:8.1f} ms")
 

@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from smcsq import simulate
+from smcsq import simulation
 from smcsq.actuators import response
 from smcsq.spec import Actuator, Signal
 
@@ -81,7 +81,7 @@ def test_failure_and_stuck_surface():
 ], ids=["saturation", "lag-saturation-servo"])
 def test_nonlinear_loop_matches_radau(acts):
     spec = shortened(scenario("msd_track_cart3"), 5.0, actuators=acts)
-    _, trajectories = simulate.run(spec)
+    _, trajectories = simulation.run(spec)
     tr = trajectories["squaring"]
     assert tr.path == "hybrid" and tr.switches > 0
     x_ref, u_ref = solve_reference(spec, "squaring", tr.t[::10], rtol=1e-11, atol=1e-12,
@@ -92,9 +92,9 @@ def test_nonlinear_loop_matches_radau(acts):
 
 def test_ideal_rate_limiter_is_the_fast_servo_limit():
     base = shortened(scenario("msd_track_cart3"), 3.0)
-    ideal = simulate.run(shortened(base, 3.0, actuators=(Actuator(rate_limit=5.0),
+    ideal = simulation.run(shortened(base, 3.0, actuators=(Actuator(rate_limit=5.0),
                                                          Actuator())))[1]["squaring"]
-    servo = simulate.run(shortened(base, 3.0, actuators=(
+    servo = simulation.run(shortened(base, 3.0, actuators=(
         Actuator(rate_limit=5.0, time_constant=1e-6), Actuator())))[1]["squaring"]
     assert ideal.switches > 0
     assert np.abs(ideal.x - servo.x).max() < 1e-5
@@ -110,7 +110,7 @@ def test_rate_limit_holds_against_a_sampled_switching_term():
     sign = ControllerSpec("sign", "squaring", Reaching("sign", 2.0))
     spec = shortened(base, 1.0, controllers=(sign,),
                      actuators=(Actuator(rate_limit=1000.0), Actuator(rate_limit=1000.0)))
-    tr = simulate.run(spec)[1]["sign"]
+    tr = simulation.run(spec)[1]["sign"]
     rate = np.abs(np.diff(tr.u_applied, axis=0)).max(axis=0) / spec.simulation.dt
     assert np.all(rate <= 1000.0 * (1 + 1e-9))
 
@@ -121,6 +121,6 @@ def test_saturation_holds_with_sensor_noise():
     noise = Disturbance("n", "sensor", 2, WhiteNoise(intensity=1e-7, sample_time=0.001))
     spec = shortened(scenario("msd_track_cart3"), 1.0, disturbances=(noise,),
                      actuators=(Actuator(lower=-30, upper=30), Actuator(lower=-15, upper=15)))
-    tr = simulate.run(spec)[1]["squaring"]
+    tr = simulation.run(spec)[1]["squaring"]
     assert np.abs(tr.u_applied[:, 0]).max() <= 30 and np.abs(tr.u_applied[:, 1]).max() <= 15
     assert np.abs(tr.u_applied[:, 1]).max() == 15  # it does saturate

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from smcsq import simulate
+from smcsq import simulation
 from smcsq.cli import app
 from smcsq.metrics import control_effort, rms
 
@@ -20,12 +20,12 @@ runner = CliRunner()
 
 @pytest.fixture(scope="module")
 def flight_path():
-    return simulate.run(scenario("aircraft_flight_path"))[1]
+    return simulation.run(scenario("aircraft_flight_path"))[1]
 
 
 @pytest.fixture(scope="module")
 def throttle_only():
-    return simulate.run(scenario("aircraft_throttle_only"))[1]
+    return simulation.run(scenario("aircraft_throttle_only"))[1]
 
 
 def test_flight_path_squaring_50x_better_and_leaner_throttle(flight_path):
@@ -90,7 +90,7 @@ def test_tracked_state_configs_cover_every_state():
 def test_pseudo_inverse_effort_is_the_same_for_every_tracked_state():
     efforts = []
     for state in ("V_t", "gamma_fp", "q", "theta"):
-        tr = simulate.run(scenario(f"aircraft_track_{state}"))[1]["pseudo_inverse"]
+        tr = simulation.run(scenario(f"aircraft_track_{state}"))[1]["pseudo_inverse"]
         efforts.append(control_effort(tr.t, tr.u_cmd).sum())
     np.testing.assert_allclose(efforts, efforts[0], rtol=1e-12)
 

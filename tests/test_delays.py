@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from smcsq import engine, simulate
+from smcsq import engine, simulation
 from smcsq.margins import delay_margin
 from smcsq.spec import ControllerSpec
 
@@ -38,7 +38,7 @@ def test_digital_controller_with_a_delay_equals_the_discrete_delay_line():
     ts, k = 0.01, 3  # sample time and delay in samples
     spec = delayed(scenario("msd_track_cart3"), k * ts, 5.0, dt=ts,
                    controllers=(ControllerSpec("dig", "pseudo_inverse", sample_time=ts),))
-    prepared, trs = simulate.run(spec)
+    prepared, trs = simulation.run(spec)
     tr = trs["dig"]
     law = prepared.designs["dig"]
     Ad, Bd, *_ = cont2discrete((spec.plant.A, spec.plant.B, np.eye(8), 0.0), ts, "zoh")
@@ -88,12 +88,12 @@ def test_continuous_delay_converges_to_the_method_of_steps_at_second_order():
     tau, t_final = 0.01, 3.0
     base = scenario("msd_track_cart3")
     pinv = (ControllerSpec("pinv", "pseudo_inverse"),)
-    law = simulate.prepare(delayed(base, tau, t_final, controllers=pinv)).designs["pinv"]
+    law = simulation.prepare(delayed(base, tau, t_final, controllers=pinv)).designs["pinv"]
     t_eval = np.arange(0.0, t_final + 1e-9, 0.01)
     exact = method_of_steps(base, law, tau, t_eval)
     errors = []
     for dt in (1e-3, 5e-4, 2.5e-4):
-        tr = simulate.run(delayed(base, tau, t_final, dt=dt, controllers=pinv))[1]["pinv"]
+        tr = simulation.run(delayed(base, tau, t_final, dt=dt, controllers=pinv))[1]["pinv"]
         idx = np.round(t_eval / dt).astype(int)
         errors.append(np.abs(tr.x[idx] - exact).max())
     orders = np.log2(np.array(errors[:-1]) / np.array(errors[1:]))
@@ -108,7 +108,7 @@ def test_powered_delay_path_equals_stepping_the_ring(config):
     spec = scenario(config)
     spec = dataclasses.replace(spec, simulation=dataclasses.replace(spec.simulation,
                                                                     t_final=2.0))
-    prepared = simulate.prepare(spec)
+    prepared = simulation.prepare(spec)
     for name, loop in prepared.loops.items():
         if loop.system.hybrid:
             continue
@@ -128,7 +128,7 @@ def test_pre_history_is_the_initial_command_and_samples_are_exact():
     tau = 0.05
     spec = delayed(scenario("msd_track_cart3"), tau, 1.0,
                    controllers=(ControllerSpec("pinv", "pseudo_inverse"),))
-    tr = simulate.run(spec)[1]["pinv"]
+    tr = simulation.run(spec)[1]["pinv"]
     d = round(tau / 1e-3)
     np.testing.assert_array_equal(tr.u_applied[:d + 1], np.repeat(tr.u_cmd[:1], d + 1, 0))
     # On the grid the delayed value is the command exactly d samples earlier.
@@ -175,7 +175,7 @@ def _pade_loop_abscissa(A, B, Kx, tau, order=8):
 
 def test_delay_margin_agrees_with_a_pade_model_of_the_delay():
     spec = scenario("msd_track_cart3")
-    law = simulate.prepare(spec).designs["squaring"]
+    law = simulation.prepare(spec).designs["squaring"]
     m = delay_margin(spec.plant.A, spec.plant.B, law.Kx)
     assert 0.015 < m.delay < 0.02
     below = _pade_loop_abscissa(spec.plant.A, spec.plant.B, law.Kx, 0.98 * m.delay)
@@ -192,11 +192,11 @@ def test_simulation_converges_inside_the_margin_and_diverges_beyond(law, inside,
     base = scenario("msd_track_cart3")
     c = (ControllerSpec("c", law),)
     margin = delay_margin(base.plant.A, base.plant.B,
-                          simulate.prepare(dataclasses.replace(base, controllers=c))
+                          simulation.prepare(dataclasses.replace(base, controllers=c))
                           .designs["c"].Kx).delay
     assert inside < 0.92 * margin and outside > 1.09 * margin
-    ok = simulate.run(delayed(base, inside, 30.0, dt=dt, controllers=c))[1]["c"]
-    bad = simulate.run(delayed(base, outside, 30.0, dt=dt, controllers=c))[1]["c"]
+    ok = simulation.run(delayed(base, inside, 30.0, dt=dt, controllers=c))[1]["c"]
+    bad = simulation.run(delayed(base, outside, 30.0, dt=dt, controllers=c))[1]["c"]
     assert not ok.diverged
     late = np.abs(ok.error[ok.t > 20]).max()
     assert late < 0.2  # still tracking at the end
@@ -238,14 +238,14 @@ def test_delaying_every_measurement_equals_delaying_the_inputs_for_state_feedbac
     zero = tuple(dataclasses.replace(s, kind="zero") for s in base.references)
     base = dataclasses.replace(base, references=zero, x0=np.linspace(0.1, 0.8, 8))
     c = (ControllerSpec("c", "lqr"),)
-    by_input = simulate.run(delayed(base, 0.004, 3.0, controllers=c))[1]["c"]
+    by_input = simulation.run(delayed(base, 0.004, 3.0, controllers=c))[1]["c"]
     sim = dataclasses.replace(base.simulation, t_final=3.0, delays=(0.004,))
-    by_sensor = simulate.run(dataclasses.replace(
+    by_sensor = simulation.run(dataclasses.replace(
         base, simulation=sim, controllers=c, sensor_delays=(0.004,) * 8))[1]["c"]
     scale = np.abs(by_input.x).max()
     assert np.abs(by_input.x - by_sensor.x).max() <= 1e-10 * scale
     # And a delay changes the run (it is not silently ignored).
-    undelayed = simulate.run(delayed(base, 0.0, 3.0, controllers=c))[1]["c"]
+    undelayed = simulation.run(delayed(base, 0.0, 3.0, controllers=c))[1]["c"]
     assert np.abs(undelayed.x - by_input.x).max() > 1e-3 * scale
 
 
@@ -258,7 +258,7 @@ def test_aircraft_delay_margins_and_run_as_the_readme_states():
     assert "squaring: 0.0382 ms at 4.111e+04 rad/s" in out.output
     assert "squaring_q1e3: 13.52 ms at 110.9 rad/s" in out.output
     assert "pseudo_inverse: 0 (the loop is unstable without delay)" in out.output
-    trs = simulate.run(scenario("aircraft_actuator_delay"))[1]
+    trs = simulation.run(scenario("aircraft_actuator_delay"))[1]
     assert trs["squaring"].diverged and trs["squaring"].divergence_time == pytest.approx(
         0.023, abs=1e-3)
     assert not trs["squaring_q1e3"].diverged
@@ -279,7 +279,7 @@ def test_delay_sweep_table_flips_where_the_margins_say():
     table = ROOT / "results" / "sweeps" / "msd_delay" / "tables" / "diverged.csv"
     rows = list(csv.DictReader(table.open()))
     base = scenario("msd_input_delay")
-    designs = simulate.prepare(base).designs
+    designs = simulation.prepare(base).designs
     for law in ("pseudo_inverse", "squaring", "squaring_exact", "lqr"):
         margin = delay_margin(base.plant.A, base.plant.B, designs[law].Kx).delay
         for row in rows:

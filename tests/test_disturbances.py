@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from smcsq import simulate
+from smcsq import simulation
 from smcsq.controllers import design_laws
 from smcsq.spec import Disturbance, Signal, Sinusoid, WhiteNoise
 
@@ -26,7 +26,7 @@ def test_matched_sinusoid_matches_radau():
     d = Disturbance("push", "input", 0, Sinusoid(Signal("sine", amplitude=2.0, frequency=3.0,
                                                         phase=0.4)))
     spec = msd_with(d)
-    _, trajectories = simulate.run(spec)
+    _, trajectories = simulation.run(spec)
     tr = trajectories["squaring"]
     assert tr.path == "exact"  # deterministic disturbances are exosystem states
     np.testing.assert_allclose(tr.channels["push"], 2.0 * np.sin(3.0 * tr.t + 0.4), atol=1e-9)
@@ -50,8 +50,8 @@ def test_matched_sinusoid_matches_radau():
 def test_unmatched_step_disturbance_enters_the_state_equation():
     d = Disturbance("shove", "state", 6, Sinusoid(Signal("step", time=1.0, value=0.5)))
     spec = msd_with(d)
-    plain = simulate.run(msd_with())[1]["squaring"]
-    tr = simulate.run(spec)[1]["squaring"]
+    plain = simulation.run(msd_with())[1]["squaring"]
+    tr = simulation.run(spec)[1]["squaring"]
     before = tr.t < 1.0
     np.testing.assert_allclose(tr.x[before], plain.x[before], rtol=0, atol=1e-11)
     assert np.abs(tr.x[~before] - plain.x[~before]).max() > 1e-4
@@ -62,8 +62,8 @@ def test_white_noise_is_held_with_the_right_intensity():
     spec = msd_with(noise, t_final=200.0)
     spec = dataclasses.replace(spec, simulation=dataclasses.replace(spec.simulation, dt=0.01),
                                controllers=spec.controllers[1:2])
-    prepared = simulate.prepare(spec)
-    exo = simulate.exogenous_inputs(prepared, [spec.seed])
+    prepared = simulation.prepare(spec)
+    exo = simulation.exogenous_inputs(prepared, [spec.seed])
     samples = exo[0, :, 0]
     # Variance intensity / sample_time; its sample estimate has relative std sqrt(2/N).
     n = samples.size
@@ -72,15 +72,15 @@ def test_white_noise_is_held_with_the_right_intensity():
     # Held over 5 internal steps when the sample time is 5 dt.
     coarse = dataclasses.replace(spec, disturbances=(dataclasses.replace(
         noise, source=WhiteNoise(0.02, 0.05)),))
-    exo = simulate.exogenous_inputs(simulate.prepare(coarse), [1])[0, :, 0]
+    exo = simulation.exogenous_inputs(simulation.prepare(coarse), [1])[0, :, 0]
     assert np.all(exo[:5] == exo[0]) and exo[5] != exo[4]
 
 
 def test_sensor_noise_reaches_the_controller_not_the_output():
     noise = Disturbance("n", "sensor", 2, WhiteNoise(intensity=1e-8, sample_time=0.001))
-    tr = simulate.run(msd_with(noise, t_final=2.0))[1]["squaring"]
+    tr = simulation.run(msd_with(noise, t_final=2.0))[1]["squaring"]
     np.testing.assert_array_equal(tr.y, tr.x)  # tracked output is the true state
-    plain = simulate.run(msd_with(t_final=2.0))[1]["squaring"]
+    plain = simulation.run(msd_with(t_final=2.0))[1]["squaring"]
     assert np.abs(tr.u_cmd - plain.u_cmd).max() > 1e-3  # the controller felt it
 
 
@@ -88,8 +88,8 @@ def test_sensor_noise_reaches_the_controller_not_the_output():
 def test_noise_is_seeded(seed):
     noise = Disturbance("n", "input", 0, WhiteNoise(intensity=1.0, sample_time=0.001))
     spec = dataclasses.replace(msd_with(noise, t_final=1.0), seed=seed)
-    a = simulate.run(spec)[1]["squaring"]
-    b = simulate.run(spec)[1]["squaring"]
+    a = simulation.run(spec)[1]["squaring"]
+    b = simulation.run(spec)[1]["squaring"]
     np.testing.assert_array_equal(a.x, b.x)
-    other = simulate.run(dataclasses.replace(spec, seed=seed + 10))[1]["squaring"]
+    other = simulation.run(dataclasses.replace(spec, seed=seed + 10))[1]["squaring"]
     assert not np.array_equal(a.x, other.x)

@@ -10,7 +10,7 @@ import pytest
 from scipy.integrate import solve_ivp
 from typer.testing import CliRunner
 
-from smcsq import simulate
+from smcsq import simulation
 from smcsq.cli import app
 from smcsq.controllers import design_laws
 from smcsq.metrics import rms
@@ -48,8 +48,8 @@ def test_gust_off_equals_gust_free_scenario_exactly():
     plain = scenario("aircraft_flight_path")
     off = dataclasses.replace(gust, gust=None)
     assert off.simulation == plain.simulation and off.controllers == plain.controllers
-    _, a = simulate.run(off)
-    _, b = simulate.run(plain)
+    _, a = simulation.run(off)
+    _, b = simulation.run(plain)
     for name in a:
         np.testing.assert_array_equal(a[name].x, b[name].x)
         np.testing.assert_array_equal(a[name].u_cmd, b[name].u_cmd)
@@ -67,7 +67,7 @@ def test_disabled_gust_in_the_file_is_off(tmp_path):
 
 def test_output_injection_disturbs_what_is_tracked_and_measured():
     spec = shortened(scenario("aircraft_gust"), 5.0)
-    _, trajectories = simulate.run(spec)
+    _, trajectories = simulation.run(spec)
     tr = trajectories["squaring"]
     V = spec.plant.airdata.trim_airspeed
     np.testing.assert_allclose(tr.y[:, 0] - tr.x[:, 0], -tr.channels["u_g"], atol=1e-12)
@@ -83,7 +83,7 @@ def test_gust_loop_matches_radau_with_the_same_gust(injection):
     horizon = 1.0
     spec = shortened(scenario("aircraft_gust"), horizon)
     spec = dataclasses.replace(spec, gust=Gust(spec.gust.parameters, injection))
-    _, trajectories = simulate.run(spec)
+    _, trajectories = simulation.run(spec)
     tr = trajectories["squaring"]
     law = design_laws(spec.plant, spec.design, ["squaring"])["squaring"]
     A, B = spec.plant.A, spec.plant.B
@@ -128,7 +128,7 @@ def test_each_realisation_is_reproducible_alone():
     spec = shortened(scenario("aircraft_gust"), 2.0)
     mc = run_monte_carlo(spec, 5, batch=3)
     seed = mc.seeds[4]
-    _, single = simulate.run(dataclasses.replace(spec, seed=seed))
+    _, single = simulation.run(dataclasses.replace(spec, seed=seed))
     frame = mc.frame()
     row = frame[(frame["realisation"] == 4) & (frame["controller"] == "squaring")
                 & (frame["variable"] == "gamma_fp") & (frame["metric"] == "rms_error")]

@@ -7,7 +7,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from smcsq import simulate
+from smcsq import simulation
 from smcsq.spec import ControllerSpec, Reaching
 
 from .conftest import scenario, shortened
@@ -26,7 +26,7 @@ EXACT_SAT = ControllerSpec("sat", "squaring_exact", Reaching("sat", 5.0, 0.05))
 
 def test_exact_law_sat_keeps_s_in_the_boundary_layer_equivalent_control_does_not():
     spec = reaching_spec(12.0, EXACT, EXACT_SAT)
-    prepared, trajectories = simulate.run(spec)
+    prepared, trajectories = simulation.run(spec)
     # The disturbance bound in s-coordinates, |T B d| per component, is below eta = 5.
     design = prepared.designs["sat"]
     TB = design.T @ spec.plant.B
@@ -56,7 +56,7 @@ def test_exact_law_sat_keeps_s_in_the_boundary_layer_equivalent_control_does_not
                                                        Reaching("sat", 1.0, 0.1), 5.0)])
 def test_reaching_and_filter_match_radau(controller):
     spec = reaching_spec(2.0, controller, max_step=1e-4)
-    tr = simulate.run(spec)[1][controller.name]
+    tr = simulation.run(spec)[1][controller.name]
     x, s, u = solve_reference_smc(spec, controller.name, tr.t[::10], max_step=1e-3)
     tol = 1e-6 if controller.reaching.function == "sat" else 2e-3  # tanh is sampled
     scale = max(1.0, np.abs(x).max())
@@ -76,7 +76,7 @@ def test_sat_is_exact_at_any_step_tanh_converges_first_order():
     for h in (1e-3, 5e-4, 2.5e-4):
         for c in (EXACT_SAT, tanh):
             spec = reaching_spec(1.0, c, max_step=h)
-            tr = simulate.run(spec)[1][c.name]
+            tr = simulation.run(spec)[1][c.name]
             errors[c.name].append(np.abs(tr.x[::10] - refs[c.name]).max())
     # sat: the linear region is integrated exactly and switches are located.
     assert max(errors["sat"]) < 1e-7
@@ -90,7 +90,7 @@ def test_sat_with_vanishing_layer_approaches_sign():
     def gap(h, width):
         sign = ControllerSpec("sign", "squaring_exact", Reaching("sign", 5.0))
         sat = ControllerSpec("sat", "squaring_exact", Reaching("sat", 5.0, width))
-        trs = simulate.run(reaching_spec(6.0, sign, sat, max_step=h))[1]
+        trs = simulation.run(reaching_spec(6.0, sign, sat, max_step=h))[1]
         return np.abs(trs["sat"].x - trs["sign"].x).max()
 
     gaps = [gap(1e-4, w) for w in (0.5, 0.05, 0.005)]
@@ -104,7 +104,7 @@ def test_eta_zero_is_the_equivalent_control_bit_for_bit():
     spec = reaching_spec(3.0, EXACT, ControllerSpec("z", "squaring_exact",
                                                     Reaching("sat", 0.0, 0.05)),
                          ControllerSpec("zs", "squaring_exact", Reaching("sign", 0.0)))
-    trajectories = simulate.run(spec)[1]
+    trajectories = simulation.run(spec)[1]
     for name in ("z", "zs"):
         np.testing.assert_array_equal(trajectories[name].x, trajectories["eq"].x)
         np.testing.assert_array_equal(trajectories[name].u_cmd, trajectories["eq"].u_cmd)
@@ -115,7 +115,7 @@ def test_thesis_law_does_not_make_s_invariant_exact_law_does():
     # Design notes, fact 3, as dynamics: without disturbance the exact law keeps s
     # constant (sdot = 0), the thesis law does not.
     spec = shortened(scenario("msd_track_cart3"), 5.0)
-    trajectories = simulate.run(spec)[1]
+    trajectories = simulation.run(spec)[1]
     exact, thesis = trajectories["squaring_exact"], trajectories["squaring"]
     assert np.abs(exact.s - exact.s[0]).max() < 1e-8 * np.abs(exact.s[0]).max()
     assert np.abs(thesis.s - thesis.s[0]).max() > 0.1
@@ -124,15 +124,15 @@ def test_thesis_law_does_not_make_s_invariant_exact_law_does():
 def test_coarse_sign_step_warns():
     sign = ControllerSpec("sign", "squaring_exact", Reaching("sign", 50.0))
     spec = reaching_spec(0.1, sign)
-    prepared = simulate.prepare(spec)
+    prepared = simulation.prepare(spec)
     assert any("chatters" in w and "max_step" in w for w in prepared.warnings)
-    fine = simulate.prepare(reaching_spec(0.1, sign, max_step=1e-5))
+    fine = simulation.prepare(reaching_spec(0.1, sign, max_step=1e-5))
     assert not any("chatters" in w for w in fine.warnings)
 
 
 def test_sign_law_chatters_and_the_filter_reduces_it():
     spec = shortened(scenario("msd_matched_disturbance_reaching"), 10.0)
-    trajectories = simulate.run(spec)[1]
+    trajectories = simulation.run(spec)[1]
     from smcsq.metrics import chattering
 
     raw = trajectories["squaring_exact_sign"]

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from scipy.linalg import solve_continuous_are
 
-from smcsq import simulate
+from smcsq import simulation
 from smcsq.metrics import rms
 from smcsq.reconfigure import believed_effectiveness, failure_onset
 
@@ -20,7 +20,7 @@ def failure_run():
     spec = scenario("aircraft_elevator_failure")
     sim = dataclasses.replace(spec.simulation, t_final=14.0)
     spec = dataclasses.replace(spec, simulation=sim)
-    prepared, trs = simulate.run(spec)
+    prepared, trs = simulation.run(spec)
     return spec, prepared, trs
 
 
@@ -133,7 +133,7 @@ def test_window_and_metric_window_replace_the_run_metrics():
     spec = scenario("msd_track_cart3")
     spec = dataclasses.replace(spec, simulation=dataclasses.replace(spec.simulation,
                                                                     t_final=6.0))
-    _, trs = simulate.run(spec)
+    _, trs = simulation.run(spec)
     tr = trs["squaring"]
     windowed = dataclasses.replace(spec, metrics=MetricSettings(
         window=(2.0, 6.0), metric_windows=(("chattering", (1.0, 3.0)),)))
@@ -193,7 +193,7 @@ def test_elevator_failure_figures_as_the_readme_states():
     from smcsq.results import scenario_metrics
 
     spec = scenario("aircraft_elevator_failure")
-    _, trs = simulate.run(spec)
+    _, trs = simulation.run(spec)
     rows = {(c, v, m): val for _, c, v, m, val in scenario_metrics(spec, trs)}
 
     def get(c, v, m):

@@ -45,7 +45,7 @@ def _fail(exc: InputError) -> typer.Exit:
 
 def _load_all(files: list[Path]) -> list:
     from .config import load_scenario
-    from .simulate import prepare
+    from .simulation import prepare
 
     loaded, problems = [], []
     for f in files:
@@ -134,7 +134,7 @@ def run(files: ScenarioFiles,
     for item, prepared in loaded:
         spec, resolved = with_seed(item.spec, item.resolved(), seed)
         if spec is not item.spec:
-            from .simulate import prepare
+            from .simulation import prepare
 
             prepared = prepare(spec)
         for w in prepared.warnings:
@@ -204,7 +204,7 @@ def design(file: Annotated[Path, typer.Argument(exists=True, dir_okay=False,
     """Print K, T, the law matrix, closed-loop eigenvalues and condition numbers."""
     import numpy as np
 
-    from .simulate import controller_facts, faulted_eigenvalues
+    from .simulation import controller_facts, faulted_eigenvalues
 
     (item, prepared), = _load_all([file])
     spec = item.spec

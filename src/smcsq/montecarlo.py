@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .results import scenario_metrics
-from .simulate import Prepared, exogenous_inputs, prepare, realisation_seeds, run_controller
+from .simulation import Prepared, exogenous_inputs, prepare, realisation_seeds, run_controller
 from .spec import ScenarioSpec
 
 if TYPE_CHECKING:

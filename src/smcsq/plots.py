@@ -18,7 +18,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from .simulate import Trajectory
+from .simulation import Trajectory
 from .spec import Array, ScenarioSpec
 
 _MAX_POINTS = 3000

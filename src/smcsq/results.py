@@ -21,7 +21,7 @@ import numpy as np
 
 from . import __version__
 from .metrics import run_rows
-from .simulate import Prepared, Trajectory, controller_facts, faulted_eigenvalues
+from .simulation import Prepared, Trajectory, controller_facts, faulted_eigenvalues
 from .spec import Plant, ScenarioSpec
 
 METRIC_COLUMNS = ("scenario", "controller", "variable", "metric", "value")

@@ -21,7 +21,7 @@ from .results import (
     write_json,
     write_timeseries,
 )
-from .simulate import Prepared, Trajectory, run
+from .simulation import Prepared, Trajectory, run
 from .spec import ScenarioSpec
 
 

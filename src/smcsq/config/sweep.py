@@ -330,7 +330,7 @@ def _check_outputs(model: SweepModel, axis_names: list[str], source: Source) -> 
 def _design(spec: Any) -> None:
     """Design the point's laws now, so that an LQR or (TB)^-1 failure stops the sweep
     before anything runs (as ``smcsq validate`` would)."""
-    from ..simulate import design_controllers, reconfiguration_stages
+    from ..simulation import design_controllers, reconfiguration_stages
 
     design_controllers(spec)
     reconfiguration_stages(spec)

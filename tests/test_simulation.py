@@ -8,7 +8,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from smcsq import plants, simulate
+from smcsq import plants, simulation
 from smcsq.metrics import control_effort, rms
 from smcsq.spec import (
     Actuator,
@@ -26,7 +26,7 @@ from .reference import solve_reference
 @pytest.mark.parametrize("law", ["squaring", "pseudo_inverse", "squaring_exact"])
 def test_cart3_trajectories_match_radau(law):
     spec = scenario("msd_track_cart3")
-    _, trajectories = simulate.run(spec)
+    _, trajectories = simulation.run(spec)
     tr = trajectories[law]
     every = 10
     x_ref, u_ref = solve_reference(spec, law, tr.t[::every])
@@ -39,7 +39,7 @@ def test_cart3_trajectories_match_radau(law):
 @pytest.mark.parametrize("cart", [1, 2, 4])
 def test_other_carts_match_radau(cart):
     spec = scenario(f"msd_track_cart{cart}")
-    _, trajectories = simulate.run(spec)
+    _, trajectories = simulation.run(spec)
     for law in ("squaring", "pseudo_inverse"):
         tr = trajectories[law]
         x_ref, _ = solve_reference(spec, law, tr.t[::10])
@@ -49,7 +49,7 @@ def test_other_carts_match_radau(cart):
 def test_half_effectiveness_matches_radau():
     spec = scenario("msd_allocation_half_u1")
     assert spec.actuators[0].effectiveness == 0.5
-    _, trajectories = simulate.run(spec)
+    _, trajectories = simulation.run(spec)
     tr = trajectories["squaring"]
     x_ref, _u_ref = solve_reference(spec, "squaring", tr.t[::10])
     assert np.abs(tr.x[::10] - x_ref).max() < 1e-6
@@ -60,7 +60,7 @@ def test_half_effectiveness_matches_radau():
 
 @pytest.fixture(scope="module")
 def msd_runs():
-    return {cart: simulate.run(scenario(f"msd_track_cart{cart}"))[1] for cart in (1, 2, 3, 4)}
+    return {cart: simulation.run(scenario(f"msd_track_cart{cart}"))[1] for cart in (1, 2, 3, 4)}
 
 
 def test_pseudo_inverse_effort_does_not_depend_on_tracked_cart(msd_runs):
@@ -104,7 +104,7 @@ def test_exact_law_divergence_is_a_result(msd_runs, cart, diverges):
 def test_nonoptimal_input_only_tracked_reference():
     spec = scenario("msd_nonoptimal_input")
     assert [s.is_zero for s in spec.references] == [True, True, False] + [True] * 5
-    _, trajectories = simulate.run(shortened(spec, 10.0))
+    _, trajectories = simulation.run(shortened(spec, 10.0))
     sq = trajectories["squaring"]
     pi = trajectories["pseudo_inverse"]
     # The references are inconsistent (cart 3 moves, its velocity reference is zero),
@@ -127,7 +127,7 @@ def test_single_input_plant_runs():
                     Signal("zero")),
         x0=np.zeros(3), actuators=(Actuator(),),
         simulation=SimulationSettings(t_final=20.0, dt=0.01))
-    _, trajectories = simulate.run(spec)
+    _, trajectories = simulation.run(spec)
     assert set(trajectories) == {"pseudo_inverse", "squaring", "squaring_exact", "lqr"}
     tr = trajectories["squaring"]
     assert tr.u_cmd.shape == (2001, 1) and tr.s is not None and tr.s.shape == (2001, 1)
@@ -144,7 +144,7 @@ def test_step_reference_and_reset_match_radau():
         references=(Signal("step", time=1.2345, value=2.0, initial=-1.0), Signal("zero")),
         x0=np.array([0.5, 0.0]), actuators=(Actuator(),),
         simulation=SimulationSettings(t_final=5.0, dt=0.01))
-    _, trajectories = simulate.run(spec)
+    _, trajectories = simulation.run(spec)
     tr = trajectories["squaring"]
     np.testing.assert_array_equal(tr.x_ref[:, 0], np.where(tr.t >= 1.2345, 2.0, -1.0))
     # Integrate the two sides of the step separately for the reference solver.
@@ -160,8 +160,8 @@ def test_digital_controller_matches_an_independent_zoh_loop():
     spec = shortened(scenario("msd_track_cart3"), 5.0)
     digital = ControllerSpec("dig", "squaring", sample_time=0.001)
     spec = dataclasses.replace(spec, controllers=(digital,))
-    tr = simulate.run(spec)[1]["dig"]
-    law = simulate.prepare(spec).designs["dig"]
+    tr = simulation.run(spec)[1]["dig"]
+    law = simulation.prepare(spec).designs["dig"]
     Ad, Bd, *_ = cont2discrete((spec.plant.A, spec.plant.B, np.eye(8), 0.0), 0.001, "zoh")
     x = spec.x0.copy()
     xs = [x]
@@ -182,7 +182,7 @@ def test_sampling_the_high_gain_law_at_1khz_visibly_changes_the_answer():
     controllers = (ControllerSpec("c", "squaring"),
                    ControllerSpec("d1", "squaring", sample_time=1e-3),
                    ControllerSpec("d01", "squaring", sample_time=1e-4))
-    trs = simulate.run(dataclasses.replace(spec, simulation=sim, controllers=controllers))[1]
+    trs = simulation.run(dataclasses.replace(spec, simulation=sim, controllers=controllers))[1]
     gap1 = np.abs(trs["d1"].x - trs["c"].x).max()
     gap01 = np.abs(trs["d01"].x - trs["c"].x).max()
     assert 0.12 < gap1 < 0.25
