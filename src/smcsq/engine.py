@@ -57,7 +57,6 @@ from .spec import Array
 
 Mode = Hashable
 
-_BLOCK = 256
 _MAX_SWITCHES_PER_STEP = 32
 
 
@@ -339,7 +338,7 @@ def _exact(system: HybridSystem, events: tuple[float, ...], z0: Array, times: Ar
     N = times.size
     dt = times[1] - times[0] if N > 1 else 1.0
     cache = _Expm(system)
-    out = np.empty((N, n, batch))
+    out = np.empty((batch, N, n))
     seg_of = _grid_segments(times, events)
     bounds = (0.0, *events, math.inf)
     z = z0.T.copy()  # (n, batch)
@@ -355,60 +354,89 @@ def _exact(system: HybridSystem, events: tuple[float, ...], z0: Array, times: Ar
             if times[first] > t:
                 z = cache.step(seg, None, times[first] - t) @ z
             Phi = cache.step(seg, None, dt)
-            stop = _powers_into(out, Phi, z, first, idx[-1] + 1, watch, threshold)
+            stop = _powers(out, Phi, z, first, idx[-1] + 1, watch, threshold)
             if stop is not None:
                 length = stop
-                culprit = np.array([_culprit(out[stop, watch, b]) for b in range(batch)])
+                culprit = np.array([_culprit(out[b, stop, watch]) for b in range(batch)])
                 break
-            z = out[idx[-1]]
+            z = out[:, idx[-1]].T.copy()
             t = times[idx[-1]]
         if math.isfinite(t_end) and t_end <= times[-1]:
             if t_end > t:
                 z = cache.step(seg, None, t_end - t) @ z
             t = t_end
             z = system.reset(seg, None) @ z
-    zs = np.ascontiguousarray(np.transpose(out[:length], (2, 0, 1)))
-    return Solution(z=zs, segments=seg_of[:length], modes=None,
+    return Solution(z=out[:, :length], segments=seg_of[:length], modes=None,
                     length=np.full(batch, length), path="exact", step=float(dt),
                     culprit=culprit)
 
 
-def _powers_into(out: Array, Phi: Array, z: Array, start: int, stop: int, watch: Array,
-                 threshold: float) -> int | None:
-    """Fill ``out[start:stop] = Phi^(k-start) z``; return the divergence index if any.
+# A power's entries below this fraction of its largest carry nothing (the loop's
+# states are summed with weights of order one) but are subnormal numbers in a strongly
+# damped loop's high powers, which make every product through them ten times slower.
+_FLUSH = 1e-150
+# The Python overhead of one small matrix product, in floating-point operations.
+_OVERHEAD_FLOPS = 2e4
 
-    The block starts ``Phi^(j b) z`` are computed sequentially, then every sample of
-    every block in one matrix product with the stacked powers ``[I, Phi, .., Phi^(b-1)]``.
+
+def _block_size(size: int, count: int) -> int:
+    """Samples per block: forming the stacked powers costs ``b size^3``, the sequential
+    block starts ``count / b`` products of ``size^2`` (each with its call overhead);
+    the product that fills every sample, ``count size^2``, does not depend on ``b``."""
+    c = _OVERHEAD_FLOPS
+    b = int(math.sqrt(count * (size ** 2 + c) / (size ** 3 + c)))
+    return max(1, min(256, b, count))
+
+
+def _flush(P: Array) -> Array:
+    """``P`` with the entries below ``_FLUSH`` times its largest set to zero."""
+    if P.size:
+        P[np.abs(P) < _FLUSH * np.abs(P).max()] = 0.0
+    return P
+
+
+def _powers(out: Array, F: Array, z: Array, start: int, stop: int, watch: Array,
+            threshold: float, flush: bool = True) -> int | None:
+    """Fill ``out[:, start:stop] = (F^(k-start) z)[:n]`` for the ``n = out.shape[2]``
+    recorded leading states; return the divergence index if any.
+
+    The block starts ``F^(j b) z`` are computed sequentially, then every sample of every
+    block in one product with the stacked leading rows of ``[I, F, .., F^(b-1)]``
+    (``R_j = R_(j-1) F``), laid out so that the result is already time-major.
     """
-    n = Phi.shape[0]
-    batch = z.shape[1]
+    batch, _, n_out = out.shape
+    size = F.shape[0]
     count = stop - start
-    b = min(_BLOCK, count)
+    b = _block_size(size, count)
     n_blocks = -(-count // b)
-    P = np.empty((b, n, n))
-    P[0] = np.eye(n)
-    starts = np.empty((n_blocks, n, batch))
+    PT = np.empty((size, b, n_out))
+    starts = np.empty((n_blocks, batch, size))
     # A strongly unstable loop overflows here; the divergence check below catches it.
-    with np.errstate(over="ignore", invalid="ignore"):
+    with np.errstate(over="ignore", invalid="ignore", under="ignore"):
+        top = np.eye(n_out, size)
+        PT[:, 0] = top.T
         for j in range(1, b):
-            P[j] = Phi @ P[j - 1]
-        Pb = Phi @ P[b - 1]
+            top = top @ F
+            if flush:
+                _flush(top)
+            PT[:, j] = top.T
+        Fb = np.linalg.matrix_power(F, b)
+        if flush:
+            _flush(Fb)
         zk = z
         for i in range(n_blocks):
-            starts[i] = zk
-            zk = Pb @ zk
-        # (b*n, n) @ (n, blocks*batch) -> (b, n, blocks, batch) -> (blocks, b, n, batch)
-        allv = (P.reshape(b * n, n) @ starts.transpose(1, 0, 2).reshape(n, -1))
-        allv = allv.reshape(b, n, n_blocks, batch).transpose(2, 0, 1, 3)
-        out[start:stop] = allv.reshape(n_blocks * b, n, batch)[:count]
+            starts[i] = zk.T
+            zk = Fb @ zk
+        allv = starts.reshape(n_blocks * batch, size) @ PT.reshape(size, b * n_out)
+        allv = allv.reshape(n_blocks, batch, b, n_out).transpose(1, 0, 2, 3)
+        out[:, start:stop] = allv.reshape(batch, n_blocks * b, n_out)[:, :count]
     if watch.size:
-        bad = _first_bad(out[start:stop, watch, :], threshold)
+        bad = _first_bad(np.moveaxis(out[:, start:stop][:, :, watch], 1, 0), threshold)
         if bad is not None:
             return start + bad
     return None
 
 
-_BLOCK_DELAYED = 128
 # Above this many states (loop plus rings) the delayed loop is stepped, not powered.
 _MAX_AUGMENTED = 400
 
@@ -536,10 +564,10 @@ def _exact_delayed(system: HybridSystem, events: tuple[float, ...], z0: Array, t
     aug = _Augmented(system, h)
     batch, n = z0.shape
     N = times.size
-    out = np.empty((N, n, batch))
+    out = np.empty((batch, N, n))
     segs = np.zeros(N, dtype=int)
     zeta = aug.initial(z0)
-    out[0] = zeta[:n]
+    out[:, 0] = zeta[:n].T
     watch = system.watch
     culprit = np.full(batch, -1)
     length = N
@@ -552,7 +580,7 @@ def _exact_delayed(system: HybridSystem, events: tuple[float, ...], z0: Array, t
             j = min(N - 1, int(np.searchsorted(times, next_event, side="left")) - 1)
             if j > i:
                 F = aug.output_step(seg, ratio)
-                stop = _powers_top_into(out, F, zeta, i, j + 1, watch, threshold)
+                stop = _powers(out, F, zeta, i, j + 1, watch, threshold)
                 segs[i:j + 1] = seg
                 if stop is not None:
                     length = stop
@@ -563,48 +591,15 @@ def _exact_delayed(system: HybridSystem, events: tuple[float, ...], z0: Array, t
             for k in range(i * ratio, (i + 1) * ratio):
                 zeta, seg = aug.internal_step(zeta, seg, k, events)
             i += 1
-            out[i], segs[i] = zeta[:n], seg
-            if watch.size and _first_bad(out[i:i + 1, watch, :], threshold) is not None:
+            out[:, i], segs[i] = zeta[:n].T, seg
+            if watch.size and _first_bad(zeta[watch].T[None], threshold) is not None:
                 length = i
                 break
     if length < N:
-        culprit = np.array([_culprit(out[length, watch, b]) for b in range(batch)])
-    zs = np.ascontiguousarray(np.transpose(out[:length], (2, 0, 1)))
-    return Solution(z=zs, segments=segs[:length], modes=None,
+        culprit = np.array([_culprit(out[b, length, watch]) for b in range(batch)])
+    return Solution(z=out[:, :length], segments=segs[:length], modes=None,
                     length=np.full(batch, length), path="exact", step=float(h),
                     culprit=culprit)
-
-
-def _powers_top_into(out: Array, F: Array, z: Array, start: int, stop: int, watch: Array,
-                     threshold: float) -> int | None:
-    """``out[start:stop] = (F^(k-start) z)[:n]`` for an augmented map ``F`` whose
-    leading ``n = out.shape[1]`` states are recorded: only those rows of the powers are
-    formed (``P_j[:n] = P_(j-1)[:n] F``), the block starts use ``F^b`` by squaring."""
-    n_out = out.shape[1]
-    size = F.shape[0]
-    batch = z.shape[1]
-    count = stop - start
-    b = min(_BLOCK_DELAYED, count)
-    n_blocks = -(-count // b)
-    P = np.empty((b, n_out, size))
-    P[0] = np.eye(n_out, size)
-    starts = np.empty((n_blocks, size, batch))
-    with np.errstate(over="ignore", invalid="ignore"):
-        for j in range(1, b):
-            P[j] = P[j - 1] @ F
-        Pb = np.linalg.matrix_power(F, b)
-        zk = z
-        for i in range(n_blocks):
-            starts[i] = zk
-            zk = Pb @ zk
-        allv = (P.reshape(b * n_out, size) @ starts.transpose(1, 0, 2).reshape(size, -1))
-        allv = allv.reshape(b, n_out, n_blocks, batch).transpose(2, 0, 1, 3)
-        out[start:stop] = allv.reshape(n_blocks * b, n_out, batch)[:count]
-    if watch.size:
-        bad = _first_bad(out[start:stop, watch, :], threshold)
-        if bad is not None:
-            return start + bad
-    return None
 
 
 def _foh_inputs(system: HybridSystem, exogenous: Array, h: float) -> Array:

@@ -105,32 +105,59 @@ def steady_rms(t: Array, s: Array, steady_from: float) -> Array:
     return rms(t[keep], s[keep])
 
 
+def _mean_square(t: Array, y: Array) -> Array:
+    """``(1/T) int y^2 dt`` per column without forming ``y^2`` (one pass)."""
+    T = horizon(t)
+    if t.size < 2 or T <= 0:
+        return np.asarray(y[0] * y[0], dtype=float)
+    dt = (t[-1] - t[0]) / (t.size - 1)
+    if abs(t[1] - t[0] - dt) <= 1e-9 * dt and abs(t[-1] - t[-2] - dt) <= 1e-9 * dt:
+        total = np.einsum("ij,ij->j", y, y) - 0.5 * (y[0] * y[0] + y[-1] * y[-1])
+        return dt * total / T
+    return time_mean(t, y * y)
+
+
+def _tracking_accuracy(abs_e: Array, x_ref: Array, guard: float) -> Array:
+    """:func:`tracking_accuracy` from ``|x_d - x|`` already formed."""
+    mag = np.abs(x_ref)
+    peak = mag.max(axis=0)
+    keep = (mag >= guard * peak) & (peak > 0)
+    ratio = np.zeros_like(abs_e)
+    np.divide(abs_e, mag, out=ratio, where=keep)
+    count = keep.sum(axis=0)
+    return np.where(peak > 0, ratio.sum(axis=0) / np.maximum(count, 1), math.nan)
+
+
 def controller_rows(t: Array, y: Array, x_ref: Array, u_cmd: Array, u_applied: Array,
                     s: Array | None, state_names: tuple[str, ...],
                     input_names: tuple[str, ...], settings: MetricSettings, diverged: bool,
-                    divergence_time: float | None) -> list[Row]:
-    """All metric rows of one controller's run, ``(variable, metric, value)``."""
+                    divergence_time: float | None, error: Array | None = None) -> list[Row]:
+    """All metric rows of one controller's run, ``(variable, metric, value)``.
+
+    ``error`` is ``y - x_ref`` when the caller has it already."""
     rows: list[Row] = []
-    e = y - x_ref
-    per_state = {
-        "rms_error": rms(t, e),
-        "iae": integral(t, np.abs(e)),
-        "max_abs_error": np.max(np.abs(e), axis=0),
-    }
-    ref_rms = rms(t, x_ref)
+    e = y - x_ref if error is None else error
+    abs_e = np.abs(e)
+    rms_e = np.sqrt(_mean_square(t, e))
+    per_state = {"rms_error": rms_e, "iae": integral(t, abs_e),
+                 "max_abs_error": abs_e.max(axis=0)}
+    ref_rms = np.sqrt(_mean_square(t, x_ref))
     with np.errstate(divide="ignore", invalid="ignore"):
-        per_state["nrms_error"] = np.where(ref_rms > 0, per_state["rms_error"] / ref_rms,
-                                           math.nan)
-    per_state["tracking_accuracy"] = tracking_accuracy(x_ref, y, settings.tracking_guard)
+        per_state["nrms_error"] = np.where(ref_rms > 0, rms_e / ref_rms, math.nan)
+    per_state["tracking_accuracy"] = _tracking_accuracy(abs_e, x_ref, settings.tracking_guard)
     for k, name in enumerate(state_names):
         for metric, values in per_state.items():
             if math.isfinite(values[k]):
                 rows.append((name, metric, float(values[k])))
+    abs_cmd = np.abs(u_cmd)
+    effort = time_mean(t, abs_cmd)
     per_input = {
-        "control_effort": control_effort(t, u_cmd),
-        "applied_control_effort": control_effort(t, u_applied),
+        "control_effort": effort,
+        # The same signal when no actuator element acts (the read-out shares the array).
+        "applied_control_effort": effort if u_applied is u_cmd else control_effort(t,
+                                                                                   u_applied),
         "chattering": chattering(t, u_cmd),
-        "peak_input": np.max(np.abs(u_cmd), axis=0),
+        "peak_input": abs_cmd.max(axis=0),
     }
     for j, name in enumerate(input_names):
         for metric, values in per_input.items():
@@ -142,17 +169,24 @@ def controller_rows(t: Array, y: Array, x_ref: Array, u_cmd: Array, u_applied: A
     if np.any(np.isfinite(acc)):
         rows.append(("total", "tracking_accuracy", float(np.nansum(acc))))
     if s is not None:
-        reach = reaching_time(t, s, settings.sliding_band)
-        steady = steady_rms(t, s, settings.steady_from)
-        for i in range(s.shape[1]):
-            rows.append((f"s{i + 1}", "reaching_time", float(reach[i])))
-            rows.append((f"s{i + 1}", "steady_rms_s", float(steady[i])))
-            rows.append((f"s{i + 1}", "rms_s", float(rms(t, s[:, i:i + 1])[0])))
-        rows.append(("total", "steady_rms_s", float(np.sqrt(np.sum(steady ** 2)))))
+        rows += _sliding_rows(t, s, settings)
     rows.append(("total", "diverged", 1.0 if diverged else 0.0))
     rows.append(("total", "simulated_time", horizon(t)))
     if diverged and divergence_time is not None:
         rows.append(("total", "divergence_time", float(divergence_time)))
+    return rows
+
+
+def _sliding_rows(t: Array, s: Array, settings: MetricSettings) -> list[Row]:
+    reach = reaching_time(t, s, settings.sliding_band)
+    steady = steady_rms(t, s, settings.steady_from)
+    whole = np.sqrt(_mean_square(t, s))
+    rows: list[Row] = []
+    for i in range(s.shape[1]):
+        rows.append((f"s{i + 1}", "reaching_time", float(reach[i])))
+        rows.append((f"s{i + 1}", "steady_rms_s", float(steady[i])))
+        rows.append((f"s{i + 1}", "rms_s", float(whole[i])))
+    rows.append(("total", "steady_rms_s", float(np.sqrt(np.sum(steady ** 2)))))
     return rows
 
 
@@ -165,8 +199,8 @@ def _in_window(t: Array, window: tuple[float, float]) -> Array:
 
 def run_rows(t: Array, y: Array, x_ref: Array, u_cmd: Array, u_applied: Array,
              s: Array | None, state_names: tuple[str, ...], input_names: tuple[str, ...],
-             settings: MetricSettings, diverged: bool, divergence_time: float | None
-             ) -> list[Row]:
+             settings: MetricSettings, diverged: bool, divergence_time: float | None,
+             error: Array | None = None) -> list[Row]:
     """:func:`controller_rows` over the windows of ``settings``.
 
     Every metric covers ``settings.window`` (default the run), a metric listed in
@@ -178,13 +212,17 @@ def run_rows(t: Array, y: Array, x_ref: Array, u_cmd: Array, u_applied: Array,
     def over(window: tuple[float, float] | None) -> list[Row]:
         if window is None:
             return controller_rows(t, y, x_ref, u_cmd, u_applied, s, state_names,
-                                   input_names, settings, diverged, divergence_time)
+                                   input_names, settings, diverged, divergence_time, error)
         k = _in_window(t, window)
         if k.size < 2:
             return []
-        return [r for r in controller_rows(t[k], y[k], x_ref[k], u_cmd[k], u_applied[k],
-                                           None if s is None else s[k], state_names,
-                                           input_names, settings, diverged, divergence_time)
+        u_app = u_applied[k] if u_applied is not u_cmd else None
+        u = u_cmd[k]
+        return [r for r in controller_rows(t[k], y[k], x_ref[k], u, u if u_app is None
+                                           else u_app, None if s is None else s[k],
+                                           state_names, input_names, settings, diverged,
+                                           divergence_time,
+                                           None if error is None else error[k])
                 if r[1] not in RUN_METRICS]
 
     if settings.window is None and not settings.metric_windows and not settings.windows:

@@ -55,7 +55,8 @@ def scenario_metrics(spec: ScenarioSpec, trajectories: dict[str, Trajectory]
     for name, tr in trajectories.items():
         for variable, metric, value in run_rows(
                 tr.t, tr.y, tr.x_ref, tr.u_cmd, tr.u_applied, tr.s, plant.state_names,
-                plant.input_names, spec.metrics, tr.diverged, tr.divergence_time):
+                plant.input_names, spec.metrics, tr.diverged, tr.divergence_time,
+                tr.error):
             out.append((spec.name, name, variable, metric, value))
     return out
 

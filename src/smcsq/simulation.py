@@ -20,41 +20,7 @@ from .engine import Solution, simulate
 from .errors import InputError
 from .reconfigure import believed_effectiveness, failure_onset, redesign
 from .spec import Array, ControllerSpec, Design, Plant, ScenarioSpec, Sinusoid, WhiteNoise
-
-
-@dataclass
-class Trajectory:
-    """Sampled signals of one controller's run (rows are the output grid).
-
-    ``y`` is the plant output that is tracked (``x`` plus output disturbances),
-    ``u_law`` the law's output, ``u_cmd`` the controller command (after the optional
-    low-pass filter), ``u_applied`` what reaches the plant. A diverged run stops at
-    ``divergence_time``: its arrays end at the last finite sample before it.
-    """
-
-    controller: str
-    t: Array
-    x: Array
-    y: Array
-    x_ref: Array
-    xdot_ref: Array
-    u_law: Array
-    u_cmd: Array
-    u_applied: Array
-    s: Array | None
-    channels: dict[str, Array]
-    diverged: bool
-    divergence_time: float | None
-    path: str
-    step: float
-    switches: int = 0
-    divergence_state: str | None = None
-    # Instants worth marking in figures: (time [s], label), e.g. an actuator failure.
-    events: tuple[tuple[float, str], ...] = ()
-
-    @property
-    def error(self) -> Array:
-        return self.y - self.x_ref
+from .trajectory import Readout, Trajectory
 
 
 @dataclass
@@ -270,10 +236,6 @@ def exogenous_inputs(prepared: Prepared, seeds: Sequence[int]) -> Array | None:
     return out
 
 
-_RECORDED = frozenset({"x", "y", "x_ref", "xdot_ref", "u_law", "u_cmd", "u_applied", "s",
-                       "channels"})
-
-
 def _trajectory(loop: ClosedLoop, name: str, sol: Solution, b: int, times: Array,
                 spec: ScenarioSpec, events: tuple[tuple[float, str], ...] = ()
                 ) -> Trajectory:
@@ -289,39 +251,18 @@ def _trajectory(loop: ClosedLoop, name: str, sol: Solution, b: int, times: Array
                              zip(seg, sol.modes[:length], strict=True)), dtype=int,
                             count=length)
         keys = {c: key for key, c in index.items()}
-    out: dict[str, Array] = {}
-    for code, key in keys.items():
-        rows = {k: v for k, v in loop.rows(*key).items() if k in _RECORDED}
-        labels = list(rows)
-        stacked = np.vstack([rows[k] for k in labels])  # one product for every signal
-        idx = None if len(keys) == 1 else np.flatnonzero(codes == code)
-        vals = (z if idx is None else z[idx]) @ stacked.T
-        start = 0
-        for label in labels:
-            width = rows[label].shape[0]
-            part = vals[:, start:start + width]
-            start += width
-            if idx is None:
-                out[label] = np.ascontiguousarray(part)
-                continue
-            arr = out.get(label)
-            if arr is None:
-                arr = out[label] = np.empty((length, width))
-            arr[idx] = part
-    n_time = times.size
-    diverged = length < n_time
-    channels = {c.name: out["channels"][:, i] for i, c in enumerate(loop.channels)}
-    if spec.gust is not None and "w_g" in channels:
-        channels["alpha_g"] = channels["w_g"] / spec.gust.parameters.airspeed
+    groups = [(key, None if len(keys) == 1 else np.flatnonzero(codes == code))
+              for code, key in keys.items()]
+    diverged = length < times.size
     return Trajectory(
-        controller=name, t=times[:length], x=out["x"], y=out["y"], x_ref=out["x_ref"],
-        xdot_ref=out["xdot_ref"], u_law=out["u_law"], u_cmd=out["u_cmd"],
-        u_applied=out["u_applied"], s=out.get("s"), channels=channels, diverged=diverged,
+        name, times[:length], Readout(z, groups, loop.rows), diverged=diverged,
         divergence_time=float(times[length]) if diverged else None, path=sol.path,
         step=sol.step, switches=sol.switches, events=events,
         divergence_state=(spec.plant.state_names[int(sol.culprit[b])]
                           if diverged and sol.culprit is not None and sol.culprit[b] >= 0
-                          else None))
+                          else None),
+        channel_names=tuple(c.name for c in loop.channels),
+        alpha_airspeed=None if spec.gust is None else spec.gust.parameters.airspeed)
 
 
 def run_controller(prepared: Prepared, name: str, seeds: Sequence[int] | None = None,

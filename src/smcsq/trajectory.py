@@ -1,0 +1,171 @@
+"""One controller's run: the loop state at the output grid, and the signals read off it.
+
+Every recorded signal is a linear map of the loop state once the segment and mode are
+fixed (:mod:`smcsq.blocks`), so a run keeps only the state samples ``z`` and computes a
+signal the first time it is asked for: one matrix product per distinct (segment, mode)
+group, a column gather where the signal is a plain selection of states, and no work at
+all where two signals are the same map (``y`` is ``x`` without output disturbances,
+``u_law``, ``u_cmd`` and ``u_applied`` coincide without a filter or actuators). A
+metrics-only run (a sweep point, a Monte Carlo realisation) therefore never forms the
+signals it does not need.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Hashable
+
+import numpy as np
+
+from .spec import Array
+
+Rows = Callable[[int, Hashable], dict[str, Array]]
+
+
+class Readout:
+    """Signals of ``z`` (N, Z) whose samples fall into (segment, mode) groups."""
+
+    def __init__(self, z: Array, groups: list[tuple[tuple[int, Hashable], Array | None]],
+                 rows: Rows):
+        self.z = z
+        self.groups = groups  # ((segment, mode), sample indices or None for all)
+        self.rows = rows
+        self._done: list[tuple[list[Array], Array]] = []  # rows per group -> values
+
+    def _rows_of(self, name: str) -> list[Array] | None:
+        out = []
+        for key, _ in self.groups:
+            rows = self.rows(*key).get(name)
+            if rows is None:
+                return None
+            out.append(rows)
+        return out
+
+    def signal(self, name: str, minus: str | None = None) -> Array | None:
+        """``name`` (minus ``minus``) at every sample, (N, k); None if absent."""
+        rows = self._rows_of(name)
+        if rows is None:
+            return None
+        if minus is not None:
+            other = self._rows_of(minus)
+            assert other is not None
+            rows = [a - b for a, b in zip(rows, other, strict=True)]
+        return self.evaluate(rows)
+
+    def evaluate(self, rows: list[Array]) -> Array:
+        for known, values in self._done:
+            if len(known) == len(rows) and all(
+                    a.shape == b.shape and np.array_equal(a, b)
+                    for a, b in zip(known, rows, strict=True)):
+                return values
+        values = self._compute(rows)
+        self._done.append((rows, values))
+        return values
+
+    def _compute(self, rows: list[Array]) -> Array:
+        z = self.z
+        k = rows[0].shape[0]
+        if len(rows) == 1:
+            return _apply(rows[0], z)
+        out = np.empty((z.shape[0], k))
+        for (_, idx), r in zip(self.groups, rows, strict=True):
+            out[idx] = _apply(r, z[idx])
+        return out
+
+
+def _apply(rows: Array, z: Array) -> Array:
+    """``z @ rows.T``: a column gather when every row picks one state with weight 1,
+    else one product laid out time-major per signal row (reductions over time then run
+    along contiguous memory)."""
+    nonzero = rows != 0
+    if rows.shape[0] and np.all(nonzero.sum(axis=1) == 1) and np.all(rows[nonzero] == 1.0):
+        return z[:, np.argmax(nonzero, axis=1)]
+    return (rows @ z.T).T
+
+
+class Trajectory:
+    """Sampled signals of one controller's run (rows are the output grid).
+
+    ``y`` is the plant output that is tracked (``x`` plus output disturbances),
+    ``u_law`` the law's output, ``u_cmd`` the controller command (after the optional
+    low-pass filter), ``u_applied`` what reaches the plant, ``s`` the sliding variable
+    (None for a law without one), ``channels`` the disturbance signals by name. A
+    diverged run stops at ``divergence_time``: its arrays end at the last finite sample
+    before it. Signals are computed from the state samples on first use (module
+    docstring).
+    """
+
+    _SIGNALS = ("x", "y", "x_ref", "xdot_ref", "u_law", "u_cmd", "u_applied", "s")
+
+    def __init__(self, controller: str, t: Array, readout: Readout, *, diverged: bool,
+                 divergence_time: float | None, path: str, step: float, switches: int = 0,
+                 divergence_state: str | None = None,
+                 events: tuple[tuple[float, str], ...] = (),
+                 channel_names: tuple[str, ...] = (), alpha_airspeed: float | None = None):
+        self.controller = controller
+        self.t = t
+        self.readout = readout
+        self.diverged = diverged
+        self.divergence_time = divergence_time
+        self.path = path
+        self.step = step
+        self.switches = switches
+        self.divergence_state = divergence_state
+        # Instants worth marking in figures: (time [s], label), e.g. an actuator failure.
+        self.events = events
+        self.channel_names = channel_names
+        self.alpha_airspeed = alpha_airspeed
+        self._cache: dict[str, object] = {}
+
+    def _get(self, name: str, minus: str | None = None) -> Array | None:
+        key = name if minus is None else f"{name}-{minus}"
+        if key not in self._cache:
+            self._cache[key] = self.readout.signal(name, minus)
+        return self._cache[key]  # type: ignore[return-value]
+
+    @property
+    def x(self) -> Array:
+        return self._get("x")  # type: ignore[return-value]
+
+    @property
+    def y(self) -> Array:
+        return self._get("y")  # type: ignore[return-value]
+
+    @property
+    def x_ref(self) -> Array:
+        return self._get("x_ref")  # type: ignore[return-value]
+
+    @property
+    def xdot_ref(self) -> Array:
+        return self._get("xdot_ref")  # type: ignore[return-value]
+
+    @property
+    def u_law(self) -> Array:
+        return self._get("u_law")  # type: ignore[return-value]
+
+    @property
+    def u_cmd(self) -> Array:
+        return self._get("u_cmd")  # type: ignore[return-value]
+
+    @property
+    def u_applied(self) -> Array:
+        return self._get("u_applied")  # type: ignore[return-value]
+
+    @property
+    def s(self) -> Array | None:
+        return self._get("s")
+
+    @property
+    def error(self) -> Array:
+        """``y - x_ref`` (one product, not two)."""
+        return self._get("y", "x_ref")  # type: ignore[return-value]
+
+    @property
+    def channels(self) -> dict[str, Array]:
+        if "channels" not in self._cache:
+            values = self.readout.signal("channels")
+            out = {name: values[:, i] for i, name in enumerate(self.channel_names)} if (
+                values is not None) else {}
+            if self.alpha_airspeed is not None and "w_g" in out:
+                out["alpha_g"] = out["w_g"] / self.alpha_airspeed
+            self._cache["channels"] = out
+        return self._cache["channels"]  # type: ignore[return-value]
