@@ -564,3 +564,15 @@ def test_gust_series_rejects_bad_arguments(kwargs: dict[str, object],
 def test_gust_series_requires_a_generator() -> None:
     with pytest.raises(TypeError):
         gust_series(moderate(), 10, 0.01, 42)  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("a", [0.9995, 0.5, -0.3, 0.0])
+def test_first_order_recursion_equals_lfilter(a):
+    from scipy.signal import lfilter
+
+    from smcsq.dryden import first_order_recursion
+
+    d = np.random.default_rng(3).standard_normal((2, 5, 3001))
+    expected = lfilter([1.0], [1.0, -a], d, axis=-1)
+    got = first_order_recursion(a, d)
+    assert np.abs(got - expected).max() <= 1e-12 * max(1.0, np.abs(expected).max())

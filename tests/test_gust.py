@@ -184,3 +184,44 @@ def test_gust_needs_an_aircraft(tmp_path):
     source = (CONFIGS / "msd_track_cart3.yaml").read_text()
     assert_rejected(tmp_path, source + "gust: {altitude: 500, intensity: moderate}\n", "gust",
                     "gusts need an aircraft plant", command="validate")
+
+
+def test_batched_monte_carlo_scoring_equals_scoring_each_run():
+    # The Monte Carlo path scores full-length realisations together; a diverging one
+    # (a tiny divergence threshold) is scored alone. Both must equal the one-run path.
+    import dataclasses
+
+    from smcsq.metrics import run_rows
+
+    spec = scenario("aircraft_gust")
+    sim = dataclasses.replace(spec.simulation, t_final=2.0)
+    spec = dataclasses.replace(spec, simulation=sim)
+    prepared = simulation.prepare(spec)
+    seeds = simulation.realisation_seeds(3, 4)
+    exo = simulation.exogenous_inputs(prepared, seeds)
+    for c in spec.controllers:
+        scored = simulation.score_controller(prepared, c.name, seeds, exo)
+        for b, tr in enumerate(simulation.run_controller(prepared, c.name, seeds, exo)):
+            one = run_rows(tr.t, tr.y, tr.x_ref, tr.u_cmd, tr.u_applied, tr.s,
+                           spec.plant.state_names, spec.plant.input_names, spec.metrics,
+                           tr.diverged, tr.divergence_time)
+            assert [r[:2] for r in scored[b]] == [r[:2] for r in one]
+            np.testing.assert_allclose([r[2] for r in scored[b]], [r[2] for r in one],
+                                       rtol=1e-10, atol=1e-13)
+    # A divergence threshold between the realisations' peaks makes some of them stop
+    # early: those are scored one by one, the rest together.
+    peaks = sorted(np.abs(tr.x).max() for tr in simulation.run_controller(
+        prepared, "pseudo_inverse", seeds, exo))
+    low = dataclasses.replace(spec, simulation=dataclasses.replace(
+        sim, divergence_threshold=0.5 * (peaks[1] + peaks[2])))
+    prepared = simulation.prepare(low)
+    scored = simulation.score_controller(prepared, "pseudo_inverse", seeds, exo)
+    trs = simulation.run_controller(prepared, "pseudo_inverse", seeds, exo)
+    assert sum(tr.diverged for tr in trs) == 2
+    for b, tr in enumerate(trs):
+        one = run_rows(tr.t, tr.y, tr.x_ref, tr.u_cmd, tr.u_applied, tr.s,
+                       spec.plant.state_names, spec.plant.input_names, low.metrics,
+                       tr.diverged, tr.divergence_time)
+        assert [r[:2] for r in scored[b]] == [r[:2] for r in one]
+        np.testing.assert_allclose([r[2] for r in scored[b]], [r[2] for r in one],
+                                   rtol=1e-10, atol=1e-13)

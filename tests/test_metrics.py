@@ -81,3 +81,23 @@ def test_controller_rows_layout():
     assert table[("u", "applied_control_effort")] == 0.5
     assert table[("total", "diverged")] == 0.0
     assert ("total", "divergence_time") not in table
+
+
+def test_batch_rows_equal_each_runs_own_rows():
+    rng = np.random.default_rng(5)
+    t = np.linspace(0.0, 3.0, 301)
+    x_ref = np.column_stack([np.sin(t), np.cos(t), np.zeros_like(t)])
+    e = rng.standard_normal((4, t.size, 3)) * 0.1
+    u = rng.standard_normal((4, t.size, 2))
+    ua = 0.5 * u
+    s = rng.standard_normal((4, t.size, 2)) * 0.02
+    settings = MetricSettings(windows=(("late", (1.0, 3.0)),),
+                              metric_windows=(("chattering", (0.5, 2.0)),))
+    names, inputs = ("a", "b", "c"), ("u1", "u2")
+    batched = metrics.batch_rows(t, e, x_ref, u, ua, s, names, inputs, settings)
+    for b in range(4):
+        one = metrics.run_rows(t, x_ref + e[b], x_ref, u[b], ua[b], s[b], names, inputs,
+                               settings, False, None)
+        assert [r[:2] for r in batched[b]] == [r[:2] for r in one]
+        np.testing.assert_allclose([r[2] for r in batched[b]], [r[2] for r in one],
+                                   rtol=1e-12, atol=1e-15)

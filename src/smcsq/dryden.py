@@ -527,12 +527,10 @@ def _simulate(A: FloatArray, B: FloatArray, C: FloatArray, step: float,
     noise ``e_k = G z_k``. ``Phi`` and ``G`` are lower triangular, so state ``i`` obeys the
     scalar recursion ``x_i[k+1] = Phi_ii x_i[k] + d_i[k]`` with
     ``d_i[k] = sum_{j<=i} G_ij z_j[k] + sum_{j<i} Phi_ij x_j[k]``, which
-    :func:`scipy.signal.lfilter` runs exactly (the same recursion, compiled) along time for
+    :func:`first_order_recursion` runs exactly (in blocks, no Python loop over steps) for
     the whole batch at once; feeding it ``[x_i[0], d_i[0], d_i[1], ...]`` from rest returns
     ``x_i[0..N]``.
     """
-    from scipy.signal import lfilter  # lazy: scipy.signal costs ~0.5 s to import
-
     n = A.shape[0]
     Phi, Qd = _discretise(A, B, step)
     Phi = _lower_triangular(Phi)
@@ -553,7 +551,7 @@ def _simulate(A: FloatArray, B: FloatArray, C: FloatArray, step: float,
         for j in range(i):
             np.multiply(states[j][:, :-1], Phi[i, j], out=tmp[:, 1:])
             Z[i, :, 1:] += tmp[:, 1:]
-        states.append(lfilter([1.0], [1.0, -Phi[i, i]], Z[i], axis=-1))
+        states.append(first_order_recursion(Phi[i, i], Z[i]))
     # All recursions have run, so the states can be scaled and summed in place.
     y = states[0]
     y *= C[0, 0]
@@ -561,6 +559,39 @@ def _simulate(A: FloatArray, B: FloatArray, C: FloatArray, step: float,
         states[i] *= C[0, i]
         y += states[i]
     return y
+
+
+_RECURSION_BLOCK = 64
+
+
+def first_order_recursion(a: float, d: FloatArray) -> FloatArray:
+    """``y[k] = a y[k-1] + d[k]`` along the last axis from rest (``y[0] = d[0]``): what
+    ``scipy.signal.lfilter([1], [1, -a], d)`` computes, without importing
+    ``scipy.signal`` (a second of start-up).
+
+    In blocks of ``b`` samples, ``y[k0+j] = a^(j+1) y[k0-1] + sum_(l<=j) a^(j-l) d[k0+l]``:
+    one product with the ``b x b`` Toeplitz matrix of powers of ``a`` for every block,
+    then the carries block by block. ``|a| < 1`` (a stable filter) keeps every power
+    bounded.
+    """
+    d = np.asarray(d, dtype=float)
+    n = d.shape[-1]
+    b = min(_RECURSION_BLOCK, n)
+    nb = -(-n // b)
+    lead = d.shape[:-1]
+    D = np.zeros((*lead, nb * b))
+    D[..., :n] = d
+    D = D.reshape(*lead, nb, b)
+    j = np.arange(b)
+    lag = j[:, None] - j[None, :]
+    T = np.where(lag >= 0, a ** np.maximum(lag, 0), 0.0)  # T[j, l] = a^(j-l), l <= j
+    Y = D @ T.T  # every block from rest
+    growth = a ** (j + 1)
+    carry = np.zeros(lead)
+    for i in range(nb):
+        Y[..., i, :] += carry[..., None] * growth
+        carry = Y[..., i, -1]
+    return Y.reshape(*lead, nb * b)[..., :n]
 
 
 def gust_series(p: DrydenParameters, n_steps: int, step: float, rng: np.random.Generator,
@@ -616,12 +647,21 @@ def gust_series(p: DrydenParameters, n_steps: int, step: float, rng: np.random.G
     h = _real("step", step, unit="s", minimum=0.0, strict=True)
     n_batch = 1 if batch is None else _count("batch", batch)
 
-    (A_u, B_u, C_u), (A_w, B_w, C_w) = forming_filters(p)
-    Z = rng.standard_normal((3, n_batch, n_steps + 1))
-    u = _simulate(A_u, B_u, C_u, h, Z[0:1], stationary)
-    w = _simulate(A_w, B_w, C_w, h, Z[1:3], stationary)
+    u, w = gust_from_normals(p, h, rng.standard_normal((3, n_batch, n_steps + 1)),
+                             stationary)
     if batch is None:
         return u[0], w[0]
+    return u, w
+
+
+def gust_from_normals(p: DrydenParameters, step: float, Z: FloatArray,
+                      stationary: bool = True) -> tuple[FloatArray, FloatArray]:
+    """The samples of :func:`gust_series` from its standard normals ``Z`` (3, batch,
+    N + 1) (used as workspace): realisations drawn from their own generators can be
+    filtered together."""
+    (A_u, B_u, C_u), (A_w, B_w, C_w) = forming_filters(p)
+    u = _simulate(A_u, B_u, C_u, step, Z[0:1], stationary)
+    w = _simulate(A_w, B_w, C_w, step, Z[1:3], stationary)
     return u, w
 
 

@@ -628,13 +628,80 @@ def _advance(cache: _Expm, system: HybridSystem, events: tuple[float, ...], z: A
     return z, seg
 
 
+_FORCED_BLOCK = 8
+_LINEAR_CHUNK = 8192
+
+
+def _runs(index: Array) -> list[tuple[int, int, int]]:
+    """Contiguous runs of an increasing index array: (first, last + 1, position)."""
+    out, pos = [], 0
+    breaks = np.flatnonzero(np.diff(index) != 1) + 1
+    for part in np.split(index, breaks):
+        if part.size:
+            out.append((int(part[0]), int(part[-1]) + 1, pos))
+            pos += part.size
+    return out
+
+
+def _forced_steps(Phi: Array, keep: Array, held: Array, z: Array, inputs: Array,
+                  out: Array | None = None) -> Array:
+    """States after each of ``L`` steps of ``x <- A x + G w_k`` (``x = z[keep]``,
+    ``A = Phi[keep, keep]``, ``G = Phi[keep, held]``), the held states set to the
+    inputs: (batch, L, n) for ``z`` (n, batch) and ``inputs`` (batch, L + 1, p).
+
+    In blocks of ``b`` steps: ``x_(k0+j) = A^j x_(k0) + sum_(l<j) A^(j-1-l) G w_(k0+l)``.
+    The block starts run sequentially (one small product per block); every sample of
+    every block then comes from two products, with the stacked powers and with the
+    block-Toeplitz matrix of ``A^i G`` -- no Python loop over steps. Runs lead every
+    array, so the products come out in the (run, time, state) layout of the result.
+    """
+    batch = z.shape[1]
+    L = inputs.shape[1] - 1
+    A, G = Phi[np.ix_(keep, keep)], Phi[np.ix_(keep, held)]
+    nk, p = G.shape
+    b = min(_FORCED_BLOCK, L)
+    nb = -(-L // b)
+    powers = [np.eye(nk)]
+    for _ in range(b):
+        powers.append(A @ powers[-1])
+    TT = np.zeros((b * p, b * nk))  # transposed block Toeplitz: inputs l -> samples j > l
+    for j in range(b):
+        for lag in range(j + 1):
+            TT[(j - lag) * p:(j - lag + 1) * p, j * nk:(j + 1) * nk] = (powers[lag] @ G).T
+    PT = np.concatenate(powers[1:], axis=0).T  # (nk, b nk): A^1 .. A^b, transposed
+    if nb * b == L:
+        W = inputs[:, :L].reshape(batch, nb, b * p)
+    else:
+        W = np.zeros((batch, nb * b, p))
+        W[:, :L] = inputs[:, :L]
+        W = W.reshape(batch, nb, b * p)
+    W = W.reshape(batch * nb, b * p)  # 2-D operands: numpy hands them to BLAS whole
+    Fend = (W @ TT[:, (b - 1) * nk:]).reshape(batch, nb, nk)  # forced part at block ends
+    starts = np.empty((batch, nb, nk))
+    x = z[keep].T
+    AbT = powers[b].T
+    with np.errstate(over="ignore", invalid="ignore"):
+        for i in range(nb):
+            starts[:, i] = x
+            x = x @ AbT + Fend[:, i]
+        X = (starts.reshape(batch * nb, nk) @ PT + W @ TT).reshape(batch, nb * b, nk)
+    if out is None:
+        out = np.empty((batch, L, z.shape[0]))
+    for lo, hi, pos in _runs(keep):
+        out[:, :, lo:hi] = X[:, :L, pos:pos + hi - lo]
+    for lo, hi, pos in _runs(held):
+        out[:, :, lo:hi] = inputs[:, 1:, pos:pos + hi - lo]
+    return out
+
+
 def _linear(system: HybridSystem, events: tuple[float, ...], z0: Array, times: Array,
             h: float, ratio: int, exogenous: Array | None, threshold: float) -> Solution:
-    """Loop over internal steps with precomputed held inputs, batched over realisations.
+    """Internal steps with precomputed held inputs, batched over realisations.
 
-    Steps free of events run as ``z <- Phi_kept z + Phi_held v_k``; a step containing
-    an event is split exactly at it. Each realisation diverges on its own: its length is
-    recorded and the others run on (columns of the batch do not mix).
+    Steps free of events run as ``z <- Phi_kept z + Phi_held v_k``, in blocks
+    (:func:`_forced_steps`) or, with delay lines, one step at a time; a step containing
+    an event is split exactly at it. Each realisation diverges on its own: its length
+    is recorded and the others run on (columns of the batch do not mix).
     """
     if exogenous is None:
         raise ValueError("exogenous inputs are required for this system")
@@ -647,7 +714,7 @@ def _linear(system: HybridSystem, events: tuple[float, ...], z0: Array, times: A
     keep = np.setdiff1d(np.arange(n), held)
     inputs = _foh_inputs(system, exogenous, h)  # (batch, K+1, 2c)
     cache = _Expm(system)
-    out = np.empty((N, n, batch))
+    out = np.empty((batch, N, n))
     segs = np.zeros(N, dtype=int)
     special = sorted({_step_of(te, h) for te in events if te <= K * h})
     seg = 0
@@ -656,19 +723,32 @@ def _linear(system: HybridSystem, events: tuple[float, ...], z0: Array, times: A
     rings = [_Ring(line, h) for line in system.delay_lines]
     for ring in rings:
         ring.fill(z, ring.line.rows(0, None) @ z)
-    out[0] = z
+    out[:, 0] = z.T
     lengths = np.full(batch, N)
     culprit = np.full(batch, -1)
     alive = np.ones(batch, dtype=bool)
     watch = system.watch
-    chunk = 1024
     k = 0
     checked = 0
     with np.errstate(over="ignore", invalid="ignore"):
         while k < K:
             nxt = next((s for s in special if s >= k), K)
-            k_stop = min(nxt, k + chunk, K)
-            if k_stop > k:
+            k_stop = min(nxt, k + _LINEAR_CHUNK, K)
+            if k_stop > k and not rings:
+                Phi = cache.step(seg, None, h)
+                if ratio == 1:  # every step is an output sample: fill them in place
+                    states = _forced_steps(Phi, keep, held, z, inputs[:, k:k_stop + 1],
+                                           out[:, k + 1:k_stop + 1])
+                    segs[k + 1:k_stop + 1] = seg
+                else:
+                    states = _forced_steps(Phi, keep, held, z, inputs[:, k:k_stop + 1])
+                    first = -(-(k + 1) // ratio)  # output samples in (k, k_stop]
+                    grid = np.arange(first, k_stop // ratio + 1)
+                    out[:, grid] = states[:, grid * ratio - k - 1]
+                    segs[grid] = seg
+                z = states[:, -1].T.copy()
+                k = k_stop
+            elif k_stop > k:
                 Phi = cache.step(seg, None, h)
                 Pk, Ph = Phi[:, keep], Phi[:, held]
                 forced = np.einsum("ij,bkj->kib", Ph, inputs[:, k:k_stop])
@@ -679,7 +759,7 @@ def _linear(system: HybridSystem, events: tuple[float, ...], z0: Array, times: A
                     for ring in rings:
                         ring.push(z, ring.line.rows(seg, None) @ z)
                     if kk % ratio == 0:
-                        out[kk // ratio] = z
+                        out[:, kk // ratio] = z.T
                         segs[kk // ratio] = seg
                 k = k_stop
             else:
@@ -689,23 +769,38 @@ def _linear(system: HybridSystem, events: tuple[float, ...], z0: Array, times: A
                 for ring in rings:
                     ring.push(z, ring.line.rows(seg, None) @ z)
                 if k % ratio == 0:
-                    out[k // ratio] = z
+                    out[:, k // ratio] = z.T
                     segs[k // ratio] = seg
             if watch.size:
                 upto = k // ratio + 1
-                for b in np.flatnonzero(alive):
-                    bad = _first_bad(out[checked:upto, watch, b], threshold)
-                    if bad is not None:
-                        lengths[b] = checked + bad
-                        culprit[b] = _culprit(out[checked + bad, watch, b])
-                        alive[b] = False
+                _mark_diverged(out, checked, upto, watch, threshold, alive, lengths, culprit)
                 checked = upto
                 if not alive.any():
                     break
     length = int(lengths.max())
-    zs = np.ascontiguousarray(np.transpose(out[:length], (2, 0, 1)))
-    return Solution(z=zs, segments=segs[:length], modes=None, length=lengths, path="linear",
-                    step=h, culprit=culprit)
+    return Solution(z=out[:, :length], segments=segs[:length], modes=None, length=lengths,
+                    path="linear", step=h, culprit=culprit)
+
+
+def _mark_diverged(out: Array, start: int, stop: int, watch: Array, threshold: float,
+                   alive: Array, lengths: Array, culprit: Array) -> None:
+    """Record, for each realisation still alive, the first sample in ``[start, stop)``
+    whose watched states exceed ``threshold`` or are not finite."""
+    idx = np.flatnonzero(alive)
+    if not idx.size or stop <= start:
+        return
+    contiguous = watch.size and np.array_equal(watch, np.arange(watch[0], watch[-1] + 1))
+    vals = (out[:, start:stop, watch[0]:watch[-1] + 1] if contiguous
+            else out[:, start:stop][:, :, watch])
+    with np.errstate(invalid="ignore"):
+        # NaN compares False; two reductions instead of forming |vals|.
+        bad = ~((vals.max(axis=2) <= threshold) & (vals.min(axis=2) >= -threshold))
+    for b in idx:
+        hits = np.flatnonzero(bad[b])
+        if hits.size:
+            lengths[b] = start + hits[0]
+            culprit[b] = _culprit(out[b, start + hits[0], watch])
+            alive[b] = False
 
 
 def _illinois(g: Callable[[float], float], lo: float, hi: float, g_lo: float, g_hi: float,

@@ -3,6 +3,10 @@
 Time integrals use the trapezoidal rule *with* the time vector (the thesis's
 ``trapz(y)`` without it assumed unit spacing). ``T`` is the simulated horizon
 ``t[-1] - t[0]``; for a diverged run that is the time until divergence.
+
+Signals are arrays ``(..., N, k)``: time on the second-last axis, one column per state,
+input or sliding component, and any leading axes a batch of runs of equal length (the
+realisations of a Monte Carlo set are scored together, :func:`batch_rows`).
 """
 
 from __future__ import annotations
@@ -30,25 +34,57 @@ def horizon(t: Array) -> float:
     return float(t[-1] - t[0]) if t.size > 1 else 0.0
 
 
-def integral(t: Array, y: Array) -> Array:
-    """Trapezoidal ``int y dt`` along axis 0 (a sum on the uniform output grid)."""
-    if t.size < 2:
-        return np.zeros(y.shape[1:])
+def _uniform(t: Array) -> float | None:
+    """The step of a uniform grid (None otherwise)."""
     dt = (t[-1] - t[0]) / (t.size - 1)
     if abs(t[1] - t[0] - dt) <= 1e-9 * dt and abs(t[-1] - t[-2] - dt) <= 1e-9 * dt:
-        return dt * (y.sum(axis=0) - 0.5 * (y[0] + y[-1]))
-    return np.trapezoid(y, t, axis=0)
+        return float(dt)
+    return None
+
+
+def integral(t: Array, y: Array) -> Array:
+    """Trapezoidal ``int y dt`` along the time axis (a sum on the uniform output grid)."""
+    if t.size < 2:
+        return np.zeros(y.shape[:-2] + y.shape[-1:])
+    dt = _uniform(t)
+    if dt is not None:
+        return dt * (y.sum(axis=-2) - 0.5 * (y[..., 0, :] + y[..., -1, :]))
+    return np.trapezoid(y, t, axis=-2)
 
 
 def time_mean(t: Array, y: Array) -> Array:
     """``(1/T) int y dt``; the sample value when ``T = 0``."""
     T = horizon(t)
-    return integral(t, y) / T if T > 0 else np.asarray(y[0], dtype=float)
+    return integral(t, y) / T if T > 0 else np.asarray(y[..., 0, :], dtype=float)
+
+
+def _mean_square(t: Array, y: Array) -> Array:
+    """``(1/T) int y^2 dt`` per column without forming ``y^2`` (one pass)."""
+    T = horizon(t)
+    if t.size < 2 or T <= 0:
+        return np.asarray(y[..., 0, :] ** 2, dtype=float)
+    dt = _uniform(t)
+    if dt is None:
+        return time_mean(t, y * y)
+    first, last = y[..., 0, :], y[..., -1, :]
+    total = np.einsum("...ij,...ij->...j", y, y) - 0.5 * (first * first + last * last)
+    return dt * total / T
 
 
 def rms(t: Array, y: Array) -> Array:
     """Root mean square over time, ``sqrt((1/T) int y^2 dt)``."""
-    return np.sqrt(time_mean(t, y * y))
+    return np.sqrt(_mean_square(t, y))
+
+
+def _tracking_accuracy(abs_e: Array, x_ref: Array, guard: float) -> Array:
+    """:func:`tracking_accuracy` from ``|x_d - x|`` already formed."""
+    mag = np.abs(x_ref)
+    peak = mag.max(axis=-2)
+    keep = (mag >= guard * peak[..., None, :]) & (peak > 0)[..., None, :]
+    ratio = np.zeros(np.broadcast_shapes(abs_e.shape, mag.shape))
+    np.divide(abs_e, mag, out=ratio, where=keep)
+    count = keep.sum(axis=-2)
+    return np.where(peak > 0, ratio.sum(axis=-2) / np.maximum(count, 1), math.nan)
 
 
 def tracking_accuracy(x_ref: Array, x: Array, guard: float) -> Array:
@@ -59,13 +95,7 @@ def tracking_accuracy(x_ref: Array, x: Array, guard: float) -> Array:
     ``|x_d| < guard * max|x_d|`` are left out; the mean (not the sum of eq. 125) makes
     the number independent of the sample step. NaN where ``x_d`` is identically zero.
     """
-    mag = np.abs(x_ref)
-    peak = mag.max(axis=0)
-    keep = (mag >= guard * peak) & (peak > 0)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        ratio = np.where(keep, np.abs(x_ref - x) / mag, 0.0)
-    count = keep.sum(axis=0)
-    return np.where(peak > 0, ratio.sum(axis=0) / np.maximum(count, 1), math.nan)
+    return _tracking_accuracy(np.abs(x_ref - x), x_ref, guard)
 
 
 def control_effort(t: Array, u: Array) -> Array:
@@ -79,53 +109,92 @@ def chattering(t: Array, u: Array) -> Array:
     amplitude A and frequency f (it jumps by 2A, 2f times a second)."""
     T = horizon(t)
     if T == 0:
-        return np.zeros(u.shape[1])
-    return np.sum(np.abs(np.diff(u, axis=0)), axis=0) / T
+        return np.zeros(u.shape[:-2] + u.shape[-1:])
+    return np.sum(np.abs(np.diff(u, axis=-2)), axis=-2) / T
 
 
 def reaching_time(t: Array, s: Array, band: float) -> Array:
     """First time after which ``|s_i|`` stays within ``band`` until the end; ``inf`` if
     it is outside the band at the last sample."""
-    out = np.empty(s.shape[1])
-    for i in range(s.shape[1]):
-        outside = np.flatnonzero(~(np.abs(s[:, i]) <= band))
-        if outside.size == 0:
-            out[i] = t[0]
-        elif outside[-1] == t.size - 1:
-            out[i] = math.inf
-        else:
-            out[i] = t[outside[-1] + 1]
-    return out
+    outside = ~(np.abs(s) <= band)
+    n = t.size
+    last = n - 1 - np.argmax(outside[..., ::-1, :], axis=-2)  # last sample outside
+    never_outside = ~outside.any(axis=-2)
+    after = t[np.minimum(last + 1, n - 1)]
+    return np.where(never_outside, t[0], np.where(last == n - 1, math.inf, after))
 
 
 def steady_rms(t: Array, s: Array, steady_from: float) -> Array:
     """RMS of each column over the last part of the run, ``t >= t0 + steady_from * T``."""
     start = t[0] + steady_from * horizon(t)
     keep = t >= start - 1e-12
-    return rms(t[keep], s[keep])
+    return rms(t[keep], s[..., keep, :])
 
 
-def _mean_square(t: Array, y: Array) -> Array:
-    """``(1/T) int y^2 dt`` per column without forming ``y^2`` (one pass)."""
-    T = horizon(t)
-    if t.size < 2 or T <= 0:
-        return np.asarray(y[0] * y[0], dtype=float)
-    dt = (t[-1] - t[0]) / (t.size - 1)
-    if abs(t[1] - t[0] - dt) <= 1e-9 * dt and abs(t[-1] - t[-2] - dt) <= 1e-9 * dt:
-        total = np.einsum("ij,ij->j", y, y) - 0.5 * (y[0] * y[0] + y[-1] * y[-1])
-        return dt * total / T
-    return time_mean(t, y * y)
+def _values(t: Array, e: Array, x_ref: Array, u_cmd: Array, u_applied: Array,
+            s: Array | None, settings: MetricSettings) -> dict[str, Array]:
+    """Every metric's values (leading batch axes kept), keyed by metric name."""
+    abs_e = np.abs(e)
+    rms_e = np.sqrt(_mean_square(t, e))
+    ref_rms = np.sqrt(_mean_square(t, x_ref))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        nrms = np.where(ref_rms > 0, rms_e / ref_rms, math.nan)
+    abs_cmd = np.abs(u_cmd)
+    effort = time_mean(t, abs_cmd)
+    out = {"rms_error": rms_e, "iae": integral(t, abs_e), "max_abs_error": abs_e.max(axis=-2),
+           "nrms_error": nrms * np.ones_like(rms_e),
+           "tracking_accuracy": _tracking_accuracy(abs_e, x_ref, settings.tracking_guard)
+           * np.ones_like(rms_e),
+           "control_effort": effort,
+           # The same signal when no actuator element acts (the read-out shares it).
+           "applied_control_effort": effort if u_applied is u_cmd
+           else control_effort(t, u_applied),
+           "chattering": chattering(t, u_cmd), "peak_input": abs_cmd.max(axis=-2)}
+    if s is not None:
+        out["reaching_time"] = reaching_time(t, s, settings.sliding_band)
+        out["steady_rms_s"] = steady_rms(t, s, settings.steady_from)
+        out["rms_s"] = np.sqrt(_mean_square(t, s))
+    return out
 
 
-def _tracking_accuracy(abs_e: Array, x_ref: Array, guard: float) -> Array:
-    """:func:`tracking_accuracy` from ``|x_d - x|`` already formed."""
-    mag = np.abs(x_ref)
-    peak = mag.max(axis=0)
-    keep = (mag >= guard * peak) & (peak > 0)
-    ratio = np.zeros_like(abs_e)
-    np.divide(abs_e, mag, out=ratio, where=keep)
-    count = keep.sum(axis=0)
-    return np.where(peak > 0, ratio.sum(axis=0) / np.maximum(count, 1), math.nan)
+_PER_STATE = ("rms_error", "iae", "max_abs_error", "nrms_error", "tracking_accuracy")
+_PER_INPUT = ("control_effort", "applied_control_effort", "chattering", "peak_input")
+_PER_S = ("reaching_time", "steady_rms_s", "rms_s")
+
+
+def _emit(v: dict[str, Array], b: tuple[int, ...], state_names: tuple[str, ...],
+          input_names: tuple[str, ...], horizon_s: float, diverged: bool,
+          divergence_time: float | None) -> list[Row]:
+    """The rows of one run (index ``b`` into the batch axes of ``v``)."""
+    rows: list[Row] = []
+    state = {m: v[m][b] for m in _PER_STATE}
+    for k, name in enumerate(state_names):
+        for metric in _PER_STATE:
+            value = state[metric][k]
+            if math.isfinite(value):
+                rows.append((name, metric, float(value)))
+    inputs = {m: v[m][b] for m in _PER_INPUT}
+    for j, name in enumerate(input_names):
+        for metric in _PER_INPUT:
+            rows.append((name, metric, float(inputs[metric][j])))
+    for metric in ("control_effort", "applied_control_effort", "chattering"):
+        rows.append(("total", metric, float(np.sum(inputs[metric]))))
+    rows.append(("total", "iae", float(np.sum(state["iae"]))))
+    acc = state["tracking_accuracy"]
+    if np.any(np.isfinite(acc)):
+        rows.append(("total", "tracking_accuracy", float(np.nansum(acc))))
+    if "rms_s" in v:
+        s_vals = {m: v[m][b] for m in _PER_S}
+        for i in range(s_vals["rms_s"].shape[-1]):
+            for metric in _PER_S:
+                rows.append((f"s{i + 1}", metric, float(s_vals[metric][i])))
+        rows.append(("total", "steady_rms_s",
+                     float(np.sqrt(np.sum(s_vals["steady_rms_s"] ** 2)))))
+    rows.append(("total", "diverged", 1.0 if diverged else 0.0))
+    rows.append(("total", "simulated_time", horizon_s))
+    if diverged and divergence_time is not None:
+        rows.append(("total", "divergence_time", float(divergence_time)))
+    return rows
 
 
 def controller_rows(t: Array, y: Array, x_ref: Array, u_cmd: Array, u_applied: Array,
@@ -135,59 +204,9 @@ def controller_rows(t: Array, y: Array, x_ref: Array, u_cmd: Array, u_applied: A
     """All metric rows of one controller's run, ``(variable, metric, value)``.
 
     ``error`` is ``y - x_ref`` when the caller has it already."""
-    rows: list[Row] = []
     e = y - x_ref if error is None else error
-    abs_e = np.abs(e)
-    rms_e = np.sqrt(_mean_square(t, e))
-    per_state = {"rms_error": rms_e, "iae": integral(t, abs_e),
-                 "max_abs_error": abs_e.max(axis=0)}
-    ref_rms = np.sqrt(_mean_square(t, x_ref))
-    with np.errstate(divide="ignore", invalid="ignore"):
-        per_state["nrms_error"] = np.where(ref_rms > 0, rms_e / ref_rms, math.nan)
-    per_state["tracking_accuracy"] = _tracking_accuracy(abs_e, x_ref, settings.tracking_guard)
-    for k, name in enumerate(state_names):
-        for metric, values in per_state.items():
-            if math.isfinite(values[k]):
-                rows.append((name, metric, float(values[k])))
-    abs_cmd = np.abs(u_cmd)
-    effort = time_mean(t, abs_cmd)
-    per_input = {
-        "control_effort": effort,
-        # The same signal when no actuator element acts (the read-out shares the array).
-        "applied_control_effort": effort if u_applied is u_cmd else control_effort(t,
-                                                                                   u_applied),
-        "chattering": chattering(t, u_cmd),
-        "peak_input": abs_cmd.max(axis=0),
-    }
-    for j, name in enumerate(input_names):
-        for metric, values in per_input.items():
-            rows.append((name, metric, float(values[j])))
-    for metric in ("control_effort", "applied_control_effort", "chattering"):
-        rows.append(("total", metric, float(np.sum(per_input[metric]))))
-    rows.append(("total", "iae", float(np.sum(per_state["iae"]))))
-    acc = per_state["tracking_accuracy"]
-    if np.any(np.isfinite(acc)):
-        rows.append(("total", "tracking_accuracy", float(np.nansum(acc))))
-    if s is not None:
-        rows += _sliding_rows(t, s, settings)
-    rows.append(("total", "diverged", 1.0 if diverged else 0.0))
-    rows.append(("total", "simulated_time", horizon(t)))
-    if diverged and divergence_time is not None:
-        rows.append(("total", "divergence_time", float(divergence_time)))
-    return rows
-
-
-def _sliding_rows(t: Array, s: Array, settings: MetricSettings) -> list[Row]:
-    reach = reaching_time(t, s, settings.sliding_band)
-    steady = steady_rms(t, s, settings.steady_from)
-    whole = np.sqrt(_mean_square(t, s))
-    rows: list[Row] = []
-    for i in range(s.shape[1]):
-        rows.append((f"s{i + 1}", "reaching_time", float(reach[i])))
-        rows.append((f"s{i + 1}", "steady_rms_s", float(steady[i])))
-        rows.append((f"s{i + 1}", "rms_s", float(whole[i])))
-    rows.append(("total", "steady_rms_s", float(np.sqrt(np.sum(steady ** 2)))))
-    return rows
+    v = _values(t, e, x_ref, u_cmd, u_applied, s, settings)
+    return _emit(v, (), state_names, input_names, horizon(t), diverged, divergence_time)
 
 
 def _in_window(t: Array, window: tuple[float, float]) -> Array:
@@ -195,6 +214,52 @@ def _in_window(t: Array, window: tuple[float, float]) -> Array:
     t0, t1 = window
     tol = 1e-9 * max(1.0, abs(t1))
     return np.flatnonzero((t >= t0 - tol) & (t <= t1 + tol))
+
+
+def batch_rows(t: Array, error: Array, x_ref: Array, u_cmd: Array, u_applied: Array,
+               s: Array | None, state_names: tuple[str, ...], input_names: tuple[str, ...],
+               settings: MetricSettings) -> list[list[Row]]:
+    """:func:`run_rows` for a batch of runs of equal length that did not diverge:
+    ``error``, ``u_cmd``, ``u_applied`` and ``s`` are (B, N, k); ``x_ref`` is shared
+    (N, n) or per run. One list of rows per run, as :func:`run_rows` gives each."""
+    batch = error.shape[0]
+
+    def over(window: tuple[float, float] | None, drop_run: bool) -> list[list[Row]]:
+        k = slice(None) if window is None else _in_window(t, window)
+        tk = t[k]
+        if tk.size < 2:
+            return [[] for _ in range(batch)]
+        uc = u_cmd[:, k]
+        ua = uc if u_applied is u_cmd else u_applied[:, k]
+        v = _values(tk, error[:, k], x_ref[..., k, :], uc, ua, None if s is None else s[:, k],
+                    settings)
+        out = [_emit(v, (b,), state_names, input_names, horizon(tk), False, None)
+               for b in range(batch)]
+        return [[r for r in rows if r[1] not in RUN_METRICS] for rows in out] if (
+            drop_run) else out
+
+    return _windowed(over, settings, batch)
+
+
+def _windowed(over, settings: MetricSettings, batch: int) -> list[list[Row]]:
+    """Rows over ``settings``' windows (see :func:`run_rows`), for every run of a batch:
+    ``over(window, drop_run)`` gives each run's rows over a window."""
+    whole = over(None, False)
+    if settings.window is None and not settings.metric_windows and not settings.windows:
+        return whole
+    base = over(settings.window, True) if settings.window is not None else [
+        [r for r in rows if r[1] not in RUN_METRICS] for rows in whole]
+    out = [list(rows) for rows in base]
+    for metric, window in settings.metric_windows:
+        extra = over(window, True)
+        out = [[r for r in rows if r[1] != metric] + [r for r in ex if r[1] == metric]
+               for rows, ex in zip(out, extra, strict=True)]
+    for name, window in settings.windows:
+        extra = over(window, True)
+        out = [rows + [(v, f"{m}@{name}", val) for v, m, val in ex]
+               for rows, ex in zip(out, extra, strict=True)]
+    return [rows + [r for r in full if r[1] in RUN_METRICS]
+            for rows, full in zip(out, whole, strict=True)]
 
 
 def run_rows(t: Array, y: Array, x_ref: Array, u_cmd: Array, u_applied: Array,
@@ -209,29 +274,20 @@ def run_rows(t: Array, y: Array, x_ref: Array, u_cmd: Array, u_applied: Array,
     (``diverged``, ``simulated_time``, ``divergence_time``) always cover the run. A
     window that a diverged run does not reach gives no rows.
     """
-    def over(window: tuple[float, float] | None) -> list[Row]:
+    e = y - x_ref if error is None else error
+
+    def over(window: tuple[float, float] | None, drop_run: bool) -> list[list[Row]]:
         if window is None:
-            return controller_rows(t, y, x_ref, u_cmd, u_applied, s, state_names,
-                                   input_names, settings, diverged, divergence_time, error)
+            rows = controller_rows(t, y, x_ref, u_cmd, u_applied, s, state_names,
+                                   input_names, settings, diverged, divergence_time, e)
+            return [[r for r in rows if r[1] not in RUN_METRICS] if drop_run else rows]
         k = _in_window(t, window)
         if k.size < 2:
-            return []
-        u_app = u_applied[k] if u_applied is not u_cmd else None
+            return [[]]
         u = u_cmd[k]
-        return [r for r in controller_rows(t[k], y[k], x_ref[k], u, u if u_app is None
-                                           else u_app, None if s is None else s[k],
-                                           state_names, input_names, settings, diverged,
-                                           divergence_time,
-                                           None if error is None else error[k])
-                if r[1] not in RUN_METRICS]
+        rows = controller_rows(t[k], y[k], x_ref[k], u, u if u_applied is u_cmd
+                               else u_applied[k], None if s is None else s[k], state_names,
+                               input_names, settings, diverged, divergence_time, e[k])
+        return [[r for r in rows if r[1] not in RUN_METRICS]]
 
-    if settings.window is None and not settings.metric_windows and not settings.windows:
-        return over(None)
-    whole = over(None)
-    rows = [r for r in over(settings.window) if r[1] not in RUN_METRICS] if (
-        settings.window is not None) else [r for r in whole if r[1] not in RUN_METRICS]
-    for metric, window in settings.metric_windows:
-        rows = [r for r in rows if r[1] != metric] + [r for r in over(window) if r[1] == metric]
-    for name, window in settings.windows:
-        rows += [(v, f"{m}@{name}", val) for v, m, val in over(window)]
-    return rows + [r for r in whole if r[1] in RUN_METRICS]
+    return _windowed(over, settings, 1)[0]

@@ -14,8 +14,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .results import scenario_metrics
-from .simulation import Prepared, exogenous_inputs, prepare, realisation_seeds, run_controller
+from .simulation import Prepared, exogenous_inputs, prepare, realisation_seeds, score_controller
 from .spec import ScenarioSpec
 
 if TYPE_CHECKING:
@@ -73,12 +72,12 @@ def run_monte_carlo(spec: ScenarioSpec, count: int, *, batch: int = BATCH) -> Mo
     rows: list[tuple] = []
     for start, chunk in _batches(seeds, batch):
         exo = exogenous_inputs(prepared, chunk)
-        per_controller = {c.name: run_controller(prepared, c.name, chunk, exo)
+        per_controller = {c.name: score_controller(prepared, c.name, chunk, exo)
                           for c in spec.controllers}
         for b, seed in enumerate(chunk):
-            trajectories = {name: trs[b] for name, trs in per_controller.items()}
-            for row in scenario_metrics(spec, trajectories):
-                rows.append((start + b, seed, *row))
+            for name, scored in per_controller.items():
+                for row in scored[b]:
+                    rows.append((start + b, seed, spec.name, name, *row))
     return MonteCarlo(spec=spec, prepared=prepared, seeds=seeds, rows=rows)
 
 

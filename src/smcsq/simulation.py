@@ -218,13 +218,13 @@ def exogenous_inputs(prepared: Prepared, seeds: Sequence[int]) -> Array | None:
     K = round(spec.simulation.t_final / h)
     out = np.zeros((len(seeds), K + 1, len(random_channels)))
     noise = [d for d in spec.disturbances if isinstance(d.source, WhiteNoise)]
-    for b, seed in enumerate(seeds):
-        rng = np.random.Generator(np.random.PCG64(seed))
-        col = 0
-        if spec.gust is not None:
-            u_g, w_g = dryden.gust_series(spec.gust.parameters, K, h, rng)
-            out[b, :, 0], out[b, :, 1] = u_g, w_g
-            col = 2
+    rngs = [np.random.Generator(np.random.PCG64(seed)) for seed in seeds]
+    if spec.gust is not None:
+        # Each realisation's normals from its own generator; filtered together.
+        Z = np.concatenate([rng.standard_normal((3, 1, K + 1)) for rng in rngs], axis=1)
+        out[:, :, 0], out[:, :, 1] = dryden.gust_from_normals(spec.gust.parameters, h, Z)
+    for b, rng in enumerate(rngs):
+        col = 2 if spec.gust is not None else 0
         for d in noise:
             src = d.source
             assert isinstance(src, WhiteNoise)
@@ -294,6 +294,72 @@ def run_controller(prepared: Prepared, name: str, seeds: Sequence[int] | None = 
         results = [_trajectory(loop, name, sol, b, times, spec, events)
                    for b in range(batch)]
     return results
+
+
+def score_controller(prepared: Prepared, name: str, seeds: Sequence[int],
+                     exogenous: Array | None = None) -> list[list[tuple[str, str, float]]]:
+    """Metric rows ``(variable, metric, value)`` of one controller for each seed.
+
+    Realisations that run to the end on the batched linear path are scored together
+    (:func:`smcsq.metrics.batch_rows`: their signals are read off the batch of state
+    samples at once); a diverged realisation, or a hybrid loop, one by one."""
+    from .metrics import batch_rows, run_rows
+
+    spec = prepared.spec
+    plant = spec.plant
+    loop = prepared.loops[name]
+    sim = spec.simulation
+    seeds = list(seeds)
+    if exogenous is None:
+        exogenous = exogenous_inputs(prepared, seeds)
+
+    def one(tr: Trajectory) -> list[tuple[str, str, float]]:
+        return run_rows(tr.t, tr.y, tr.x_ref, tr.u_cmd, tr.u_applied, tr.s,
+                        plant.state_names, plant.input_names, spec.metrics, tr.diverged,
+                        tr.divergence_time, tr.error)
+
+    if loop.system.hybrid or exogenous is None:
+        return [one(tr) for tr in run_controller(prepared, name, seeds, exogenous)]
+    z0 = np.repeat(loop.z0[None], len(seeds), axis=0)
+    sol = simulate(loop.system, z0, sim.t_final, sim.dt, step=prepared.step,
+                   exogenous=exogenous, threshold=sim.divergence_threshold)
+    times = np.arange(sim.n_steps + 1) * sim.dt
+    full = np.flatnonzero(sol.length == times.size)
+    out: list[list[tuple[str, str, float]]] = [[] for _ in seeds]
+    if full.size:
+        z = sol.z[full]
+        segments = np.asarray(sol.segments)
+
+        # Segments follow one another in time: each is a slice of the samples.
+        bounds = np.flatnonzero(np.diff(segments)) + 1
+        spans = list(zip([0, *bounds], [*bounds, segments.size], strict=True))
+
+        def signal(rows_of: str, minus: str | None = None) -> Array:
+            width = loop.rows(0, None)[rows_of].shape[0]
+            values = np.empty((z.shape[0], z.shape[1], width))
+            for lo, hi in spans:
+                r = loop.rows(int(segments[lo]), None)
+                rows = r[rows_of] - r[minus] if minus else r[rows_of]
+                part = z[:, lo:hi]
+                values[:, lo:hi] = (part.reshape(-1, part.shape[2]) @ rows.T).reshape(
+                    part.shape[0], hi - lo, width)
+            return values
+
+        first = loop.rows(0, None)
+        same_u = all(np.array_equal(loop.rows(int(g), None)["u_cmd"],
+                                    loop.rows(int(g), None)["u_applied"])
+                     for g in np.unique(segments))
+        u_cmd = signal("u_cmd")
+        scored = batch_rows(times, signal("y", "x_ref"), signal("x_ref")[0], u_cmd,
+                            u_cmd if same_u else signal("u_applied"),
+                            signal("s") if "s" in first else None, plant.state_names,
+                            plant.input_names, spec.metrics)
+        for b, rows in zip(full, scored, strict=True):
+            out[b] = rows
+    events = prepared.events.get(name, ())
+    for b in np.flatnonzero(sol.length < times.size):
+        out[b] = one(_trajectory(loop, name, sol, int(b), times, spec, events))
+    return out
 
 
 def run(spec: ScenarioSpec, prepared: Prepared | None = None
