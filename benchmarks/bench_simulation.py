@@ -1,10 +1,13 @@
-"""Simulation speed and accuracy (issue: the core).
+"""Simulation speed and accuracy (issue 11): start-up, one controller against
+python-control, and large plants. Prints each figure beside its target; asserts nothing.
 
-On the cart-3 scenario (30 s, output every 1 ms, squaring law) times smcsq's
-simulation against python-control's ``forced_response`` and ``input_output_response``
-on the same closed loop, checks each against a tight Radau solution, and prints the
-ratios; then the wall time of ``smcsq run`` with plots, and how the simulation time
-grows with the number of carts. Prints figures; asserts nothing.
+* ``smcsq run configs/msd_track_cart3.yaml --no-plots``, whole process, against
+  ``python -c "import numpy, scipy.linalg, yaml, pydantic, typer"``;
+* one controller's simulation + signals + metrics on the cart-3 scenario (30 s at 1 ms)
+  against ``control.forced_response`` and ``control.input_output_response`` on the same
+  closed loop, each checked against a tight Radau solution;
+* N carts up to 200 (400 states): smcsq's simulation against ``forced_response``, and
+  the growth exponent of smcsq's time from 32 to 400 states.
 
 Run: ``make bench`` or ``.venv/bin/python benchmarks/bench_simulation.py``.
 """
@@ -12,38 +15,27 @@ Run: ``make bench`` or ``.venv/bin/python benchmarks/bench_simulation.py``.
 from __future__ import annotations
 
 import dataclasses
-import subprocess
+import math
 import sys
-import time
-from pathlib import Path
 
-import control
-import numpy as np
-from scipy.integrate import solve_ivp
+from common import BASELINE_IMPORT, ROOT, command, paired, report
 
-from smcsq import plants, simulation
-from smcsq.config import load_scenario
-from smcsq.spec import Actuator, Design, Signal
+import numpy as np  # noqa: E402
+from scipy.integrate import solve_ivp  # noqa: E402
 
-ROOT = Path(__file__).resolve().parents[1]
-
-
-def best(fn, repeat=5):
-    times = []
-    out = None
-    for _ in range(repeat):
-        start = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - start)
-    return min(times), out
+from smcsq import plants, simulation  # noqa: E402
+from smcsq.config import load_scenario  # noqa: E402
+from smcsq.results import scenario_metrics  # noqa: E402
+from smcsq.spec import Actuator, Design, Signal  # noqa: E402
 
 
 def closed_loop(spec, law):
     """The LTI closed loop with the references as 2n inputs [x_d; xdot_d]."""
+    import control
+
     A, B = spec.plant.A, spec.plant.B
-    sys_cl = control.ss(A - B @ law.Kx, B @ np.hstack([law.Fd, law.Fdd]), np.eye(A.shape[0]),
-                        0.0)
-    return sys_cl
+    return control.ss(A - B @ law.Kx, B @ np.hstack([law.Fd, law.Fdd]), np.eye(A.shape[0]),
+                      0.0)
 
 
 def references(spec, t):
@@ -60,11 +52,24 @@ def radau(spec, law, t_eval):
         return Acl @ x + F @ references(spec, np.array([t]))[:, 0]
 
     sol = solve_ivp(f, (t_eval[0], t_eval[-1]), spec.x0, method="Radau", t_eval=t_eval,
-                    rtol=1e-11, atol=1e-13)
+                    rtol=1e-12, atol=1e-13, jac=lambda t, x: Acl)
     return sol.y.T
 
 
-def main() -> None:
+def startup() -> None:
+    print("start-up (medians of 5 paired runs)")
+    base, run = paired([command(BASELINE_IMPORT),
+                        command(["-m", "smcsq", "run", "configs/msd_track_cart3.yaml",
+                                 "--no-plots", "--out", "/tmp/smcsq-bench"])])
+    report("python -c 'import numpy, scipy.linalg, yaml, pydantic, typer'",
+           f"{base:.2f} s", "(baseline)")
+    report("smcsq run msd_track_cart3 --no-plots (whole process)",
+           f"{run:.2f} s = {run / base:.2f}x", "<= 2x the baseline", run <= 2 * base)
+
+
+def one_controller() -> None:
+    import control
+
     spec = load_scenario(ROOT / "configs" / "msd_track_cart3.yaml").spec
     spec = dataclasses.replace(spec, controllers=tuple(c for c in spec.controllers
                                                        if c.law == "squaring"))
@@ -72,58 +77,88 @@ def main() -> None:
     law = prepared.designs["squaring"]
     t = np.arange(spec.simulation.n_steps + 1) * spec.simulation.dt
     check = slice(None, None, 100)
-    print("computing the Radau reference (rtol 1e-11) ...", flush=True)
     x_ref = radau(spec, law, t[check])
 
-    t_smcsq, traj = best(lambda: simulation.run_controller(prepared, "squaring")[0])
-    err_smcsq = np.abs(traj.x[check] - x_ref).max()
+    def smcsq_run():
+        tr = simulation.run_controller(prepared, "squaring")[0]
+        scenario_metrics(spec, {"squaring": tr})
+        return tr
 
     sys_cl = closed_loop(spec, law)
     U = references(spec, t)
-    t_fr, fr = best(lambda: control.forced_response(sys_cl, T=t, U=U, X0=spec.x0), repeat=3)
-    err_fr = np.abs(np.asarray(fr.states).T[check] - x_ref).max()
+    tr = smcsq_run()
+    fr = control.forced_response(sys_cl, T=t, U=U, X0=spec.x0)
+    io = control.input_output_response(sys_cl, T=t, U=U, X0=spec.x0)
+    errors = [np.abs(a[check] - x_ref).max() for a in
+              (tr.x, np.asarray(fr.states).T, np.asarray(io.states).T)]
+    t_s, t_fr = paired([smcsq_run, lambda: control.forced_response(sys_cl, T=t, U=U,
+                                                                   X0=spec.x0)], repeat=5)
+    t_s2, t_io = paired([smcsq_run, lambda: control.input_output_response(
+        sys_cl, T=t, U=U, X0=spec.x0)], repeat=3)
+    print("\none controller, cart-3 scenario (squaring law, 30 s at 1 ms, 30001 samples)")
+    report("smcsq: simulation + signals + metrics", f"{1e3 * t_s:.1f} ms", "")
+    report("  error against Radau (rtol 1e-12)", f"{errors[0]:.1e}", "<= 1e-9",
+           errors[0] <= 1e-9)
+    report("  vs control.forced_response", f"{t_fr / t_s:.1f}x faster", ">= 25x",
+           t_fr / t_s >= 25)
+    report(f"    (forced_response {1e3 * t_fr:.0f} ms, error {errors[1]:.1e})", "", "")
+    report("  vs control.input_output_response", f"{t_io / t_s2:.1f}x faster", ">= 100x",
+           t_io / t_s2 >= 100)
+    report(f"    (input_output_response {1e3 * t_io:.0f} ms, error {errors[2]:.1e})", "", "")
 
-    t_io, io = best(lambda: control.input_output_response(sys_cl, T=t, U=U, X0=spec.x0),
-                    repeat=1)
-    err_io = np.abs(np.asarray(io.states).T[check] - x_ref).max()
-    t_io_tight, io_t = best(lambda: control.input_output_response(
-        sys_cl, T=t, U=U, X0=spec.x0, solve_ivp_kwargs={"rtol": 1e-10, "atol": 1e-12}),
-        repeat=1)
-    err_io_t = np.abs(np.asarray(io_t.states).T[check] - x_ref).max()
 
-    print("\ncart-3 scenario, 30 s, output every 1 ms, squaring law (30001 samples)")
-    print(f"  {'method':44s} {'time [ms]':>10s} {'max |x - x_Radau|':>18s} {'smcsq speed-up':>15s}")
-    rows = [("smcsq (exact discretisation, incl. signals)", t_smcsq, err_smcsq),
-            ("control.forced_response", t_fr, err_fr),
-            ("control.input_output_response (default tol)", t_io, err_io),
-            ("control.input_output_response (rtol 1e-10)", t_io_tight, err_io_t)]
-    for name, secs, err in rows:
-        print(f"  {name:44s} {1e3 * secs:10.1f} {err:18.2e} {secs / t_smcsq:15.1f}x")
+def carts_spec(base, N):
+    plant = plants.mass_spring_damper(N, [1, N])
+    Q = np.eye(2 * N)
+    Q[2, 2] = 1e9
+    refs = tuple([Signal("sine", amplitude=1.0, frequency=1.0)] * N
+                 + [Signal("cosine", amplitude=1.0, frequency=1.0)] * N)
+    return dataclasses.replace(base, plant=plant, design=Design(Q, 10 * np.eye(2), 20.0),
+                               references=refs, x0=np.zeros(2 * N),
+                               actuators=(Actuator(), Actuator()), tracked=(2,))
 
-    print("\n`smcsq run configs/msd_track_cart3.yaml` with plots (wall, best of 3):")
-    walls = []
-    for _ in range(3):
-        start = time.perf_counter()
-        subprocess.run([sys.executable, "-m", "smcsq", "run",
-                        str(ROOT / "configs" / "msd_track_cart3.yaml"), "--out",
-                        "/tmp/smcsq-bench"], check=True, capture_output=True)
-        walls.append(time.perf_counter() - start)
-    print(f"  {min(walls):.2f} s (3 controllers, 30001 samples, 6 PNG plots, timeseries)")
 
-    print("\nscaling with the number of carts (squaring law, 30 s at 1 ms):")
-    for N in (4, 16, 64):
-        plant = plants.mass_spring_damper(N, [1, N])
-        Q = np.eye(2 * N)
-        Q[2, 2] = 1e9
-        refs = tuple([Signal("sine", amplitude=1.0, frequency=1.0)] * N
-                     + [Signal("cosine", amplitude=1.0, frequency=1.0)] * N)
-        s = dataclasses.replace(spec, plant=plant, design=Design(Q, 10 * np.eye(2), 20.0),
-                                references=refs, x0=np.zeros(2 * N),
-                                actuators=(Actuator(), Actuator()), tracked=(2,))
-        p = simulation.prepare(s)
-        secs, _ = best(lambda p=p: simulation.run_controller(p, "squaring")[0], repeat=3)
-        print(f"  N = {N:3d} carts ({2 * N:3d} states, {p.loops['squaring'].layout.size:3d} "
-              f"closed-loop states): {1e3 * secs:8.1f} ms")
+def large_plants() -> None:
+    import control
+
+    base = load_scenario(ROOT / "configs" / "msd_track_cart3.yaml").spec
+    base = dataclasses.replace(base, controllers=tuple(c for c in base.controllers
+                                                       if c.law == "squaring"))
+    print("\nN carts, one controller (squaring law, 30 s at 1 ms): simulation only")
+    sizes, times = [], []
+    for N in (16, 32, 64, 128, 200):
+        spec = carts_spec(base, N)
+        prepared = simulation.prepare(spec)
+        run = (lambda p=prepared: simulation.run_controller(p, "squaring")[0].x)
+        if N == 200:
+            law = prepared.designs["squaring"]
+            t = np.arange(spec.simulation.n_steps + 1) * spec.simulation.dt
+            sys_cl, U = closed_loop(spec, law), references(spec, t)
+            secs, fr = paired([run, lambda: control.forced_response(sys_cl, T=t, U=U,
+                                                                    X0=spec.x0)], repeat=3)
+            report(f"N = {N} ({2 * N} states): smcsq", f"{secs:.2f} s", "")
+            report("  vs control.forced_response", f"{fr / secs:.2f}x as fast", ">= 1x",
+                   fr >= secs)
+        else:
+            (secs,) = paired([run], repeat=3)
+            report(f"N = {N} ({2 * N} states): smcsq", f"{1e3 * secs:.0f} ms", "")
+        sizes.append(2 * N)
+        times.append(secs)
+    slope = np.polyfit(np.log(sizes[1:]), np.log(times[1:]), 1)[0]
+    local = math.log(times[-1] / times[-2]) / math.log(sizes[-1] / sizes[-2])
+    report("growth exponent of the time, 32 to 400 states (fit)", f"n^{slope:.2f}",
+           "<= n^2.2", slope <= 2.2)
+    report("  between 256 and 400 states", f"n^{local:.2f}", "")
+
+
+def main() -> None:
+    which = set(sys.argv[1:]) or {"startup", "one", "large"}
+    if "startup" in which:
+        startup()
+    if "one" in which:
+        one_controller()
+    if "large" in which:
+        large_plants()
 
 
 if __name__ == "__main__":

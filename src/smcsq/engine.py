@@ -338,7 +338,7 @@ def _exact(system: HybridSystem, events: tuple[float, ...], z0: Array, times: Ar
     N = times.size
     dt = times[1] - times[0] if N > 1 else 1.0
     cache = _Expm(system)
-    out = np.empty((batch, N, n))
+    out = np.empty((batch, N + 256, n))  # room for the last block of powers
     seg_of = _grid_segments(times, events)
     bounds = (0.0, *events, math.inf)
     z = z0.T.copy()  # (n, batch)
@@ -373,8 +373,10 @@ def _exact(system: HybridSystem, events: tuple[float, ...], z0: Array, times: Ar
 
 # A power's entries below this fraction of its largest carry nothing (the loop's
 # states are summed with weights of order one) but are subnormal numbers in a strongly
-# damped loop's high powers, which make every product through them ten times slower.
+# damped loop's high powers, which make every product through them ten times slower;
+# below _FLUSH_FROM states the products are too small for that to matter.
 _FLUSH = 1e-150
+_FLUSH_FROM = 48
 # The Python overhead of one small matrix product, in floating-point operations.
 _OVERHEAD_FLOPS = 2e4
 
@@ -406,6 +408,7 @@ def _powers(out: Array, F: Array, z: Array, start: int, stop: int, watch: Array,
     """
     batch, _, n_out = out.shape
     size = F.shape[0]
+    flush = flush and size >= _FLUSH_FROM
     count = stop - start
     b = _block_size(size, count)
     n_blocks = -(-count // b)
@@ -427,14 +430,31 @@ def _powers(out: Array, F: Array, z: Array, start: int, stop: int, watch: Array,
         for i in range(n_blocks):
             starts[i] = zk.T
             zk = Fb @ zk
-        allv = starts.reshape(n_blocks * batch, size) @ PT.reshape(size, b * n_out)
-        allv = allv.reshape(n_blocks, batch, b, n_out).transpose(1, 0, 2, 3)
-        out[:, start:stop] = allv.reshape(batch, n_blocks * b, n_out)[:, :count]
+        S2, P2 = starts.reshape(n_blocks * batch, size), PT.reshape(size, b * n_out)
+        if batch == 1 and start + n_blocks * b <= out.shape[1]:
+            # Straight into the (padded) output: its rows are the samples in order.
+            np.matmul(S2, P2, out=out[0, start:start + n_blocks * b].reshape(n_blocks, -1))
+        else:
+            allv = (S2 @ P2).reshape(n_blocks, batch, b, n_out).transpose(1, 0, 2, 3)
+            out[:, start:stop] = allv.reshape(batch, n_blocks * b, n_out)[:, :count]
     if watch.size:
-        bad = _first_bad(np.moveaxis(out[:, start:stop][:, :, watch], 1, 0), threshold)
+        bad = _first_bad_of(out, start, stop, watch, threshold)
         if bad is not None:
             return start + bad
     return None
+
+
+def _first_bad_of(out: Array, start: int, stop: int, watch: Array, threshold: float
+                  ) -> int | None:
+    """First sample in ``out[:, start:stop]`` (batch, N, n) at which a watched state
+    of any realisation is not finite or exceeds ``threshold``."""
+    lo, hi = int(watch[0]), int(watch[-1]) + 1
+    vals = (out[:, start:stop, lo:hi] if hi - lo == watch.size
+            else out[:, start:stop][:, :, watch])
+    with np.errstate(invalid="ignore"):
+        ok = (vals.max(axis=(0, 2)) <= threshold) & (vals.min(axis=(0, 2)) >= -threshold)
+    bad = np.flatnonzero(~ok)  # NaN compares False
+    return int(bad[0]) if bad.size else None
 
 
 # Above this many states (loop plus rings) the delayed loop is stepped, not powered.

@@ -76,17 +76,6 @@ def rms(t: Array, y: Array) -> Array:
     return np.sqrt(_mean_square(t, y))
 
 
-def _tracking_accuracy(abs_e: Array, x_ref: Array, guard: float) -> Array:
-    """:func:`tracking_accuracy` from ``|x_d - x|`` already formed."""
-    mag = np.abs(x_ref)
-    peak = mag.max(axis=-2)
-    keep = (mag >= guard * peak[..., None, :]) & (peak > 0)[..., None, :]
-    ratio = np.zeros(np.broadcast_shapes(abs_e.shape, mag.shape))
-    np.divide(abs_e, mag, out=ratio, where=keep)
-    count = keep.sum(axis=-2)
-    return np.where(peak > 0, ratio.sum(axis=-2) / np.maximum(count, 1), math.nan)
-
-
 def tracking_accuracy(x_ref: Array, x: Array, guard: float) -> Array:
     """Thesis eq. 125, ``|(x_d - x) / x_d|``, averaged over the samples where it is
     defined.
@@ -95,7 +84,8 @@ def tracking_accuracy(x_ref: Array, x: Array, guard: float) -> Array:
     ``|x_d| < guard * max|x_d|`` are left out; the mean (not the sum of eq. 125) makes
     the number independent of the sample step. NaN where ``x_d`` is identically zero.
     """
-    return _tracking_accuracy(np.abs(x_ref - x), x_ref, guard)
+    t = np.arange(x_ref.shape[-2], dtype=float)  # the grid does not enter eq. 125
+    return ReferenceStats(t, x_ref, guard).tracking_accuracy(np.abs(x_ref - x))
 
 
 def control_effort(t: Array, u: Array) -> Array:
@@ -131,20 +121,64 @@ def steady_rms(t: Array, s: Array, steady_from: float) -> Array:
     return rms(t[keep], s[..., keep, :])
 
 
+class ReferenceStats:
+    """What the metrics need of a reference over a time grid -- its RMS, and the weights
+    ``1/|x_d|`` on the samples where eq. 125 is defined (0 elsewhere) -- computed once
+    for every controller of a scenario (they share the reference)."""
+
+    def __init__(self, t: Array, x_ref: Array, guard: float):
+        mag = np.abs(x_ref)
+        peak = mag.max(axis=-2)
+        keep = (mag >= guard * peak[..., None, :]) & (peak > 0)[..., None, :]
+        self.rms = np.sqrt(_mean_square(t, x_ref))
+        self.weights = np.zeros(mag.shape)
+        np.divide(1.0, mag, out=self.weights, where=keep)
+        self.count = keep.sum(axis=-2)
+        self.defined = peak > 0
+
+    def tracking_accuracy(self, abs_e: Array) -> Array:
+        total = np.einsum("...ij,...ij->...j", abs_e, np.broadcast_to(
+            self.weights, abs_e.shape))
+        return np.where(self.defined, total / np.maximum(self.count, 1), math.nan)
+
+
+_REFERENCES: dict[tuple, ReferenceStats] = {}
+
+
+def reference_cache(references: object) -> dict:
+    """A cache of reference statistics for the reference signals ``references`` (any
+    hashable description of them, such as a scenario's tuple of signals): the same for
+    every controller and every run of the same references on the same grid."""
+    return {"key": references}
+
+
+def _reference(t: Array, x_ref: Array, guard: float, cache: dict | None) -> ReferenceStats:
+    """The reference's statistics, from ``cache`` when it holds them for this grid."""
+    if cache is None or x_ref.ndim != 2:
+        return ReferenceStats(t, x_ref, guard)
+    key = (cache["key"], t.size, float(t[0]), float(t[-1]), guard)
+    stats = _REFERENCES.get(key)
+    if stats is None:
+        if len(_REFERENCES) >= 64:
+            _REFERENCES.clear()
+        stats = _REFERENCES[key] = ReferenceStats(t, x_ref, guard)
+    return stats
+
+
 def _values(t: Array, e: Array, x_ref: Array, u_cmd: Array, u_applied: Array,
-            s: Array | None, settings: MetricSettings) -> dict[str, Array]:
+            s: Array | None, settings: MetricSettings, cache: dict | None = None
+            ) -> dict[str, Array]:
     """Every metric's values (leading batch axes kept), keyed by metric name."""
-    abs_e = np.abs(e)
+    ref = _reference(t, x_ref, settings.tracking_guard, cache)
     rms_e = np.sqrt(_mean_square(t, e))
-    ref_rms = np.sqrt(_mean_square(t, x_ref))
+    abs_e = np.abs(e)
     with np.errstate(divide="ignore", invalid="ignore"):
-        nrms = np.where(ref_rms > 0, rms_e / ref_rms, math.nan)
+        nrms = np.where(ref.rms > 0, rms_e / ref.rms, math.nan)
     abs_cmd = np.abs(u_cmd)
     effort = time_mean(t, abs_cmd)
     out = {"rms_error": rms_e, "iae": integral(t, abs_e), "max_abs_error": abs_e.max(axis=-2),
            "nrms_error": nrms * np.ones_like(rms_e),
-           "tracking_accuracy": _tracking_accuracy(abs_e, x_ref, settings.tracking_guard)
-           * np.ones_like(rms_e),
+           "tracking_accuracy": ref.tracking_accuracy(abs_e) * np.ones_like(rms_e),
            "control_effort": effort,
            # The same signal when no actuator element acts (the read-out shares it).
            "applied_control_effort": effort if u_applied is u_cmd
@@ -200,12 +234,14 @@ def _emit(v: dict[str, Array], b: tuple[int, ...], state_names: tuple[str, ...],
 def controller_rows(t: Array, y: Array, x_ref: Array, u_cmd: Array, u_applied: Array,
                     s: Array | None, state_names: tuple[str, ...],
                     input_names: tuple[str, ...], settings: MetricSettings, diverged: bool,
-                    divergence_time: float | None, error: Array | None = None) -> list[Row]:
+                    divergence_time: float | None, error: Array | None = None,
+                    cache: dict | None = None) -> list[Row]:
     """All metric rows of one controller's run, ``(variable, metric, value)``.
 
-    ``error`` is ``y - x_ref`` when the caller has it already."""
+    ``error`` is ``y - x_ref`` when the caller has it already; ``cache`` keeps the
+    reference's statistics for the next controller of the scenario."""
     e = y - x_ref if error is None else error
-    v = _values(t, e, x_ref, u_cmd, u_applied, s, settings)
+    v = _values(t, e, x_ref, u_cmd, u_applied, s, settings, cache)
     return _emit(v, (), state_names, input_names, horizon(t), diverged, divergence_time)
 
 
@@ -265,7 +301,7 @@ def _windowed(over, settings: MetricSettings, batch: int) -> list[list[Row]]:
 def run_rows(t: Array, y: Array, x_ref: Array, u_cmd: Array, u_applied: Array,
              s: Array | None, state_names: tuple[str, ...], input_names: tuple[str, ...],
              settings: MetricSettings, diverged: bool, divergence_time: float | None,
-             error: Array | None = None) -> list[Row]:
+             error: Array | None = None, cache: dict | None = None) -> list[Row]:
     """:func:`controller_rows` over the windows of ``settings``.
 
     Every metric covers ``settings.window`` (default the run), a metric listed in
@@ -279,7 +315,7 @@ def run_rows(t: Array, y: Array, x_ref: Array, u_cmd: Array, u_applied: Array,
     def over(window: tuple[float, float] | None, drop_run: bool) -> list[list[Row]]:
         if window is None:
             rows = controller_rows(t, y, x_ref, u_cmd, u_applied, s, state_names,
-                                   input_names, settings, diverged, divergence_time, e)
+                                   input_names, settings, diverged, divergence_time, e, cache)
             return [[r for r in rows if r[1] not in RUN_METRICS] if drop_run else rows]
         k = _in_window(t, window)
         if k.size < 2:
@@ -287,7 +323,8 @@ def run_rows(t: Array, y: Array, x_ref: Array, u_cmd: Array, u_applied: Array,
         u = u_cmd[k]
         rows = controller_rows(t[k], y[k], x_ref[k], u, u if u_applied is u_cmd
                                else u_applied[k], None if s is None else s[k], state_names,
-                               input_names, settings, diverged, divergence_time, e[k])
+                               input_names, settings, diverged, divergence_time, e[k],
+                               cache)
         return [[r for r in rows if r[1] not in RUN_METRICS]]
 
     return _windowed(over, settings, 1)[0]

@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from . import __version__
-from .metrics import run_rows
+from .metrics import reference_cache, run_rows
 from .simulation import Prepared, Trajectory, controller_facts, faulted_eigenvalues
 from .spec import Plant, ScenarioSpec
 
@@ -52,11 +52,12 @@ def scenario_metrics(spec: ScenarioSpec, trajectories: dict[str, Trajectory]
     """Tidy metric rows of every controller of a scenario."""
     out: list[MetricRow] = []
     plant = spec.plant
+    cache = reference_cache(spec.references)  # its statistics, shared by the controllers
     for name, tr in trajectories.items():
         for variable, metric, value in run_rows(
                 tr.t, tr.y, tr.x_ref, tr.u_cmd, tr.u_applied, tr.s, plant.state_names,
                 plant.input_names, spec.metrics, tr.diverged, tr.divergence_time,
-                tr.error):
+                tr.error, cache):
             out.append((spec.name, name, variable, metric, value))
     return out
 

@@ -244,7 +244,9 @@ def _trajectory(loop: ClosedLoop, name: str, sol: Solution, b: int, times: Array
     seg = np.asarray(sol.segments[:length])
     if sol.modes is None:
         codes = seg
-        keys = {int(k): (int(k), None) for k in np.unique(seg)}
+        # Segments follow one another in time (np.unique would hash every sample).
+        firsts = seg[np.r_[0, np.flatnonzero(np.diff(seg)) + 1]] if seg.size else seg
+        keys = {int(k): (int(k), None) for k in firsts}
     else:
         index: dict[tuple, int] = {}
         codes = np.fromiter((index.setdefault((int(g), md), len(index)) for g, md in

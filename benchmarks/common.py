@@ -1,0 +1,47 @@
+"""Shared helpers of the benchmarks: paired timing, medians, figures beside targets.
+
+The machine is shared and noisy, so every comparison times its candidates alternately
+in one process (paired runs) and reports medians; smcsq is imported before numpy so
+that the one-thread BLAS setting the command line uses is in force here too.
+"""
+
+from __future__ import annotations
+
+import statistics
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "src"))
+
+import smcsq  # noqa: E402, F401  (BLAS threads before numpy loads)
+
+
+def paired(fns: Sequence[Callable[[], object]], repeat: int = 5) -> list[float]:
+    """Median wall time of each function, timed in turn ``repeat`` times."""
+    times: list[list[float]] = [[] for _ in fns]
+    for _ in range(repeat):
+        for i, fn in enumerate(fns):
+            start = time.perf_counter()
+            fn()
+            times[i].append(time.perf_counter() - start)
+    return [statistics.median(t) for t in times]
+
+
+def command(args: Sequence[str]) -> Callable[[], None]:
+    """A function that runs a command (the benchmark's own Python) and checks it."""
+    def run() -> None:
+        subprocess.run([sys.executable, *args], check=True, capture_output=True,
+                       cwd=ROOT)
+    return run
+
+
+BASELINE_IMPORT = ["-c", "import numpy, scipy.linalg, yaml, pydantic, typer"]
+
+
+def report(what: str, figure: str, target: str, ok: bool | None = None) -> None:
+    mark = "" if ok is None else ("  [meets target]" if ok else "  [MISSES target]")
+    print(f"  {what:58s} {figure:>22s}   target {target}{mark}")
