@@ -823,7 +823,7 @@ def _mark_diverged(out: Array, start: int, stop: int, watch: Array, threshold: f
             alive[b] = False
 
 
-def _illinois(g: Callable[[float], float], lo: float, hi: float, g_lo: float, g_hi: float,
+def illinois(g: Callable[[float], float], lo: float, hi: float, g_lo: float, g_hi: float,
               tol: float) -> float:
     """Smallest-bracket root of ``g`` on ``[lo, hi]`` with ``g(lo) >= 0 > g(hi)``;
     returns a point on the ``g < 0`` side within ``tol`` of the crossing."""
@@ -932,7 +932,7 @@ def _hybrid(system: HybridSystem, events: tuple[float, ...], z0: Array, times: A
                              mode: Mode = mode, seg: int = seg) -> float:
                         return guard(seg, mode, expm(M * s) @ z_start)
 
-                    s_star = _illinois(g_at, 0.0, tau, g_start, g_end, tol_t)
+                    s_star = illinois(g_at, 0.0, tau, g_start, g_end, tol_t)
                     z = expm(M * s_star) @ z_start if s_star < tau else z_new
                     t += s_star
                     mode = mode_of(seg, z, mode)

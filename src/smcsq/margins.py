@@ -10,7 +10,7 @@ and a uniform delay ``tau`` on every input multiplies it by ``exp(-s tau)``. The
 delayed loop has a root on the imaginary axis at ``j w`` exactly when
 ``exp(-j w tau) lambda_i(L(j w)) = -1`` for an eigenvalue ``lambda_i``: ``|lambda_i| = 1``
 and ``w tau = arg(lambda_i) - pi (mod 2 pi)``. Every crossing of ``|lambda_i(j w)| = 1``
-is located by bracketing on a logarithmic grid of ``w`` and Brent's method on the sorted
+is located by bracketing on a logarithmic grid of ``w`` and the Illinois method on the sorted
 eigenvalue magnitudes (each a continuous function of ``w``); the margin is the smallest
 non-negative ``tau`` over all crossings, and ``w`` there is the crossover frequency.
 A loop that is unstable without delay has margin 0; a loop whose ``|lambda_i|`` never
@@ -28,8 +28,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import brentq
-
+from .engine import illinois
 from .spec import Array
 
 _GRID = 600
@@ -132,8 +131,9 @@ def delay_margin(A: Array, B: Array, Kx: Array, *, effectiveness: Array | None =
     for i in range(m):
         f = values[:, i]
         for k in np.flatnonzero(np.sign(f[:-1]) * np.sign(f[1:]) < 0):
-            w = brentq(lambda v, i=i: mags(v)[i] - 1.0, grid[k], grid[k + 1],
-                       xtol=1e-14 * grid[k], rtol=1e-13)
+            sign = 1.0 if f[k] > 0 else -1.0  # illinois wants g(lo) >= 0 > g(hi)
+            w = illinois(lambda v, i=i, sign=sign: sign * (mags(v)[i] - 1.0), grid[k],
+                         grid[k + 1], sign * f[k], sign * f[k + 1], 1e-13 * grid[k])
             lam = np.linalg.eigvals(loop_gain(A, B, Kx, e, poles, w))
             lam = lam[np.argmin(np.abs(np.abs(lam) - 1.0))]
             tau = ((np.angle(lam) - math.pi) % (2 * math.pi)) / w
