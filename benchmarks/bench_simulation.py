@@ -18,15 +18,14 @@ import dataclasses
 import math
 import sys
 
+import numpy as np
+from scipy.integrate import solve_ivp
+
 from common import BASELINE_IMPORT, ROOT, command, paired, report
-
-import numpy as np  # noqa: E402
-from scipy.integrate import solve_ivp  # noqa: E402
-
-from smcsq import plants, simulation  # noqa: E402
-from smcsq.config import load_scenario  # noqa: E402
-from smcsq.results import scenario_metrics  # noqa: E402
-from smcsq.spec import Actuator, Design, Signal  # noqa: E402
+from smcsq import plants, simulation
+from smcsq.config import load_scenario
+from smcsq.results import scenario_metrics
+from smcsq.spec import Actuator, Design, Signal
 
 
 def closed_loop(spec, law):
@@ -129,13 +128,19 @@ def large_plants() -> None:
     for N in (16, 32, 64, 128, 200):
         spec = carts_spec(base, N)
         prepared = simulation.prepare(spec)
-        run = (lambda p=prepared: simulation.run_controller(p, "squaring")[0].x)
+
+        def run(p=prepared):
+            return simulation.run_controller(p, "squaring")[0].x
+
         if N == 200:
             law = prepared.designs["squaring"]
             t = np.arange(spec.simulation.n_steps + 1) * spec.simulation.dt
             sys_cl, U = closed_loop(spec, law), references(spec, t)
-            secs, fr = paired([run, lambda: control.forced_response(sys_cl, T=t, U=U,
-                                                                    X0=spec.x0)], repeat=3)
+
+            def forced(sys_cl=sys_cl, t=t, U=U, x0=spec.x0):
+                return control.forced_response(sys_cl, T=t, U=U, X0=x0)
+
+            secs, fr = paired([run, forced], repeat=3)
             report(f"N = {N} ({2 * N} states): smcsq", f"{secs:.2f} s", "")
             report("  vs control.forced_response", f"{fr / secs:.2f}x as fast", ">= 1x",
                    fr >= secs)

@@ -1,9 +1,9 @@
-"""Sweep throughput and memory (issue: sweeps).
+"""Sweep throughput and memory (issue 11).
 
-A 1,000-point grid (Q weight x gamma) of the cart-3 scenario, metrics only, with
-``--jobs 2``: points per second and the per-point overhead beyond the simulation
-itself. With ``--memory``, also the peak resident memory of a 10,000-point sweep
-(parent and largest worker). Prints figures only.
+The 1,000-point sweep of issue 11 -- the cart-3 scenario over 4 tracked states x 25 Q
+weights x 10 gammas, 3 laws, metrics only -- through ``smcsq sweep --jobs 2`` (whole
+command), with the per-point time the workers report. With ``--memory``, also the peak
+resident memory of a 10,000-point sweep. Prints each figure beside its target.
 
 Run: ``make bench`` (``BENCH_FULL=1`` adds the memory run) or
 ``.venv/bin/python benchmarks/bench_sweep.py [--memory]``.
@@ -11,25 +11,26 @@ Run: ``make bench`` (``BENCH_FULL=1`` adds the memory run) or
 
 from __future__ import annotations
 
-import io
 import resource
 import sys
 import tempfile
 import time
 from pathlib import Path
 
-from smcsq.config.sweep import load_sweep
-from smcsq.sweeps import run_sweep
-
-ROOT = Path(__file__).resolve().parents[1]
+from common import ROOT, command, report
 
 
-def sweep_file(folder: Path, weights: int, gammas: int) -> Path:
-    path = folder / f"bench_{weights * gammas}.yaml"
+def sweep_file(folder: Path, weights: int, gammas: int, tracked: int = 4) -> Path:
+    states = ", ".join(f"cart{i}_pos" for i in range(1, tracked + 1))
+    n = tracked * weights * gammas
+    path = folder / f"bench_{n}.yaml"
     path.write_text(f"""\
-name: bench_{weights * gammas}
+name: bench_{n}
 base: {ROOT / 'configs' / 'msd_track_cart3.yaml'}
 axes:
+  - path: design.Q.track
+    label: tracked
+    values: [{states}]
   - path: design.Q.weight
     label: weight
     range: {{start: 1.0e3, stop: 1.0e11, num: {weights}, log: true}}
@@ -40,43 +41,31 @@ axes:
     return path
 
 
-def run(path: Path, out: Path, jobs: int):
-    sweep = load_sweep(path)
-    start = time.perf_counter()
-    outcome = run_sweep(sweep, out, executor="local", jobs=jobs, progress=io.StringIO())
-    return sweep, outcome, time.perf_counter() - start
-
-
 def main() -> None:
-    jobs = 2
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
-        t0 = time.perf_counter()
-        sweep = load_sweep(sweep_file(folder, 40, 25))
-        validate = time.perf_counter() - t0
-        _, outcome, secs = run(folder / "bench_1000.yaml", folder / "out", jobs)
-        n = outcome.ran
-        per_point_compute = outcome.compute_seconds / n
-        per_point_wall = secs * jobs / n
-        print(f"1,000-point sweep of msd_track_cart3 (40 Q weights x 25 gammas, 3 controllers, "
-              f"30 s at 1 ms, metrics only), --jobs {jobs}:")
-        print(f"  expand + validate every point: {validate:.1f} s")
-        print(f"  run: {secs:.1f} s = {n / secs:.1f} points/s (target: 1,000 in < 60 s)")
-        print(f"  per point: {1e3 * per_point_compute:.1f} ms design + simulation + metrics; "
-              f"{1e3 * (per_point_wall - per_point_compute):.1f} ms overhead (rendering files, "
-              "IPC, atomic writes, progress; per worker-second)")
-        print(f"  failed {len(outcome.failed)}, points with a diverged controller "
-              f"{outcome.diverged_points}")
-        del sweep
+        path = sweep_file(folder, 25, 10)
+        out = folder / "out"
+        start = time.perf_counter()
+        command(["-m", "smcsq", "sweep", str(path), "--jobs", "2", "--out", str(out)])()
+        wall = time.perf_counter() - start
+        points = sorted((out / "bench_1000" / "points").iterdir())
+        print("1,000-point sweep (cart-3: 4 tracked states x 25 Q weights x 10 gammas, "
+              "3 laws, metrics only)")
+        report("smcsq sweep --jobs 2 (whole command)", f"{wall:.1f} s", "<= 15 s",
+               wall <= 15)
+        report("  points per second", f"{len(points) / wall:.0f}", "")
         if "--memory" in sys.argv:
-            path = sweep_file(folder, 100, 100)
-            _, outcome, secs = run(path, folder / "out", jobs)
-            parent = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+            path = sweep_file(folder, 50, 50)
+            start = time.perf_counter()
+            command(["-m", "smcsq", "sweep", str(path), "--jobs", "2", "--out",
+                     str(folder / "big")])()
+            secs = time.perf_counter() - start
             child = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
-            size = (folder / "out" / "bench_10000" / "sweep.csv").stat().st_size / 2**20
-            print(f"10,000-point sweep: {secs:.0f} s ({outcome.ran / secs:.1f} points/s); "
-                  f"peak RSS parent {parent:.0f} MiB, largest worker {child:.0f} MiB "
-                  f"(target < 1 GiB); sweep.csv {size:.0f} MiB")
+            size = (folder / "big" / "bench_10000" / "sweep.csv").stat().st_size / 2 ** 20
+            report("10,000-point sweep, peak RSS of the largest process",
+                   f"{child:.0f} MiB", "< 1 GiB", child < 1024)
+            report(f"  ({secs:.0f} s, sweep.csv {size:.0f} MiB)", "", "")
 
 
 if __name__ == "__main__":
