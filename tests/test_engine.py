@@ -180,3 +180,27 @@ def test_batched_realisations_diverge_independently():
     t_cross = math.log(11.0)  # x = e^t - 1 reaches 10
     assert sol.length[1] == 501
     assert (sol.length[0] - 1) * 0.01 <= t_cross < sol.length[0] * 0.01 + 1e-12
+
+
+def test_flushing_subnormal_powers_changes_nothing():
+    # A long chain of carts: over one step, cart i moves cart j by about dt^|i - j|, so
+    # the step matrix of 160 carts holds subnormal numbers (below 1e-308), which made
+    # every product through them ten times slower. Flushing the entries below 1e-150 of
+    # the largest must leave the trajectory unchanged (1e-12 relative).
+    from smcsq import plants
+
+    A = plants.mass_spring_damper(160, [1, 160]).A
+    Phi = expm(A * 1e-3)
+    assert np.any((Phi != 0) & (np.abs(Phi) < np.finfo(float).tiny))
+    z = np.sin(np.arange(A.shape[0]))[:, None]
+    count = 3001
+    outs = []
+    for flush in (True, False):
+        out = np.empty((1, count + 256, A.shape[0]))
+        engine._powers(out, Phi, z, 0, count, np.zeros(0, dtype=int), math.inf, flush=flush)
+        outs.append(out[:, :count])
+    scale = np.abs(outs[1]).max()
+    assert np.abs(outs[0] - outs[1]).max() <= 1e-12 * scale
+    # And the flushed powers hold no subnormal number.
+    top = engine._flush(np.linalg.matrix_power(Phi, 3))
+    assert not np.any((top != 0) & (np.abs(top) < np.finfo(float).tiny))

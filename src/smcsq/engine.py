@@ -409,6 +409,8 @@ def _powers(out: Array, F: Array, z: Array, start: int, stop: int, watch: Array,
     batch, _, n_out = out.shape
     size = F.shape[0]
     flush = flush and size >= _FLUSH_FROM
+    if flush:
+        F = _flush(F.copy())
     count = stop - start
     b = _block_size(size, count)
     n_blocks = -(-count // b)
