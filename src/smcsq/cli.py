@@ -30,12 +30,17 @@ ScenarioFiles = Annotated[list[Path], typer.Argument(
 
 
 def _output_root(out: Path) -> None:
-    """Create ``out`` up front: a path that cannot be a directory is bad input."""
+    """Create ``out`` up front and check that it takes files: a path that cannot be a
+    writable directory is bad input, found before anything is simulated."""
+    import tempfile
+
     try:
         out.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryDirectory(dir=out, prefix=".smcsq-write-test-"):
+            pass
     except OSError as exc:
-        raise _fail(InputError.single(f"cannot create the output folder: {exc.strerror}",
-                                      file=str(out))) from None
+        raise _fail(InputError.single(f"cannot write into the output folder: "
+                                      f"{exc.strerror or exc}", file=str(out))) from None
 
 
 def _fail(exc: InputError) -> typer.Exit:
@@ -108,7 +113,8 @@ def run(files: ScenarioFiles,
                                             help="Write PNG plots.")] = True,
         timeseries: Annotated[bool, typer.Option("--timeseries/--no-timeseries",
                                                  help="Write timeseries.csv.")] = True,
-        seed: Annotated[int | None, typer.Option(min=0, help="Override the scenario seed.")
+        seed: Annotated[int | None, typer.Option(min=0, max=2 ** 63 - 1,
+                                                 help="Override the scenario seed.")
                         ] = None,
         monte_carlo: Annotated[int | None, typer.Option(
             "--monte-carlo", min=1, help="Run N disturbance realisations (seeds spawned from "

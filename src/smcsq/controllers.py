@@ -30,14 +30,20 @@ from .spec import Array, Design, Plant, frozen_array
 _AXIS_TOL = 1e-9
 
 
+def _axis_distance(eigenvalues: Array) -> Array:
+    """Real parts relative to each eigenvalue's own size (a fast mode at -1e10 must not
+    make a slow one at -1 look like it sits on the imaginary axis)."""
+    eig = np.asarray(eigenvalues)
+    return eig.real / np.maximum(1.0, np.abs(eig))
+
+
 def classify_stability(eigenvalues: Array) -> str:
     """``stable`` (Hurwitz), ``marginal`` (largest real part ~ 0) or ``unstable``."""
     eig = np.asarray(eigenvalues)
-    scale = max(1.0, float(np.max(np.abs(eig)))) if eig.size else 1.0
-    worst = float(np.max(eig.real)) if eig.size else -np.inf
-    if worst < -_AXIS_TOL * scale:
+    worst = float(np.max(_axis_distance(eig))) if eig.size else -np.inf
+    if worst < -_AXIS_TOL:
         return "stable"
-    if worst <= _AXIS_TOL * scale:
+    if worst <= _AXIS_TOL:
         return "marginal"
     return "unstable"
 
@@ -111,10 +117,9 @@ def _pbh_uncontrollable(A: Array, B: Array) -> list[complex]:
     """Eigenvalues of A with Re >= 0 that B cannot reach (PBH test)."""
     n = A.shape[0]
     bad = []
-    scale = max(1.0, np.linalg.norm(A, 2))
     for lam in np.linalg.eigvals(A):
-        if lam.real < -_AXIS_TOL * scale:
-            continue
+        if _axis_distance(np.array([lam]))[0] < -_AXIS_TOL:
+            continue  # a stable mode needs no input
         M = np.hstack([A - lam * np.eye(n), B])
         sv = np.linalg.svd(M, compute_uv=False)
         if sv[n - 1] <= 1e-9 * max(1.0, sv[0]):
@@ -319,4 +324,8 @@ def design_laws(plant: Plant, design: Design, laws: Iterable[str]) -> dict[str, 
                                 ("controllers",))
     check_design(plant, design)
     K = lqr_gain(plant, design) if any(LAWS[n].needs_lqr for n in laws) else None
-    return {name: LAWS[name].build(plant, design, K) for name in laws}
+    try:
+        return {name: LAWS[name].build(plant, design, K) for name in laws}
+    except np.linalg.LinAlgError as exc:
+        raise InputError.single(f"the laws cannot be built for this design ({exc}); "
+                                "change Q, R or gamma", ("design",)) from None

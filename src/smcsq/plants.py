@@ -115,6 +115,12 @@ def mass_spring_damper(carts: int = 4, actuated: Sequence[int] = (1, 4),
     minv = np.diag(1.0 / m)
     A = np.block([[np.zeros((carts, carts)), np.eye(carts)],
                   [minv @ laplacian(k), minv @ laplacian(b)]])
+    big = float(np.abs(A).max())
+    if not big <= MAX_ENTRY:
+        raise InputError.single(
+            f"mass, stiffness and damping give A an entry of magnitude {big:.3g}, beyond "
+            f"{MAX_ENTRY:g}: the design's matrix functions do not resolve such a plant "
+            "(rescale the units)", ("plant", "mass"))
     B = np.zeros((2 * carts, len(actuated)))
     for j, c in enumerate(actuated):
         B[carts + c - 1, j] = 1.0 / m[c - 1]
@@ -163,9 +169,9 @@ def matrix_plant(A: object, B: object, *, C: object | None = None, name: str = "
                  input_units: Sequence[str] | None = None,
                  airdata: dict[str, str] | None = None, trim_airspeed: float | None = None,
                  path: tuple[str | int, ...] = ("plant",)) -> Plant:
-    """A plant from explicit matrices, checked for shape and finiteness."""
-    A = np.asarray(A, dtype=float)
-    B = np.asarray(B, dtype=float)
+    """A plant from explicit matrices, checked for shape, type, size and magnitude."""
+    A = real_matrix(A, "A", (*path, "A"))
+    B = real_matrix(B, "B", (*path, "B"))
     if B.ndim == 1:
         B = B.reshape(-1, 1)
     if A.ndim != 2 or A.shape[0] != A.shape[1] or A.shape[0] == 0:
@@ -176,12 +182,25 @@ def matrix_plant(A: object, B: object, *, C: object | None = None, name: str = "
         raise InputError.single(f"B must have {n} rows (one per state) and at least one "
                                 f"column, got shape {B.shape}", (*path, "B"))
     m = B.shape[1]
+    if n > MAX_STATES:
+        raise InputError.single(f"the plant has {n} states; at most {MAX_STATES} are "
+                                "supported (the LQR design and the stabilisability checks "
+                                "take minutes beyond)", (*path, "A"))
+    if m > n:
+        raise InputError.single(f"B has {m} columns for {n} states: at most as many inputs "
+                                "as states", (*path, "B"))
     for label, M in (("A", A), ("B", B)):
         if not np.all(np.isfinite(M)):
             raise InputError.single(f"{label} has non-finite entries", (*path, label))
+        big = float(np.abs(M).max(initial=0.0))
+        if big > MAX_ENTRY:
+            raise InputError.single(
+                f"{label} has an entry of magnitude {big:.3g}, beyond {MAX_ENTRY:g}: the "
+                "design's matrix functions do not resolve such a plant (rescale its units)",
+                (*path, label))
     Cm = None
     if C is not None:
-        Cm = np.asarray(C, dtype=float)
+        Cm = real_matrix(C, "C", (*path, "C"))
         if Cm.ndim != 2 or Cm.shape[1] != n or not np.all(np.isfinite(Cm)):
             raise InputError.single(f"C must be a finite matrix with {n} columns, got shape "
                                     f"{Cm.shape}", (*path, "C"))
@@ -215,6 +234,27 @@ def matrix_plant(A: object, B: object, *, C: object | None = None, name: str = "
                  C=None if Cm is None else frozen_array(Cm), airdata=air)
 
 
+# Plants smcsq designs for: states (400 is the 200-cart chain) and entry magnitudes.
+MAX_STATES = 400
+MAX_ENTRY = 1e12
+
+
+def real_matrix(value: object, label: str, path: tuple[str | int, ...]) -> Array:
+    """``value`` as a float array; refuse text, records and complex entries by name."""
+    try:
+        arr = np.asarray(value)
+    except (TypeError, ValueError) as exc:
+        raise InputError.single(f"{label} is not a matrix of numbers ({exc})", path) from None
+    if arr.dtype.kind == "c":
+        if np.any(np.imag(arr) != 0):
+            raise InputError.single(f"{label} has complex entries; a plant is real", path)
+        arr = np.real(arr)
+    if arr.dtype.kind not in "biuf":
+        raise InputError.single(f"{label} must hold real numbers, got {arr.dtype} data "
+                                f"({arr.dtype.kind!r})", path)
+    return arr.astype(float)
+
+
 def _text_list(value: object) -> list[str] | None:
     if value is None:
         return None
@@ -229,17 +269,11 @@ def load_plant_file(file: Path, path: tuple[str | int, ...] = ("plant",), **name
     if not file.is_file():
         raise InputError.single(f"plant file {str(file)!r} does not exist", (*path, "path"))
     suffix = file.suffix.lower()
+    if suffix not in (".npz", ".mat"):
+        raise InputError.single(f"plant file must be .npz or .mat, got {file.name!r}",
+                                (*path, "path"))
     try:
-        if suffix == ".npz":
-            with np.load(file, allow_pickle=False) as data:
-                content = {k: data[k] for k in data.files}
-        elif suffix == ".mat":
-            from scipy.io import loadmat
-
-            content = {k: v for k, v in loadmat(file).items() if not k.startswith("__")}
-        else:
-            raise InputError.single(f"plant file must be .npz or .mat, got {file.name!r}",
-                                    (*path, "path"))
+        content = _read_npz(file, path) if suffix == ".npz" else _read_mat(file, path)
     except InputError:
         raise
     except Exception as exc:
@@ -254,3 +288,57 @@ def load_plant_file(file: Path, path: tuple[str | int, ...] = ("plant",), **name
     meta.update({k: v for k, v in names.items() if v is not None})
     return matrix_plant(content["A"], content["B"], C=content.get("C"), name=file.stem,
                         path=path, **meta)  # type: ignore[arg-type]
+
+
+# Arrays a plant file may hold (the rest is reported, not ignored).
+PLANT_ARRAYS = ("A", "B", "C", "state_names", "input_names", "state_units", "input_units")
+_MAX_FILE_VALUES = (MAX_STATES + 1) ** 2
+
+
+def _check_shapes(shapes: dict[str, tuple[int, ...]], file: Path,
+                  path: tuple[str | int, ...]) -> None:
+    unknown = sorted(set(shapes) - set(PLANT_ARRAYS))
+    if unknown:
+        raise InputError.single(f"plant file {file.name!r} holds arrays {unknown} that smcsq "
+                                f"does not read; it reads {', '.join(PLANT_ARRAYS)}",
+                                (*path, "path"))
+    for key, shape in shapes.items():
+        size = int(np.prod(shape)) if shape else 1
+        if size > _MAX_FILE_VALUES:
+            raise InputError.single(
+                f"array {key!r} in {file.name!r} has shape {shape}: at most {MAX_STATES} "
+                "states are supported", (*path, "path"))
+
+
+def _read_npz(file: Path, path: tuple[str | int, ...]) -> dict[str, object]:
+    """The arrays of an ``.npz``, their shapes checked from the headers before loading
+    (a few compressed megabytes can hold gigabytes of zeros)."""
+    data = np.load(file, allow_pickle=False)
+    if not isinstance(data, np.lib.npyio.NpzFile):
+        raise InputError.single(f"plant file {file.name!r} is not an .npz archive (it holds "
+                                "a single array; write A and B with numpy.savez)",
+                                (*path, "path"))
+    with data:
+        shapes = {}
+        for key in data.files:
+            with data.zip.open(key + ".npy") as fh:
+                version = np.lib.format.read_magic(fh)
+                shape, _, _ = (np.lib.format.read_array_header_1_0(fh) if version == (1, 0)
+                               else np.lib.format.read_array_header_2_0(fh))
+            shapes[key] = shape
+        _check_shapes(shapes, file, path)
+        return {k: data[k] for k in data.files}
+
+
+def _read_mat(file: Path, path: tuple[str | int, ...]) -> dict[str, object]:
+    from scipy.io import loadmat, whosmat
+
+    info = {name: (shape, kind) for name, shape, kind in whosmat(file)}
+    for key, (_, kind) in info.items():
+        if key in ("A", "B", "C") and kind not in ("double", "single", "int8", "int16",
+                                                   "int32", "int64", "uint8", "uint16",
+                                                   "uint32", "uint64", "logical"):
+            raise InputError.single(f"array {key!r} in {file.name!r} is a MATLAB {kind}, "
+                                    "not a numeric matrix", (*path, "path"))
+    _check_shapes({k: v[0] for k, v in info.items()}, file, path)
+    return {k: v for k, v in loadmat(file).items() if not k.startswith("__")}

@@ -13,7 +13,6 @@ import platform
 import shutil
 import uuid
 from collections.abc import Callable, Iterable, Sequence
-from contextlib import suppress
 from pathlib import Path
 from typing import Any
 
@@ -191,30 +190,102 @@ def write_json(path: Path, data: dict[str, Any]) -> None:
 
 def atomic_directory(target: Path, fill: Callable[[Path], None]) -> None:
     """Create ``target`` by filling a hidden sibling and renaming it into place; an
-    existing ``target`` is replaced only once the new one is complete."""
+    existing ``target`` is replaced only once the new one is complete, atomically where
+    the system can exchange two directories (Linux ``renameat2``). Several writers of one
+    target may race: each succeeds and the last one wins. Leftovers of writers that were
+    killed (hidden ``.<name>.tmp-<pid>-*`` of dead processes, ``.<name>.old-*``) are
+    removed."""
     target = Path(target)
     if target.name in ("", ".", "..") or target.name.startswith("."):
         raise ValueError(f"refusing to replace {target}: not a plain directory name")
     target.parent.mkdir(parents=True, exist_ok=True)
+    _clean_leftovers(target)
     tag = f"{os.getpid()}-{uuid.uuid4().hex[:8]}"
     tmp = target.parent / f".{target.name}.tmp-{tag}"
     tmp.mkdir()
     try:
         fill(tmp)
+        _install(tmp, target, tag)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
-    old = None
-    if target.exists():
-        old = target.parent / f".{target.name}.old-{tag}"
-        target.rename(old)
+
+
+def _exchange(a: Path, b: Path) -> bool:
+    """Swap two paths atomically (Linux ``renameat2(RENAME_EXCHANGE)``); False where the
+    system cannot."""
+    import ctypes
+    import errno
+
     try:
-        tmp.rename(target)
-    except BaseException:
-        if old is not None:
-            old.rename(target)
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-    if old is not None:
-        with suppress(OSError):
-            shutil.rmtree(old)
+        libc = ctypes.CDLL(None, use_errno=True)
+        renameat2 = libc.renameat2
+    except (OSError, AttributeError):
+        return False
+    at_fdcwd, rename_exchange = -100, 2
+    if renameat2(at_fdcwd, os.fsencode(a), at_fdcwd, os.fsencode(b), rename_exchange) == 0:
+        return True
+    code = ctypes.get_errno()
+    if code in (errno.ENOSYS, errno.EINVAL, errno.EPERM):
+        return False
+    raise OSError(code, os.strerror(code), str(b))
+
+
+def _install(tmp: Path, target: Path, tag: str) -> None:
+    """Rename the complete ``tmp`` onto ``target`` (which another writer may be
+    installing at the same moment: retry until ours is in place)."""
+    import errno
+
+    for attempt in range(1000):
+        try:
+            tmp.rename(target)  # no target yet
+            return
+        except OSError as exc:
+            if exc.errno not in (errno.EEXIST, errno.ENOTEMPTY):
+                raise
+        try:
+            if _exchange(tmp, target):
+                shutil.rmtree(tmp, ignore_errors=True)  # the previous target
+                return
+        except FileNotFoundError:
+            continue  # the target moved in between: try again
+        old = target.parent / f".{target.name}.old-{tag}-{attempt}"
+        try:
+            target.rename(old)
+        except FileNotFoundError:
+            continue
+        try:
+            tmp.rename(target)
+        except OSError:
+            continue  # another writer got there first; ours goes in next round
+        finally:
+            shutil.rmtree(old, ignore_errors=True)
+        return
+    raise OSError(f"could not install {target}: too many concurrent writers")
+
+
+def _clean_leftovers(target: Path) -> None:
+    """Remove hidden siblings of ``target`` left by writers that did not finish."""
+    prefix_tmp, prefix_old = f".{target.name}.tmp-", f".{target.name}.old-"
+    try:
+        entries = list(target.parent.iterdir())
+    except OSError:
+        return
+    for entry in entries:
+        name = entry.name
+        if name.startswith(prefix_old):
+            shutil.rmtree(entry, ignore_errors=True)
+        elif name.startswith(prefix_tmp):
+            pid = name[len(prefix_tmp):].split("-", 1)[0]
+            if pid.isdigit() and not _alive(int(pid)):
+                shutil.rmtree(entry, ignore_errors=True)
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True

@@ -231,7 +231,7 @@ def exogenous_inputs(prepared: Prepared, seeds: Sequence[int]) -> Array | None:
             per = max(1, round(src.sample_time / h))
             n_samples = K // per + 1
             samples = rng.standard_normal(n_samples) * math.sqrt(src.intensity / src.sample_time)
-            out[b, :, col] = np.repeat(samples, per)[: K + 1]
+            out[b, :, col] = samples[np.arange(K + 1) // per]  # held for `per` steps
             col += 1
     return out
 

@@ -46,6 +46,7 @@ from ..spec import (
     Sinusoid,
     WhiteNoise,
     frozen_array,
+    whole_steps,
 )
 
 NAME_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,119}$"
@@ -140,6 +141,9 @@ class TrackWeight(Strict):
 Matrix = list[list[Finite]]
 
 
+MAX_GAMMA = 1e9
+
+
 class DesignModel(Strict):
     Q: TrackWeight | Matrix | list[Finite] = Field(
         description="full matrix, diagonal list, or {track: <state>, weight: 1e9}")
@@ -151,6 +155,11 @@ class DesignModel(Strict):
     def _gamma(cls, v: float) -> float:
         if v <= 0:
             raise PydanticCustomError("gamma", "gamma must be > 0, got {v}", {"v": v})
+        if v > MAX_GAMMA:
+            raise PydanticCustomError(
+                "gamma", "gamma {v} is above {cap:g}: the surface constant is a rate (1/s), "
+                "and T = (B^T B) K (A + gamma I)^-1 underflows beyond it", {"v": v,
+                                                                          "cap": MAX_GAMMA})
         return v
 
 
@@ -315,7 +324,8 @@ class GustModel(Strict):
     altitude: Finite = Field(description="ft")
     airspeed: Finite | None = Field(None, description="ft/s; default the plant's trim")
     intensity: str | None = Field(None, description="light, moderate or severe")
-    w20: Finite | None = Field(None, description="wind speed at 20 ft, knots")
+    w20: Annotated[Finite, Field(ge=0, le=1e3)] | None = Field(
+        None, description="wind speed at 20 ft, knots (at most 1000)")
     sigma_u: Annotated[Finite, Field(ge=0, le=1e3)] | None = Field(None, description="ft/s")
     sigma_w: Annotated[Finite, Field(ge=0, le=1e3)] | None = Field(None, description="ft/s")
     length_u: Annotated[Finite, Field(ge=1.0, le=1e6)] | None = Field(None, description="ft")
@@ -582,6 +592,49 @@ def _actuators(models: dict[str, ActuatorModel], plant: Plant, t_final: float,
     return tuple(acts)
 
 
+# What the numerics resolve (README, "Limits"): a lag much faster than the internal
+# step makes the step's matrix exponential lose its digits, and a rate limit that moves
+# an actuator by more than this per step is no longer resolved by the mode switching.
+MIN_LAG_STEPS = 1e-6
+MAX_RATE_PER_STEP = 1e3
+# Memory of one controller's run: state samples and the signals read off them.
+MAX_RUN_BYTES = 2 ** 30
+
+
+def _resolvable(actuators: tuple[Actuator, ...], plant: Plant, h: float) -> list[Problem]:
+    out = []
+    for name, a in zip(plant.input_names, actuators, strict=True):
+        if a.time_constant is not None and a.time_constant < MIN_LAG_STEPS * h:
+            out.append(Problem(
+                f"time_constant {a.time_constant:g} s is below {MIN_LAG_STEPS:g} of the "
+                f"internal step ({h:g} s): a lag that fast is not resolved (the step's "
+                "exponential loses its digits); leave time_constant out for an ideal "
+                "actuator", ("actuators", name, "time_constant")))
+        if a.rate_limit is not None and a.rate_limit * h > MAX_RATE_PER_STEP:
+            out.append(Problem(
+                f"rate_limit {a.rate_limit:g} per second moves the actuator by up to "
+                f"{a.rate_limit * h:g} per internal step ({h:g} s), more than "
+                f"{MAX_RATE_PER_STEP:g}: a limit that loose is not resolved; leave "
+                "rate_limit out for none, or set a smaller simulation.max_step",
+                ("actuators", name, "rate_limit")))
+    return out
+
+
+def _work(model: Scenario, plant: Plant) -> list[Problem]:
+    """Refuse a run whose memory estimate exceeds :data:`MAX_RUN_BYTES`."""
+    sim = model.simulation
+    samples = round(sim.t_final / sim.dt) + 1
+    # z holds the plant, the error integral, exosystem and held states; the metrics read
+    # the error, the command and the applied input off it: about (2n + 16) columns.
+    estimate = samples * (2 * plant.n + 16) * 8 * 2
+    if estimate <= MAX_RUN_BYTES:
+        return []
+    return [Problem(
+        f"a run of {samples:,} samples of {plant.n} states needs about "
+        f"{estimate / 2 ** 30:.1f} GiB per controller, above the {MAX_RUN_BYTES // 2 ** 30} "
+        "GiB limit; use a larger dt or a shorter t_final", ("simulation",))]
+
+
 def _sensor_delays(model: Scenario, plant: Plant) -> tuple[float, ...]:
     delays = [0.0] * plant.n
     t_final = model.simulation.t_final
@@ -790,18 +843,28 @@ def to_spec(model: Scenario, *, name: str, base_dir: Path) -> ScenarioSpec:
     h = settings.internal_step
     for i, d in enumerate(disturbances):
         if isinstance(d.source, WhiteNoise):
-            ratio = d.source.sample_time / h
-            if ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-6 * ratio:
+            if d.source.sample_time > sim.t_final:
+                problems.items.append(Problem(
+                    f"sample_time {d.source.sample_time:g} s is longer than the run "
+                    f"({sim.t_final:g} s): the noise would be one constant sample",
+                    ("disturbances", i, "sample_time")))
+            elif not whole_steps(d.source.sample_time, h):
                 problems.items.append(Problem(
                     f"sample_time {d.source.sample_time} s must be a whole multiple of the "
                     f"internal step {h:g} s", ("disturbances", i, "sample_time")))
+    if actuators is not None:
+        problems.items.extend(_resolvable(actuators, plant, h))
     controllers = problems.attempt(_controllers, model.controllers, plant, actuators,
                                    sim.t_final)
     metrics = problems.attempt(_metric_settings, model.metrics, sim.t_final)
+    problems.items.extend(_work(model, plant))
     for i, c in enumerate(model.controllers):
         if c.sample_time is not None:
-            ratio = c.sample_time / h
-            if ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-6 * ratio:
+            if c.sample_time > sim.t_final:
+                problems.items.append(Problem(
+                    f"sample_time {c.sample_time:g} s is longer than the run "
+                    f"({sim.t_final:g} s)", ("controllers", i, "sample_time")))
+            elif not whole_steps(c.sample_time, h):
                 problems.items.append(Problem(
                     f"sample_time {c.sample_time} s must be a whole multiple of the internal "
                     f"step {h:g} s (set simulation.max_step to it or a divisor of it)",
