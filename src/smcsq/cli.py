@@ -111,8 +111,10 @@ def run(files: ScenarioFiles,
         seed: Annotated[int | None, typer.Option(min=0, help="Override the scenario seed.")
                         ] = None,
         monte_carlo: Annotated[int | None, typer.Option(
-            "--monte-carlo", min=1, help="Run N disturbance realisations (seeds spawned from "
-            "the scenario seed) and write OUT/<scenario>_montecarlo/.")] = None,
+            "--monte-carlo", min=1, help="Run N realisations (disturbance seeds and, with "
+            "'uncertainty', drawn plants, spawned from the scenario seed) and write "
+            "OUT/<scenario>_montecarlo/ (default: the scenario's monte_carlo.realisations).")
+                               ] = None,
         strict: Annotated[bool, typer.Option(help="Exit 1 if any controller diverged.")
                           ] = False) -> None:
     """Simulate scenarios and write metrics, manifest, time series and plots."""
@@ -120,18 +122,21 @@ def run(files: ScenarioFiles,
 
     loaded = _load_all(files)
     if monte_carlo is not None:
-        deterministic = [item for item, _ in loaded if not item.spec.stochastic]
+        deterministic = [item for item, _ in loaded if not item.spec.uncertain]
         if deterministic:
             raise _fail(InputError.merge([InputError.single(
-                "--monte-carlo needs a random disturbance (a gust or white_noise); every "
-                "realisation of this scenario would be identical", ("gust",),
+                "--monte-carlo needs a random disturbance (a gust or white_noise) or "
+                "uncertain plant parameters ('uncertainty'); every realisation of this "
+                "scenario would be identical", ("uncertainty",),
                 file=item.source.file) for item in deterministic]))
     _output_root(out)
-    if monte_carlo is not None:
-        _monte_carlo(loaded, out, monte_carlo, seed, plots, strict)
-        return
-    any_diverged = False
-    for item, prepared in loaded:
+    counts = [monte_carlo if monte_carlo is not None else item.spec.realisations
+              for item, _ in loaded]
+    many = [(pair, n) for pair, n in zip(loaded, counts, strict=True) if n is not None]
+    single = [pair for pair, n in zip(loaded, counts, strict=True) if n is None]
+    mc_diverged = _monte_carlo(many, out, seed, plots) if many else False
+    any_diverged = mc_diverged
+    for item, prepared in single:
         spec, resolved = with_seed(item.spec, item.resolved(), seed)
         if spec is not item.spec:
             from .simulate import prepare
@@ -145,6 +150,9 @@ def run(files: ScenarioFiles,
                   timeseries=timeseries and item.output.timeseries,
                   stride=item.output.timeseries_stride)
         typer.echo(_summary(outcome, out / spec.name))
+        if spec.uncertainty is not None:
+            typer.echo("  note: the nominal plant; its uncertainty is drawn in a Monte Carlo "
+                       "(--monte-carlo N)")
         if outcome.diverged:
             any_diverged = True
             typer.echo(f"  note: {', '.join(outcome.diverged)} diverged; see metrics.csv "
@@ -153,39 +161,42 @@ def run(files: ScenarioFiles,
         raise typer.Exit(code=EXIT_DIVERGED)
 
 
-def _monte_carlo(loaded: list, out: Path, count: int, seed: int | None, plots: bool,
-                 strict: bool) -> None:
+def _monte_carlo(items: list, out: Path, seed: int | None, plots: bool) -> bool:
+    """Run and write each ``((loaded, prepared), count)``; True if anything diverged."""
     from .montecarlo import run_monte_carlo
     from .runs import with_seed, write_monte_carlo
 
     any_diverged = False
-    for item, _ in loaded:
+    for (item, _), count in items:
         spec, resolved = with_seed(item.spec, item.resolved(), seed)
         mc = run_monte_carlo(spec, count)
         target = out / f"{spec.name}_montecarlo"
         write_monte_carlo(mc, target, resolved=resolved, source=item.source.file,
                           plots=plots and item.output.plots)
-        summary = mc.summary().set_index(["controller", "variable", "metric"])
+        dist = mc.distributions().set_index(["controller", "variable", "metric"])
         tracked = [spec.plant.state_names[i] for i in spec.tracked]
-        typer.echo(f"{spec.name}: {count} realisations (base seed {spec.seed})  ->  {target}")
-        head = "  " + "controller".ljust(18) + "".join(
-            f"RMS err {s} mean (std)".rjust(30) for s in tracked) + "effort mean (std)".rjust(
-            24) + "   diverged"
-        typer.echo(head)
+        what = "drawn plants and seeds" if mc.draws is not None else "seeds"
+        typer.echo(f"{spec.name}: {count} realisations ({what}, base seed {spec.seed})  ->  "
+                   f"{target}")
+        cols = [f"RMS err {s}" for s in tracked] + ["effort total"]
+        typer.echo("  " + "controller".ljust(18) + "".join(
+            f"{c} mean / p95 / worst".rjust(40) for c in cols) + "   diverged")
         diverged = mc.diverged_counts()
         for c in spec.controllers:
             cells = []
             for s in [*tracked, "total"]:
                 metric = "rms_error" if s != "total" else "control_effort"
-                row = summary.loc[(c.name, s, metric)]
-                cells.append(f"{row['mean']:.4g} ({row['std']:.2g})")
-            widths = [30] * len(tracked) + [24]
-            typer.echo("  " + c.name.ljust(18) + "".join(
-                cell.rjust(w) for cell, w in zip(cells, widths, strict=True))
-                + f"   {diverged.get(c.name, 0)}/{count}")
+                key = (c.name, s, metric)
+                if key in dist.index:
+                    row = dist.loc[key]
+                    cells.append(f"{row['mean']:.4g} / {row['p95']:.4g} / {row['worst']:.4g}")
+                else:
+                    cells.append("-")
+            typer.echo("  " + c.name.ljust(18) + "".join(cell.rjust(40) for cell in cells)
+                       + f"   {diverged.get(c.name, 0)}/{count}")
             any_diverged |= diverged.get(c.name, 0) > 0
-    if strict and any_diverged:
-        raise typer.Exit(code=EXIT_DIVERGED)
+    typer.echo("  (mean, p95 and worst over the realisations that did not diverge)")
+    return any_diverged
 
 
 @app.command()

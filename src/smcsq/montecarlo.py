@@ -1,9 +1,11 @@
-"""Monte Carlo over disturbance realisations.
+"""Monte Carlo over disturbance realisations and uncertain plants.
 
 Realisation ``i`` uses seed ``realisation_seeds(base, N)[i]`` (``SeedSequence.spawn``),
 so each is independent and reproducible on its own with ``smcsq run --seed <seed>``.
-Realisations are simulated in batches (the linear path integrates a whole batch in one
-loop); only metrics are kept, so memory does not grow with ``N``.
+Without plant uncertainty, realisations are simulated in batches (the linear path
+integrates a whole batch in one loop). With it, each realisation draws its plant from
+the same seed (:mod:`smcsq.uncertainty`) and simulates it with the laws designed once on
+the nominal plant. Only metrics are kept, so memory does not grow with ``N``.
 """
 
 from __future__ import annotations
@@ -14,9 +16,17 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .results import scenario_metrics
-from .simulate import Prepared, exogenous_inputs, prepare, realisation_seeds, run_controller
+from .results import METRIC_COLUMNS, scenario_metrics
+from .simulate import (
+    Prepared,
+    design_controllers,
+    exogenous_inputs,
+    prepare,
+    realisation_seeds,
+    run_controller,
+)
 from .spec import ScenarioSpec
+from .uncertainty import draw, plant_generator, realise
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -25,6 +35,13 @@ BATCH = 16
 MC_COLUMNS = ("realisation", "seed", "scenario", "controller", "variable", "metric", "value")
 SUMMARY_COLUMNS = ("scenario", "controller", "variable", "metric", "count", "mean", "std",
                    "p05", "p50", "p95")
+DRAW_COLUMNS = ("realisation", "seed", "parameter", "draw", "value")
+# Statistics over the realisations in which the controller did not diverge.
+AGGREGATES = ("mean", "median", "p95", "worst")
+DISTRIBUTION_COLUMNS = ("scenario", "controller", "variable", "metric", "count",
+                        "fraction_diverged", *AGGREGATES)
+# Run bookkeeping, not performance: no distribution is reported for these.
+_BOOKKEEPING = frozenset({"diverged", "simulated_time", "divergence_time"})
 
 
 @dataclass
@@ -35,6 +52,7 @@ class MonteCarlo:
     prepared: Prepared
     seeds: list[int]
     rows: list[tuple]
+    draws: list[tuple] | None = None  # DRAW_COLUMNS, for an uncertain plant
 
     def frame(self) -> pd.DataFrame:
         import pandas as pd  # only when tables are built: pandas costs 0.5 s to import
@@ -43,6 +61,9 @@ class MonteCarlo:
 
     def summary(self) -> pd.DataFrame:
         return summarise(self.frame())
+
+    def distributions(self) -> pd.DataFrame:
+        return distributions(self.frame())
 
     def diverged_counts(self) -> dict[str, int]:
         f = self.frame()
@@ -61,6 +82,72 @@ def summarise(frame: pd.DataFrame) -> pd.DataFrame:
     return out.reset_index()[list(SUMMARY_COLUMNS)]
 
 
+def aggregate(values: np.ndarray, how: str) -> float:
+    """``mean``, ``median``, ``p95`` (linear interpolation between order statistics) or
+    ``worst`` (largest) of ``values``; NaN for an empty set. The tuner and the Monte
+    Carlo tables share this function, so a tuned objective reads back bit for bit."""
+    v = np.asarray(values, dtype=float)
+    if v.size == 0:
+        return float("nan")
+    if how == "mean":
+        return float(np.mean(v))
+    if how == "median":
+        return float(np.median(v))
+    if how == "p95":
+        with np.errstate(invalid="ignore"):  # inf - inf between two infinite samples
+            return float(np.percentile(v, 95.0))
+    if how == "worst":
+        return float(np.max(v))
+    raise ValueError(f"unknown aggregate {how!r}; valid: {', '.join(AGGREGATES)}")
+
+
+def distributions(frame: pd.DataFrame) -> pd.DataFrame:
+    """Per controller and metric: how many realisations did not diverge, the fraction
+    that did, and the mean, median, p95 and worst (largest) value over those that did
+    not (a diverged run's metrics cover only the time before it diverged)."""
+    import pandas as pd
+
+    flags = frame[(frame["variable"] == "total") & (frame["metric"] == "diverged")]
+    diverged = {(r.controller, r.realisation) for r in flags.itertuples() if r.value > 0}
+    counts = flags.groupby("controller", sort=False)["realisation"].nunique()
+    out = []
+    keys = ["scenario", "controller", "variable", "metric"]
+    for key, group in frame.groupby(keys, sort=False):
+        if key[3] in _BOOKKEEPING:
+            continue
+        keep = [(key[1], r) not in diverged for r in group["realisation"]]
+        values = group["value"].to_numpy()[np.asarray(keep, dtype=bool)]
+        total = int(counts.get(key[1], 0))
+        n_div = sum(1 for c, _ in diverged if c == key[1])
+        out.append((*key, int(values.size), n_div / total if total else float("nan"),
+                    *(aggregate(values, how) for how in AGGREGATES)))
+    return pd.DataFrame(out, columns=list(DISTRIBUTION_COLUMNS))
+
+
+def realisation(spec: ScenarioSpec, designs: tuple, seed: int,
+                controllers: list[str] | None = None
+                ) -> tuple[list[tuple], np.ndarray, np.ndarray]:
+    """Metric rows of one realisation of an uncertain scenario (the plant drawn from
+    ``seed``, disturbances from ``seed``), simulated with ``designs`` (from
+    :func:`~smcsq.simulate.design_controllers` on the nominal plant); also the draws and
+    the resulting parameter values."""
+    assert spec.uncertainty is not None
+    numbers = draw(spec.uncertainty, plant_generator(seed))
+    drawn, values = realise(spec, numbers)
+    prepared = prepare(drawn, designs=designs)
+    exo = exogenous_inputs(prepared, [seed])
+    names = [c.name for c in spec.controllers] if controllers is None else controllers
+    trajectories = {name: run_controller(prepared, name, [seed], exo)[0] for name in names}
+    return scenario_metrics(drawn, trajectories), numbers, values
+
+
+def metric_index(rows: list[tuple]) -> dict[tuple[str, str, str], float]:
+    """``(controller, variable, metric) -> value`` from metric rows (columns by name)."""
+    col = {c: i for i, c in enumerate(METRIC_COLUMNS)}
+    ic, iv, im, ix = col["controller"], col["variable"], col["metric"], col["value"]
+    return {(r[ic], r[iv], r[im]): r[ix] for r in rows}
+
+
 def _batches(seeds: list[int], size: int) -> Iterator[tuple[int, list[int]]]:
     for start in range(0, len(seeds), size):
         yield start, seeds[start:start + size]
@@ -68,9 +155,19 @@ def _batches(seeds: list[int], size: int) -> Iterator[tuple[int, list[int]]]:
 
 def run_monte_carlo(spec: ScenarioSpec, count: int, *, batch: int = BATCH) -> MonteCarlo:
     """Simulate ``count`` realisations of ``spec`` (base seed ``spec.seed``)."""
-    prepared = prepare(spec)
+    designs = design_controllers(spec)
+    prepared = prepare(spec, designs=designs)
     seeds = realisation_seeds(spec.seed, count)
     rows: list[tuple] = []
+    if spec.uncertainty is not None and spec.uncertainty.parameters:
+        labels = spec.uncertainty.labels
+        draws: list[tuple] = []
+        for i, seed in enumerate(seeds):
+            metric_rows, numbers, values = realisation(spec, designs, seed)
+            rows.extend((i, seed, *row) for row in metric_rows)
+            draws.extend((i, seed, label, float(d), float(v))
+                         for label, d, v in zip(labels, numbers, values, strict=True))
+        return MonteCarlo(spec=spec, prepared=prepared, seeds=seeds, rows=rows, draws=draws)
     for start, chunk in _batches(seeds, batch):
         exo = exogenous_inputs(prepared, chunk)
         per_controller = {c.name: run_controller(prepared, c.name, chunk, exo)

@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from .montecarlo import MC_COLUMNS, MonteCarlo, tracked_metric_values
+from .montecarlo import DRAW_COLUMNS, MC_COLUMNS, MonteCarlo, tracked_metric_values
 from .results import (
     METRIC_COLUMNS,
     MetricRow,
@@ -94,19 +94,35 @@ def write_monte_carlo(mc: MonteCarlo, target: Path, *, resolved: dict[str, Any],
         summary = mc.summary()
         write_csv(folder / "montecarlo_summary.csv", summary.columns,
                   summary.itertuples(index=False))
-        files.extend(["montecarlo.csv", "montecarlo_summary.csv"])
+        dist = mc.distributions()
+        write_csv(folder / "montecarlo_distributions.csv", dist.columns,
+                  dist.itertuples(index=False))
+        files.extend(["montecarlo.csv", "montecarlo_summary.csv",
+                      "montecarlo_distributions.csv"])
+        if mc.draws is not None:
+            write_csv(folder / "plants.csv", DRAW_COLUMNS, mc.draws)
+            files.append("plants.csv")
         if plots:
             from .plots import write_monte_carlo_plot
+            from .plots_study import write_distributions_plot
 
             write_monte_carlo_plot(mc.spec, tracked_metric_values(mc.frame(), mc.spec),
                                    folder / "montecarlo.png")
-            files.append("montecarlo.png")
+            write_distributions_plot(mc.spec, mc.frame(),
+                                     folder / "montecarlo_distributions.png")
+            files.extend(["montecarlo.png", "montecarlo_distributions.png"])
         files.append("manifest.json")
         extra = {"monte_carlo": {"realisations": len(mc.seeds), "base_seed": mc.spec.seed,
                                  "seeds": mc.seeds,
                                  "seed_derivation": "numpy.random.SeedSequence(base_seed)"
                                  ".spawn(N)[i].generate_state(1, uint64) >> 1",
                                  "diverged": mc.diverged_counts()}}
+        if mc.draws is not None:
+            from .uncertainty import SEED_DERIVATION
+
+            extra["monte_carlo"]["plant_draw"] = SEED_DERIVATION
+            extra["monte_carlo"]["uncertain_parameters"] = list(mc.spec.uncertainty.labels)
+            extra["monte_carlo"]["designed_on"] = mc.spec.nominal_plant.name
         write_json(folder / "manifest.json",
                    manifest(mc.prepared, {}, resolved, source, files, extra))
 

@@ -250,6 +250,78 @@ class MetricSettings:
 
 
 @dataclass(frozen=True)
+class Distribution:
+    """A scalar distribution of an uncertain parameter.
+
+    ``uniform``: ``a`` lower and ``b`` upper bound; ``normal``: mean ``a`` and standard
+    deviation ``b``; ``lognormal``: median ``a`` and ``b`` the standard deviation of the
+    natural logarithm (``ln X ~ N(ln a, b^2)``).
+    """
+
+    kind: Literal["uniform", "normal", "lognormal"]
+    a: float
+    b: float
+
+    def sample(self, rng: np.random.Generator, size: int) -> Array:
+        """``size`` independent draws (a zero-width distribution returns ``a`` exactly)."""
+        if self.kind == "uniform":
+            return rng.uniform(self.a, self.b, size)
+        if self.kind == "normal":
+            return rng.normal(self.a, self.b, size)
+        return self.a * np.exp(rng.normal(0.0, self.b, size))
+
+
+UncertainTarget = Literal["mass", "stiffness", "damping", "A", "B", "effectiveness"]
+
+
+@dataclass(frozen=True)
+class UncertainParameter:
+    """One uncertain parameter family of the simulated plant.
+
+    ``indices`` are 0-based: carts (``mass``), links (``stiffness``, ``damping``),
+    ``(row, column)`` pairs (``A``, ``B``) or inputs (``effectiveness``). Each index gets
+    its own draw, or one draw for all when ``shared``. ``apply`` says what a draw ``d``
+    does to the nominal value ``v``: ``value`` (``d``), ``add`` (``v + d``) or
+    ``multiply`` (``v d``). ``labels`` name each draw (one label when shared).
+    """
+
+    target: UncertainTarget
+    indices: tuple
+    distribution: Distribution
+    apply: Literal["value", "add", "multiply"]
+    labels: tuple[str, ...]
+    shared: bool = False
+
+    @property
+    def draws(self) -> int:
+        return 1 if self.shared else len(self.indices)
+
+
+@dataclass(frozen=True)
+class ChainParameters:
+    """Nominal physical parameters of a mass-spring-damper plant (to rebuild a drawn one)."""
+
+    carts: int
+    actuated: tuple[int, ...]
+    mass: Array
+    stiffness: Array
+    damping: Array
+
+
+@dataclass(frozen=True)
+class Uncertainty:
+    """Uncertain parameters of the simulated plant; controllers are designed on the
+    nominal plant and every Monte Carlo realisation simulates a drawn one."""
+
+    parameters: tuple[UncertainParameter, ...]
+    chain: ChainParameters | None = None
+
+    @property
+    def labels(self) -> tuple[str, ...]:
+        return tuple(label for p in self.parameters for label in p.labels)
+
+
+@dataclass(frozen=True)
 class ScenarioSpec:
     """Everything the simulation core needs for one scenario."""
 
@@ -268,6 +340,10 @@ class ScenarioSpec:
     tracked: tuple[int, ...] = ()
     # The plant the controllers are designed on; ``None``: the simulated ``plant`` itself.
     design_plant: Plant | None = None
+    # Uncertain plant parameters (drawn per Monte Carlo realisation); None: exact plant.
+    uncertainty: Uncertainty | None = None
+    # Realisations ``smcsq run`` simulates by default (None: a single run).
+    realisations: int | None = None
 
     @property
     def nominal_plant(self) -> Plant:
@@ -282,3 +358,9 @@ class ScenarioSpec:
     def stochastic(self) -> bool:
         return self.gust is not None or any(
             isinstance(d.source, WhiteNoise) for d in self.disturbances)
+
+    @property
+    def uncertain(self) -> bool:
+        """Realisations differ: random disturbances or uncertain plant parameters."""
+        return self.stochastic or (self.uncertainty is not None
+                                   and bool(self.uncertainty.parameters))

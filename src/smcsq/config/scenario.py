@@ -29,8 +29,10 @@ from ..controllers import LAWS, check_design
 from ..errors import InputError, Problem
 from ..spec import (
     Actuator,
+    ChainParameters,
     ControllerSpec,
     Design,
+    Distribution,
     Disturbance,
     Gust,
     MetricSettings,
@@ -40,6 +42,8 @@ from ..spec import (
     Signal,
     SimulationSettings,
     Sinusoid,
+    UncertainParameter,
+    Uncertainty,
     WhiteNoise,
     frozen_array,
 )
@@ -338,6 +342,102 @@ class OutputModel(Strict):
         10, description="write every k-th sample to timeseries.csv")
 
 
+# --- Uncertainty ----------------------------------------------------------------------
+
+class NormalModel(Strict):
+    """Normal distribution."""
+
+    mean: Finite = Field(description="mean of the draw")
+    std: NonNegative = Field(description="standard deviation of the draw (0: no spread)")
+
+
+class LognormalModel(Strict):
+    """Lognormal distribution: ``ln X ~ N(ln median, sigma^2)``."""
+
+    median: Positive = Field(description="median of the draw (> 0)")
+    sigma: NonNegative = Field(description="standard deviation of ln X (0: no spread)")
+
+
+EntryModel = Annotated[list[str | int], Field(min_length=2, max_length=2)]
+
+
+class UncertainParameterModel(Strict):
+    """One uncertain parameter (or family) of the simulated plant.
+
+    Exactly one distribution: ``relative: r`` (the nominal value times U(1 - r, 1 + r)),
+    ``uniform: [low, high]``, ``normal: {mean, std}`` or ``lognormal: {median, sigma}``.
+    ``apply`` says what a draw d does to the nominal value v: ``value`` (d, the default),
+    ``add`` (v + d) or ``multiply`` (v d).
+    """
+
+    parameter: Literal["mass", "stiffness", "damping", "A", "B", "effectiveness"] = Field(
+        description="mass (per cart), stiffness or damping (per link) of a "
+                    "mass_spring_damper plant; an entry of A or B; an input's actuator "
+                    "effectiveness")
+    index: Annotated[int, Field(ge=1)] | list[Annotated[int, Field(ge=1)]] | None = Field(
+        None, description="mass: 1-based cart number(s); stiffness, damping: 1-based link "
+                          "number(s) (link i joins carts i and i+1); default: every one")
+    entry: EntryModel | None = Field(
+        None, description="A: [row state, column state]; B: [row state, column input]; "
+                          "names or 0-based indices")
+    entries: Annotated[list[EntryModel], Field(min_length=1)] | None = Field(
+        None, description="several entries of A or B, each drawn independently (or one draw "
+                          "for all with shared: true)")
+    input: str | list[str] | None = Field(
+        None, description="effectiveness: input name(s); default: every input")
+    shared: bool = Field(False, description="one draw for every index of this item "
+                                            "(default: an independent draw each)")
+    relative: NonNegative | None = Field(
+        None, description="half-width r of a uniform relative change: v * U(1 - r, 1 + r)")
+    uniform: Annotated[list[Finite], Field(min_length=2, max_length=2)] | None = Field(
+        None, description="[low, high] of a uniform draw")
+    normal: NormalModel | None = Field(None, description="a normal draw")
+    lognormal: LognormalModel | None = Field(None, description="a lognormal draw")
+    apply: Literal["value", "add", "multiply"] | None = Field(
+        None, description="value (the draw replaces the nominal value; default), add or "
+                          "multiply; relative implies multiply")
+
+    @model_validator(mode="after")
+    def _one_distribution(self) -> UncertainParameterModel:
+        given = [k for k in ("relative", "uniform", "normal", "lognormal")
+                 if getattr(self, k) is not None]
+        if len(given) != 1:
+            raise PydanticCustomError(
+                "distribution", "give exactly one distribution: relative, uniform, normal or "
+                "lognormal (got {g})", {"g": ", ".join(given) or "none"})
+        if self.uniform is not None and self.uniform[0] > self.uniform[1]:
+            raise PydanticCustomError("uniform", "uniform needs [low, high] with low <= high, "
+                                      "got {v}", {"v": self.uniform})
+        if self.relative is not None and self.apply not in (None, "multiply"):
+            raise PydanticCustomError("apply", "relative is a multiplicative change; leave "
+                                      "apply out (or set it to multiply)")
+        if self.entry is not None and self.entries is not None:
+            raise PydanticCustomError("entry", "give entry or entries, not both")
+        return self
+
+    def distribution(self) -> Distribution:
+        if self.relative is not None:
+            return Distribution("uniform", 1.0 - self.relative, 1.0 + self.relative)
+        if self.uniform is not None:
+            return Distribution("uniform", self.uniform[0], self.uniform[1])
+        if self.normal is not None:
+            return Distribution("normal", self.normal.mean, self.normal.std)
+        assert self.lognormal is not None
+        return Distribution("lognormal", self.lognormal.median, self.lognormal.sigma)
+
+    @property
+    def mode(self) -> Literal["value", "add", "multiply"]:
+        return "multiply" if self.relative is not None else (self.apply or "value")
+
+
+class MonteCarloModel(Strict):
+    """Monte Carlo defaults of the scenario."""
+
+    realisations: Annotated[int, Field(ge=1, le=1_000_000)] = Field(
+        description="realisations `smcsq run` simulates (drawn plants and disturbance "
+                    "seeds spawned from `seed`); the --monte-carlo option overrides it")
+
+
 class Scenario(Strict):
     """One experiment: a plant, controllers to compare, references and conditions."""
 
@@ -356,6 +456,15 @@ class Scenario(Strict):
     metrics: MetricsModel = Field(default_factory=MetricsModel)
     output: OutputModel = Field(default_factory=OutputModel)
     seed: Annotated[int, Field(ge=0, lt=2**63)] = 0
+    design_plant: PlantModel | None = Field(
+        None, description="the plant the controllers are designed on (default: plant); "
+                          "same states and inputs as plant, which is the one simulated")
+    uncertainty: list[UncertainParameterModel] = Field(
+        default_factory=list, description="uncertain parameters of the simulated plant; "
+        "the controllers are designed on the nominal plant and every Monte Carlo "
+        "realisation simulates a drawn one")
+    monte_carlo: MonteCarloModel | None = Field(
+        None, description="run a Monte Carlo by default (see --monte-carlo)")
 
 
 # --- Translation to the numeric spec ---------------------------------------------------
@@ -602,14 +711,149 @@ def _initial_state(model: Scenario, plant: Plant, problems: _Problems) -> np.nda
     return x0
 
 
+def _design_plant(model: Any, plant: Plant, base_dir: Path) -> Plant:
+    """The plant the laws are designed on: same states and inputs as ``plant``."""
+    try:
+        nominal = _plant(model, base_dir)
+    except InputError as exc:
+        for p in exc.problems:
+            if p.path[:1] == ("plant",):
+                p.path = ("design_plant", *p.path[1:])
+        raise
+    for label, a, b in (("states", nominal.state_names, plant.state_names),
+                        ("inputs", nominal.input_names, plant.input_names)):
+        if a != b:
+            raise InputError.single(
+                f"the design plant's {label} {list(a)} differ from the simulated plant's "
+                f"{list(b)}; both plants need the same states and inputs", ("design_plant",))
+    return nominal
+
+
+def _entry(plant: Plant, target: str, entry: list[str | int], path: tuple[str | int, ...]
+           ) -> tuple[int, int]:
+    cols = plant.state_names if target == "A" else plant.input_names
+    out = []
+    for k, (item, names) in enumerate(zip(entry, (plant.state_names, cols), strict=True)):
+        if isinstance(item, int) and not isinstance(item, bool):
+            if not 0 <= item < len(names):
+                raise InputError.single(f"index {item} is out of range 0..{len(names) - 1}",
+                                        (*path, k))
+            out.append(item)
+        elif item in names:
+            out.append(names.index(item))
+        else:
+            close = get_close_matches(str(item), names, n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            kind = "state" if k == 0 or target == "A" else "input"
+            raise InputError.single(f"unknown {kind} {item!r}{hint}; valid: "
+                                    f"{', '.join(names)}", (*path, k))
+    return out[0], out[1]
+
+
+def _lowest(dist: Distribution) -> float:
+    """A value the draw stays above with overwhelming probability (normal: 8 std)."""
+    if dist.kind == "uniform":
+        return dist.a
+    if dist.kind == "normal":
+        return dist.a - 8.0 * dist.b
+    return 0.0 if dist.b > 0 else dist.a
+
+
+def _uncertainty(model: Scenario, plant: Plant) -> Uncertainty | None:
+    if not model.uncertainty:
+        return None
+    chain = None
+    if isinstance(model.plant, MassSpringDamper):
+        c = model.plant
+        chain = ChainParameters(
+            carts=c.carts, actuated=tuple(c.actuated_carts),
+            mass=frozen_array(np.broadcast_to(np.asarray(c.mass, float), (c.carts,))),
+            stiffness=frozen_array(np.broadcast_to(np.asarray(c.stiffness, float),
+                                                   (c.carts - 1,))),
+            damping=frozen_array(np.broadcast_to(np.asarray(c.damping, float), (c.carts - 1,))))
+    out = []
+    for i, u in enumerate(model.uncertainty):
+        path: tuple[str | int, ...] = ("uncertainty", i)
+        target = u.parameter
+        extra = {"index": u.index is not None, "entry": u.entry is not None or
+                 u.entries is not None, "input": u.input is not None}
+        allowed = {"mass": "index", "stiffness": "index", "damping": "index", "A": "entry",
+                   "B": "entry", "effectiveness": "input"}[target]
+        for key, given in extra.items():
+            if given and key != allowed:
+                raise InputError.single(f"{key} does not apply to parameter {target!r} (it "
+                                        f"takes {allowed})", (*path, key))
+        indices: list = []
+        labels: list[str] = []
+        if target in ("mass", "stiffness", "damping"):
+            if chain is None:
+                raise InputError.single(f"{target} uncertainty needs a mass_spring_damper "
+                                        "plant; for another plant perturb entries of A or B",
+                                        (*path, "parameter"))
+            count = chain.carts if target == "mass" else chain.carts - 1
+            word = "cart" if target == "mass" else "link"
+            chosen = (list(range(1, count + 1)) if u.index is None else
+                      [u.index] if isinstance(u.index, int) else list(u.index))
+            for k in chosen:
+                if not 1 <= k <= count:
+                    raise InputError.single(f"{word} {k} is not in 1..{count}", (*path, "index"))
+            indices = [k - 1 for k in chosen]
+            labels = [f"{target}[{word}{k}]" for k in chosen]
+            nominal = {"mass": chain.mass, "stiffness": chain.stiffness,
+                       "damping": chain.damping}[target][indices]
+        elif target in ("A", "B"):
+            items = [u.entry] if u.entry is not None else u.entries
+            if items is None:
+                raise InputError.single(f"parameter {target!r} needs entry: [row, column] or "
+                                        "entries: [[row, column], ...]", (*path, "entry"))
+            key = "entry" if u.entry is not None else "entries"
+            for k, e in enumerate(items):
+                indices.append(_entry(plant, target, e, (*path, key) if u.entry is not None
+                                      else (*path, key, k)))
+            cols = plant.state_names if target == "A" else plant.input_names
+            labels = [f"{target}[{plant.state_names[r]},{cols[c]}]" for r, c in indices]
+            nominal = None
+        else:
+            names = (list(plant.input_names) if u.input is None else
+                     [u.input] if isinstance(u.input, str) else list(u.input))
+            indices = [_input(plant, n, (*path, "input")) for n in names]
+            labels = [f"effectiveness[{n}]" for n in names]
+            nominal = np.ones(len(indices))
+        if len(set(map(str, indices))) != len(indices):
+            raise InputError.single("an index is listed twice", (*path, allowed))
+        dist = u.distribution()
+        if nominal is not None:
+            low = _lowest(dist)
+            mode = u.mode
+            bound = (low if mode == "value" else float(np.min(nominal)) + low if mode == "add"
+                     else float(np.min(nominal)) * low if low >= 0 else -np.inf)
+            strict = target == "mass"
+            if bound < 0 or (strict and bound <= 0):
+                raise InputError.single(
+                    f"this distribution can make {target} {'<=' if strict else '<'} 0, which is "
+                    "not physical (a normal draw is allowed down to 8 standard deviations); "
+                    "narrow it, or use a lognormal", (*path, "parameter"))
+        shared_labels = ("+".join(labels),) if u.shared else tuple(labels)
+        out.append(UncertainParameter(target=target, indices=tuple(indices), distribution=dist,
+                                      apply=u.mode, labels=shared_labels, shared=u.shared))
+    return Uncertainty(parameters=tuple(out), chain=chain)
+
+
 def to_spec(model: Scenario, *, name: str, base_dir: Path) -> ScenarioSpec:
     """Resolve names, build the plant and check everything that needs it (every
     independent problem is collected before raising)."""
     plant = _plant(model.plant, base_dir)
     problems = _Problems()
+    design_plant = None
+    if model.design_plant is not None:
+        design_plant = problems.attempt(_design_plant, model.design_plant, plant, base_dir)
+        if design_plant is None:
+            raise InputError(problems.items)
+    nominal = design_plant if design_plant is not None else plant
     design, tracked = problems.attempt(_design, model.design, plant, default=(None, ()))
     if design is not None:
-        problems.attempt(check_design, plant, design)
+        problems.attempt(check_design, nominal, design)
+    uncertainty = problems.attempt(_uncertainty, model, plant)
     sim = model.simulation
     refs = _references(model, plant, problems)
     x0 = _initial_state(model, plant, problems)
@@ -626,7 +870,7 @@ def to_spec(model: Scenario, *, name: str, base_dir: Path) -> ScenarioSpec:
                 problems.items.append(Problem(
                     f"sample_time {d.source.sample_time} s must be a whole multiple of the "
                     f"internal step {h:g} s", ("disturbances", i, "sample_time")))
-    controllers = problems.attempt(_controllers, model.controllers, plant)
+    controllers = problems.attempt(_controllers, model.controllers, nominal)
     for i, c in enumerate(model.controllers):
         if c.sample_time is not None:
             ratio = c.sample_time / h
@@ -645,4 +889,6 @@ def to_spec(model: Scenario, *, name: str, base_dir: Path) -> ScenarioSpec:
         name=name, plant=plant, design=design, controllers=controllers,
         references=tuple(refs), x0=frozen_array(x0), actuators=actuators,
         simulation=settings, metrics=metrics, disturbances=disturbances,
-        gust=gust, seed=model.seed, tracked=tracked)
+        gust=gust, seed=model.seed, tracked=tracked, design_plant=design_plant,
+        uncertainty=uncertainty,
+        realisations=None if model.monte_carlo is None else model.monte_carlo.realisations)
