@@ -1,4 +1,4 @@
-"""Command line: ``smcsq run | validate | design | schema | diff | sweep``.
+"""Command line: ``smcsq run | validate | design | schema | diff | sweep | tune``.
 
 Thin: every command loads and validates its inputs up front (bad input: message on
 stderr naming file, field and line, exit status 2, nothing written), then calls the
@@ -320,6 +320,62 @@ def sweep(file: Annotated[Path, typer.Argument(exists=True, dir_okay=False,
         typer.echo(f"  failed: {name}: {error.strip().splitlines()[-1]}", err=True)
     if outcome.failed:
         raise typer.Exit(code=1)
+
+
+@app.command()
+def tune(file: Annotated[Path, typer.Argument(exists=True, dir_okay=False,
+                                              help="Tune YAML file.")],
+         out: Annotated[Path, typer.Option("--out", "-o", file_okay=False,
+                                           help="Results root; the study writes "
+                                                "OUT/<name>/.")] = Path("results/tune"),
+         trials: Annotated[int | None, typer.Option(min=1, help="Trials the study should "
+                                                    "hold (default: the file's).")] = None,
+         jobs: Annotated[int | None, typer.Option(min=1, help="Processes sharing out each "
+                                                  "trial's realisations (default: the number "
+                                                  "of cores); the trials do not depend on it.")
+                         ] = None,
+         resume: Annotated[bool, typer.Option(help="Continue (or join) an existing study.")
+                           ] = False,
+         overwrite: Annotated[bool, typer.Option(help="Delete an existing study of this name "
+                                                 "first.")] = False,
+         storage: Annotated[str | None, typer.Option(
+             help="SQLAlchemy URL of a shared study, e.g. postgresql://user@host/db "
+                  "(default: sqlite:///OUT/<name>/study.db).")] = None,
+         seed: Annotated[int | None, typer.Option(min=0, help="Sampler seed (default: the "
+                                                  "file's); give each process sharing a "
+                                                  "study its own.")] = None,
+         plots: Annotated[bool, typer.Option("--plots/--no-plots", help="Write figures.")
+                          ] = True) -> None:
+    """Search Q, R, gamma (any scenario field) with optuna; writes trials.csv, best.yaml,
+    figures and manifest.json into OUT/<name>/. Ctrl-C stops cleanly: --resume continues."""
+    import os
+
+    from .config.tune import load_tune
+    from .tune import run_tune, summary
+
+    if resume and overwrite:
+        raise typer.BadParameter("choose --resume or --overwrite", param_hint="--overwrite")
+    try:
+        loaded = load_tune(file)
+    except InputError as exc:
+        raise _fail(exc) from None
+    _output_root(out)
+    for w in loaded.warnings:
+        typer.echo(f"warning: {loaded.name}: {w}", err=True)
+    workers = jobs or os.cpu_count() or 1
+    typer.echo(f"tune {loaded.name}: {len(loaded.dims)} parameters, "
+               f"{len(loaded.objectives)} objective(s), {loaded.sampler} sampler, "
+               f"{loaded.realisations} realisation(s) per trial, {workers} process(es)", err=True)
+    try:
+        outcome = run_tune(loaded, out, storage=storage, resume=resume, overwrite=overwrite,
+                           jobs=workers, trials=trials, seed=seed, plots=plots)
+    except InputError as exc:
+        raise _fail(exc) from None
+    typer.echo(summary(loaded, outcome))
+    if outcome.interrupted:
+        typer.echo(f"interrupted: the study is consistent; `smcsq tune {file} --resume` "
+                   "continues it", err=True)
+        raise typer.Exit(code=130)
 
 
 @app.command()

@@ -127,13 +127,16 @@ def distributions(frame: pd.DataFrame) -> pd.DataFrame:
 def realisation(spec: ScenarioSpec, designs: tuple, seed: int,
                 controllers: list[str] | None = None
                 ) -> tuple[list[tuple], np.ndarray, np.ndarray]:
-    """Metric rows of one realisation of an uncertain scenario (the plant drawn from
-    ``seed``, disturbances from ``seed``), simulated with ``designs`` (from
+    """Metric rows of one realisation (the plant drawn from ``seed`` when the scenario
+    is uncertain, disturbances from ``seed``), simulated with ``designs`` (from
     :func:`~smcsq.simulate.design_controllers` on the nominal plant); also the draws and
     the resulting parameter values."""
-    assert spec.uncertainty is not None
-    numbers = draw(spec.uncertainty, plant_generator(seed))
-    drawn, values = realise(spec, numbers)
+    if spec.uncertainty is not None:
+        numbers = draw(spec.uncertainty, plant_generator(seed))
+        drawn, values = realise(spec, numbers)
+    else:
+        numbers = values = np.zeros(0)
+        drawn = spec
     prepared = prepare(drawn, designs=designs)
     exo = exogenous_inputs(prepared, [seed])
     names = [c.name for c in spec.controllers] if controllers is None else controllers

@@ -52,10 +52,10 @@ _TAG_KEYS = ("model", "type", "law")
 @cache
 def _model_names() -> frozenset[str]:
     """Class names pydantic puts into error locations for union members."""
-    from . import scenario, sweep
+    from . import scenario, sweep, tune
 
     names = set()
-    for module in (scenario, sweep):
+    for module in (scenario, sweep, tune):
         for obj in vars(module).values():
             if isinstance(obj, type) and issubclass(obj, BaseModel):
                 names.add(obj.__name__)
