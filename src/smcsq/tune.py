@@ -52,7 +52,7 @@ Key = tuple[str, str, str]
 STUDY_FILE = "study.db"
 
 
-class TrialFailed(Exception):
+class TrialError(Exception):
     """A trial that could not be scored (its message is stored with the trial)."""
 
 
@@ -174,29 +174,32 @@ def _suggest(trial: optuna.Trial, d: SpaceDim) -> Any:
     return trial.suggest_categorical(d.path, list(d.choices))
 
 
-def objective_function(tune: LoadedTune, evaluator: Evaluator, limits: list[float]
-                       ) -> Callable[[optuna.Trial], Any]:
+def objective_function(tune: LoadedTune, evaluator: Evaluator, limits: list[float],
+                       started: set[int] | None = None) -> Callable[[optuna.Trial], Any]:
+    """The optuna objective; ``started`` collects the storage ids of the trials it ran."""
     def objective(trial: optuna.Trial) -> Any:
         start = time.perf_counter()
+        if started is not None:
+            started.add(trial._trial_id)
         params = {d.path: _suggest(trial, d) for d in tune.dims}
         try:
             try:
                 spec = tune.spec(params)
                 result = score(tune, evaluator(spec), limits)
             except InputError as exc:
-                raise TrialFailed(str(exc).replace(tune.source.file + ": ", "")) from None
+                raise TrialError(str(exc).replace(tune.source.file + ": ", "")) from None
             except ValueError as exc:
-                raise TrialFailed(f"cannot set the parameters: {exc}") from None
+                raise TrialError(f"cannot set the parameters: {exc}") from None
             bad = [t.label for t, v in zip(tune.objectives, result["values"], strict=True)
                    if not math.isfinite(v)]
             if bad:
-                raise TrialFailed(f"no finite value of {', '.join(bad)} (every realisation "
+                raise TrialError(f"no finite value of {', '.join(bad)} (every realisation "
                                   "diverged or the metric is not finite)")
         except KeyboardInterrupt:
             trial.set_user_attr("interrupted", True)
             raise
         except Exception as exc:  # a failing trial is a result: record it and go on
-            message = str(exc) if isinstance(exc, TrialFailed) else (
+            message = str(exc) if isinstance(exc, TrialError) else (
                 f"{type(exc).__name__}: {exc}")
             trial.set_user_attr("error", message)
             trial.set_user_attr("duration_s", time.perf_counter() - start)
@@ -231,6 +234,34 @@ def redacted(url: str) -> str:
         return url.split("@")[-1]
 
 
+_SQLITE_TUNED = False
+
+
+def _tune_sqlite() -> None:
+    """Write-ahead logging with ``synchronous=NORMAL`` on every SQLite connection: a
+    commit no longer waits for the disk (schema creation 4 s -> 0.5 s, a trial's records
+    0.2 s -> 0.04 s here), readers do not block the writer, and a crashed process cannot
+    corrupt the file (only a power cut can lose the last commits). SQLite on a local
+    disk only; a study shared between machines belongs in PostgreSQL."""
+    global _SQLITE_TUNED
+    if _SQLITE_TUNED:
+        return
+    import sqlite3
+
+    from sqlalchemy import event
+    from sqlalchemy.engine import Engine
+
+    @event.listens_for(Engine, "connect")
+    def _pragmas(connection: Any, _record: Any) -> None:
+        if isinstance(connection, sqlite3.Connection):
+            cursor = connection.cursor()
+            cursor.execute("PRAGMA journal_mode=WAL")
+            cursor.execute("PRAGMA synchronous=NORMAL")
+            cursor.close()
+
+    _SQLITE_TUNED = True
+
+
 def open_storage(url: str) -> optuna.storages.RDBStorage:
     import optuna
 
@@ -238,15 +269,24 @@ def open_storage(url: str) -> optuna.storages.RDBStorage:
     if url.startswith("sqlite"):
         # Several processes may write one SQLite file: wait for the lock, do not fail.
         kwargs["connect_args"] = {"timeout": 120}
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            # The heartbeat lets a later process fail a trial whose process was killed.
-            return optuna.storages.RDBStorage(url, engine_kwargs=kwargs, heartbeat_interval=30,
-                                              grace_period=120)
-    except Exception as exc:
-        raise InputError.single(f"cannot open the study storage {redacted(url)}: "
-                                f"{type(exc).__name__}: {exc}", ("--storage",)) from None
+        _tune_sqlite()
+    rng = np.random.default_rng()  # jitter only: not part of any result
+    for attempt in range(8):
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                # The heartbeat lets a later process fail a trial whose process was killed.
+                return optuna.storages.RDBStorage(url, engine_kwargs=kwargs,
+                                                  heartbeat_interval=30, grace_period=120)
+        except Exception as exc:
+            # Processes starting together race to create the tables; the loser retries.
+            if attempt == 7 or ("already exists" not in str(exc) and "locked" not in str(exc)):
+                first = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
+                raise InputError.single(f"cannot open the study storage {redacted(url)}: "
+                                        f"{type(exc).__name__}: {first}",
+                                        ("--storage",)) from None
+            time.sleep(0.2 + 0.5 * rng.random())
+    raise AssertionError("unreachable")
 
 
 def counted(study: optuna.Study) -> int:
@@ -396,8 +436,6 @@ def run_tune(tune: LoadedTune, out: Path, *, storage: str | None = None, resume:
     """Run (or continue) the study of ``tune`` until it holds ``trials`` counted trials,
     then write its outputs into ``out/<name>/``. Ctrl-C stops after marking the running
     trial as failed (``interrupted``); the outputs are written for the trials so far."""
-    import optuna
-
     directory = out / tune.name
     directory.mkdir(parents=True, exist_ok=True)
     url = storage or default_storage(directory)
@@ -424,25 +462,34 @@ def run_tune(tune: LoadedTune, out: Path, *, storage: str | None = None, resume:
         sampler = make_sampler(tune, session_seed(seed if seed is not None else tune.model.seed,
                                                   existing))
         study.sampler = sampler
+        first = tune.base_params() if tune.model.start_from_base else None
+        if existing == 0 and first is not None:
+            study.enqueue_trial(first, user_attrs={"base_design": True})
         bar = TuneProgress(tune, target, have, progress)
+
+        stop = _GracefulStop(bar.stream)
 
         def callback(st: optuna.Study, trial: optuna.trial.FrozenTrial) -> None:
             nonlocal ran
             ran += 1
             n = counted(st)
             bar.update(trial, n)
-            if n >= target:
+            if n >= target or stop.requested:
                 st.stop()
 
         if have < target:
+            started: set[int] = set()
             try:
-                study.optimize(objective_function(tune, evaluator, limits),
-                               n_trials=target - have, catch=(Exception,),
-                               callbacks=[callback])
+                with stop:
+                    study.optimize(objective_function(tune, evaluator, limits, started),
+                                   n_trials=target - have, catch=(Exception,),
+                                   callbacks=[callback])
             except KeyboardInterrupt:
+                _fail_interrupted(study, started)
                 interrupted = True
             finally:
                 bar.close()
+            interrupted = interrupted or stop.requested
     finally:
         evaluator.close()
     outcome = TuneOutcome(directory=directory, storage=url, study=study, base=base_metrics,
@@ -450,6 +497,47 @@ def run_tune(tune: LoadedTune, out: Path, *, storage: str | None = None, resume:
                           interrupted=interrupted)
     write_outputs(tune, outcome, plots=plots, seed=seed)
     return outcome
+
+
+class _GracefulStop:
+    """While active, the first Ctrl-C asks the study to stop after the running trial
+    (which is recorded complete); a second one stops at once (the running trial is
+    recorded as failed, ``interrupted``)."""
+
+    def __init__(self, stream: TextIO):
+        self.requested = False
+        self.stream = stream
+        self.previous: Any = None
+
+    def _handler(self, signum: int, frame: Any) -> None:
+        if self.requested:
+            raise KeyboardInterrupt
+        self.requested = True
+        self.stream.write("\nstopping after the running trial (Ctrl-C again to stop now)\n")
+        self.stream.flush()
+
+    def __enter__(self) -> _GracefulStop:
+        import threading
+
+        if threading.current_thread() is threading.main_thread():
+            self.previous = signal.signal(signal.SIGINT, self._handler)
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self.previous is not None:
+            signal.signal(signal.SIGINT, self.previous)
+
+
+def _fail_interrupted(study: optuna.Study, started: set[int]) -> None:
+    """A Ctrl-C that lands while optuna records a trial can leave it RUNNING: mark this
+    session's running trials as failed (interrupted), so the study is consistent."""
+    from optuna.trial import TrialState
+
+    storage = study._storage
+    for t in study.get_trials(deepcopy=False, states=(TrialState.RUNNING,)):
+        if t._trial_id in started:
+            storage.set_trial_user_attr(t._trial_id, "interrupted", True)
+            storage.set_trial_state_values(t._trial_id, TrialState.FAIL)
 
 
 # --- Outputs -----------------------------------------------------------------------------
@@ -753,7 +841,7 @@ def summary(tune: LoadedTune, outcome: TuneOutcome) -> str:
             ratio = base / v if t.direction == "minimize" else v / base
             word = "better" if ratio >= 1 else "worse"
             factor = ratio if ratio >= 1 else 1 / ratio
-            cmp = f", {factor:.3g}x {word}"
+            cmp = f", {factor:.4g}x {word}"
         else:
             cmp = ""
         lines.append(f"  {t.label}: tuned {v:.6g}, base {base:.6g}{cmp}")

@@ -182,6 +182,9 @@ class TuneModel(_Strict):
     sampler: Literal["tpe", "nsga2", "random"] | SamplerModel | None = Field(
         None, description="default: tpe for one objective, nsga2 for several")
     seed: Annotated[int, Field(ge=0, lt=2**63)] = Field(0, description="sampler seed")
+    start_from_base: bool = Field(
+        True, description="make the base scenario's own values (where every dimension has "
+                          "one inside its range) the study's first trial")
     trials: Annotated[int, Field(ge=1, le=1_000_000)] = Field(
         100, description="finished trials the study should hold (--trials overrides)")
 
@@ -277,6 +280,28 @@ class LoadedTune:
         keep = tuple(c for c in spec.controllers if c.name in self.controllers)
         return dataclasses.replace(spec, controllers=keep)
 
+    def base_params(self) -> dict[str, Scalar] | None:
+        """The base scenario's value at every dimension's path, if each has one inside
+        the dimension's range (or among its choices); else None."""
+        out: dict[str, Scalar] = {}
+        for d in self.dims:
+            value = get_path(self.base_data, d.path)
+            if isinstance(value, str) and d.kind != "choice":
+                try:  # YAML 1.1 reads 1.0e9 (no sign in the exponent) as text
+                    value = float(value)
+                except ValueError:
+                    return None
+            if d.kind == "choice":
+                if value not in d.choices:
+                    return None
+            elif (isinstance(value, bool) or not isinstance(value, int | float)
+                  or not d.low <= value <= d.high  # type: ignore[operator]
+                  or (d.kind == "int" and value != int(value))):
+                return None
+            out[d.path] = int(value) if d.kind == "int" else (
+                float(value) if d.kind != "choice" else value)
+        return out
+
     def best_data(self, params: dict[str, Scalar], name: str) -> dict[str, Any]:
         """A complete scenario of ``params`` whose `smcsq run` reproduces the trial: the
         Monte Carlo set (seed, realisations) goes into the file."""
@@ -303,6 +328,19 @@ class LoadedTune:
                    "realisations": self.realisations, "robust_seed": self.robust_seed}
         text = json.dumps(content, sort_keys=True, default=str, allow_nan=True)
         return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def get_path(data: Any, path: str) -> Any:
+    """The value at a dotted path (list indices as numbers), or None if absent."""
+    cur = data
+    for key in path.split("."):
+        if isinstance(cur, list) and key.isdigit() and int(key) < len(cur):
+            cur = cur[int(key)]
+        elif isinstance(cur, dict) and key in cur:
+            cur = cur[key]
+        else:
+            return None
+    return cur
 
 
 def dump_scenario(data: dict[str, Any], header: str) -> str:
