@@ -9,8 +9,9 @@ SCENARIO ?= configs/aircraft_throttle_only.yaml
 # Canonical scenarios whose metrics are committed under results/ (golden files).
 GOLDEN_CONFIGS := $(sort $(wildcard configs/*.yaml))
 SWEEPS := $(sort $(wildcard configs/sweeps/*.yaml))
+TUNES := $(sort $(wildcard configs/tune/*.yaml))
 
-.PHONY: help install run test test-slow test-all lint golden reproduce sweep bench clean
+.PHONY: help install run test test-slow test-all lint golden reproduce sweep tune bench clean
 
 help:
 	@echo "make run        set up and run $(SCENARIO) into results/"
@@ -19,6 +20,7 @@ help:
 	@echo "make lint       ruff"
 	@echo "make reproduce  every thesis scenario and sweep into results/"
 	@echo "make sweep      every sweep under configs/sweeps/ into results/sweeps/"
+	@echo "make tune       every study under configs/tune/ into results/tune/ (resumes)"
 	@echo "make golden     regenerate the committed golden metrics under results/"
 	@echo "make bench      benchmarks (figures printed; nothing asserted)"
 	@echo "make clean      remove the virtual environment and caches"
@@ -52,6 +54,10 @@ reproduce: $(STAMP)
 sweep: $(STAMP)
 	@for s in $(SWEEPS); do $(SMCSQ) sweep $$s --out results/sweeps || exit $$?; done
 
+# Studies resume: an interrupted `make tune` continues where it stopped.
+tune: $(STAMP)
+	@for t in $(TUNES); do $(SMCSQ) tune $$t --out results/tune --resume || exit $$?; done
+
 golden: $(STAMP)
 	$(BIN)/python -m smcsq.golden --write
 
@@ -59,6 +65,7 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_simulation.py
 	$(BIN)/python benchmarks/bench_montecarlo.py
 	$(BIN)/python benchmarks/bench_sweep.py $(if $(BENCH_FULL),--memory,)
+	$(BIN)/python benchmarks/bench_tune.py
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache src/*.egg-info

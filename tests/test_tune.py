@@ -334,3 +334,18 @@ def _rejected(tmp_path: Path, text: str, field: str, message: str, marker: str) 
     assert f"bad.yaml:{line}: field '{field}" in result.output, result.output
     assert "Traceback" not in result.output
     assert not out.exists()
+
+
+def test_the_shipped_tune_configs_load(tmp_path):
+    from smcsq.config.tune import load_tune
+
+    msd = load_tune(ROOT / "configs" / "tune" / "msd_cart3.yaml")
+    assert msd.realisations == 20 and msd.sampler == "tpe" and msd.controllers == ("squaring",)
+    assert msd.base_params() == {"design.gamma": 20.0, "design.Q.weight": 1e9,
+                                 "design.R.0": 10.0, "design.R.1": 10.0}
+    assert msd.constraints[0].bound is None  # the thesis design's own effort
+    air = load_tune(ROOT / "configs" / "tune" / "aircraft_flight_path.yaml")
+    assert air.sampler == "nsga2" and len(air.objectives) == 2
+    assert air.base_spec.gust is not None and len(air.base_spec.uncertainty.labels) == 7
+    result = runner.invoke(app, ["schema", "--tune"])
+    assert result.exit_code == 0 and '"space"' in result.output

@@ -250,14 +250,20 @@ def design(file: Annotated[Path, typer.Argument(exists=True, dir_okay=False,
 
 @app.command()
 def schema(sweep: Annotated[bool, typer.Option(help="Schema of sweep files instead.")]
+           = False,
+           tune: Annotated[bool, typer.Option("--tune", help="Schema of tune files instead.")]
            = False) -> None:
-    """Print the JSON schema of the scenario (or sweep) file format."""
+    """Print the JSON schema of the scenario (or sweep, or tune) file format."""
     from . import config
 
     if sweep:
         from .config.sweep import SweepModel
 
         typer.echo(config.schema(SweepModel))
+    elif tune:
+        from .config.tune import TuneModel
+
+        typer.echo(config.schema(TuneModel))
     else:
         typer.echo(config.schema())
 
