@@ -65,7 +65,7 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_simulation.py
 	$(BIN)/python benchmarks/bench_montecarlo.py
 	$(BIN)/python benchmarks/bench_sweep.py $(if $(BENCH_FULL),--memory,)
-	$(BIN)/python benchmarks/bench_tune.py
+	$(BIN)/python benchmarks/bench_tune.py $(if $(BENCH_FULL),--aircraft,)
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache src/*.egg-info

@@ -4,7 +4,11 @@ with --jobs 2. Target: within 120 s on 2 cores. Prints figures only (wall time, 
 time of the process and its workers, and the machine's load, since other work on the
 machine slows a wall-clock figure), plus the study's result against the base design.
 
-Run: ``make bench`` or ``.venv/bin/python benchmarks/bench_tune.py [TRIALS]``.
+With ``--aircraft`` (``BENCH_FULL=1 make bench``) it also runs the two-objective study
+configs/tune/aircraft_flight_path.yaml and prints its Pareto front; the README's tuning
+results are these printouts.
+
+Run: ``make bench`` or ``.venv/bin/python benchmarks/bench_tune.py [TRIALS] [--aircraft]``.
 """
 
 from __future__ import annotations
@@ -21,8 +25,39 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 
 
+def _importances(folder: Path) -> str:
+    path = folder / "importance.csv"
+    if not path.is_file():
+        return "  (no importances)"
+    rows = [line.split(",") for line in path.read_text().splitlines()[1:]]
+    return "\n".join(f"  importance {obj}: {param} {float(v):.3f}" for obj, param, v in rows)
+
+
+def aircraft() -> None:
+    config = ROOT / "configs" / "tune" / "aircraft_flight_path.yaml"
+    with tempfile.TemporaryDirectory() as out:
+        start = time.perf_counter()
+        done = subprocess.run([sys.executable, "-m", "smcsq", "tune", str(config), "--out", out,
+                               "--jobs", "2", "--no-plots"], check=True, capture_output=True,
+                              text=True)
+        wall = time.perf_counter() - start
+        folder = Path(out) / "aircraft_flight_path"
+        manifest = json.loads((folder / "manifest.json").read_text())
+        imp = _importances(folder)
+    print(f"aircraft_flight_path tune: {manifest['trials']['by_state']} trials, "
+          f"{manifest['monte_carlo']['realisations']} realisations each, wall {wall:.1f} s")
+    print("  " + "\n  ".join(done.stdout.strip().splitlines()))
+    base = [o["base"] for o in manifest["objectives"]]
+    print(f"  base design: {base[0]:.5g} rad mean RMS gamma_fp error, effort {base[1]:.5g}")
+    print("  Pareto front (trial: mean RMS gamma_fp error [rad], mean total effort):")
+    for p in sorted(manifest["pareto"], key=lambda p: p["values"][0]):
+        print(f"    {p['number']:3d}: {p['values'][0]:.5g}, {p['values'][1]:.5g}")
+    print(imp)
+
+
 def main() -> None:
-    trials = sys.argv[1] if len(sys.argv) > 1 else "100"
+    args = [a for a in sys.argv[1:] if not a.startswith("--")]
+    trials = args[0] if args else "100"
     config = ROOT / "configs" / "tune" / "msd_cart3.yaml"
     load_before = os.getloadavg()[0]
     with tempfile.TemporaryDirectory() as out:
@@ -34,6 +69,7 @@ def main() -> None:
         wall = time.perf_counter() - start
         after = resource.getrusage(resource.RUSAGE_CHILDREN)
         manifest = json.loads((Path(out) / "msd_cart3" / "manifest.json").read_text())
+        imp = _importances(Path(out) / "msd_cart3")
     cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
     sims = int(trials) * manifest["monte_carlo"]["realisations"]
     print(f"msd_cart3 tune: {trials} trials x {manifest['monte_carlo']['realisations']} plants "
@@ -42,6 +78,9 @@ def main() -> None:
           f"({1e3 * cpu / sims:.0f} ms per simulation); load average before "
           f"{load_before:.1f}, after {os.getloadavg()[0]:.1f}")
     print("  " + "\n  ".join(done.stdout.strip().splitlines()))
+    print(imp)
+    if "--aircraft" in sys.argv:
+        aircraft()
 
 
 if __name__ == "__main__":

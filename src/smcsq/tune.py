@@ -837,7 +837,9 @@ def summary(tune: LoadedTune, outcome: TuneOutcome) -> str:
     lines.append(f"  {what}: trial {chosen.number}  {params}")
     for t, v in zip(tune.objectives, chosen.values, strict=True):
         base = outcome.base.get(t.label, math.nan)
-        if math.isfinite(base) and base != 0 and v != 0:
+        if v == base:
+            cmp = " (the base design itself)"
+        elif math.isfinite(base) and base != 0 and v != 0:
             ratio = base / v if t.direction == "minimize" else v / base
             word = "better" if ratio >= 1 else "worse"
             factor = ratio if ratio >= 1 else 1 / ratio
