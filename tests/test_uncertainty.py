@@ -14,7 +14,7 @@ from smcsq.cli import app
 from smcsq.config import load_scenario
 from smcsq.montecarlo import aggregate, run_monte_carlo
 from smcsq.runs import simulate_scenario
-from smcsq.simulate import design_controllers, realisation_seeds
+from smcsq.simulation import design_controllers, realisation_seeds
 
 from .conftest import assert_rejected
 

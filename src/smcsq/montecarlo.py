@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .results import METRIC_COLUMNS, scenario_metrics
-from .simulate import (
+from .simulation import (
     Prepared,
     design_controllers,
     exogenous_inputs,
@@ -129,7 +129,7 @@ def realisation(spec: ScenarioSpec, designs: tuple, seed: int,
                 ) -> tuple[list[tuple], np.ndarray, np.ndarray]:
     """Metric rows of one realisation (the plant drawn from ``seed`` when the scenario
     is uncertain, disturbances from ``seed``), simulated with ``designs`` (from
-    :func:`~smcsq.simulate.design_controllers` on the nominal plant); also the draws and
+    :func:`~smcsq.simulation.design_controllers` on the nominal plant); also the draws and
     the resulting parameter values."""
     if spec.uncertainty is not None:
         numbers = draw(spec.uncertainty, plant_generator(seed))

@@ -41,7 +41,7 @@ from .config.tune import LoadedTune, SpaceDim, Target, dump_scenario
 from .errors import InputError
 from .montecarlo import aggregate, metric_index, realisation
 from .results import atomic_directory, fmt, versions, write_csv
-from .simulate import design_controllers, realisation_seeds
+from .simulation import design_controllers, realisation_seeds
 from .spec import ScenarioSpec
 from .uncertainty import SEED_DERIVATION
 

@@ -446,7 +446,7 @@ def _target(ref: MetricRef | Constraint, spec: ScenarioSpec, names: list[str], p
 
 def load_tune(path: Path | str) -> LoadedTune:
     """Read a tune file, resolve its base scenario and check every part of it."""
-    from ..simulate import design_controllers
+    from ..simulation import design_controllers
     from . import scenario_from_data, validation_error
 
     source = load_yaml(path)
