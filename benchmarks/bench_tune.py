@@ -33,6 +33,27 @@ def _importances(folder: Path) -> str:
     return "\n".join(f"  importance {obj}: {param} {float(v):.3f}" for obj, param, v in rows)
 
 
+def _gamma_bands(path: Path) -> str:
+    """The best feasible trials, and the best feasible objective per band of gamma."""
+    import csv
+
+    with open(path, newline="") as fh:
+        rows = [r for r in csv.DictReader(fh) if r["feasible"] == "1"]
+    key = next(k for k in rows[0] if k.startswith("objective:")) if rows else ""
+    rows.sort(key=lambda r: float(r[key]))
+    lines = ["  best feasible trials (gamma, weight, R0, R1 -> objective):"]
+    for r in rows[:4]:
+        lines.append(f"    {r['number']:>3}: {float(r['param:design.gamma']):.4g}, "
+                     f"{float(r['param:design.Q.weight']):.3g}, "
+                     f"{float(r['param:design.R.0']):.4g}, {float(r['param:design.R.1']):.4g}"
+                     f" -> {float(r[key]):.5g}")
+    for lo, hi in ((1, 5), (5, 10), (10, 40), (40, 200)):
+        band = [float(r[key]) for r in rows if lo <= float(r["param:design.gamma"]) < hi]
+        best = f"{min(band):.5g}" if band else "-"
+        lines.append(f"  gamma in [{lo}, {hi}): {len(band)} feasible trials, best {best}")
+    return "\n".join(lines)
+
+
 def aircraft() -> None:
     config = ROOT / "configs" / "tune" / "aircraft_flight_path.yaml"
     with tempfile.TemporaryDirectory() as out:
@@ -70,6 +91,7 @@ def main() -> None:
         after = resource.getrusage(resource.RUSAGE_CHILDREN)
         manifest = json.loads((Path(out) / "msd_cart3" / "manifest.json").read_text())
         imp = _importances(Path(out) / "msd_cart3")
+        bands = _gamma_bands(Path(out) / "msd_cart3" / "trials.csv")
     cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
     sims = int(trials) * manifest["monte_carlo"]["realisations"]
     print(f"msd_cart3 tune: {trials} trials x {manifest['monte_carlo']['realisations']} plants "
@@ -79,6 +101,7 @@ def main() -> None:
           f"{load_before:.1f}, after {os.getloadavg()[0]:.1f}")
     print("  " + "\n  ".join(done.stdout.strip().splitlines()))
     print(imp)
+    print(bands)
     if "--aircraft" in sys.argv:
         aircraft()
 

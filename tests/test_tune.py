@@ -349,3 +349,22 @@ def test_the_shipped_tune_configs_load(tmp_path):
     assert air.base_spec.gust is not None and len(air.base_spec.uncertainty.labels) == 7
     result = runner.invoke(app, ["schema", "--tune"])
     assert result.exit_code == 0 and '"space"' in result.output
+
+
+def test_within_limits_constrains_each_limited_input(tmp_path):
+    from smcsq.config.tune import load_tune
+
+    text = TUNE.format(name="limits", base=BASE + "  actuators: {u2: {limits: [-8.0, 6.0]}}\n",
+                       trials=3, sampler="tpe", more="")
+    text = text.replace("constraints:\n", "constraints:\n  - {controller: squaring, "
+                        "within_limits: true}\n")
+    path = tmp_path / "limits.yaml"
+    path.write_text(text)
+    tune = load_tune(path)
+    peak = [t for t in tune.constraints if t.metric == "peak_input"]
+    assert [(t.variable, t.bound, t.aggregate, t.bound_kind) for t in peak] == [
+        ("u2", 6.0, "worst", "max")]  # the nearer limit: |command| <= 6 keeps it in [-8, 6]
+    # Without limits the constraint means nothing: exit 2 at its line.
+    _rejected(tmp_path, text.replace("  actuators: {u2: {limits: [-8.0, 6.0]}}\n", ""),
+              "constraints[0].within_limits", "no input of the base scenario has position "
+              "limits", "within_limits: true")

@@ -13,7 +13,6 @@ import builtins
 import copy
 import hashlib
 import json
-import math
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -107,7 +106,8 @@ Bound = Annotated[float, Field(allow_inf_nan=False)] | Literal["base"]
 class Constraint(_Strict):
     """A bound on an aggregated metric (``max`` or ``min``: a number, or ``base`` for the
     base design's own value on the same realisations), or ``within_limits: true``: each
-    input's peak command within its actuator position limits."""
+    limited input's peak |command| (worst over the realisations) at most the nearer
+    position limit's distance from zero, so the command stays within the limits."""
 
     controller: str = Field(description="controller name in the base scenario")
     variable: str | None = Field(None, description="state or input name, 'total', s1, ...")
@@ -506,8 +506,9 @@ def load_tune(path: Path | str) -> LoadedTune:
                                         "position limits", ("constraints", i, "within_limits"),
                                         source.line(("constraints", i, "within_limits"))))
             for j, a in limited:
-                bound = max(abs(a.lower), abs(a.upper)) if math.isfinite(
-                    a.lower) and math.isfinite(a.upper) else min(abs(a.lower), abs(a.upper))
+                # peak_input is max |command|: within [lower, upper] for sure when it stays
+                # below the nearer limit's distance from zero.
+                bound = min(abs(a.lower), abs(a.upper))
                 name_j = spec.plant.input_names[j]
                 constraints.append(Target(con.controller, name_j, "peak_input", "worst",
                                           bound_kind="max", bound=float(bound),
