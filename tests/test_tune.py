@@ -249,6 +249,16 @@ trials: 8
     good = trials[trials["param:controllers.0.law"] == "squaring"]
     assert (good["state"] == "COMPLETE").all() and (good["error"] == "").all()
     assert "fail" in result.output
+    # A deterministic base: best.yaml is a single run whose metrics.csv holds the objective.
+    manifest = json.loads((out / "laws" / "manifest.json").read_text())
+    assert "monte_carlo" not in (out / "laws" / "best.yaml").read_text()
+    run = runner.invoke(app, ["run", str(out / "laws" / "best.yaml"), "--out",
+                              str(tmp_path / "run"), "--no-plots", "--no-timeseries"])
+    assert run.exit_code == 0, run.output
+    metrics = pd.read_csv(tmp_path / "run" / "laws_best" / "metrics.csv")
+    value = metrics.query("controller == 'tuned' and variable == 'cart1_pos' and "
+                          "metric == 'rms_error'")["value"].iloc[0]
+    assert value == pytest.approx(manifest["chosen"]["values"][0], rel=1e-9, abs=0)
 
 
 def test_two_objectives_give_a_pareto_front(tmp_path):
