@@ -97,8 +97,9 @@ def main() -> None:
     print(f"msd_cart3 tune: {trials} trials x {manifest['monte_carlo']['realisations']} plants "
           f"= {sims} simulations (30 s at 1 ms), --jobs 2")
     print(f"  wall {wall:.1f} s (target < 120 s on 2 cores); CPU {cpu:.1f} s "
-          f"({1e3 * cpu / sims:.0f} ms per simulation); load average before "
-          f"{load_before:.1f}, after {os.getloadavg()[0]:.1f}")
+          f"({1e3 * cpu / sims:.0f} ms per simulation, sampler and storage included), so "
+          f"{cpu / 2:.0f} s on two idle cores kept busy; load average before "
+          f"{load_before:.1f}, after {os.getloadavg()[0]:.1f} (other work slows the wall time)")
     print("  " + "\n  ".join(done.stdout.strip().splitlines()))
     print(imp)
     print(bands)
