@@ -282,9 +282,9 @@ def open_storage(url: str) -> optuna.storages.RDBStorage:
             # Processes starting together race to create the tables; the loser retries.
             if attempt == 7 or ("already exists" not in str(exc) and "locked" not in str(exc)):
                 first = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
-                raise InputError.single(f"cannot open the study storage {redacted(url)}: "
-                                        f"{type(exc).__name__}: {first}",
-                                        ("--storage",)) from None
+                raise InputError.single(f"--storage: cannot open the study storage "
+                                        f"{redacted(url)}: {type(exc).__name__}: {first}"
+                                        ) from None
             time.sleep(0.2 + 0.5 * rng.random())
     raise AssertionError("unreachable")
 
@@ -338,7 +338,7 @@ def open_study(tune: LoadedTune, url: str, *, resume: bool, overwrite: bool
     if exists and not resume:
         raise InputError.single(
             f"a study {tune.name!r} already exists in {redacted(url)}; pass --resume to "
-            "continue it or --overwrite to start again", ("--resume",))
+            "continue it or --overwrite to start again", file=tune.source.file)
     directions = [t.direction for t in tune.objectives]
     study = optuna.create_study(storage=storage, study_name=tune.name,
                                 directions=directions, load_if_exists=True)
@@ -349,10 +349,10 @@ def open_study(tune: LoadedTune, url: str, *, resume: bool, overwrite: bool
         raise InputError.single(
             f"the study {tune.name!r} in {redacted(url)} was made from a different tune file "
             "(space, objectives, constraints, base or Monte Carlo set changed); use "
-            "--overwrite to start again or another name", ("--resume",))
+            "--overwrite to start again or another name", file=tune.source.file)
     if [d.name.lower() for d in study.directions] != directions:
-        raise InputError.single("the stored study has other objective directions",
-                                ("objectives",))
+        raise InputError.single(f"the study {tune.name!r} in {redacted(url)} has other "
+                                "objective directions", ("objectives",), file=tune.source.file)
     return study
 
 

@@ -522,8 +522,6 @@ def load_tune(path: Path | str) -> LoadedTune:
                                   bound=None if raw == "base" else float(raw),  # type: ignore[arg-type]
                                   base_factor=con.base_factor,
                                   unit=_unit(spec, con.variable, con.metric)))
-    if problems:
-        raise InputError(problems, source.file)
     simulated = tuple(n for n in names if n in {t.controller for t in (*objectives,
                                                                        *constraints)})
     dims = []
@@ -535,14 +533,14 @@ def load_tune(path: Path | str) -> LoadedTune:
             bounds = d.uniform or d.log_uniform or d.int
             assert bounds is not None
             dims.append(SpaceDim(key, kind_d, low=bounds[0], high=bounds[1]))  # type: ignore[arg-type]
+    overlap = False
     for a in dims:
         for b in dims:
             if a is not b and b.path.startswith(a.path + "."):
+                overlap = True
                 problems.append(Problem(f"{b.path!r} lies inside {a.path!r}; a value can be "
                                         "searched at one of them only", ("space", b.path),
                                         source.line(("space", b.path))))
-    if problems:
-        raise InputError(problems, source.file)
     warnings: list[str] = []
     realisations = model.robust.realisations
     if not spec.uncertain and realisations > 1:
@@ -567,20 +565,23 @@ def load_tune(path: Path | str) -> LoadedTune:
                       robust_seed=model.robust.seed if model.robust.seed is not None
                       else spec.seed, sampler=sampler, sampler_options=options,
                       warnings=tuple(warnings))
-    _probe_space(tune, design_controllers)
+    if not overlap:  # independent of the objectives' problems: report both together
+        problems.extend(_probe_space(tune, design_controllers))
+    if problems:
+        raise InputError(problems, source.file)
     return tune
 
 
-def _probe_space(tune: LoadedTune, design: Any) -> None:
+def _probe_space(tune: LoadedTune, design: Any) -> list[Problem]:
     """Validate the scenario with each dimension at each of its bounds (or choices),
-    the others at their lower bound (or first choice), and design its controllers."""
+    the others at the base scenario's values, and design its controllers (so that each
+    problem is blamed on the dimension that causes it)."""
     source = tune.source
-    low = {d.path: d.probes()[0] for d in tune.dims}
     problems: list[Problem] = []
     for d in tune.dims:
         where: FieldPath = ("space", d.path)
         for value in d.probes():
-            params = {**low, d.path: value}
+            params = {d.path: value}
             try:
                 spec = tune.spec(params)
                 design(spec)
@@ -600,5 +601,4 @@ def _probe_space(tune: LoadedTune, design: Any) -> None:
                     f"{format_path(first.path)}: {first.message}{more}", where,
                     source.line(where)))
                 break
-    if problems:
-        raise InputError(problems, source.file)
+    return problems
