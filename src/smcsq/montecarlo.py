@@ -16,14 +16,14 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .results import METRIC_COLUMNS, scenario_metrics
+from .results import METRIC_COLUMNS
 from .simulation import (
     Prepared,
     design_controllers,
     exogenous_inputs,
     prepare,
     realisation_seeds,
-    run_controller,
+    score_controller,
 )
 from .spec import ScenarioSpec
 from .uncertainty import draw, plant_generator, realise
@@ -140,8 +140,9 @@ def realisation(spec: ScenarioSpec, designs: tuple, seed: int,
     prepared = prepare(drawn, designs=designs)
     exo = exogenous_inputs(prepared, [seed])
     names = [c.name for c in spec.controllers] if controllers is None else controllers
-    trajectories = {name: run_controller(prepared, name, [seed], exo)[0] for name in names}
-    return scenario_metrics(drawn, trajectories), numbers, values
+    rows = [(drawn.name, name, *row) for name in names
+            for row in score_controller(prepared, name, [seed], exo)[0]]
+    return rows, numbers, values
 
 
 def metric_index(rows: list[tuple]) -> dict[tuple[str, str, str], float]:
@@ -173,12 +174,12 @@ def run_monte_carlo(spec: ScenarioSpec, count: int, *, batch: int = BATCH) -> Mo
         return MonteCarlo(spec=spec, prepared=prepared, seeds=seeds, rows=rows, draws=draws)
     for start, chunk in _batches(seeds, batch):
         exo = exogenous_inputs(prepared, chunk)
-        per_controller = {c.name: run_controller(prepared, c.name, chunk, exo)
+        per_controller = {c.name: score_controller(prepared, c.name, chunk, exo)
                           for c in spec.controllers}
         for b, seed in enumerate(chunk):
-            trajectories = {name: trs[b] for name, trs in per_controller.items()}
-            for row in scenario_metrics(spec, trajectories):
-                rows.append((start + b, seed, *row))
+            for name, scored in per_controller.items():
+                for row in scored[b]:
+                    rows.append((start + b, seed, spec.name, name, *row))
     return MonteCarlo(spec=spec, prepared=prepared, seeds=seeds, rows=rows)
 
 
