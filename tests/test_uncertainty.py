@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -53,12 +54,24 @@ uncertainty:
   - {parameter: effectiveness, input: u2, relative: 0.0}
 """
     spec = load_scenario(write(tmp_path, MSD.format(name="zero") + extra)).spec
-    nominal = simulate_scenario(spec).metrics
+    # The drawn plant and actuators are the nominal ones, bit for bit ...
+    numbers = uncertainty.draw(spec.uncertainty, uncertainty.plant_generator(11))
+    drawn, _ = uncertainty.realise(spec, numbers)
+    assert np.array_equal(drawn.plant.A, spec.plant.A)
+    assert np.array_equal(drawn.plant.B, spec.plant.B)
+    assert drawn.actuators == spec.actuators
+    # ... so every realisation's metrics are the exact plant's, bit for bit.
     mc = run_monte_carlo(spec, 3)
+    exact = run_monte_carlo(dataclasses.replace(spec, uncertainty=None), 3).frame()
     frame = mc.frame()
     for realisation in range(3):
         rows = frame[frame["realisation"] == realisation]
-        assert rows["value"].tolist() == [r[4] for r in nominal]
+        assert rows["value"].tolist() == exact[exact["realisation"] == 0]["value"].tolist()
+    # The single run scores its trajectories through another code path of the core:
+    # the same numbers to rounding.
+    nominal = simulate_scenario(spec).metrics
+    single = np.array([r[4] for r in nominal])
+    assert np.allclose(rows["value"].to_numpy(), single, rtol=1e-12, atol=1e-15)
     # The drawn parameters are the nominal ones, bit for bit.
     draws = pd.DataFrame(mc.draws, columns=["realisation", "seed", "parameter", "draw",
                                             "value"])
