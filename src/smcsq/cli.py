@@ -1,4 +1,4 @@
-"""Command line: ``smcsq run | validate | design | schema | diff | sweep | trim``.
+"""Command line: ``smcsq run | validate | design | schema | diff | sweep | trim | tune``.
 
 Thin: every command loads and validates its inputs up front (bad input: message on
 stderr naming file, field and line, exit status 2, nothing written), then calls the
@@ -117,8 +117,10 @@ def run(files: ScenarioFiles,
                                                  help="Override the scenario seed.")
                         ] = None,
         monte_carlo: Annotated[int | None, typer.Option(
-            "--monte-carlo", min=1, help="Run N disturbance realisations (seeds spawned from "
-            "the scenario seed) and write OUT/<scenario>_montecarlo/.")] = None,
+            "--monte-carlo", min=1, help="Run N realisations (disturbance seeds and, with "
+            "'uncertainty', drawn plants, spawned from the scenario seed) and write "
+            "OUT/<scenario>_montecarlo/ (default: the scenario's monte_carlo.realisations).")
+                               ] = None,
         strict: Annotated[bool, typer.Option(help="Exit 1 if any controller diverged.")
                           ] = False) -> None:
     """Simulate scenarios and write metrics, manifest, time series and plots."""
@@ -126,18 +128,21 @@ def run(files: ScenarioFiles,
 
     loaded = _load_all(files)
     if monte_carlo is not None:
-        deterministic = [item for item, _ in loaded if not item.spec.stochastic]
+        deterministic = [item for item, _ in loaded if not item.spec.uncertain]
         if deterministic:
             raise _fail(InputError.merge([InputError.single(
-                "--monte-carlo needs a random disturbance (a gust or white_noise); every "
-                "realisation of this scenario would be identical", ("gust",),
+                "--monte-carlo needs a random disturbance (a gust or white_noise) or "
+                "uncertain plant parameters ('uncertainty'); every realisation of this "
+                "scenario would be identical", ("uncertainty",),
                 file=item.source.file) for item in deterministic]))
     _output_root(out)
-    if monte_carlo is not None:
-        _monte_carlo(loaded, out, monte_carlo, seed, plots, strict)
-        return
-    any_diverged = False
-    for item, prepared in loaded:
+    counts = [monte_carlo if monte_carlo is not None else item.spec.realisations
+              for item, _ in loaded]
+    many = [(pair, n) for pair, n in zip(loaded, counts, strict=True) if n is not None]
+    single = [pair for pair, n in zip(loaded, counts, strict=True) if n is None]
+    mc_diverged = _monte_carlo(many, out, seed, plots) if many else False
+    any_diverged = mc_diverged
+    for item, prepared in single:
         spec, resolved = with_seed(item.spec, item.resolved(), seed)
         if spec is not item.spec:
             from .simulation import prepare
@@ -151,6 +156,9 @@ def run(files: ScenarioFiles,
                   timeseries=timeseries and item.output.timeseries,
                   stride=item.output.timeseries_stride)
         typer.echo(_summary(outcome, out / spec.name))
+        if spec.uncertainty is not None:
+            typer.echo("  note: the nominal plant; its uncertainty is drawn in a Monte Carlo "
+                       "(--monte-carlo N)")
         if outcome.diverged:
             any_diverged = True
             typer.echo(f"  note: {', '.join(outcome.diverged)} diverged; see metrics.csv "
@@ -159,39 +167,42 @@ def run(files: ScenarioFiles,
         raise typer.Exit(code=EXIT_DIVERGED)
 
 
-def _monte_carlo(loaded: list, out: Path, count: int, seed: int | None, plots: bool,
-                 strict: bool) -> None:
+def _monte_carlo(items: list, out: Path, seed: int | None, plots: bool) -> bool:
+    """Run and write each ``((loaded, prepared), count)``; True if anything diverged."""
     from .montecarlo import run_monte_carlo
     from .runs import with_seed, write_monte_carlo
 
     any_diverged = False
-    for item, _ in loaded:
+    for (item, _), count in items:
         spec, resolved = with_seed(item.spec, item.resolved(), seed)
         mc = run_monte_carlo(spec, count)
         target = out / f"{spec.name}_montecarlo"
         write_monte_carlo(mc, target, resolved=resolved, source=item.source.file,
                           plots=plots and item.output.plots)
-        summary = mc.summary().set_index(["controller", "variable", "metric"])
+        dist = mc.distributions().set_index(["controller", "variable", "metric"])
         tracked = [spec.plant.state_names[i] for i in spec.tracked]
-        typer.echo(f"{spec.name}: {count} realisations (base seed {spec.seed})  ->  {target}")
-        head = "  " + "controller".ljust(18) + "".join(
-            f"RMS err {s} mean (std)".rjust(30) for s in tracked) + "effort mean (std)".rjust(
-            24) + "   diverged"
-        typer.echo(head)
+        what = "drawn plants and seeds" if mc.draws is not None else "seeds"
+        typer.echo(f"{spec.name}: {count} realisations ({what}, base seed {spec.seed})  ->  "
+                   f"{target}")
+        cols = [f"RMS err {s}" for s in tracked] + ["effort total"]
+        typer.echo("  " + "controller".ljust(18) + "".join(
+            f"{c} mean / p95 / worst".rjust(40) for c in cols) + "   diverged")
         diverged = mc.diverged_counts()
         for c in spec.controllers:
             cells = []
             for s in [*tracked, "total"]:
                 metric = "rms_error" if s != "total" else "control_effort"
-                row = summary.loc[(c.name, s, metric)]
-                cells.append(f"{row['mean']:.4g} ({row['std']:.2g})")
-            widths = [30] * len(tracked) + [24]
-            typer.echo("  " + c.name.ljust(18) + "".join(
-                cell.rjust(w) for cell, w in zip(cells, widths, strict=True))
-                + f"   {diverged.get(c.name, 0)}/{count}")
+                key = (c.name, s, metric)
+                if key in dist.index:
+                    row = dist.loc[key]
+                    cells.append(f"{row['mean']:.4g} / {row['p95']:.4g} / {row['worst']:.4g}")
+                else:
+                    cells.append("-")
+            typer.echo("  " + c.name.ljust(18) + "".join(cell.rjust(40) for cell in cells)
+                       + f"   {diverged.get(c.name, 0)}/{count}")
             any_diverged |= diverged.get(c.name, 0) > 0
-    if strict and any_diverged:
-        raise typer.Exit(code=EXIT_DIVERGED)
+    typer.echo("  (mean, p95 and worst over the realisations that did not diverge)")
+    return any_diverged
 
 
 @app.command()
@@ -267,14 +278,20 @@ def _margin_text(dm: dict) -> str:
 
 @app.command()
 def schema(sweep: Annotated[bool, typer.Option(help="Schema of sweep files instead.")]
+           = False,
+           tune: Annotated[bool, typer.Option("--tune", help="Schema of tune files instead.")]
            = False) -> None:
-    """Print the JSON schema of the scenario (or sweep) file format."""
+    """Print the JSON schema of the scenario (or sweep, or tune) file format."""
     from . import config
 
     if sweep:
         from .config.sweep import SweepModel
 
         typer.echo(config.schema(SweepModel))
+    elif tune:
+        from .config.tune import TuneModel
+
+        typer.echo(config.schema(TuneModel))
     else:
         typer.echo(config.schema())
 
@@ -337,6 +354,62 @@ def sweep(file: Annotated[Path, typer.Argument(exists=True, dir_okay=False,
         typer.echo(f"  failed: {name}: {error.strip().splitlines()[-1]}", err=True)
     if outcome.failed:
         raise typer.Exit(code=1)
+
+
+@app.command()
+def tune(file: Annotated[Path, typer.Argument(exists=True, dir_okay=False,
+                                              help="Tune YAML file.")],
+         out: Annotated[Path, typer.Option("--out", "-o", file_okay=False,
+                                           help="Results root; the study writes "
+                                                "OUT/<name>/.")] = Path("results/tune"),
+         trials: Annotated[int | None, typer.Option(min=1, help="Trials the study should "
+                                                    "hold (default: the file's).")] = None,
+         jobs: Annotated[int | None, typer.Option(min=1, help="Processes sharing out each "
+                                                  "trial's realisations (default: the number "
+                                                  "of cores); the trials do not depend on it.")
+                         ] = None,
+         resume: Annotated[bool, typer.Option(help="Continue (or join) an existing study.")
+                           ] = False,
+         overwrite: Annotated[bool, typer.Option(help="Delete an existing study of this name "
+                                                 "first.")] = False,
+         storage: Annotated[str | None, typer.Option(
+             help="SQLAlchemy URL of a shared study, e.g. postgresql://user@host/db "
+                  "(default: sqlite:///OUT/<name>/study.db).")] = None,
+         seed: Annotated[int | None, typer.Option(min=0, help="Sampler seed (default: the "
+                                                  "file's); give each process sharing a "
+                                                  "study its own.")] = None,
+         plots: Annotated[bool, typer.Option("--plots/--no-plots", help="Write figures.")
+                          ] = True) -> None:
+    """Search Q, R, gamma (any scenario field) with optuna; writes trials.csv, best.yaml,
+    figures and manifest.json into OUT/<name>/. Ctrl-C stops cleanly: --resume continues."""
+    import os
+
+    from .config.tune import load_tune
+    from .tune import run_tune, summary
+
+    if resume and overwrite:
+        raise typer.BadParameter("choose --resume or --overwrite", param_hint="--overwrite")
+    try:
+        loaded = load_tune(file)
+    except InputError as exc:
+        raise _fail(exc) from None
+    _output_root(out)
+    for w in loaded.warnings:
+        typer.echo(f"warning: {loaded.name}: {w}", err=True)
+    workers = jobs or os.cpu_count() or 1
+    typer.echo(f"tune {loaded.name}: {len(loaded.dims)} parameters, "
+               f"{len(loaded.objectives)} objective(s), {loaded.sampler} sampler, "
+               f"{loaded.realisations} realisation(s) per trial, {workers} process(es)", err=True)
+    try:
+        outcome = run_tune(loaded, out, storage=storage, resume=resume, overwrite=overwrite,
+                           jobs=workers, trials=trials, seed=seed, plots=plots)
+    except InputError as exc:
+        raise _fail(exc) from None
+    typer.echo(summary(loaded, outcome))
+    if outcome.interrupted:
+        typer.echo(f"interrupted: the study is consistent; `smcsq tune {file} --resume` "
+                   "continues it", err=True)
+        raise typer.Exit(code=130)
 
 
 @app.command()
