@@ -6,6 +6,7 @@ All functions are pure and return a :class:`~smcsq.spec.Plant`.
 
 from __future__ import annotations
 
+import re
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -215,6 +216,59 @@ def matrix_plant(A: object, B: object, *, C: object | None = None, name: str = "
                  C=None if Cm is None else frozen_array(Cm), airdata=air)
 
 
+_DEFAULT_LABEL = re.compile(r"^[xu]\[\d+\]$")  # python-control's default x[0], u[0]
+
+
+def from_state_space(sys: object, *, state_names: Sequence[str] | None = None,
+                     input_names: Sequence[str] | None = None,
+                     state_units: Sequence[str] | None = None,
+                     input_units: Sequence[str] | None = None,
+                     name: str = "state_space") -> Plant:
+    """A plant from a continuous-time ``control.StateSpace``.
+
+    Works with any object that has ``A`` and ``B`` (and optionally ``C``, ``D``,
+    ``dt``, ``state_labels``, ``input_labels``), so python-control need not be imported
+    here. The system's own labels become the names unless they are python-control's
+    defaults (``x[0]``, ``u[0]``), which become smcsq's (``x1``, ``u1``).
+
+    Raises
+    ------
+    InputError
+        For a discrete-time system, a nonzero ``D`` (the laws are state feedback on
+        ``xdot = A x + B u``), or matrices of the wrong shape.
+    """
+    for attr in ("A", "B"):
+        if not hasattr(sys, attr):
+            raise InputError.single(f"a plant needs matrices A and B; {type(sys).__name__} "
+                                    f"has no {attr}", ("plant",))
+    dt = getattr(sys, "dt", 0)
+    if dt not in (0, None) and dt is not False:
+        raise InputError.single(f"the system is discrete-time (dt = {dt}); smcsq needs a "
+                                "continuous-time plant (control.d2c, or build it with dt=0)",
+                                ("plant",))
+    D = getattr(sys, "D", None)
+    if D is not None and np.size(D) and np.any(np.asarray(D, dtype=float) != 0):
+        raise InputError.single("D must be zero: the laws are state feedback on "
+                                "xdot = A x + B u, where a feed-through has no place",
+                                ("plant",))
+
+    def labels(given: Sequence[str] | None, attr: str) -> list[str] | None:
+        if given is not None:
+            return list(given)
+        own = getattr(sys, attr, None)
+        if own is None:
+            return None
+        own = [str(v) for v in own]
+        return None if all(_DEFAULT_LABEL.match(v) for v in own) else own
+
+    C = getattr(sys, "C", None)
+    C = None if C is None or np.size(C) == 0 else C
+    return matrix_plant(np.asarray(sys.A), np.asarray(sys.B),  # type: ignore[attr-defined]
+                        C=C, name=name, state_names=labels(state_names, "state_labels"),
+                        input_names=labels(input_names, "input_labels"),
+                        state_units=state_units, input_units=input_units)
+
+
 def _text_list(value: object) -> list[str] | None:
     if value is None:
         return None
@@ -222,10 +276,18 @@ def _text_list(value: object) -> list[str] | None:
     return [str(v).strip() for v in arr.ravel()]
 
 
+# The arrays a plant file may hold (any other is an error: a misspelt ``state_names``
+# must not be dropped silently).
+PLANT_FILE_ARRAYS = ("A", "B", "C", "D", "state_names", "input_names", "state_units",
+                     "input_units")
+
+
 def load_plant_file(file: Path, path: tuple[str | int, ...] = ("plant",), **names: object
                     ) -> Plant:
-    """Read ``A``, ``B`` and optionally ``C``, ``state_names``, ``input_names``,
-    ``state_units``, ``input_units`` from a ``.npz`` or MATLAB ``.mat`` file."""
+    """Read ``A``, ``B`` and optionally ``C``, ``D`` (zero: the laws are state feedback,
+    so a feed-through has no place), ``state_names``, ``input_names``, ``state_units``,
+    ``input_units`` from a ``.npz`` or MATLAB ``.mat`` file; any other array is an
+    error naming the ones read."""
     if not file.is_file():
         raise InputError.single(f"plant file {str(file)!r} does not exist", (*path, "path"))
     suffix = file.suffix.lower()
@@ -249,6 +311,22 @@ def load_plant_file(file: Path, path: tuple[str | int, ...] = ("plant",), **name
         if key not in content:
             raise InputError.single(f"plant file {file.name!r} has no array {key!r} "
                                     f"(found: {sorted(content)})", (*path, "path"))
+    unknown = sorted(k for k in content if k not in PLANT_FILE_ARRAYS)
+    if unknown:
+        from difflib import get_close_matches
+
+        hints = [f"{k!r} (did you mean {close[0]!r}?)" if (
+            close := get_close_matches(k, PLANT_FILE_ARRAYS, n=1)) else repr(k)
+                 for k in unknown]
+        raise InputError.single(f"plant file {file.name!r} has array(s) smcsq does not read: "
+                                f"{', '.join(hints)}; it reads {', '.join(PLANT_FILE_ARRAYS)}",
+                                (*path, "path"))
+    if "D" in content:
+        D = np.asarray(content["D"], dtype=float)
+        if D.size and np.any(D != 0):
+            raise InputError.single(f"plant file {file.name!r}: D must be zero (the laws are "
+                                    "state feedback on xdot = A x + B u; a feed-through D "
+                                    "has no place in them)", (*path, "path"))
     meta = {k: _text_list(content.get(k)) for k in
             ("state_names", "input_names", "state_units", "input_units")}
     meta.update({k: v for k, v in names.items() if v is not None})

@@ -71,6 +71,37 @@ class Plant:
     def state_index(self, name: str) -> int:
         return self.state_names.index(name)
 
+    @classmethod
+    def from_ss(cls, sys: object, *, state_names: tuple[str, ...] | list[str] | None = None,
+                input_names: tuple[str, ...] | list[str] | None = None,
+                state_units: tuple[str, ...] | list[str] | None = None,
+                input_units: tuple[str, ...] | list[str] | None = None,
+                name: str = "state_space") -> Plant:
+        """A plant from a continuous-time ``control.StateSpace`` (or any object with
+        ``A``, ``B`` and optionally ``C``, ``D``, ``dt``, ``state_labels``,
+        ``input_labels``); see :func:`smcsq.plants.from_state_space`."""
+        from .plants import from_state_space
+
+        return from_state_space(sys, state_names=state_names, input_names=input_names,
+                                state_units=state_units, input_units=input_units, name=name)
+
+    def to_data(self) -> dict[str, object]:
+        """The plant as a scenario file's ``plant:`` entry (``model: matrix``)."""
+        out: dict[str, object] = {"model": "matrix", "A": self.A.tolist(),
+                                  "B": self.B.tolist(), "state_names": list(self.state_names),
+                                  "input_names": list(self.input_names),
+                                  "state_units": list(self.state_units),
+                                  "input_units": list(self.input_units)}
+        if self.C is not None:
+            out["C"] = self.C.tolist()
+        if self.airdata is not None:
+            air = self.airdata
+            out["airdata"] = {"airspeed": self.state_names[air.airspeed],
+                              "flight_path": self.state_names[air.flight_path],
+                              "pitch": self.state_names[air.pitch]}
+            out["trim_airspeed"] = air.trim_airspeed
+        return out
+
 
 @dataclass(frozen=True)
 class Signal:

@@ -5,10 +5,11 @@ This package is the only place that imports pydantic and yaml.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import re
-from dataclasses import dataclass
-from difflib import get_close_matches
+from collections.abc import Sequence
+from dataclasses import dataclass, field
 from functools import cache
 from pathlib import Path
 from types import UnionType
@@ -18,11 +19,13 @@ from pydantic import BaseModel, ValidationError
 
 from ..errors import FieldPath, InputError, Problem
 from ..spec import ScenarioSpec
-from .scenario import NAME_PATTERN, OutputModel, Scenario, to_spec
+from .overrides import Override, apply_overrides, attribute, texts
+from .paths import unknown_key
+from .scenario import NAME_PATTERN, OutputModel, Scenario, applicable_dump, to_spec
 from .yamlio import Source, load_yaml
 
-__all__ = ["LoadedScenario", "Scenario", "Source", "load_scenario", "load_yaml",
-           "scenario_from_data", "schema", "validation_error"]
+__all__ = ["LoadedScenario", "Override", "Scenario", "Source", "file_kind", "load_scenario",
+           "load_yaml", "scenario_from_data", "schema", "validation_error"]
 
 
 @dataclass(frozen=True)
@@ -33,12 +36,18 @@ class LoadedScenario:
     model: Scenario
     output: OutputModel
     source: Source
+    overrides: tuple[Override, ...] = field(default=())
 
     def resolved(self) -> dict[str, Any]:
-        """The scenario with every default filled in (JSON-ready)."""
-        data = self.model.model_dump(mode="json", by_alias=True)
+        """The scenario with every default filled in (JSON-ready), keeping only the
+        fields that apply to each entry's type (a sine disturbance has no ``value``)."""
+        data = applicable_dump(self.model)
         data["name"] = self.spec.name
         return data
+
+    def override_texts(self) -> list[str]:
+        """The overrides as given (``design.gamma=30``), for the manifest."""
+        return texts(self.overrides)
 
     def identity(self) -> dict[str, Any]:
         """What identifies the experiment: the fields set to other than their defaults
@@ -146,9 +155,7 @@ def _message(err: dict[str, Any], path: FieldPath, data: Any, root: type[BaseMod
         if model is None:
             return f"unknown key {key!r}"
         allowed = sorted(f.alias or name for name, f in model.model_fields.items())
-        close = get_close_matches(key, allowed, n=1)
-        hint = f" (did you mean {close[0]!r}?)" if close else ""
-        return f"unknown key {key!r}{hint}; valid keys: {', '.join(allowed)}"
+        return unknown_key(key, allowed)
     if kind.startswith("union_tag"):
         return msg.replace("Input tag", "value")
     if kind in ("greater_than", "greater_than_equal", "less_than", "less_than_equal",
@@ -195,11 +202,23 @@ _SHAPE_ERRORS = frozenset({"list_type", "dict_type", "model_type", "model_attrib
 
 
 def scenario_from_data(source: Source, *, base_dir: Path | None = None,
-                       name: str | None = None) -> LoadedScenario:
-    """Validate already-parsed data (a scenario file or a sweep point)."""
+                       name: str | None = None,
+                       overrides: Sequence[Override] = ()) -> LoadedScenario:
+    """Validate already-parsed data (a scenario file or a sweep point), after setting
+    ``overrides`` in a copy of it; problems they cause are reported against them."""
     if not isinstance(source.data, dict):
         raise InputError.single("a scenario file must be a mapping of keys to values",
                                 file=source.file)
+    if overrides:
+        data = apply_overrides(source.data, overrides, Scenario)
+        name = next((str(o.value) for o in reversed(overrides) if o.path == "name"), name)
+        try:
+            loaded = scenario_from_data(Source(data=data, file=source.file,
+                                               lines=source.lines),
+                                        base_dir=base_dir, name=name)
+        except InputError as exc:
+            raise attribute(exc, overrides) from None
+        return dataclasses.replace(loaded, overrides=tuple(overrides))
     try:
         model = Scenario.model_validate(source.data)
     except ValidationError as exc:
@@ -220,9 +239,21 @@ def scenario_from_data(source: Source, *, base_dir: Path | None = None,
     return LoadedScenario(spec=spec, model=model, output=model.output, source=source)
 
 
-def load_scenario(path: Path | str) -> LoadedScenario:
-    """Read, validate and resolve a scenario file; :class:`InputError` if it is bad."""
-    return scenario_from_data(load_yaml(path))
+def load_scenario(path: Path | str, overrides: Sequence[Override] = ()) -> LoadedScenario:
+    """Read, validate and resolve a scenario file (with ``overrides`` set);
+    :class:`InputError` if it is bad."""
+    return scenario_from_data(load_yaml(path), overrides=overrides)
+
+
+def file_kind(data: Any) -> str:
+    """``sweep`` (it has ``axes``), ``tune`` (``space`` or ``objectives``) or
+    ``scenario``: what a YAML document is, for ``smcsq validate``."""
+    if isinstance(data, dict):
+        if "axes" in data:
+            return "sweep"
+        if "space" in data or "objectives" in data:
+            return "tune"
+    return "scenario"
 
 
 def schema(model: type[BaseModel] = Scenario) -> str:

@@ -76,51 +76,69 @@ class Strict(BaseModel):
 class MassSpringDamper(Strict):
     """The N-cart chain of thesis section 4.1 (springs and dampers between carts)."""
 
-    model: Literal["mass_spring_damper"]
-    carts: Annotated[int, Field(ge=2, le=200)] = 4
+    model: Literal["mass_spring_damper"] = Field(description="plant type")
+    carts: Annotated[int, Field(ge=2, le=200)] = Field(4, description="number of carts N")
     actuated_carts: list[int] = Field(default_factory=lambda: [1, 4],
-                                      description="1-based carts carrying a force input")
-    mass: Positive | list[Positive] = 1.0
-    stiffness: NonNegative | list[NonNegative] = 36.0
-    damping: NonNegative | list[NonNegative] = 0.6
+                                      description="1-based carts carrying a force input, in "
+                                                  "input order (inputs u1, u2, ...)")
+    mass: Positive | list[Positive] = Field(1.0, description="cart mass, kg: one value or N")
+    stiffness: NonNegative | list[NonNegative] = Field(
+        36.0, description="spring constant of each link between neighbours, N/m: one value "
+                          "or N-1")
+    damping: NonNegative | list[NonNegative] = Field(
+        0.6, description="damper constant of each link, N s/m: one value or N-1")
 
 
 class Aircraft(Strict):
     """Longitudinal jet aircraft (substitute A; see the README)."""
 
-    model: Literal["thesis_longitudinal", "f16_longitudinal"]
+    model: Literal["thesis_longitudinal", "f16_longitudinal"] = Field(
+        description="thesis_longitudinal (thesis B, eq. 133) or f16_longitudinal (the "
+                    "F-16's own B); states V_t, gamma_fp, q, theta; inputs elevator, throttle")
 
 
 class AirDataNames(Strict):
-    airspeed: str
-    flight_path: str
-    pitch: str
+    """The states a gust acts through, by name."""
+
+    airspeed: str = Field(description="true airspeed state (ft/s)")
+    flight_path: str = Field(description="flight-path angle state (rad)")
+    pitch: str = Field(description="pitch angle state (rad)")
 
 
 class InlinePlant(Strict):
-    """A plant given by its matrices."""
+    """A plant given by its matrices: ``xdot = A x + B u``."""
 
-    model: Literal["matrix"]
-    A: list[list[Finite]]
-    B: list[list[Finite]]
-    C: list[list[Finite]] | None = None
-    state_names: list[str] | None = None
-    state_units: list[str] | None = None
-    input_names: list[str] | None = None
-    input_units: list[str] | None = None
-    airdata: AirDataNames | None = None
-    trim_airspeed: Positive | None = None
+    model: Literal["matrix"] = Field(description="plant type")
+    A: list[list[Finite]] = Field(description="state matrix, n x n (list of rows)")
+    B: list[list[Finite]] = Field(description="input matrix, n x m with m < n and full "
+                                              "column rank (list of rows)")
+    C: list[list[Finite]] | None = Field(None, description="output matrix, p x n (recorded "
+                                                           "only: the laws use the state)")
+    state_names: list[str] | None = Field(None, description="n names (default x1, x2, ...)")
+    state_units: list[str] | None = Field(None, description="n units, e.g. m, rad/s")
+    input_names: list[str] | None = Field(None, description="m names (default u1, u2, ...)")
+    input_units: list[str] | None = Field(None, description="m units, e.g. N, rad")
+    airdata: AirDataNames | None = Field(None, description="states a gust acts through "
+                                                           "(needed for 'gust')")
+    trim_airspeed: Positive | None = Field(None, description="ft/s, with airdata")
+
+
+# Arrays smcsq reads from a plant file; any other array is reported, not ignored.
+PLANT_FILE_ARRAYS = plants.PLANT_FILE_ARRAYS
 
 
 class FilePlant(Strict):
-    """A plant read from ``.npz`` or ``.mat`` (arrays A, B, optional C and names)."""
+    """A plant read from ``.npz`` or ``.mat``: arrays ``A``, ``B`` and optionally ``C``,
+    ``D`` (must be zero), ``state_names``, ``input_names``, ``state_units``,
+    ``input_units``; names given here win over the file's."""
 
-    model: Literal["file"]
-    path: str = Field(description="relative to the scenario file")
-    state_names: list[str] | None = None
-    state_units: list[str] | None = None
-    input_names: list[str] | None = None
-    input_units: list[str] | None = None
+    model: Literal["file"] = Field(description="plant type")
+    path: str = Field(description=".npz or .mat file, relative to the scenario file; arrays "
+                                  + ", ".join(PLANT_FILE_ARRAYS))
+    state_names: list[str] | None = Field(None, description="n names (overrides the file's)")
+    state_units: list[str] | None = Field(None, description="n units (overrides the file's)")
+    input_names: list[str] | None = Field(None, description="m names (overrides the file's)")
+    input_units: list[str] | None = Field(None, description="m units (overrides the file's)")
 
 
 PlantModel = Annotated[MassSpringDamper | Aircraft | InlinePlant | FilePlant,
@@ -132,19 +150,25 @@ PlantModel = Annotated[MassSpringDamper | Aircraft | InlinePlant | FilePlant,
 class TrackWeight(Strict):
     """``Q`` shortcut: identity (times ``base``) with ``weight`` on the tracked state(s)."""
 
-    track: str | list[str]
-    weight: Positive = 1e9
-    base: NonNegative = 1.0
+    track: str | list[str] = Field(description="state name(s) to track")
+    weight: Positive = Field(1e9, description="diagonal weight of the tracked state(s)")
+    base: NonNegative = Field(1.0, description="weight of every other state")
 
 
 Matrix = list[list[Finite]]
 
 
 class DesignModel(Strict):
+    """LQR weights and the sliding-surface constant (thesis eq. 55, 74)."""
+
     Q: TrackWeight | Matrix | list[Finite] = Field(
-        description="full matrix, diagonal list, or {track: <state>, weight: 1e9}")
-    R: Matrix | list[Finite] | Finite = Field(description="full matrix, diagonal list or scalar")
-    gamma: Finite = Field(description="sliding-surface constant, > 0")
+        description="state weight: full n x n matrix, diagonal list of n, or "
+                    "{track: <state>, weight: 1e9}")
+    R: Matrix | list[Finite] | Finite = Field(
+        description="input weight: full m x m matrix, diagonal list of m, or a scalar "
+                    "(times I)")
+    gamma: Finite = Field(description="sliding-surface constant, > 0 "
+                                      "(s = xt + gamma int xt)")
 
     @field_validator("gamma")
     @classmethod
@@ -159,10 +183,13 @@ class DesignModel(Strict):
 class ReachingModel(Strict):
     """Switching term ``-G eta phi(s / boundary_layer)``."""
 
-    function: Literal["sign", "sat", "tanh"]
-    eta: NonNegative
+    function: Literal["sign", "sat", "tanh"] = Field(
+        description="phi: sign (discontinuous, held over each internal step), sat "
+                    "(boundary layer) or tanh")
+    eta: NonNegative = Field(description="switching gain, in the units of s per second")
     boundary_layer: Positive | None = Field(
-        None, description="width of the sat/tanh layer (required for those)")
+        None, description="width of the sat/tanh layer (required for those, not used by "
+                          "sign)")
 
     @model_validator(mode="after")
     def _layer(self) -> ReachingModel:
@@ -170,13 +197,17 @@ class ReachingModel(Strict):
             raise PydanticCustomError(
                 "missing_layer", "the {f} reaching law needs boundary_layer > 0",
                 {"f": self.function})
+        if self.function == "sign" and self.boundary_layer is not None:
+            raise PydanticCustomError(
+                "unused_layer", "boundary_layer does not apply to the sign reaching law "
+                "(use function: sat or tanh for a boundary layer)")
         return self
 
 
 class OutputFilter(Strict):
     """First-order low-pass filter on the commanded input."""
 
-    cutoff_hz: Positive
+    cutoff_hz: Positive = Field(description="cut-off frequency, Hz")
 
 
 class ReconfigureModel(Strict):
@@ -199,10 +230,18 @@ class ReconfigureModel(Strict):
 
 
 class ControllerModel(Strict):
-    law: Literal["pseudo_inverse", "squaring", "squaring_exact", "lqr"]
-    name: str | None = Field(None, pattern=r"^[A-Za-z0-9_.+-]+$")
-    reaching: ReachingModel | None = None
-    output_filter: OutputFilter | None = None
+    """One controller to compare (a bare law name is short for ``{law: <name>}``)."""
+
+    law: Literal["pseudo_inverse", "squaring", "squaring_exact", "lqr"] = Field(
+        description="pseudo_inverse (eq. 115), squaring (thesis law, eq. 76), "
+                    "squaring_exact (eq. 68) or lqr (plain tracker)")
+    name: str | None = Field(None, pattern=r"^[A-Za-z0-9_.+-]+$",
+                             description="label in tables and plots (default: the law, "
+                                         "with _<reaching>, _filtered, _digital)")
+    reaching: ReachingModel | None = Field(None, description="switching term added to the "
+                                                             "equivalent control")
+    output_filter: OutputFilter | None = Field(None, description="low-pass filter on the "
+                                                                 "command")
     sample_time: Positive | None = Field(
         None, description="digital controller: evaluate the law every sample_time s and "
                           "hold it (zero-order hold); default continuous")
@@ -221,27 +260,35 @@ class ControllerModel(Strict):
 # --- References -----------------------------------------------------------------------
 
 class Zero(Strict):
-    type: Literal["zero"]
+    """x_d = 0."""
+
+    type: Literal["zero"] = Field(description="signal type")
 
 
 class Constant(Strict):
-    type: Literal["constant"]
-    value: Finite = 0.0
+    """x_d = value."""
+
+    type: Literal["constant"] = Field(description="signal type")
+    value: Finite = Field(0.0, description="constant value, in the state's unit")
 
 
 class Harmonic(Strict):
-    type: Literal["sine", "cosine"]
-    amplitude: Finite = 1.0
+    """``amplitude * sin(frequency t + phase) + offset`` (or cos)."""
+
+    type: Literal["sine", "cosine"] = Field(description="signal type")
+    amplitude: Finite = Field(1.0, description="in the state's unit")
     frequency: NonNegative = Field(1.0, description="rad/s")
     phase: Finite = Field(0.0, description="rad")
-    offset: Finite = 0.0
+    offset: Finite = Field(0.0, description="in the state's unit")
 
 
 class Step(Strict):
-    type: Literal["step"]
-    time: NonNegative = 0.0
-    value: Finite = 1.0
-    initial: Finite = 0.0
+    """``initial`` before ``time``, ``value`` from ``time`` on."""
+
+    type: Literal["step"] = Field(description="signal type")
+    time: NonNegative = Field(0.0, description="s, when the step happens")
+    value: Finite = Field(1.0, description="value after the step")
+    initial: Finite = Field(0.0, description="value before the step")
 
 
 SignalModel = Annotated[Zero | Constant | Harmonic | Step, Field(discriminator="type")]
@@ -261,18 +308,26 @@ def to_signal(model: Zero | Constant | Harmonic | Step) -> Signal:
 # --- Actuators ------------------------------------------------------------------------
 
 class Effectiveness(Strict):
-    scale: NonNegative
+    """A change of effectiveness at ``onset`` (0 for a lost surface)."""
+
+    scale: NonNegative = Field(description="effectiveness from onset on (1 nominal, 0 lost)")
     onset: NonNegative = Field(0.0, description="s; 1 before, scale from onset on")
 
 
 class Stuck(Strict):
+    """A surface stuck from ``onset``."""
+
     onset: NonNegative = Field(description="s")
     position: Finite | None = Field(None, description="stuck value; omitted: hold position")
 
 
 class ActuatorModel(Strict):
-    effectiveness: Effectiveness | NonNegative = 1.0
-    stuck: Stuck | None = None
+    """What lies between the controller's command and the plant, for one input."""
+
+    effectiveness: Effectiveness | NonNegative = Field(
+        1.0, description="scale of the applied input (0.5: half as effective), or "
+                         "{scale:, onset:}")
+    stuck: Stuck | None = Field(None, description="stuck surface from an onset time")
     limits: Annotated[list[Finite], Field(min_length=2, max_length=2)] | None = Field(
         None, description="[lower, upper] position limits")
     rate_limit: Positive | None = Field(None, description="units per second")
@@ -291,27 +346,53 @@ class ActuatorModel(Strict):
 
 # --- Disturbances ---------------------------------------------------------------------
 
+# The fields each disturbance type reads (the others do not apply to it).
+DISTURBANCE_FIELDS: dict[str, tuple[str, ...]] = {
+    "sine": ("amplitude", "frequency", "phase", "offset"),
+    "cosine": ("amplitude", "frequency", "phase", "offset"),
+    "constant": ("value",),
+    "step": ("time", "value"),
+    "white_noise": ("intensity", "sample_time"),
+}
+_DISTURBANCE_COMMON = ("name", "target", "channel", "type")
+
+
 class DisturbanceModel(Strict):
     """Matched (``input``), unmatched (``state``) or sensor disturbance."""
 
-    name: str = Field(pattern=r"^[A-Za-z0-9_]+$")
-    target: Literal["input", "state", "sensor"]
+    name: str = Field(pattern=r"^[A-Za-z0-9_]+$", description="column name in timeseries.csv")
+    target: Literal["input", "state", "sensor"] = Field(
+        description="input: added to an input (matched); state: added to a state's "
+                    "derivative; sensor: added to what the controller measures")
     channel: str = Field(description="input name (target input) or state name")
-    type: Literal["sine", "cosine", "constant", "step", "white_noise"]
-    amplitude: Finite = 1.0
-    frequency: NonNegative = 1.0
-    phase: Finite = 0.0
-    offset: Finite = 0.0
-    value: Finite = 0.0
-    time: NonNegative = 0.0
+    type: Literal["sine", "cosine", "constant", "step", "white_noise"] = Field(
+        description="signal type; each reads its own fields")
+    amplitude: Finite = Field(1.0, description="sine/cosine amplitude")
+    frequency: NonNegative = Field(1.0, description="sine/cosine frequency, rad/s")
+    phase: Finite = Field(0.0, description="sine/cosine phase, rad")
+    offset: Finite = Field(0.0, description="sine/cosine offset")
+    value: Finite = Field(0.0, description="constant value, or step value after time")
+    time: NonNegative = Field(0.0, description="step time, s")
     intensity: Positive | None = Field(None, description="white noise PSD (units^2 s)")
     sample_time: Positive | None = Field(None, description="white noise hold, s")
+
+    @model_validator(mode="after")
+    def _fields_of_type(self) -> DisturbanceModel:
+        wrong = sorted(set(self.model_fields_set) - set(_DISTURBANCE_COMMON)
+                       - set(DISTURBANCE_FIELDS[self.type]))
+        if wrong:
+            raise PydanticCustomError(
+                "field_of_other_type", "{wrong} {verb} not apply to a {t} disturbance; it "
+                "reads {valid}", {"wrong": ", ".join(wrong), "t": self.type,
+                                  "verb": "does" if len(wrong) == 1 else "do",
+                                  "valid": ", ".join(DISTURBANCE_FIELDS[self.type])})
+        return self
 
 
 class GustModel(Strict):
     """Dryden turbulence (MIL-F-8785C / MIL-HDBK-1797)."""
 
-    enabled: bool = True
+    enabled: bool = Field(True, description="false: no gust (keeps the settings)")
     altitude: Finite = Field(description="ft")
     airspeed: Finite | None = Field(None, description="ft/s; default the plant's trim")
     intensity: str | None = Field(None, description="light, moderate or severe")
@@ -320,13 +401,17 @@ class GustModel(Strict):
     sigma_w: Annotated[Finite, Field(ge=0, le=1e3)] | None = Field(None, description="ft/s")
     length_u: Annotated[Finite, Field(ge=1.0, le=1e6)] | None = Field(None, description="ft")
     length_w: Annotated[Finite, Field(ge=1.0, le=1e6)] | None = Field(None, description="ft")
-    spec: str = "MIL-F-8785C"
-    injection: Literal["output", "plant"] = "output"
+    spec: str = Field("MIL-F-8785C", description="MIL-F-8785C or MIL-HDBK-1797")
+    injection: Literal["output", "plant"] = Field(
+        "output", description="output (the thesis's: added to what is measured and tracked) "
+                              "or plant (added to xdot)")
 
 
 # --- Simulation, metrics, output ------------------------------------------------------
 
 class SimulationModel(Strict):
+    """Horizon and steps."""
+
     t_final: Positive = Field(30.0, description="s")
     dt: Positive = Field(1e-3, description="output sample step, s")
     max_step: Positive | None = Field(
@@ -354,6 +439,8 @@ Window = Annotated[list[NonNegative], Field(min_length=2, max_length=2)]
 
 
 class MetricsModel(Strict):
+    """Metric settings (README, Metrics)."""
+
     tracking_guard: Annotated[float, Field(gt=0, lt=1)] = Field(
         0.1, description="tracking accuracy skips |x_d| below this fraction of max|x_d|")
     sliding_band: Positive = Field(1e-2, description="band for the reaching time")
@@ -376,8 +463,10 @@ class SensorModel(Strict):
 
 
 class OutputModel(Strict):
-    plots: bool = True
-    timeseries: bool = True
+    """What a run writes besides metrics.csv and manifest.json."""
+
+    plots: bool = Field(True, description="write PNG plots")
+    timeseries: bool = Field(True, description="write timeseries.csv")
     timeseries_stride: Annotated[int, Field(ge=1)] = Field(
         10, description="write every k-th sample to timeseries.csv")
 
@@ -386,23 +475,55 @@ class Scenario(Strict):
     """One experiment: a plant, controllers to compare, references and conditions."""
 
     name: str | None = Field(None, pattern=NAME_PATTERN,
-                             description="letters, digits, _ . - ; starts with a letter or digit")
-    description: str = ""
-    plant: PlantModel
-    controllers: Annotated[list[ControllerModel], Field(min_length=1)]
-    design: DesignModel
-    references: dict[str, SignalModel] = Field(default_factory=dict)
-    initial_state: dict[str, Finite] | list[Finite] = Field(default_factory=dict)
-    actuators: dict[str, ActuatorModel] = Field(default_factory=dict)
+                             description="results folder name (default: the file name); "
+                                         "letters, digits, _ . - ; starts with a letter or "
+                                         "digit")
+    description: str = Field("", description="free text")
+    plant: PlantModel = Field(description="the plant: mass_spring_damper, "
+                                          "thesis_longitudinal, f16_longitudinal, matrix or "
+                                          "file")
+    controllers: Annotated[list[ControllerModel], Field(min_length=1)] = Field(
+        description="controllers to compare: law names or {law:, name:, reaching:, ...}")
+    design: DesignModel = Field(description="Q, R and gamma shared by the controllers")
+    references: dict[str, SignalModel] = Field(
+        default_factory=dict, description="desired trajectory per state name; unlisted "
+                                          "states: zero")
+    initial_state: dict[str, Finite] | list[Finite] = Field(
+        default_factory=dict, description="by state name, or a list of n values; default "
+                                          "zero")
+    actuators: dict[str, ActuatorModel] = Field(
+        default_factory=dict, description="per input name: degradation, failure, limits, "
+                                          "lag, delay (the controller is not told)")
     input_delay: NonNegative = Field(0.0, description="transport delay of every input, s")
     sensors: dict[str, SensorModel] = Field(default_factory=dict,
-                                            description="per measured state")
-    disturbances: list[DisturbanceModel] = Field(default_factory=list)
-    gust: GustModel | None = None
-    simulation: SimulationModel = Field(default_factory=SimulationModel)
-    metrics: MetricsModel = Field(default_factory=MetricsModel)
-    output: OutputModel = Field(default_factory=OutputModel)
-    seed: Annotated[int, Field(ge=0, lt=2**63)] = 0
+                                            description="per measured state name")
+    disturbances: list[DisturbanceModel] = Field(
+        default_factory=list, description="matched, unmatched or sensor disturbances")
+    gust: GustModel | None = Field(None, description="Dryden turbulence (aircraft plants)")
+    simulation: SimulationModel = Field(default_factory=SimulationModel,
+                                        description="horizon and steps")
+    metrics: MetricsModel = Field(default_factory=MetricsModel,
+                                  description="metric settings and windows")
+    output: OutputModel = Field(default_factory=OutputModel,
+                                description="files besides metrics.csv and manifest.json")
+    seed: Annotated[int, Field(ge=0, lt=2**63)] = Field(
+        0, description="seed of the random disturbances (gusts, white noise)")
+
+
+def applicable_dump(model: Scenario) -> dict[str, Any]:
+    """The resolved scenario (every default filled in, JSON-ready) without the fields
+    that do not apply to an entry's type: a disturbance keeps only what its type reads,
+    a sign reaching law has no boundary layer."""
+    data = model.model_dump(mode="json", by_alias=True)
+    for entry in data.get("disturbances", []):
+        keep = set(_DISTURBANCE_COMMON) | set(DISTURBANCE_FIELDS[entry["type"]])
+        for key in [k for k in entry if k not in keep]:
+            del entry[key]
+    for c in data.get("controllers", []):
+        reach = c.get("reaching")
+        if reach and reach.get("function") == "sign":
+            reach.pop("boundary_layer", None)
+    return data
 
 
 # --- Translation to the numeric spec ---------------------------------------------------
@@ -442,7 +563,9 @@ def _state(plant: Plant, name: str, path: tuple[str | int, ...]) -> int:
 def _input(plant: Plant, name: str, path: tuple[str | int, ...]) -> int:
     if name in plant.input_names:
         return plant.input_names.index(name)
-    raise InputError.single(f"unknown input {name!r}; inputs of this plant: "
+    close = get_close_matches(name, plant.input_names, n=1)
+    hint = f" (did you mean {close[0]!r}?)" if close else ""
+    raise InputError.single(f"unknown input {name!r}{hint}; inputs of this plant: "
                             f"{', '.join(plant.input_names)}", path)
 
 
