@@ -9,12 +9,14 @@ the end (also after ``--resume``), so nothing holds all points' data in memory.
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import json
 import math
 import os
-import sys
+import signal
 import tempfile
+import threading
 import time
 import traceback
 from collections.abc import Callable, Iterable, Iterator
@@ -24,9 +26,13 @@ from pathlib import Path
 from typing import Any, TextIO
 
 from .config.sweep import LoadedSweep, Point
+from .progress import Interrupted, Progress
 from .results import atomic_directory, fmt, write_csv, write_json
 
+__all__ = ["Interrupted", "Progress", "SweepOutcome", "assemble", "run_sweep"]
+
 POINTS_DIR = "points"
+FAILURE_COLUMNS = ("point", "point_id", "stage", "error")
 # Metrics whose table entry is the controller's total; the others are read off the
 # point's tracked state.
 TOTAL_METRICS = frozenset({"control_effort", "applied_control_effort", "chattering",
@@ -102,12 +108,35 @@ def execute_serial(tasks: list[PointTask], **_: Any) -> Iterator[PointResult]:
         yield run_point(task)
 
 
+def _watch_parent(parent: int) -> None:
+    while True:
+        time.sleep(1.0)
+        if os.getppid() != parent:  # the parent is gone: nobody wants our results
+            os._exit(1)
+
+
+def _worker_init() -> None:
+    """In each pool worker: Ctrl-C is the parent's to handle (a terminal sends SIGINT
+    to the whole process group; a worker printing its own KeyboardInterrupt traceback
+    is what users saw), and a worker ends when its parent does."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    threading.Thread(target=_watch_parent, args=(os.getppid(),), daemon=True).start()
+
+
+def _stop_workers(pool: ProcessPoolExecutor) -> None:
+    """End the workers now rather than after their current batch."""
+    for proc in list((getattr(pool, "_processes", None) or {}).values()):
+        with contextlib.suppress(OSError, AttributeError):
+            proc.terminate()
+
+
 def execute_local(tasks: list[PointTask], *, jobs: int, batch: int, **_: Any
                   ) -> Iterator[PointResult]:
-    """A process pool with a bounded number of batches in flight."""
+    """A process pool with a bounded number of batches in flight; on an interrupt the
+    workers are stopped, not waited for."""
     batches = _batches(tasks, batch)
     in_flight: set[Future] = set()
-    with ProcessPoolExecutor(max_workers=jobs) as pool:
+    with ProcessPoolExecutor(max_workers=jobs, initializer=_worker_init) as pool:
         pending = iter(batches)
         try:
             for b in pending:
@@ -123,7 +152,8 @@ def execute_local(tasks: list[PointTask], *, jobs: int, batch: int, **_: Any
         except BaseException:
             for f in in_flight:
                 f.cancel()
-            pool.shutdown(wait=False, cancel_futures=True)
+            _stop_workers(pool)
+            pool.shutdown(wait=True, cancel_futures=True)
             raise
 
 
@@ -147,46 +177,6 @@ EXECUTORS: dict[str, Callable[..., Iterator[PointResult]]] = {
     "serial": execute_serial, "local": execute_local, "dask": execute_dask}
 
 
-class Progress:
-    """Runs done, failed, diverged, rate and ETA: one updating line on a terminal,
-    plain lines (about every 5 %) otherwise."""
-
-    def __init__(self, total: int, stream: TextIO | None = None, skipped: int = 0):
-        self.total = total
-        self.stream = stream or sys.stderr
-        self.tty = self.stream.isatty()
-        self.start = time.perf_counter()
-        self.done = self.failed = self.diverged = 0
-        self.skipped = skipped
-        self.step = max(1, total // 20)
-
-    def update(self, failed: bool, diverged: bool) -> None:
-        self.done += 1
-        self.failed += failed
-        self.diverged += diverged
-        if self.tty:
-            self.stream.write("\r" + self.line())
-            self.stream.flush()
-        elif self.done % self.step == 0 or self.done == self.total:
-            self.stream.write(self.line() + "\n")
-
-    def line(self) -> str:
-        elapsed = time.perf_counter() - self.start
-        rate = self.done / elapsed if elapsed > 0 else 0.0
-        left = (self.total - self.done) / rate if rate > 0 else math.inf
-        eta = f"{left:.0f}s" if math.isfinite(left) else "?"
-        width = len(str(self.total))
-        skipped = f"  skipped {self.skipped}" if self.skipped else ""
-        return (f"[{self.done:>{width}}/{self.total}] {100 * self.done / max(1, self.total):5.1f}%"
-                f"  failed {self.failed}  diverged {self.diverged}  {rate:.1f} pts/s"
-                f"  ETA {eta}{skipped}")
-
-    def close(self) -> None:
-        if self.tty:
-            self.stream.write("\n")
-            self.stream.flush()
-
-
 def _complete(folder: Path, point: Point) -> bool:
     """A point directory is complete (it appears atomically) and holds this point."""
     manifest = folder / "manifest.json"
@@ -201,6 +191,10 @@ def _complete(folder: Path, point: Point) -> bool:
 
 @dataclass
 class SweepOutcome:
+    """What a sweep did: ``failed`` are the points that raised while running,
+    ``invalid`` those whose values made an invalid scenario (never run); both are in
+    ``failures.csv``."""
+
     directory: Path
     ran: int
     skipped: int
@@ -208,20 +202,27 @@ class SweepOutcome:
     diverged_points: int
     seconds: float
     compute_seconds: float
+    invalid: list[tuple[str, str]] = field(default_factory=list)
 
 
 def run_sweep(sweep: LoadedSweep, out: Path, *, executor: str = "local", jobs: int = 1,
               scheduler: str | None = None, resume: bool = False, plots: bool | None = None,
               timeseries: bool | None = None, batch: int | None = None,
               progress: TextIO | None = None) -> SweepOutcome:
-    """Run every (unfinished) point of ``sweep`` into ``out/<sweep name>/``."""
+    """Run every (unfinished) valid point of ``sweep`` into ``out/<sweep name>/``; the
+    invalid points go to ``failures.csv`` with their message.
+
+    Ctrl-C stops the workers, writes the tables of the points finished so far and
+    raises :class:`~smcsq.progress.Interrupted` (``--resume`` continues)."""
     root = out / sweep.name
     points_dir = root / POINTS_DIR
     points_dir.mkdir(parents=True, exist_ok=True)
     plots = sweep.model.output.plots if plots is None else plots
     timeseries = sweep.model.output.timeseries if timeseries is None else timeseries
-    todo = [p for p in sweep.points if not (resume and _complete(points_dir / p.name, p))]
-    skipped = len(sweep.points) - len(todo)
+    valid = sweep.valid_points
+    invalid = [(p.name, p.error or "") for p in sweep.invalid_points]
+    todo = [p for p in valid if not (resume and _complete(points_dir / p.name, p))]
+    skipped = len(valid) - len(todo)
     tasks = [PointTask(index=p.index, name=p.name, id=p.id, data=p.data,
                        base_dir=str(sweep.base_dir), source=sweep.source.file, values=p.values,
                        plots=plots, timeseries=timeseries) for p in todo]
@@ -234,6 +235,7 @@ def run_sweep(sweep: LoadedSweep, out: Path, *, executor: str = "local", jobs: i
     diverged = 0
     compute = 0.0
     run = EXECUTORS[executor]
+    interrupted = False
     try:
         for result in run(tasks, jobs=jobs, batch=batch, scheduler=scheduler):
             if result.error is not None:
@@ -245,12 +247,20 @@ def run_sweep(sweep: LoadedSweep, out: Path, *, executor: str = "local", jobs: i
                 diverged += bool(result.diverged)
                 compute += result.compute_seconds
             bar.update(result.error is not None, bool(result.diverged))
+    except KeyboardInterrupt:
+        interrupted = True
     finally:
         bar.close()
+    if interrupted:
+        # The tables of what is finished (sweep.json lists the rest as incomplete).
+        with contextlib.suppress(KeyboardInterrupt):
+            assemble(sweep, root, failed)
+        raise Interrupted(skipped + bar.done - len(failed), len(valid), "points",
+                          "rerun with --resume")
     assemble(sweep, root, failed)
     return SweepOutcome(directory=root, ran=len(tasks), skipped=skipped, failed=failed,
                         diverged_points=diverged, seconds=time.perf_counter() - start,
-                        compute_seconds=compute)
+                        compute_seconds=compute, invalid=invalid)
 
 
 def _write_files(folder: Path, files: dict[str, bytes]) -> None:
@@ -286,6 +296,8 @@ def assemble(sweep: LoadedSweep, root: Path, failed: list[tuple[str, str]] | Non
         fh.write(",".join(header) + "\n")
         for p in sweep.points:
             folder = points_dir / p.name
+            if p.error is not None:
+                continue
             if not _complete(folder, p):
                 missing.append(p.name)
                 continue
@@ -307,17 +319,23 @@ def assemble(sweep: LoadedSweep, root: Path, failed: list[tuple[str, str]] | Non
                                sorted(wanted | {"diverged"}))
     if len(axes) == 2 and sweep.model.mode == "grid" and controllers:
         files.append(_heatmap(sweep, root, cells, controllers, heat))
-    failed = failed or []
-    if failed:
-        write_csv(root / "failures.csv", ("point", "error"), failed)
-        files.append("failures.csv")
-    elif (root / "failures.csv").exists():
-        (root / "failures.csv").unlink()
+    # Always written (a header alone: nothing failed), so a script can read it.
+    by_name = {p.name: p for p in sweep.points}
+    rows = [(p.name, p.id, "validation", p.error) for p in sweep.invalid_points]
+    rows += [(name, by_name[name].id if name in by_name else "", "run", error)
+             for name, error in failed or []]
+    write_csv(root / "failures.csv", FAILURE_COLUMNS, rows)
+    files.append("failures.csv")
     write_json(root / "sweep.json", {
         "sweep": sweep.name, "source": sweep.source.file, "mode": sweep.model.mode,
+        "overrides": [o.text if o.option != "--name" else f"name={o.text}"
+                      for o in sweep.overrides],
         "axes": [{"label": a.name, "path": a.path, "values": a.resolved_values()}
                  for a in sweep.model.axes],
-        "points": [{"name": p.name, "id": p.id, "values": p.values} for p in sweep.points],
+        "points": [{"name": p.name, "id": p.id, "values": p.values,
+                    **({"error": p.error} if p.error is not None else {})}
+                   for p in sweep.points],
+        "invalid_points": [p.name for p in sweep.invalid_points],
         "incomplete_points": missing, "files": files})
     return files
 

@@ -1,8 +1,11 @@
 """Sweep files: a base scenario plus axes of values at dotted field paths.
 
-Every point is expanded and validated as a scenario before anything runs; a point's
-ID is a hash of its resolved scenario (names excluded), so renaming nothing reruns
-nothing and ``--resume`` can tell a finished point from a changed one.
+Every point is expanded and validated as a scenario before anything runs. A problem
+of the file (a schema error, an axis path that names no field, a problem every point
+has) stops the sweep; a point that is invalid for its own values is kept with its
+message (it goes to ``failures.csv``) and the valid points run. A point's ID is a
+hash of its resolved scenario (names excluded), so renaming reruns nothing and
+``--resume`` can tell a finished point from a changed one.
 """
 
 from __future__ import annotations
@@ -12,6 +15,7 @@ import hashlib
 import itertools
 import json
 import re
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Any, Literal
@@ -28,7 +32,12 @@ from pydantic import (
 from pydantic_core import PydanticCustomError
 
 from ..errors import FieldPath, InputError, Problem
+from .overrides import Override, apply_overrides, attribute
+from .paths import PATH_PATTERN, check_path, set_path
 from .yamlio import Source, load_yaml
+
+__all__ = ["Axis", "LoadedSweep", "Point", "SweepModel", "load_sweep", "load_sweep_source",
+           "point_id", "point_name", "set_path"]
 
 Scalar = str | int | float | bool
 
@@ -40,10 +49,10 @@ class _Strict(BaseModel):
 class Range(_Strict):
     """``num`` values from ``start`` to ``stop`` (inclusive), linear or logarithmic."""
 
-    start: Annotated[float, Field(allow_inf_nan=False)]
-    stop: Annotated[float, Field(allow_inf_nan=False)]
-    num: Annotated[int, Field(ge=1, le=100_000)]
-    log: bool = False
+    start: Annotated[float, Field(allow_inf_nan=False)] = Field(description="first value")
+    stop: Annotated[float, Field(allow_inf_nan=False)] = Field(description="last value")
+    num: Annotated[int, Field(ge=1, le=100_000)] = Field(description="number of values")
+    log: bool = Field(False, description="logarithmic spacing (start, stop > 0)")
 
     @model_validator(mode="after")
     def _positive_for_log(self) -> Range:
@@ -68,10 +77,13 @@ AxisValue = Annotated[Any, BeforeValidator(_scalar)]
 
 
 class Axis(_Strict):
-    path: str = Field(pattern=r"^[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z0-9_]+)*$",
+    """One swept field: its dotted path and its values (a list or a range)."""
+
+    path: str = Field(pattern=PATH_PATTERN,
                       description="dotted field path, list indices as numbers: design.R.1")
-    values: Annotated[list[AxisValue], Field(min_length=1)] | None = None
-    range: Range | None = None
+    values: Annotated[list[AxisValue], Field(min_length=1)] | None = Field(
+        None, description="the values (numbers, strings or booleans)")
+    range: Range | None = Field(None, description="{start, stop, num, log}: num values")
     label: str | None = Field(None, pattern=r"^[A-Za-z0-9_]+$",
                               description="column name and name part; default: last key")
 
@@ -98,37 +110,46 @@ class Tables(_Strict):
 
     rows: str = Field(description="axis label or path whose values are the rows")
     metrics: list[str] = Field(default_factory=lambda: ["control_effort",
-                                                        "tracking_accuracy", "rms_error"])
+                                                        "tracking_accuracy", "rms_error"],
+                               description="one table per metric (smcsq list metrics)")
 
 
 class SweepOutput(_Strict):
-    plots: bool = False
-    timeseries: bool = False
+    """What each point writes besides metrics.csv and manifest.json."""
+
+    plots: bool = Field(False, description="per-point PNG plots")
+    timeseries: bool = Field(False, description="per-point timeseries.csv")
 
 
 class SweepModel(_Strict):
     """A sweep over a base scenario."""
 
-    name: str | None = Field(None, pattern=r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,119}$")
-    description: str = ""
+    name: str | None = Field(None, pattern=r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,119}$",
+                             description="results folder name (default: the file name)")
+    description: str = Field("", description="free text")
     base: str | dict[str, Any] = Field(
         description="scenario file (relative to this file) or an inline scenario")
-    mode: Literal["grid", "zip"] = "grid"
-    axes: Annotated[list[Axis], Field(min_length=1)]
-    tables: Tables | None = None
-    heatmap_metric: str = "rms_error"
-    output: SweepOutput = Field(default_factory=SweepOutput)
+    mode: Literal["grid", "zip"] = Field(
+        "grid", description="grid: every combination of the axes; zip: the i-th values "
+                            "together")
+    axes: Annotated[list[Axis], Field(min_length=1)] = Field(description="the swept fields")
+    tables: Tables | None = Field(None, description="tables in the thesis's layout")
+    heatmap_metric: str = Field("rms_error", description="metric of the heat map (2-D grids)")
+    output: SweepOutput = Field(default_factory=SweepOutput,
+                                description="per-point files")
 
 
 @dataclass(frozen=True)
 class Point:
-    """One expanded point of a sweep."""
+    """One expanded point of a sweep; ``error`` says why a point that is invalid for
+    its values cannot run (it is recorded in ``failures.csv``)."""
 
     index: int
     name: str
     id: str
     data: dict[str, Any]
     values: dict[str, Scalar]
+    error: str | None = None
 
 
 @dataclass(frozen=True)
@@ -139,6 +160,15 @@ class LoadedSweep:
     base_dir: Path
     points: tuple[Point, ...]
     axis_names: tuple[str, ...]
+    overrides: tuple[Override, ...] = ()
+
+    @property
+    def valid_points(self) -> tuple[Point, ...]:
+        return tuple(p for p in self.points if p.error is None)
+
+    @property
+    def invalid_points(self) -> tuple[Point, ...]:
+        return tuple(p for p in self.points if p.error is not None)
 
     def table_axis(self) -> str | None:
         if self.model.tables is None:
@@ -182,34 +212,6 @@ def point_id(identity: dict[str, Any]) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
-def set_path(data: dict[str, Any], path: str, value: Scalar) -> None:
-    """Set ``value`` at a dotted path, creating missing mappings on the way."""
-    keys = path.split(".")
-    cur: Any = data
-    for i, key in enumerate(keys):
-        last = i == len(keys) - 1
-        where = ".".join(keys[:i]) or "<scenario>"
-        if isinstance(cur, list):
-            if not key.isdigit():
-                raise ValueError(f"{where} is a list; index it with a number, not {key!r}")
-            k = int(key)
-            if k >= len(cur):
-                raise ValueError(f"{where} has {len(cur)} entries; index {k} is out of range")
-            if last:
-                cur[k] = value
-            else:
-                cur = cur[k]
-        elif isinstance(cur, dict):
-            if last:
-                cur[key] = value
-            else:
-                if key not in cur or cur[key] is None:
-                    cur[key] = {}
-                cur = cur[key]
-        else:
-            raise ValueError(f"{where} is a value ({cur!r}), not a mapping or list")
-
-
 def _base(model: SweepModel, source: Source, base_dir: Path) -> tuple[dict[str, Any], Path]:
     if isinstance(model.base, dict):
         return copy.deepcopy(model.base), base_dir
@@ -225,18 +227,31 @@ def _base(model: SweepModel, source: Source, base_dir: Path) -> tuple[dict[str, 
     return base_source.data, path.parent
 
 
-def load_sweep(path: Path | str) -> LoadedSweep:
-    """Read a sweep file, expand its points and validate every one of them."""
-    from . import scenario_from_data, validation_error
+def load_sweep(path: Path | str, overrides: Sequence[Override] = ()) -> LoadedSweep:
+    """Read a sweep file, expand its points and validate every one of them.
 
-    source = load_yaml(path)
+    ``overrides`` (``--set``) change the base scenario of every point; an override
+    named ``name`` (``--name``) renames the sweep. :class:`InputError` for a bad file:
+    schema errors, an axis path that is not a field (reported once, with a
+    suggestion), a problem shared by every point. A point invalid for its own values
+    keeps its message in :attr:`Point.error`."""
+    return load_sweep_source(load_yaml(path), overrides)
+
+
+def load_sweep_source(source: Source, overrides: Sequence[Override] = (), *,
+                      base_dir: Path | None = None) -> LoadedSweep:
+    """:func:`load_sweep` of parsed data (``base_dir``: where a relative ``base`` file
+    is; default the source file's folder)."""
+    from . import scenario_from_data, validation_error
+    from .scenario import Scenario
+
     if not isinstance(source.data, dict):
         raise InputError.single("a sweep file must be a mapping", file=source.file)
     try:
         model = SweepModel.model_validate(source.data)
     except ValidationError as exc:
         raise validation_error(exc, source, SweepModel) from None
-    sweep_dir = Path(source.file).parent
+    sweep_dir = base_dir if base_dir is not None else Path(source.file).parent
     base, scenario_dir = _base(model, source, sweep_dir)
     axes = model.axes
     names = [a.name for a in axes]
@@ -244,6 +259,20 @@ def load_sweep(path: Path | str) -> LoadedSweep:
         raise InputError([Problem(f"axis labels repeat: {names}; give each a distinct 'label'",
                                   ("axes",), source.line(("axes",)))], source.file)
     _check_outputs(model, names, source)
+    _check_axis_paths(axes, base, source, Scenario)
+    renamed = [o for o in overrides if o.path == "name"]
+    scenario_overrides = [o for o in overrides if o.path != "name"]
+    stem = Path(source.file).stem
+    default = stem if re.fullmatch(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,119}$", stem) else "sweep"
+    sweep_name = str(renamed[-1].value) if renamed else (model.name or default)
+    if renamed and not re.fullmatch(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,119}$", sweep_name):
+        raise InputError([Problem("not usable as a results folder: use letters, digits, "
+                                  "_ . - and start with a letter or digit", (), None,
+                                  renamed[-1].label)])
+    if scenario_overrides:
+        axis_paths = {a.path: "this path is an axis of the sweep; its values come from "
+                              "the axis" for a in axes}
+        base = apply_overrides(base, scenario_overrides, Scenario, reserved=axis_paths)
     value_lists = [a.resolved_values() for a in axes]
     if model.mode == "zip":
         lengths = {len(v) for v in value_lists}
@@ -257,50 +286,101 @@ def load_sweep(path: Path | str) -> LoadedSweep:
     if len(combos) > 1_000_000:
         raise InputError.single(f"{len(combos)} points is too many (max 1e6)", ("axes",),
                                 file=source.file)
-    problems: list[Problem] = []
+    # Each point's problems as (blame path, text without the point's name, line owner).
+    point_problems: dict[int, list[Problem]] = {}
     points: list[Point] = []
     seen: dict[str, int] = {}
-    sweep_name = model.name or Path(source.file).stem
+    clashes: list[Problem] = []
     for index, combo in enumerate(combos):
         data = copy.deepcopy(base)
         values = dict(zip(names, combo, strict=True))
         name = point_name(values)
         blame: FieldPath = ("axes",)
+        problems: list[Problem] = []
+        loaded = None
         try:
             for a_i, (axis, value) in enumerate(zip(axes, combo, strict=True)):
                 blame = _value_path(axis, a_i, value, value_lists[a_i])
                 set_path(data, axis.path, value)
             data["name"] = name
-            loaded = scenario_from_data(Source(data=data, file=source.file), base_dir=scenario_dir,
-                                        name=name)
-            _design(loaded.spec)
+            try:
+                loaded = scenario_from_data(Source(data=data, file=source.file),
+                                            base_dir=scenario_dir, name=name)
+                _design(loaded.spec)
+            except InputError as exc:
+                raise attribute(exc, scenario_overrides) from None
         except ValueError as exc:
-            problems.append(Problem(f"point {name!r}: {exc}", blame, source.line(blame)))
-            continue
+            problems.append(Problem(str(exc), blame, None))
         except InputError as exc:
             for p in exc.problems:
                 where = ".".join(str(x) for x in p.path) or "scenario"
-                problems.append(Problem(f"point {name!r}: {where}: {p.message}",
-                                        _point_blame(p.path, axes, combo, value_lists,
-                                                     ("base",)), None))
-            continue
+                if p.file is not None and p.file.startswith(("--set", "--name")):
+                    problems.append(Problem(f"{where}: {p.message}", (), None, p.file))
+                else:
+                    problems.append(Problem(f"{where}: {p.message}", _point_blame(
+                        p.path, axes, combo, value_lists, ("base",)), None))
         if name in seen:
-            problems.append(Problem(f"points {seen[name]} and {index} have the same name "
-                                    f"{name!r}; values must differ per axis", ("axes",), None))
+            clashes.append(Problem(f"points {seen[name]} and {index} have the same name "
+                                   f"{name!r}; values must differ per axis", ("axes",), None))
         seen[name] = index
-        points.append(Point(index=index, name=name, id=point_id(loaded.identity()), data=data,
-                            values=values))
-        if len(problems) > 20:
-            break
-    if problems:
+        if problems:
+            point_problems[index] = problems
+            points.append(Point(index=index, name=name, id=point_id(data), data=data,
+                                values=values, error="; ".join(p.message for p in problems)))
+        else:
+            assert loaded is not None
+            points.append(Point(index=index, name=name, id=point_id(loaded.identity()),
+                                data=data, values=values))
+    shared = _shared_problems(point_problems, len(combos))
+    if clashes or shared:
         unique: dict[tuple[FieldPath, str], Problem] = {}
-        for p in problems:
-            if p.line is None:
+        for p in [*shared, *clashes]:
+            if p.line is None and p.file is None:
                 p.line = source.line(p.path)
             unique.setdefault((p.path, p.message), p)
         raise InputError(list(unique.values()), source.file)
     return LoadedSweep(model=model, source=source, name=sweep_name, base_dir=scenario_dir,
-                       points=tuple(points), axis_names=tuple(names))
+                       points=tuple(points), axis_names=tuple(names),
+                       overrides=tuple(overrides))
+
+
+def _shared_problems(point_problems: dict[int, list[Problem]], count: int) -> list[Problem]:
+    """Problems that every point has: a bad base scenario, axis or override, reported
+    once ("every point: ...") rather than as failures of each point."""
+    if len(point_problems) < count or not point_problems:
+        return []
+    sets = [{(p.message, p.file) for p in ps} for ps in point_problems.values()]
+    common = set.intersection(*sets)
+    if not common:
+        return []
+    what = "every point" if count > 1 else "the point"
+    out = []
+    for message, file in sorted(common, key=str):
+        # Blamed on the axis values, the points differ in the value's path: keep the
+        # part they share (the axis).
+        paths = [p.path for ps in point_problems.values() for p in ps
+                 if (p.message, p.file) == (message, file)]
+        prefix: list[str | int] = []
+        for parts in zip(*paths, strict=False):
+            if len(set(parts)) != 1:
+                break
+            prefix.append(parts[0])
+        out.append(Problem(f"{what}: {message}", tuple(prefix), None, file))
+    return out
+
+
+def _check_axis_paths(axes: list[Axis], base: dict[str, Any], source: Source,
+                      root: type[BaseModel]) -> None:
+    """An axis path must name a field of the scenario: reported once, at the axis,
+    with the valid keys and a suggestion (not once per point)."""
+    problems = []
+    for a_i, axis in enumerate(axes):
+        bad = check_path(root, axis.path, base)
+        if bad is not None:
+            problems.append(Problem(f"path {axis.path!r}: {bad[1]}", ("axes", a_i, "path"),
+                                    source.line(("axes", a_i, "path"))))
+    if problems:
+        raise InputError(problems, source.file)
 
 
 def _check_outputs(model: SweepModel, axis_names: list[str], source: Source) -> None:
