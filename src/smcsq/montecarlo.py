@@ -8,7 +8,7 @@ loop); only metrics are kept, so memory does not grow with ``N``.
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -66,8 +66,11 @@ def _batches(seeds: list[int], size: int) -> Iterator[tuple[int, list[int]]]:
         yield start, seeds[start:start + size]
 
 
-def run_monte_carlo(spec: ScenarioSpec, count: int, *, batch: int = BATCH) -> MonteCarlo:
-    """Simulate ``count`` realisations of ``spec`` (base seed ``spec.seed``)."""
+def run_monte_carlo(spec: ScenarioSpec, count: int, *, batch: int = BATCH,
+                    progress: Callable[[int, int], None] | None = None) -> MonteCarlo:
+    """Simulate ``count`` realisations of ``spec`` (base seed ``spec.seed``);
+    ``progress(realisations, diverged)`` is called after each batch (diverged: how
+    many of the batch's realisations had a diverged controller)."""
     prepared = prepare(spec)
     seeds = realisation_seeds(spec.seed, count)
     rows: list[tuple] = []
@@ -75,10 +78,14 @@ def run_monte_carlo(spec: ScenarioSpec, count: int, *, batch: int = BATCH) -> Mo
         exo = exogenous_inputs(prepared, chunk)
         per_controller = {c.name: run_controller(prepared, c.name, chunk, exo)
                           for c in spec.controllers}
+        diverged = 0
         for b, seed in enumerate(chunk):
             trajectories = {name: trs[b] for name, trs in per_controller.items()}
+            diverged += any(tr.diverged for tr in trajectories.values())
             for row in scenario_metrics(spec, trajectories):
                 rows.append((start + b, seed, *row))
+        if progress is not None:
+            progress(len(chunk), diverged)
     return MonteCarlo(spec=spec, prepared=prepared, seeds=seeds, rows=rows)
 
 

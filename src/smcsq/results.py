@@ -86,9 +86,9 @@ def _json_safe(value: Any) -> Any:
 
 def manifest(prepared: Prepared, trajectories: dict[str, Trajectory], resolved: dict[str, Any],
              source: str | None, files: Sequence[str], extra: dict[str, Any] | None = None,
-             margins: bool = True) -> dict[str, Any]:
+             margins: bool = True, warnings: Sequence[str] | None = None) -> dict[str, Any]:
     """Everything needed to reproduce and interpret a run (no timestamps: identical
-    inputs give identical files)."""
+    inputs give identical files); ``warnings`` default to the design's."""
     spec = prepared.spec
     controllers = {}
     for c in spec.controllers:
@@ -117,7 +117,8 @@ def manifest(prepared: Prepared, trajectories: dict[str, Trajectory], resolved: 
                   "inputs": list(plant.input_names), "input_units": list(plant.input_units),
                   "A": plant.A.tolist(), "B": plant.B.tolist()},
         "tracked_states": [plant.state_names[i] for i in spec.tracked],
-        "controllers": controllers, "warnings": list(prepared.warnings),
+        "controllers": controllers,
+        "warnings": list(prepared.warnings if warnings is None else warnings),
         "files": list(files), "resolved_scenario": resolved,
     }
     if extra:

@@ -35,6 +35,8 @@ class RunOutcome:
     metrics: list[MetricRow]
     directory: Path | None
     files: list[str] = field(default_factory=list)
+    # The design's warnings and those about the run (smcsq.checks), for the manifest.
+    warnings: list[str] = field(default_factory=list)
 
     @property
     def diverged(self) -> list[str]:
@@ -50,9 +52,12 @@ def with_seed(spec: ScenarioSpec, resolved: dict[str, Any], seed: int | None
 
 def simulate_scenario(spec: ScenarioSpec, prepared: Prepared | None = None) -> RunOutcome:
     """Design (unless ``prepared`` is given), simulate and score every controller."""
+    from .checks import input_warnings
+
     prepared, trajectories = run(spec, prepared)
     return RunOutcome(spec=spec, prepared=prepared, trajectories=trajectories,
-                      metrics=scenario_metrics(spec, trajectories), directory=None)
+                      metrics=scenario_metrics(spec, trajectories), directory=None,
+                      warnings=[*prepared.warnings, *input_warnings(spec, trajectories)])
 
 
 def write_run(outcome: RunOutcome, target: Path, *, resolved: dict[str, Any],
@@ -76,7 +81,7 @@ def write_run(outcome: RunOutcome, target: Path, *, resolved: dict[str, Any],
         files.append("manifest.json")
         write_json(folder / "manifest.json",
                    manifest(outcome.prepared, outcome.trajectories, resolved, source, files,
-                            extra_manifest, margins))
+                            extra_manifest, margins, warnings=outcome.warnings))
         outcome.files = files
 
     atomic_directory(target, fill)
@@ -85,7 +90,8 @@ def write_run(outcome: RunOutcome, target: Path, *, resolved: dict[str, Any],
 
 
 def write_monte_carlo(mc: MonteCarlo, target: Path, *, resolved: dict[str, Any],
-                      source: str | None, plots: bool) -> list[str]:
+                      source: str | None, plots: bool,
+                      extra_manifest: dict[str, Any] | None = None) -> list[str]:
     """Write a Monte Carlo directory atomically: per-realisation metrics (with a seed
     column), their summary, a distribution plot and the manifest."""
     files: list[str] = []
@@ -107,7 +113,8 @@ def write_monte_carlo(mc: MonteCarlo, target: Path, *, resolved: dict[str, Any],
                                  "seeds": mc.seeds,
                                  "seed_derivation": "numpy.random.SeedSequence(base_seed)"
                                  ".spawn(N)[i].generate_state(1, uint64) >> 1",
-                                 "diverged": mc.diverged_counts()}}
+                                 "diverged": mc.diverged_counts()},
+                 **(extra_manifest or {})}
         write_json(folder / "manifest.json",
                    manifest(mc.prepared, {}, resolved, source, files, extra))
 
