@@ -1,32 +1,137 @@
-"""Command line: ``smcsq run | validate | design | schema | diff | sweep | trim``.
+"""Command line: ``smcsq run | validate | design | list | schema | sweep | diff | trim``.
 
 Thin: every command loads and validates its inputs up front (bad input: message on
-stderr naming file, field and line, exit status 2, nothing written), then calls the
-library. Exit status 0 on success, including runs in which a controller diverged (a
-diverged baseline is a finding, reported on the console and in ``metrics.csv``);
-``--strict`` makes a divergence exit 1.
+stderr naming file, field and line -- or the ``--set`` override -- exit status 2,
+nothing written), then calls the library. Exit status 0 on success, including runs in
+which a controller diverged (a diverged baseline is a finding, reported on the
+console and in ``metrics.csv``); ``--strict`` makes a divergence exit 1. Ctrl-C ends
+a command with a line saying how far it got, exit status 130, no traceback.
 """
 
 from __future__ import annotations
 
 import math
+import os
 import sys
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
+from typer.core import TyperArgument, TyperCommand, TyperGroup, TyperOption
 
 from .errors import InputError
 
-app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
+EXIT_INPUT = 2
+EXIT_DIVERGED = 1
+EXIT_INTERRUPTED = 130
+
+
+# --- Help without typer's type annotations ---------------------------------------------
+# typer 0.29 prints `{files}...`, `<list[Path]>` and `<bool>` in usage and help; these
+# parameter classes print FILE..., a metavar for options that take a value and nothing
+# for flags, as click and argparse tools do.
+
+class _Argument(TyperArgument):
+    def display_type_rich(self, ctx: Any) -> str | None:
+        return None
+
+    def _usage_display_name(self) -> str:
+        name = self.display_name_raw.upper()
+        name = name if self.required else f"[{name}]"
+        return name + ("..." if self.nargs != 1 else "")
+
+    def _rich_display_name(self) -> str:
+        return self.display_name_raw.upper() + ("..." if self.nargs != 1 else "")
+
+
+class _Option(TyperOption):
+    def display_type_rich(self, ctx: Any) -> str | None:
+        if self.is_flag or self.count:
+            return None
+        if self.metavar is not None:
+            return self.metavar
+        desc = getattr(self, "type_descriptor", None)
+        if desc is not None and desc.is_path:
+            return desc.path_type.upper()
+        kind = getattr(getattr(desc, "annotation", None), "__name__", "value")
+        return {"int": "N", "float": "X", "str": "TEXT"}.get(kind, kind.upper())
+
+
+def _plain_params(params: list) -> list:
+    for p in params:
+        if type(p) is TyperArgument:
+            p.__class__ = _Argument
+        elif type(p) is TyperOption:
+            p.__class__ = _Option
+    return params
+
+
+class _Command(TyperCommand):
+    def get_params(self, ctx: Any) -> list:
+        return _plain_params(super().get_params(ctx))
+
+
+class _Group(TyperGroup):
+    command_class = _Command
+
+    def get_params(self, ctx: Any) -> list:
+        return _plain_params(super().get_params(ctx))
+
+
+app = typer.Typer(cls=_Group, no_args_is_help=True, pretty_exceptions_enable=False,
+                  add_completion=True,
                   help="Sliding mode control of non-square MIMO systems: run, compare and "
                        "sweep scenario files.")
 
-EXIT_INPUT = 2
-EXIT_DIVERGED = 1
+
+def _version(value: bool) -> None:
+    if value:
+        from . import __version__
+
+        typer.echo(f"smcsq {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _root(version: Annotated[bool, typer.Option(
+        "--version", callback=_version, is_eager=True,
+        help="Print the version and exit.")] = False) -> None:
+    """Sliding mode control of non-square MIMO systems: run, compare and sweep scenario
+    files."""
+
+
+def command(name: str | None = None) -> Any:
+    """``app.command`` with the plain-help command class."""
+    return app.command(name, cls=_Command)
+
 
 ScenarioFiles = Annotated[list[Path], typer.Argument(
-    exists=True, dir_okay=False, readable=True, help="Scenario YAML file(s).")]
+    exists=True, dir_okay=False, readable=True, metavar="FILE",
+    help="Scenario YAML file(s).")]
+SetOption = Annotated[list[str] | None, typer.Option(
+    "--set", "-s", metavar="PATH=VALUE",
+    help="Override a field (repeatable), with the dotted paths of sweep axes: "
+         "--set design.gamma=30 --set 'controllers=\\[squaring]'. Values are YAML.")]
+NameOption = Annotated[str | None, typer.Option(
+    "--name", metavar="NAME",
+    help="Name of the scenario and its results folder (default: the file's 'name:' or "
+         "its file name), so that a changed copy does not overwrite the original's "
+         "results.")]
+
+
+# --- Shared helpers --------------------------------------------------------------------
+
+def _colour() -> bool:
+    return "NO_COLOR" not in os.environ
+
+
+def _style(text: str, role: str) -> str:
+    """Colour on a terminal (click strips it from anything else); NO_COLOR honoured."""
+    if not _colour():
+        return text
+    colours = {"ok": dict(fg="green"), "bad": dict(fg="red", bold=True),
+               "warn": dict(fg="yellow"), "head": dict(bold=True)}
+    return typer.style(text, **colours.get(role, {}))  # type: ignore[arg-type]
 
 
 def _output_root(out: Path) -> None:
@@ -43,18 +148,52 @@ def _fail(exc: InputError) -> typer.Exit:
     return typer.Exit(code=EXIT_INPUT)
 
 
-def _load_all(files: list[Path]) -> list:
+def _interrupted(message: str) -> typer.Exit:
+    typer.echo(f"\n{message}", err=True)
+    return typer.Exit(code=EXIT_INTERRUPTED)
+
+
+def _warn(context: str, messages: list[str]) -> None:
+    from .console import wrap
+
+    for w in messages:
+        lines = wrap(f"warning: {context}: {w}", indent="")
+        typer.echo(_style(lines[0], "warn") + "".join("\n" + line for line in lines[1:]),
+                   err=True)
+
+
+def _overrides(sets: list[str] | None, name: str | None) -> tuple:
+    from .config.overrides import parse_overrides
+
+    try:
+        return parse_overrides(sets, name)
+    except InputError as exc:
+        raise _fail(exc) from None
+
+
+def _load_all(files: list[Path], overrides: tuple = ()) -> list:
+    """Every scenario loaded and designed, or exit 2 with every file's problems."""
+    loaded, problems = _load_checked(files, overrides)
+    if problems:
+        raise _fail(InputError.merge(problems))
+    return loaded
+
+
+def _load_checked(files: list[Path], overrides: tuple = ()
+                  ) -> tuple[list, list[InputError]]:
     from .config import load_scenario
     from .simulation import prepare
 
     loaded, problems = [], []
     for f in files:
         try:
-            item = load_scenario(f)
+            item = load_scenario(f, overrides)
             try:
                 prepared = prepare(item.spec)
             except InputError as exc:
-                raise item.source.error(exc) from None
+                from .config.overrides import attribute
+
+                raise attribute(item.source.error(exc), overrides) from None
             loaded.append((item, prepared))
         except InputError as exc:
             problems.append(exc)
@@ -64,61 +203,48 @@ def _load_all(files: list[Path]) -> list:
         if other is not None:
             problems.append(InputError.single(
                 f"scenario name {item.spec.name!r} is also used by {other}; results would "
-                "overwrite each other", ("name",), file=item.source.file))
+                "overwrite each other (set --name, or 'name:' in one of them)", ("name",),
+                file=item.source.file))
         names[item.spec.name] = Path(item.source.file)
-    if problems:
-        raise _fail(InputError.merge(problems))
-    return loaded
+    return loaded, problems
 
 
-def _summary(outcome, out_dir: Path | None) -> str:
-    """Console table: tracked-state RMS error and control effort per controller."""
-    spec = outcome.spec
-    plant = spec.plant
-    tracked = [plant.state_names[i] for i in spec.tracked]
-    index = {(c, v, m): val for _, c, v, m, val in outcome.metrics}
-    cols = [f"RMS err {s}" for s in tracked] + [f"effort {u}" for u in plant.input_names] + [
-        "effort total"]
-    width = max(14, *(len(c) for c in cols)) + 2
-    name_w = max(12, *(len(c.name) for c in spec.controllers)) + 2
-    lines = [f"{spec.name}" + (f"  ->  {out_dir}" if out_dir else "")]
-    lines.append("  " + "controller".ljust(name_w) + "".join(c.rjust(width) for c in cols)
-                 + "   status")
-    for c in spec.controllers:
-        vals = [index.get((c.name, s, "rms_error"), math.nan) for s in tracked]
-        vals += [index.get((c.name, u, "control_effort"), math.nan) for u in plant.input_names]
-        vals.append(index.get((c.name, "total", "control_effort"), math.nan))
-        tr = outcome.trajectories[c.name]
-        status = (f"DIVERGED at t = {tr.divergence_time:.4g} s in {tr.divergence_state} "
-                  "(metrics up to then)" if tr.diverged else "ok")
-        design = outcome.prepared.designs[c.name]
-        if design.stability != "stable":
-            status += f"  [closed loop {design.stability}]"
-        lines.append("  " + c.name.ljust(name_w) + "".join(f"{v:.4g}".rjust(width)
-                                                           for v in vals) + "   " + status)
-    return "\n".join(lines)
+def _one_name(name: str | None, files: list[Path]) -> None:
+    if name is not None and len(files) > 1:
+        raise typer.BadParameter("--name names one scenario; give one file",
+                                 param_hint="--name")
 
 
-@app.command()
+# --- Commands --------------------------------------------------------------------------
+
+@command()
 def run(files: ScenarioFiles,
         out: Annotated[Path, typer.Option("--out", "-o", file_okay=False,
                                           help="Results root; each scenario writes "
                                                "OUT/<scenario>/.")] = Path("results"),
+        sets: SetOption = None,
+        name: NameOption = None,
         plots: Annotated[bool, typer.Option("--plots/--no-plots",
-                                            help="Write PNG plots.")] = True,
+                                            help="Write PNG plots. --no-plots replaces a "
+                                                 "previous run's folder, plots included "
+                                                 "(it says so).")] = True,
         timeseries: Annotated[bool, typer.Option("--timeseries/--no-timeseries",
                                                  help="Write timeseries.csv.")] = True,
-        seed: Annotated[int | None, typer.Option(min=0, help="Override the scenario seed.")
-                        ] = None,
+        seed: Annotated[int | None, typer.Option(min=0, metavar="SEED",
+                                                 help="Override the scenario seed.")] = None,
         monte_carlo: Annotated[int | None, typer.Option(
-            "--monte-carlo", min=1, help="Run N disturbance realisations (seeds spawned from "
-            "the scenario seed) and write OUT/<scenario>_montecarlo/.")] = None,
-        strict: Annotated[bool, typer.Option(help="Exit 1 if any controller diverged.")
+            "--monte-carlo", min=1, metavar="N", help="Run N disturbance realisations "
+            "(seeds spawned from the scenario seed) and write OUT/<scenario>_montecarlo/.")
+                               ] = None,
+        strict: Annotated[bool, typer.Option("--strict",
+                                             help="Exit 1 if any controller diverged.")
                           ] = False) -> None:
     """Simulate scenarios and write metrics, manifest, time series and plots."""
+    from .console import summary
     from .runs import simulate_scenario, with_seed, write_run
 
-    loaded = _load_all(files)
+    _one_name(name, files)
+    loaded = _load_all(files, _overrides(sets, name))
     if monte_carlo is not None:
         deterministic = [item for item, _ in loaded if not item.spec.stochastic]
         if deterministic:
@@ -131,24 +257,33 @@ def run(files: ScenarioFiles,
         _monte_carlo(loaded, out, monte_carlo, seed, plots, strict)
         return
     any_diverged = False
-    for item, prepared in loaded:
-        spec, resolved = with_seed(item.spec, item.resolved(), seed)
-        if spec is not item.spec:
-            from .simulation import prepare
+    done = 0
+    try:
+        for item, prepared in loaded:
+            spec, resolved = with_seed(item.spec, item.resolved(), seed)
+            if spec is not item.spec:
+                from .simulation import prepare
 
-            prepared = prepare(spec)
-        for w in prepared.warnings:
-            typer.echo(f"warning: {spec.name}: {w}", err=True)
-        outcome = simulate_scenario(spec, prepared)
-        write_run(outcome, out / spec.name, resolved=resolved, source=item.source.file,
-                  plots=plots and item.output.plots,
-                  timeseries=timeseries and item.output.timeseries,
-                  stride=item.output.timeseries_stride)
-        typer.echo(_summary(outcome, out / spec.name))
-        if outcome.diverged:
-            any_diverged = True
-            typer.echo(f"  note: {', '.join(outcome.diverged)} diverged; see metrics.csv "
-                       "(diverged = 1, divergence_time)")
+                prepared = prepare(spec)
+            target = out / spec.name
+            write_plots = plots and item.output.plots
+            old_plots = [] if write_plots or not target.is_dir() else sorted(
+                target.glob("*.png"))
+            outcome = simulate_scenario(spec, prepared)
+            write_run(outcome, target, resolved=resolved, source=item.source.file,
+                      plots=write_plots, timeseries=timeseries and item.output.timeseries,
+                      stride=item.output.timeseries_stride,
+                      extra_manifest={"overrides": item.override_texts()})
+            done += 1
+            _warn(spec.name, outcome.warnings)
+            typer.echo(summary(outcome, str(target), _style))
+            if old_plots:
+                typer.echo(f"  note: the previous run's {len(old_plots)} plots in {target} "
+                           "were replaced too (--no-plots writes none)", err=True)
+            any_diverged |= bool(outcome.diverged)
+    except KeyboardInterrupt:
+        raise _interrupted(f"interrupted: {done} of {len(loaded)} scenarios done (each "
+                           "folder is complete or absent)") from None
     if strict and any_diverged:
         raise typer.Exit(code=EXIT_DIVERGED)
 
@@ -156,22 +291,33 @@ def run(files: ScenarioFiles,
 def _monte_carlo(loaded: list, out: Path, count: int, seed: int | None, plots: bool,
                  strict: bool) -> None:
     from .montecarlo import run_monte_carlo
+    from .progress import Progress
     from .runs import with_seed, write_monte_carlo
 
     any_diverged = False
     for item, _ in loaded:
         spec, resolved = with_seed(item.spec, item.resolved(), seed)
-        mc = run_monte_carlo(spec, count)
+        bar = Progress(count, unit="runs", failures=False)
+        try:
+            mc = run_monte_carlo(spec, count, progress=lambda n, d, bar=bar: bar.update(
+                diverged=d, count=n))
+        except KeyboardInterrupt:
+            bar.close()
+            raise _interrupted(f"interrupted: {bar.done} of {count} realisations of "
+                               f"{spec.name} done; nothing written for it") from None
+        bar.close()
         target = out / f"{spec.name}_montecarlo"
         write_monte_carlo(mc, target, resolved=resolved, source=item.source.file,
-                          plots=plots and item.output.plots)
+                          plots=plots and item.output.plots,
+                          extra_manifest={"overrides": item.override_texts()})
+        _warn(spec.name, mc.prepared.warnings)
         summary = mc.summary().set_index(["controller", "variable", "metric"])
         tracked = [spec.plant.state_names[i] for i in spec.tracked]
         typer.echo(f"{spec.name}: {count} realisations (base seed {spec.seed})  ->  {target}")
         head = "  " + "controller".ljust(18) + "".join(
             f"RMS err {s} mean (std)".rjust(30) for s in tracked) + "effort mean (std)".rjust(
             24) + "   diverged"
-        typer.echo(head)
+        typer.echo(_style(head, "head"))
         diverged = mc.diverged_counts()
         for c in spec.controllers:
             cells = []
@@ -180,37 +326,109 @@ def _monte_carlo(loaded: list, out: Path, count: int, seed: int | None, plots: b
                 row = summary.loc[(c.name, s, metric)]
                 cells.append(f"{row['mean']:.4g} ({row['std']:.2g})")
             widths = [30] * len(tracked) + [24]
+            k = diverged.get(c.name, 0)
             typer.echo("  " + c.name.ljust(18) + "".join(
                 cell.rjust(w) for cell, w in zip(cells, widths, strict=True))
-                + f"   {diverged.get(c.name, 0)}/{count}")
-            any_diverged |= diverged.get(c.name, 0) > 0
+                + "   " + _style(f"{k}/{count}", "bad" if k else "ok"))
+            any_diverged |= k > 0
     if strict and any_diverged:
         raise typer.Exit(code=EXIT_DIVERGED)
 
 
-@app.command()
-def validate(files: ScenarioFiles) -> None:
-    """Check scenario files (schema, names, shapes, design conditions); run nothing."""
-    loaded = _load_all(files)
+@command()
+def validate(files: Annotated[list[Path], typer.Argument(
+                 exists=True, dir_okay=False, readable=True, metavar="FILE",
+                 help="Scenario, sweep or tune YAML file(s) (recognised by their keys).")],
+             sets: SetOption = None, name: NameOption = None) -> None:
+    """Check scenario, sweep and tune files (schema, names, shapes, design conditions,
+    every sweep point); run nothing. Exit 2 for a bad file, 1 when a sweep has points
+    that are invalid for their values (a sweep would record them in failures.csv), else
+    0."""
+    from .config import file_kind, load_yaml
+
+    _one_name(name, files)
+    overrides = _overrides(sets, name)
+    kinds: dict[str, list[Path]] = {"scenario": [], "sweep": [], "tune": []}
+    problems: list[InputError] = []
+    for f in files:
+        try:
+            kinds[file_kind(load_yaml(f).data)].append(f)
+        except InputError as exc:
+            problems.append(exc)
+    loaded, scenario_problems = _load_checked(kinds["scenario"], overrides)
+    problems += scenario_problems
+    sweeps = []
+    for f in kinds["sweep"]:
+        from .config.sweep import load_sweep
+
+        try:
+            sweeps.append(load_sweep(f, overrides))
+        except InputError as exc:
+            problems.append(exc)
+    tunes = []
+    for f in kinds["tune"]:
+        try:
+            tunes.append(_load_tune(f, overrides))
+        except InputError as exc:
+            problems.append(exc)
+    if problems:
+        typer.echo(f"error: {InputError.merge(problems)}".replace("\n", "\nerror: "),
+                   err=True)
     for item, _ in loaded:
         typer.echo(f"ok: {item.source.file} (scenario {item.spec.name!r}, "
                    f"{item.spec.plant.n} states, {item.spec.plant.m} inputs, "
                    f"{len(item.spec.controllers)} controllers)")
+    invalid = 0
+    for sw in sweeps:
+        bad = sw.invalid_points
+        invalid += len(bad)
+        typer.echo(f"ok: {sw.source.file} (sweep {sw.name!r}, {len(sw.points)} points over "
+                   f"{', '.join(sw.axis_names)}" + (f"; {len(bad)} invalid for their values, "
+                                                     "recorded in failures.csv when it runs"
+                                                     if bad else "") + ")")
+        for p in bad:
+            typer.echo(f"  invalid: {p.name}: {p.error}")
+    for f, info in tunes:
+        typer.echo(f"ok: {f} (tune {info})")
+    if problems:
+        raise typer.Exit(code=EXIT_INPUT)
+    if invalid:
+        raise typer.Exit(code=1)
 
 
-@app.command()
-def design(file: Annotated[Path, typer.Argument(exists=True, dir_okay=False,
-                                                help="Scenario YAML file.")]) -> None:
-    """Print K, T, the law matrix, closed-loop eigenvalues and condition numbers."""
+def _load_tune(file: Path, overrides: tuple) -> tuple[Path, str]:
+    """Hook for tune files: validated by ``smcsq.config.tune.load_tune`` where this
+    version has it. (``--set`` is not applied to tune files here.)"""
+    try:
+        from .config.tune import load_tune  # type: ignore[import-not-found]
+    except ImportError:
+        raise InputError.single("this is a tune file (it has 'space' or 'objectives'), and "
+                                "this version of smcsq has no tuner to check it with",
+                                file=str(file)) from None
+    loaded = load_tune(file)
+    dims = getattr(loaded, "dims", ())
+    return file, f"{getattr(loaded, 'name', file.stem)!r}, {len(dims)} parameters"
+
+
+@command()
+def design(file: Annotated[Path, typer.Argument(exists=True, dir_okay=False, metavar="FILE",
+                                                help="Scenario YAML file.")],
+           sets: SetOption = None, name: NameOption = None) -> None:
+    """Print K, T, the law matrix (rows and columns labelled with the input and state
+    names), closed-loop eigenvalues, condition numbers and delay margins."""
     import numpy as np
 
+    from .console import design_matrices, labelled_matrix
     from .simulation import controller_facts, faulted_eigenvalues
 
-    (item, prepared), = _load_all([file])
+    (item, prepared), = _load_all([file], _overrides(sets, name))
     spec = item.spec
-    np.set_printoptions(precision=4, suppress=True, linewidth=110)
-    typer.echo(f"scenario {spec.name}: plant {spec.plant.name}, n = {spec.plant.n}, "
-               f"m = {spec.plant.m}, gamma = {spec.design.gamma:g}")
+    plant = spec.plant
+    np.set_printoptions(precision=4, suppress=True, linewidth=100)
+    typer.echo(f"scenario {spec.name}: plant {plant.name}, n = {plant.n}, "
+               f"m = {plant.m}, gamma = {spec.design.gamma:g}")
+    typer.echo(f"states: {', '.join(plant.state_names)}; inputs: "
+               f"{', '.join(plant.input_names)}")
     shown: dict[int, str] = {}
     for c in spec.controllers:
         d = prepared.designs[c.name]
@@ -219,24 +437,23 @@ def design(file: Annotated[Path, typer.Argument(exists=True, dir_okay=False,
         shown[id(d)] = c.name
         same = [o.name for o in spec.controllers if prepared.designs[o.name] is d]
         title = c.law if same == [c.law] or c.design is None else f"{c.law} ({', '.join(same)})"
-        typer.echo(f"\n== {title} ==")
-        for label, M in (("K (LQR gain)", d.K), ("T (squaring matrix, eq. 74)", d.T),
-                         ("law matrix L: u = -L[(A+gI)x - g x_d - xdot_d]", d.L),
-                         ("feedback Kx: u = -Kx x + ...", d.Kx)):
-            if M is not None:
-                typer.echo(f"{label}:\n{np.array2string(np.asarray(M))}")
-        typer.echo(f"inverted matrix:\n{np.array2string(np.asarray(d.inverted))}")
-        typer.echo(f"condition number of inverted matrix: {d.condition_number:.6g}")
+        typer.echo(_style(f"\n== {title} ==", "head"))
+        for label, M, rows, cols in design_matrices(d.law, d, plant.state_names,
+                                                    plant.input_names):
+            typer.echo(f"{label}:\n{labelled_matrix(M, rows, cols)}")
+        typer.echo(f"condition number of the inverted matrix: {d.condition_number:.6g}")
         eig = d.closed_loop_eigenvalues
         eig = eig[np.lexsort((eig.imag, eig.real))]
         typer.echo(f"closed-loop eigenvalues (A - B Kx): {np.array2string(eig)}")
-        typer.echo(f"stability: {d.stability} (max real part {np.max(eig.real):.6g})")
-        faulted = faulted_eigenvalues(spec.plant, d, spec)
+        role = "ok" if d.stability == "stable" else "bad"
+        typer.echo(f"stability: {_style(d.stability, role)} (max real part "
+                   f"{np.max(eig.real):.6g})")
+        faulted = faulted_eigenvalues(plant, d, spec)
         if faulted is not None:
             typer.echo(f"with the scenario's actuator effectiveness: max real part "
                        f"{np.max(faulted.real):.6g}")
-    typer.echo("\n== delay margins (smallest uniform input delay that destabilises the "
-               "loop) ==")
+    typer.echo(_style("\n== delay margins (smallest uniform input delay that destabilises "
+                      "the loop) ==", "head"))
     for c in spec.controllers:
         facts = controller_facts(prepared, c.name)
         rows = [("", facts["delay_margin"])]
@@ -248,6 +465,7 @@ def design(file: Annotated[Path, typer.Argument(exists=True, dir_okay=False,
                            f"(believed effectiveness {stage['believed_effectiveness']})")
         for label, dm in rows:
             typer.echo(f"{c.name}{label}: {_margin_text(dm)}")  # type: ignore[arg-type]
+    _warn(spec.name, prepared.warnings)
 
 
 def _margin_text(dm: dict) -> str:
@@ -259,10 +477,30 @@ def _margin_text(dm: dict) -> str:
     return f"{tau * 1e3:.4g} ms at {w:.4g} rad/s" + (f" ({note})" if note else "")
 
 
-@app.command()
-def schema(sweep: Annotated[bool, typer.Option(help="Schema of sweep files instead.")]
-           = False) -> None:
-    """Print the JSON schema of the scenario (or sweep) file format."""
+@command("list")
+def list_command(topic: Annotated[str | None, typer.Argument(
+        metavar="TOPIC", help="plants, laws, reaching, references, disturbances, actuators "
+                              "or metrics (default: all).")] = None) -> None:
+    """What a scenario can use: plants with their parameters, laws, reaching functions,
+    reference and disturbance types, actuator effects, metrics with their units."""
+    from .config.catalogue import TOPICS, catalogue
+    from .console import catalogue_text
+
+    if topic is not None and topic not in TOPICS:
+        from difflib import get_close_matches
+
+        close = get_close_matches(topic, TOPICS, n=1)
+        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        raise typer.BadParameter(f"unknown topic {topic!r}{hint}; choose from "
+                                 f"{', '.join(TOPICS)}", param_hint="topic")
+    typer.echo(catalogue_text(catalogue(TOPICS if topic is None else (topic,))), nl=False)
+
+
+@command()
+def schema(sweep: Annotated[bool, typer.Option("--sweep", help="Schema of sweep files "
+                                               "instead.")] = False) -> None:
+    """Print the JSON schema of the scenario (or sweep) file format, with a description
+    of every field (editors show them)."""
     from . import config
 
     if sweep:
@@ -273,33 +511,44 @@ def schema(sweep: Annotated[bool, typer.Option(help="Schema of sweep files inste
         typer.echo(config.schema())
 
 
-@app.command()
-def sweep(file: Annotated[Path, typer.Argument(exists=True, dir_okay=False,
+@command()
+def sweep(file: Annotated[Path, typer.Argument(exists=True, dir_okay=False, metavar="FILE",
                                                help="Sweep YAML file.")],
           out: Annotated[Path, typer.Option("--out", "-o", file_okay=False,
                                             help="Results root; the sweep writes "
                                                  "OUT/<sweep>/.")] = Path("results/sweeps"),
-          jobs: Annotated[int | None, typer.Option(min=1, help="Worker processes (default: "
-                                                   "the number of cores; 1 runs in-process).")
+          sets: SetOption = None,
+          name: Annotated[str | None, typer.Option(
+              "--name", metavar="NAME", help="Name of the sweep and its results folder.")
                           ] = None,
-          executor: Annotated[str, typer.Option(help="local (process pool) or dask.")
+          jobs: Annotated[int | None, typer.Option(min=1, metavar="N", help="Worker "
+                                                   "processes (default: the number of "
+                                                   "cores; 1 runs in-process).")] = None,
+          executor: Annotated[str, typer.Option(metavar="local|dask",
+                                                help="local (process pool) or dask.")
                               ] = "local",
-          scheduler: Annotated[str | None, typer.Option(help="Dask scheduler address, e.g. "
+          scheduler: Annotated[str | None, typer.Option(metavar="ADDRESS",
+                                                        help="Dask scheduler address, e.g. "
                                                         "tcp://host:8786.")] = None,
-          resume: Annotated[bool, typer.Option(help="Skip points whose directory is complete "
-                                               "and whose ID matches.")] = False,
+          resume: Annotated[bool, typer.Option("--resume", help="Skip points whose "
+                                               "directory is complete and whose ID "
+                                               "matches.")] = False,
+          dry_run: Annotated[bool, typer.Option("--dry-run", help="List the points, their "
+                                                "IDs and the invalid ones; run and write "
+                                                "nothing.")] = False,
           plots: Annotated[bool | None, typer.Option("--plots/--no-plots",
                                                      help="Per-point plots (default: the "
                                                           "sweep file's, off).")] = None,
           timeseries: Annotated[bool | None, typer.Option(
               "--timeseries/--no-timeseries", help="Per-point timeseries.csv.")] = None,
-          batch: Annotated[int | None, typer.Option(min=1, help="Points per task.")] = None
+          batch: Annotated[int | None, typer.Option(min=1, metavar="N",
+                                                    help="Points per task.")] = None
           ) -> None:
-    """Run a sweep: every point validated first, then run in parallel; writes
-    sweep.csv, tables/ and per-point directories. Exit 1 if any point failed."""
-    import os
-
+    """Run a sweep: every point validated first, then the valid ones run in parallel;
+    writes sweep.csv, tables/, failures.csv and per-point directories. Exit 1 if any
+    point failed or was invalid for its values, 2 for a bad file, 130 on Ctrl-C."""
     from .config.sweep import load_sweep
+    from .progress import Interrupted
     from .sweeps import run_sweep
 
     if executor not in ("local", "dask"):
@@ -308,37 +557,72 @@ def sweep(file: Annotated[Path, typer.Argument(exists=True, dir_okay=False,
         raise typer.BadParameter("the dask executor needs --scheduler ADDRESS",
                                  param_hint="--scheduler")
     try:
-        loaded = load_sweep(file)
+        loaded = load_sweep(file, _overrides(sets, name))
     except InputError as exc:
         raise _fail(exc) from None
+    invalid = loaded.invalid_points
+    if dry_run:
+        _dry_run(loaded)
+        if invalid:
+            raise typer.Exit(code=1)
+        return
     _output_root(out)
     workers = jobs or os.cpu_count() or 1
     kind = executor if executor == "dask" else ("serial" if workers == 1 else "local")
     typer.echo(f"sweep {loaded.name}: {len(loaded.points)} points ({loaded.model.mode} over "
-               f"{', '.join(loaded.axis_names)}), executor {kind}"
+               f"{', '.join(loaded.axis_names)})"
+               + (f", {len(invalid)} invalid" if invalid else "") + f", executor {kind}"
                + (f" x{workers}" if kind == "local" else ""), err=True)
     try:
         outcome = run_sweep(loaded, out, executor=kind, jobs=workers, scheduler=scheduler,
                             resume=resume, plots=plots, timeseries=timeseries, batch=batch)
     except InputError as exc:
         raise _fail(exc) from None
+    except Interrupted as exc:
+        raise _interrupted(str(exc)) from None
+    except KeyboardInterrupt:
+        raise _interrupted("interrupted; rerun with --resume") from None
     rate = outcome.ran / outcome.seconds if outcome.seconds > 0 else float("nan")
     typer.echo(f"{loaded.name}: ran {outcome.ran}, skipped {outcome.skipped} (resume), "
-               f"failed {len(outcome.failed)}, with a diverged controller "
-               f"{outcome.diverged_points}; {outcome.seconds:.1f} s ({rate:.1f} points/s)  ->  "
-               f"{outcome.directory}")
-    for name, error in outcome.failed[:5]:
-        typer.echo(f"  failed: {name}: {error.strip().splitlines()[-1]}", err=True)
-    if outcome.failed:
+               f"failed {len(outcome.failed)}, invalid {len(outcome.invalid)}, with a "
+               f"diverged controller {outcome.diverged_points}; {outcome.seconds:.1f} s "
+               f"({rate:.1f} points/s)  ->  {outcome.directory}")
+    shown = [("invalid", p, e) for p, e in outcome.invalid] + [
+        ("failed", p, e) for p, e in outcome.failed]
+    for label, point, error in shown[:5]:
+        typer.echo(f"  {label}: {point}: {error.strip().splitlines()[-1]}", err=True)
+    if len(shown) > 5:
+        typer.echo(f"  ... and {len(shown) - 5} more", err=True)
+    if outcome.failed or outcome.invalid:
+        typer.echo(f"  (all in {outcome.directory / 'failures.csv'})", err=True)
         raise typer.Exit(code=1)
 
 
-@app.command()
-def diff(reference: Annotated[Path, typer.Argument(help="Reference results (dir or CSV).")],
-         candidate: Annotated[Path, typer.Argument(help="Results to compare (dir or CSV).")],
-         rtol: Annotated[float, typer.Option(min=0.0, help="Relative tolerance.")] = 1e-9,
-         atol: Annotated[float, typer.Option(min=0.0, help="Absolute tolerance.")] = 1e-12,
-         max_lines: Annotated[int, typer.Option(min=1, help="Differences shown per file.")]
+def _dry_run(loaded: Any) -> None:
+    axes = list(loaded.axis_names)
+    name_w = max(5, *(len(p.name) for p in loaded.points)) + 2
+    typer.echo(f"sweep {loaded.name}: {len(loaded.points)} points ({loaded.model.mode} over "
+               f"{', '.join(axes)}); nothing run or written")
+    typer.echo(_style("  " + "index".ljust(7) + "point".ljust(name_w) + "id".ljust(18)
+                      + "status", "head"))
+    for p in loaded.points:
+        status = _style("ok", "ok") if p.error is None else _style("invalid", "bad") + (
+            f": {p.error}")
+        typer.echo("  " + str(p.index).ljust(7) + p.name.ljust(name_w) + p.id.ljust(18)
+                   + status)
+
+
+@command()
+def diff(reference: Annotated[Path, typer.Argument(metavar="REFERENCE",
+                                                   help="Reference results (dir or CSV).")],
+         candidate: Annotated[Path, typer.Argument(metavar="CANDIDATE",
+                                                   help="Results to compare (dir or CSV).")],
+         rtol: Annotated[float, typer.Option(min=0.0, metavar="X",
+                                             help="Relative tolerance.")] = 1e-9,
+         atol: Annotated[float, typer.Option(min=0.0, metavar="X",
+                                             help="Absolute tolerance.")] = 1e-12,
+         max_lines: Annotated[int, typer.Option(min=1, metavar="N",
+                                                help="Differences shown per file.")]
          = 50) -> None:
     """Compare result trees or CSV files; exit 0 same, 1 different, 2 bad input."""
     from .diff import diff_results
@@ -355,19 +639,22 @@ def diff(reference: Annotated[Path, typer.Argument(help="Reference results (dir 
 _TRIM_OPTIONS = {"vt": "--vt", "altitude": "--altitude", "gamma": "--gamma", "xcg": "--xcg"}
 
 
-@app.command("trim")
+@command("trim")
 def trim_command(
-        vt: Annotated[float, typer.Option("--vt", help="True airspeed V_t (ft/s).")],
-        altitude: Annotated[float, typer.Option("--altitude", help="Altitude h (ft), "
-                                                "0 to 50000.")],
-        gamma: Annotated[float, typer.Option("--gamma", help="Flight-path angle (deg).")
-                         ] = 0.0,
-        xcg: Annotated[float, typer.Option("--xcg", help="Centre of gravity (fraction of "
+        vt: Annotated[float, typer.Option("--vt", metavar="FT_S",
+                                          help="True airspeed V_t (ft/s).")],
+        altitude: Annotated[float, typer.Option("--altitude", metavar="FT",
+                                                help="Altitude h (ft), 0 to 50000.")],
+        gamma: Annotated[float, typer.Option("--gamma", metavar="DEG",
+                                             help="Flight-path angle (deg).")] = 0.0,
+        xcg: Annotated[float, typer.Option("--xcg", metavar="X",
+                                           help="Centre of gravity (fraction of "
                                            "cbar); 0.35 is the book's nominal, its Example "
                                            "3.8-1 uses 0.30.")] = 0.35,
         linearise: Annotated[bool, typer.Option("--linearise/--no-linearise",
                                                 help="Also print the linear model.")] = True,
-        form: Annotated[str, typer.Option("--form", help="Linear model in the book's states "
+        form: Annotated[str, typer.Option("--form", metavar="book|flight-path|both",
+                                          help="Linear model in the book's states "
                                           "[V_t, alpha, theta, q] ('book'), in smcsq's "
                                           "[V_t, gamma_fp, q, theta] ('flight-path'), or "
                                           "both.")] = "both",
@@ -412,3 +699,6 @@ def main() -> None:
     except InputError as exc:
         typer.echo(f"error: {exc}".replace("\n", "\nerror: "), err=True)
         sys.exit(EXIT_INPUT)
+    except KeyboardInterrupt:
+        typer.echo("\ninterrupted", err=True)
+        sys.exit(EXIT_INTERRUPTED)

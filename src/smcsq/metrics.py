@@ -8,6 +8,7 @@ Time integrals use the trapezoidal rule *with* the time vector (the thesis's
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -15,11 +16,57 @@ from .spec import Array, MetricSettings
 
 Row = tuple[str, str, float]  # (variable, metric, value)
 
+
+@dataclass(frozen=True)
+class MetricInfo:
+    """What a metric is: the variables it has rows for, its unit and its total.
+
+    ``per`` is ``state``, ``input``, ``sliding`` (components ``s1..sk``) or ``run``
+    (only a ``total`` row). ``unit`` is the rule for the unit of a row, in the unit of
+    its variable (``x``): ``x``, ``x*s`` (a time integral), ``x/s`` (a rate), ``1``
+    (dimensionless) or ``s``. ``total`` says how the ``total`` row is formed from the
+    variable rows, ``None`` when there is none.
+    """
+
+    per: str
+    unit: str
+    total: str | None
+    description: str
+
+
+# The one table of metrics (``smcsq list metrics``, the README's table, units).
+METRIC_INFO: dict[str, MetricInfo] = {
+    "rms_error": MetricInfo("state", "x", None, "RMS of e = y - x_d over the run"),
+    "iae": MetricInfo("state", "x*s", "sum over states", "integral of |e| dt"),
+    "max_abs_error": MetricInfo("state", "x", None, "max |e|"),
+    "nrms_error": MetricInfo("state", "1", None,
+                             "rms_error / rms(x_d) (absent for a zero reference)"),
+    "tracking_accuracy": MetricInfo(
+        "state", "1", "sum over states",
+        "thesis eq. 125 |(x_d - x)/x_d|, mean over samples with |x_d| >= tracking_guard "
+        "max|x_d| (absent for a zero reference)"),
+    "control_effort": MetricInfo("input", "x", "sum over inputs",
+                                 "thesis eq. 123 (1/T) int |u_cmd| dt"),
+    "applied_control_effort": MetricInfo("input", "x", "sum over inputs",
+                                         "(1/T) int |u_applied| dt"),
+    "chattering": MetricInfo("input", "x/s", "sum over inputs",
+                             "total variation of u_cmd per second, sum |du| / T"),
+    "peak_input": MetricInfo("input", "x", None, "max |u_cmd|"),
+    "reaching_time": MetricInfo("sliding", "s", None,
+                                "first time after which |s_i| <= sliding_band to the end "
+                                "(inf if never)"),
+    "steady_rms_s": MetricInfo("sliding", "x", "root of the sum of squares",
+                               "RMS of s_i over the last (1 - steady_from) of the run"),
+    "rms_s": MetricInfo("sliding", "x", None, "RMS of s_i over the run"),
+    "diverged": MetricInfo("run", "1", "the run", "1 if the run diverged, else 0"),
+    "simulated_time": MetricInfo("run", "s", "the run",
+                                 "time simulated (up to the divergence)"),
+    "divergence_time": MetricInfo("run", "s", "the run",
+                                  "when the run diverged (only for diverged runs)"),
+}
+
 # Every metric name controller_rows can write (sweep files refer to them).
-METRIC_NAMES = ("rms_error", "iae", "max_abs_error", "nrms_error", "tracking_accuracy",
-                "control_effort", "applied_control_effort", "chattering", "peak_input",
-                "reaching_time", "steady_rms_s", "rms_s", "diverged", "simulated_time",
-                "divergence_time")
+METRIC_NAMES = tuple(METRIC_INFO)
 
 
 # Facts about the whole run: never windowed.
