@@ -103,7 +103,7 @@ def _figure(rows: int, cols: int, title: str) -> tuple[plt.Figure, np.ndarray]:
     return fig, axes
 
 
-def _finish(fig: plt.Figure, axes: np.ndarray, used: int, path: Path,
+def _finish(fig: plt.Figure, axes: np.ndarray, used: int, path: Path | None,
             legend: bool = True) -> None:
     flat = axes.ravel()
     for ax in flat[used:]:
@@ -123,11 +123,13 @@ def _finish(fig: plt.Figure, axes: np.ndarray, used: int, path: Path,
     fig.subplots_adjust(left=0.09 if axes.shape[1] > 1 else 0.1, right=0.98,
                         top=1 - 0.55 / height, bottom=0.75 / height,
                         hspace=0.32 if rows > 1 else 0.2, wspace=0.22)
+    if path is None:  # figures(): the caller keeps the figure
+        return
     fig.savefig(path, dpi=90)
     plt.close(fig)
 
 
-def _state_figure(spec: ScenarioSpec, trajectories: dict[str, Trajectory], path: Path,
+def _state_figure(spec: ScenarioSpec, trajectories: dict[str, Trajectory], path: Path | None,
                   *, error: bool) -> None:
     plant = spec.plant
     panels = _panels(spec)
@@ -172,7 +174,8 @@ def _running_effort(tr: Trajectory, j: int) -> Array:
         return np.where(tr.t > 0, cum / tr.t, u)
 
 
-def _per_input_figure(spec: ScenarioSpec, trajectories: dict[str, Trajectory], path: Path,
+def _per_input_figure(spec: ScenarioSpec, trajectories: dict[str, Trajectory],
+                      path: Path | None,
                       title: str, *, effort: bool) -> None:
     """One panel per input, controllers overlaid. ``effort``: the running average effort;
     otherwise the allocation view (applied solid, commanded dashed, limits drawn)."""
@@ -210,7 +213,7 @@ def _per_input_figure(spec: ScenarioSpec, trajectories: dict[str, Trajectory], p
     _finish(fig, axes, m, path)
 
 
-def _sliding_figure(spec: ScenarioSpec, trajectories: dict[str, Trajectory], path: Path
+def _sliding_figure(spec: ScenarioSpec, trajectories: dict[str, Trajectory], path: Path | None
                     ) -> bool:
     with_s = {k: t for k, t in trajectories.items() if t.s is not None}
     if not with_s:
@@ -236,7 +239,8 @@ def _sliding_figure(spec: ScenarioSpec, trajectories: dict[str, Trajectory], pat
     return True
 
 
-def _disturbance_figure(spec: ScenarioSpec, trajectories: dict[str, Trajectory], path: Path
+def _disturbance_figure(spec: ScenarioSpec, trajectories: dict[str, Trajectory],
+                        path: Path | None
                         ) -> bool:
     first = next(iter(trajectories.values()))
     if not first.channels:
@@ -272,6 +276,35 @@ def write_plots(spec: ScenarioSpec, trajectories: dict[str, Trajectory], folder:
     if _disturbance_figure(spec, trajectories, folder / "disturbances.png"):
         files.append("disturbances.png")
     return files
+
+
+FIGURE_NAMES = ("tracking", "tracking_error", "control_effort", "inputs", "sliding",
+                "disturbances")
+
+
+def figures(spec: ScenarioSpec, trajectories: dict[str, Trajectory],
+            which: Sequence[str] | None = None) -> dict[str, plt.Figure]:
+    """The run's figures (those of :func:`write_plots`, by file stem) as matplotlib
+    Figures, not saved; the caller owns them (``plt.close`` when done)."""
+    makers = {
+        "tracking": lambda: _state_figure(spec, trajectories, None, error=False),
+        "tracking_error": lambda: _state_figure(spec, trajectories, None, error=True),
+        "control_effort": lambda: _per_input_figure(
+            spec, trajectories, None, "Control effort (running average of |u|)", effort=True),
+        "inputs": lambda: _per_input_figure(
+            spec, trajectories, None, "Input deflections (applied solid, commanded dashed)",
+            effort=False),
+        "sliding": lambda: _sliding_figure(spec, trajectories, None),
+        "disturbances": lambda: _disturbance_figure(spec, trajectories, None),
+    }
+    out = {}
+    for stem in which if which is not None else FIGURE_NAMES:
+        before = set(plt.get_fignums())
+        makers[stem]()
+        new = [n for n in plt.get_fignums() if n not in before]
+        if new:
+            out[stem] = plt.figure(new[-1])
+    return out
 
 
 def write_monte_carlo_plot(spec: ScenarioSpec, values: dict[str, Array], path: Path) -> None:
