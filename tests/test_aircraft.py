@@ -60,7 +60,8 @@ def test_throttle_only_command_reports_and_exits_0(tmp_path):
                                  "--out", str(out)])
     assert result.exit_code == 0, result.output
     assert "pseudo_inverse" in result.output and "DIVERGED" in result.output
-    assert "effort elevator" in result.output and "effort throttle" in result.output
+    header = next(line for line in result.output.splitlines() if "controller" in line)
+    assert "elevator" in header and "throttle" in header and "total" in header
     metrics = (out / "aircraft_throttle_only" / "metrics.csv").read_text()
     assert "aircraft_throttle_only,pseudo_inverse,total,diverged,1.0" in metrics
     assert "aircraft_throttle_only,squaring,total,diverged,0.0" in metrics

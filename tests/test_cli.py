@@ -47,7 +47,7 @@ def test_run_writes_a_complete_directory(tmp_path, small):
     png = (run_dir / "tracking.png").read_bytes()
     assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 10_000
     # The console table names the tracked state, the controllers and the divergence.
-    assert "RMS err cart1_pos" in result.output
+    assert "RMS err" in result.output and " cart1_pos " in result.output
     assert "squaring_exact" in result.output and "DIVERGED" in result.output
     metrics = pd.read_csv(run_dir / "metrics.csv")
     assert list(metrics.columns) == ["scenario", "controller", "variable", "metric", "value"]

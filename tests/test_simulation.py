@@ -79,12 +79,14 @@ def test_pseudo_inverse_tracks_the_actuated_velocities_best(msd_runs):
 
 
 @pytest.mark.parametrize("cart", [1, 2, 3, 4])
-def test_squaring_tracks_the_chosen_cart_10x_better(msd_runs, cart):
+def test_squaring_tracks_the_chosen_cart_22_to_37x_better(msd_runs, cart):
+    # The README's range: 22x for the inner carts (2, 3), 37x for the end carts (1, 4).
     runs = msd_runs[cart]
     i = cart - 1
     sq = rms(runs["squaring"].t, runs["squaring"].error)[i]
     pi = rms(runs["pseudo_inverse"].t, runs["pseudo_inverse"].error)[i]
-    assert sq * 10 <= pi
+    expected = 37.09 if cart in (1, 4) else 22.29
+    assert pi / sq == pytest.approx(expected, abs=0.01)
 
 
 @pytest.mark.parametrize("cart, diverges", [(1, True), (2, False), (3, False), (4, True)])

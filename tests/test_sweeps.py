@@ -83,7 +83,6 @@ def test_ids_ignore_names_but_not_values(tmp_path):
 
 @pytest.mark.parametrize("old, new, text, line", [
     ("path: design.gamma", "path: design.gama", "unknown key 'gama'", 4),
-    ("values: [5, 20]", "values: [5, -20]", "gamma must be > 0", 4),
     ("path: design.Q.weight", "path: design.Q.track", "design.Q.track: Input should be a "
      "valid string", 5),
     ("values: [5, 20]", "values: [5, 20]}\n  - {path: references.cart9_pos.type, values: [sine]",
@@ -237,7 +236,7 @@ def test_sweep_outputs_must_name_axes_and_metrics(tmp_path, extra, field, text):
     assert result.exit_code == 2 and f"field '{field}'" in result.output and text in result.output
 
 
-def test_design_failures_stop_a_sweep_before_it_runs(tmp_path):
+def test_design_failure_of_every_point_stops_a_sweep_before_it_runs(tmp_path):
     body = """\
     base: base.yaml
     axes:

@@ -1,0 +1,194 @@
+"""Help where a user goes wrong: physics warnings, schema descriptions, suggestions,
+plant files, fields of another type, and the README's statements about the laws."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from scipy.linalg import solve_continuous_are
+from typer.testing import CliRunner
+
+import smcsq
+from smcsq import checks, simulation
+from smcsq.cli import app
+from smcsq.config import schema
+from smcsq.config.sweep import SweepModel
+from smcsq.metrics import METRIC_INFO, METRIC_NAMES
+
+from .conftest import CONFIGS, assert_rejected, scenario, shortened
+
+runner = CliRunner()
+
+DOUBLE_INTEGRATOR = """\
+plant: {model: matrix, A: [[0, 1], [0, 0]], B: [[0], [1]]}
+controllers: [squaring]
+design: {Q: [100, 1], R: 1, gamma: 1}
+references: {x1: {type: sine}, x2: {type: cosine}}
+simulation: {t_final: 2, dt: 0.01}
+"""
+
+
+def load_text(tmp_path, text, name="s.yaml"):
+    path = tmp_path / name
+    path.write_text(text)
+    return smcsq.load(path)
+
+
+def test_reference_feasibility(tmp_path):
+    # x1 = sin t, x2 = cos t is a trajectory of the double integrator (x1' = x2): the
+    # needed input u = x2' = -sin t exists. Without the velocity reference it is not:
+    # x1' = cos t cannot equal x2_d = 0, and B cannot act in the x1 equation.
+    ok = load_text(tmp_path, DOUBLE_INTEGRATOR)
+    assert not [w for w in ok.warnings if "not a trajectory" in w]
+    assert np.abs(checks.reference_residual(ok.spec)).max() < 1e-12
+    bad = load_text(tmp_path, DOUBLE_INTEGRATOR.replace(", x2: {type: cosine}", ""))
+    [w] = [w for w in bad.warnings if "not a trajectory" in w]
+    assert "in the equations of x1," in w and "by up to 1" in w
+    res = checks.reference_residual(bad.spec)
+    t = np.linspace(0, 2, res.shape[0])
+    np.testing.assert_allclose(res[:, 0], np.cos(t), atol=1e-12)  # (I - BB+) row of x1
+    np.testing.assert_allclose(res[:, 1], 0.0, atol=1e-12)
+
+
+def test_thesis_cart_references_cannot_be_followed_by_the_inner_carts():
+    # All four carts moving as sin t leave the springs relaxed: carts 2 and 3 would need
+    # an acceleration -sin t that only carts 1 and 4 have forces for.
+    spec = scenario("msd_track_cart3")
+    res = np.abs(checks.reference_residual(spec)).max(axis=0)
+    names = spec.plant.state_names
+    assert [names[i] for i in np.flatnonzero(res > 1e-9)] == ["cart2_vel", "cart3_vel"]
+    np.testing.assert_allclose(res[[5, 6]], 1.0, atol=1e-5)
+
+
+def test_gain_warning_threshold_against_an_independent_lqr():
+    spec = scenario("aircraft_flight_path")
+    prepared = simulation.prepare(spec)
+    [w] = [w for w in prepared.warnings if "closed loop has a pole" in w]
+    plant, design = spec.plant, spec.design
+    X = solve_continuous_are(plant.A, plant.B, design.Q, design.R)
+    K = np.linalg.solve(design.R, plant.B.T @ X)
+    fastest = np.abs(np.linalg.eigvals(plant.A - plant.B @ K)).max()
+    assert fastest > checks.BANDWIDTH_LIMIT
+    assert w.startswith("squaring: ") and f"|s| = {fastest:.3g} rad/s" in w
+    msd = simulation.prepare(scenario("msd_track_cart3"))
+    assert not [w for w in msd.warnings if "closed loop has a pole" in w]
+
+
+def test_input_peak_warning_is_printed_and_kept(tmp_path):
+    out = tmp_path / "out"
+    result = runner.invoke(app, ["run", str(CONFIGS / "aircraft_flight_path_limited.yaml"),
+                                 "--out", str(out), "--no-plots", "--set",
+                                 "simulation.t_final=2"])
+    assert result.exit_code == 0, result.output
+    manifest = json.loads((out / "aircraft_flight_path_limited" / "manifest.json").read_text())
+    peaks = [w for w in manifest["warnings"] if "peaks at" in w]
+    assert peaks and all(" ".join(w.split()[:3]) in " ".join(result.output.split())
+                         for w in peaks)
+    import pandas as pd
+
+    ts = pd.read_csv(out / "aircraft_flight_path_limited" / "timeseries.csv")
+    block = ts[ts.controller == "squaring"]
+    peak = block["elevator_cmd [rad]"].abs().max()  # every 10th sample: a lower bound
+    [w] = [w for w in peaks if w.startswith("squaring: the command of elevator")]
+    stated = float(w.split("peaks at ")[1].split()[0])
+    assert stated >= peak * (1 - 1e-3) and stated > 10 * 0.4363
+
+
+def test_every_schema_field_has_a_description():
+    for model in (None, SweepModel):
+        doc = json.loads(schema() if model is None else schema(model))
+        missing = []
+        for owner, body in [("<root>", doc), *doc.get("$defs", {}).items()]:
+            for key, prop in body.get("properties", {}).items():
+                if not prop.get("description"):
+                    missing.append(f"{owner}.{key}")
+        assert not missing, missing
+
+
+@pytest.mark.parametrize("old, new, field, text", [
+    ("B: [[0], [1]]}", "B: [[0], [1]], states: [p, v]}", "plant.states",
+     "did you mean 'state_names'?"),
+    ("x2: {type: cosine}", "x2: {type: step, t: 1}", "references.x2.t",
+     "did you mean 'time'?"),
+    ("t_final: 2", "tf: 2", "simulation.tf", "did you mean 't_final'?"),
+    ("x2: {type: cosine}", "x2: {type: cosine, freq: 2}", "references.x2.freq",
+     "did you mean 'frequency'?"),
+])
+def test_suggestions_for_common_mistakes(tmp_path, old, new, field, text):
+    assert old in DOUBLE_INTEGRATOR
+    assert_rejected(tmp_path, DOUBLE_INTEGRATOR.replace(old, new), field, text)
+
+
+def test_plant_file_arrays(tmp_path):
+    A = np.array([[0.0, 1.0], [0.0, 0.0]])
+    B = np.array([[0.0], [1.0]])
+    text = DOUBLE_INTEGRATOR.replace("{model: matrix, A: [[0, 1], [0, 0]], B: [[0], [1]]}",
+                                     "{model: file, path: plant.npz}")
+    np.savez(tmp_path / "plant.npz", A=A, B=B, D=np.zeros((1, 1)),
+             state_names=np.array(["pos", "vel"]))
+    ok = smcsq.load({**__import__("yaml").safe_load(text.replace("x1", "pos")
+                                                    .replace("x2", "vel"))},
+                    base_dir=tmp_path)
+    assert ok.plant.state_names == ("pos", "vel")
+    np.savez(tmp_path / "plant.npz", A=A, B=B, state_name=np.array(["pos", "vel"]),
+             K=np.ones((1, 2)))
+    assert_rejected(tmp_path, text, "plant.path", "array(s) smcsq does not read: 'K', "
+                    "'state_name' (did you mean 'state_names'?); it reads A, B, C, D, "
+                    "state_names, input_names, state_units, input_units")
+    np.savez(tmp_path / "plant.npz", A=A, B=B, D=np.ones((1, 1)))
+    assert_rejected(tmp_path, text, "plant.path", "D must be zero")
+
+
+def test_fields_of_another_type_are_rejected_and_left_out_of_the_manifest(tmp_path):
+    base = DOUBLE_INTEGRATOR + ("disturbances:\n  - {name: d, target: input, channel: u1, "
+                                "type: sine, amplitude: 0.1}\n")
+    assert_rejected(tmp_path, base.replace("amplitude: 0.1", "amplitude: 0.1, value: 3"),
+                    "disturbances[0]", "value does not apply to a sine disturbance; it "
+                    "reads amplitude, frequency, phase, offset")
+    assert_rejected(tmp_path, base.replace("type: sine, amplitude: 0.1",
+                                           "type: step, amplitude: 0.1, phase: 1"),
+                    "disturbances[0]", "amplitude, phase do not apply to a step")
+    reach = DOUBLE_INTEGRATOR.replace("controllers: [squaring]", "controllers: [{law: "
+                                      "squaring, reaching: {function: sign, eta: 1, "
+                                      "boundary_layer: 0.1}}]")
+    assert_rejected(tmp_path, reach, "controllers[0].reaching", "boundary_layer does not "
+                    "apply to the sign reaching law")
+    sc = load_text(tmp_path, base)
+    [d] = sc.resolved()["disturbances"]
+    assert set(d) == {"name", "target", "channel", "type", "amplitude", "frequency", "phase",
+                      "offset"}
+    sign = load_text(tmp_path, DOUBLE_INTEGRATOR.replace(
+        "controllers: [squaring]", "controllers: [{law: squaring, reaching: {function: "
+        "sign, eta: 1}}]"))
+    assert "boundary_layer" not in sign.resolved()["controllers"][0]["reaching"]
+
+
+def test_metric_info_describes_what_is_written():
+    assert tuple(METRIC_INFO) == METRIC_NAMES
+    res = smcsq.simulate(CONFIGS / "msd_track_cart1.yaml")
+    m = res.metrics
+    plant = res.scenario.plant
+    for metric, info in METRIC_INFO.items():
+        rows = m[m.metric == metric]
+        if metric == "divergence_time":
+            rows = rows[rows.controller == "squaring_exact"]
+        variables = set(rows.variable)
+        assert ("total" in variables) == (info.total is not None), metric
+        expected = {"state": set(plant.state_names), "input": set(plant.input_names),
+                    "sliding": {"s1", "s2"}, "run": set()}[info.per]
+        assert variables - {"total"} <= expected | {f"s{k}" for k in range(1, 9)}, metric
+        assert bool(variables - {"total"}) == (info.per != "run"), metric
+
+
+def test_exact_law_keeps_s_at_its_initial_value():
+    """README: squaring_exact keeps s at s(0) = T xt(0); it does not drive it to zero."""
+    spec = shortened(scenario("msd_track_cart3"), 3.0)
+    prepared, trajectories = simulation.run(spec)
+    tr = trajectories["squaring_exact"]
+    T = prepared.designs["squaring_exact"].T
+    s0 = T @ (spec.x0 - tr.x_ref[0])  # the error integral starts at 0
+    assert np.abs(s0).max() > 0.1
+    np.testing.assert_allclose(tr.s, np.broadcast_to(s0, tr.s.shape), rtol=1e-7,
+                               atol=1e-9 * np.abs(s0).max())
