@@ -192,3 +192,30 @@ def test_exact_law_keeps_s_at_its_initial_value():
     assert np.abs(s0).max() > 0.1
     np.testing.assert_allclose(tr.s, np.broadcast_to(s0, tr.s.shape), rtol=1e-7,
                                atol=1e-9 * np.abs(s0).max())
+
+
+def test_warnings_of_the_canonical_configs_are_as_the_readme_says():
+    """Every aircraft design with the thesis's Q weight 1e9 has a pole above 1e3 rad/s
+    (1.7e3 to 3e6), no cart design one above 100 rad/s, and every thesis cart config
+    has references the inner carts cannot follow."""
+    from smcsq.golden import canonical_configs
+
+    fastest = {}
+    weighted = []
+    for path in canonical_configs():
+        spec = scenario(path.stem)
+        prepared = simulation.prepare(spec)
+        gains = [w for w in prepared.warnings if "closed loop has a pole" in w]
+        for c in spec.controllers:
+            name, d = c.name, prepared.designs[c.name]
+            pole = float(np.abs(d.closed_loop_eigenvalues).max())
+            fastest[(path.stem, name)] = pole
+            if (path.stem.startswith("aircraft_") and d.law != "pseudo_inverse"
+                    and spec.controller_design(c).Q.max() == 1e9):
+                weighted.append(pole)
+            assert any(w.startswith(name) or f", {name}" in w.split(":")[0]
+                       for w in gains) == (pole > checks.BANDWIDTH_LIMIT), (path.stem, name)
+        if path.stem.startswith("msd_"):
+            assert any("not a trajectory" in w for w in prepared.warnings), path.stem
+    assert weighted and min(weighted) > 1.7e3 and max(weighted) < 3e6
+    assert max(v for (cfg, _), v in fastest.items() if cfg.startswith("msd_")) <= 100.5

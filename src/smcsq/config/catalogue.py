@@ -37,6 +37,11 @@ TOPICS = ("plants", "laws", "reaching", "references", "disturbances", "actuators
           "metrics")
 
 
+def _doc(obj: Any) -> str:
+    """A docstring as one line of plain text (no reST backquotes)."""
+    return " ".join((getattr(obj, "__doc__", None) or "").split()).replace("``", "")
+
+
 def _default(field: Any) -> str:
     if field.default_factory is not None:
         return repr(field.default_factory())
@@ -58,7 +63,7 @@ def _fields(model: type[BaseModel], skip: tuple[str, ...] = ("model", "type")) -
 def _plants() -> list[Entry]:
     msd = plants.mass_spring_damper()
     out = [("mass_spring_damper",
-            f"{MassSpringDamper.__doc__} States cart<i>_pos [m], cart<i>_vel [m/s]; inputs "
+            f"{_doc(MassSpringDamper)} States cart<i>_pos [m], cart<i>_vel [m/s]; inputs "
             f"u1.. [N] (default {msd.n} states, {msd.m} inputs). Parameters: "
             + _fields(MassSpringDamper))]
     for variant in get_args(Aircraft.model_fields["model"].annotation):
@@ -69,14 +74,13 @@ def _plants() -> list[Entry]:
                                                          strict=True))
         out.append((variant, f"{p.description}. States {states}; inputs {inputs}. "
                              "No parameters."))
-    out.append(("matrix", f"{InlinePlant.__doc__} Parameters: " + _fields(InlinePlant)))
-    out.append(("file", f"{FilePlant.__doc__} Parameters: " + _fields(FilePlant)))
+    out.append(("matrix", f"{_doc(InlinePlant)} Parameters: " + _fields(InlinePlant)))
+    out.append(("file", f"{_doc(FilePlant)} Parameters: " + _fields(FilePlant)))
     return out
 
 
 def _laws() -> list[Entry]:
-    return [(name, " ".join((law.__class__.__doc__ or "").split()))
-            for name, law in LAWS.items()]
+    return [(name, _doc(law.__class__)) for name, law in LAWS.items()]
 
 
 def _reaching() -> list[Entry]:
@@ -100,7 +104,7 @@ def _references() -> list[Entry]:
     out = []
     for model in (Zero, Constant, Harmonic, Step):
         for kind in get_args(model.model_fields["type"].annotation):
-            out.append((kind, f"{model.__doc__} " + (_fields(model) or "no parameters")))
+            out.append((kind, f"{_doc(model)} " + (_fields(model) or "no parameters")))
     return out
 
 
@@ -112,7 +116,7 @@ def _disturbances() -> list[Entry]:
     for kind, names in DISTURBANCE_FIELDS.items():
         out.append((kind, "; ".join(f"{n} ({_default(fields[n])}): {fields[n].description}"
                                     for n in names)))
-    out.append(("gust", f"{GustModel.__doc__} Aircraft plants (or a matrix plant with "
+    out.append(("gust", f"{_doc(GustModel)} Aircraft plants (or a matrix plant with "
                         "airdata). " + _fields(GustModel)))
     return out
 
@@ -122,8 +126,7 @@ def _actuators() -> list[Entry]:
            for n, f in ActuatorModel.model_fields.items()]
     out.append(("input_delay", "transport delay of every input, s"))
     out.append(("sensors.<state>.delay", SensorModel.model_fields["delay"].description or ""))
-    out.append(("controllers[].reconfigure", " ".join((ReconfigureModel.__doc__ or "")
-                                                       .split()) + " Fields: "
+    out.append(("controllers[].reconfigure", _doc(ReconfigureModel) + " Fields: "
                 + _fields(ReconfigureModel, skip=())))
     out.append(("delay margins", "smcsq design and the manifest give, per law, the smallest "
                                  "uniform input delay that destabilises the loop"))
