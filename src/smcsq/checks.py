@@ -25,7 +25,7 @@ from .spec import ScenarioSpec
 
 if TYPE_CHECKING:
     from .controllers import LawDesign
-    from .simulation import Trajectory
+    from .trajectory import Trajectory
 
 # rad/s: faster closed-loop poles get a warning (160 Hz; surface servos are ~20 rad/s,
 # fast electric actuators ~1e3 rad/s).

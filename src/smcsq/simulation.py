@@ -20,41 +20,7 @@ from .engine import Solution, simulate
 from .errors import InputError
 from .reconfigure import believed_effectiveness, failure_onset, redesign
 from .spec import Array, ControllerSpec, Design, Plant, ScenarioSpec, Sinusoid, WhiteNoise
-
-
-@dataclass
-class Trajectory:
-    """Sampled signals of one controller's run (rows are the output grid).
-
-    ``y`` is the plant output that is tracked (``x`` plus output disturbances),
-    ``u_law`` the law's output, ``u_cmd`` the controller command (after the optional
-    low-pass filter), ``u_applied`` what reaches the plant. A diverged run stops at
-    ``divergence_time``: its arrays end at the last finite sample before it.
-    """
-
-    controller: str
-    t: Array
-    x: Array
-    y: Array
-    x_ref: Array
-    xdot_ref: Array
-    u_law: Array
-    u_cmd: Array
-    u_applied: Array
-    s: Array | None
-    channels: dict[str, Array]
-    diverged: bool
-    divergence_time: float | None
-    path: str
-    step: float
-    switches: int = 0
-    divergence_state: str | None = None
-    # Instants worth marking in figures: (time [s], label), e.g. an actuator failure.
-    events: tuple[tuple[float, str], ...] = ()
-
-    @property
-    def error(self) -> Array:
-        return self.y - self.x_ref
+from .trajectory import Readout, Trajectory
 
 
 @dataclass
@@ -256,13 +222,13 @@ def exogenous_inputs(prepared: Prepared, seeds: Sequence[int]) -> Array | None:
     K = round(spec.simulation.t_final / h)
     out = np.zeros((len(seeds), K + 1, len(random_channels)))
     noise = [d for d in spec.disturbances if isinstance(d.source, WhiteNoise)]
-    for b, seed in enumerate(seeds):
-        rng = np.random.Generator(np.random.PCG64(seed))
-        col = 0
-        if spec.gust is not None:
-            u_g, w_g = dryden.gust_series(spec.gust.parameters, K, h, rng)
-            out[b, :, 0], out[b, :, 1] = u_g, w_g
-            col = 2
+    rngs = [np.random.Generator(np.random.PCG64(seed)) for seed in seeds]
+    if spec.gust is not None:
+        # Each realisation's normals from its own generator; filtered together.
+        Z = np.concatenate([rng.standard_normal((3, 1, K + 1)) for rng in rngs], axis=1)
+        out[:, :, 0], out[:, :, 1] = dryden.gust_from_normals(spec.gust.parameters, h, Z)
+    for b, rng in enumerate(rngs):
+        col = 2 if spec.gust is not None else 0
         for d in noise:
             src = d.source
             assert isinstance(src, WhiteNoise)
@@ -274,10 +240,6 @@ def exogenous_inputs(prepared: Prepared, seeds: Sequence[int]) -> Array | None:
     return out
 
 
-_RECORDED = frozenset({"x", "y", "x_ref", "xdot_ref", "u_law", "u_cmd", "u_applied", "s",
-                       "channels"})
-
-
 def _trajectory(loop: ClosedLoop, name: str, sol: Solution, b: int, times: Array,
                 spec: ScenarioSpec, events: tuple[tuple[float, str], ...] = ()
                 ) -> Trajectory:
@@ -286,46 +248,27 @@ def _trajectory(loop: ClosedLoop, name: str, sol: Solution, b: int, times: Array
     seg = np.asarray(sol.segments[:length])
     if sol.modes is None:
         codes = seg
-        keys = {int(k): (int(k), None) for k in np.unique(seg)}
+        # Segments follow one another in time (np.unique would hash every sample).
+        firsts = seg[np.r_[0, np.flatnonzero(np.diff(seg)) + 1]] if seg.size else seg
+        keys = {int(k): (int(k), None) for k in firsts}
     else:
         index: dict[tuple, int] = {}
         codes = np.fromiter((index.setdefault((int(g), md), len(index)) for g, md in
                              zip(seg, sol.modes[:length], strict=True)), dtype=int,
                             count=length)
         keys = {c: key for key, c in index.items()}
-    out: dict[str, Array] = {}
-    for code, key in keys.items():
-        rows = {k: v for k, v in loop.rows(*key).items() if k in _RECORDED}
-        labels = list(rows)
-        stacked = np.vstack([rows[k] for k in labels])  # one product for every signal
-        idx = None if len(keys) == 1 else np.flatnonzero(codes == code)
-        vals = (z if idx is None else z[idx]) @ stacked.T
-        start = 0
-        for label in labels:
-            width = rows[label].shape[0]
-            part = vals[:, start:start + width]
-            start += width
-            if idx is None:
-                out[label] = np.ascontiguousarray(part)
-                continue
-            arr = out.get(label)
-            if arr is None:
-                arr = out[label] = np.empty((length, width))
-            arr[idx] = part
-    n_time = times.size
-    diverged = length < n_time
-    channels = {c.name: out["channels"][:, i] for i, c in enumerate(loop.channels)}
-    if spec.gust is not None and "w_g" in channels:
-        channels["alpha_g"] = channels["w_g"] / spec.gust.parameters.airspeed
+    groups = [(key, None if len(keys) == 1 else np.flatnonzero(codes == code))
+              for code, key in keys.items()]
+    diverged = length < times.size
     return Trajectory(
-        controller=name, t=times[:length], x=out["x"], y=out["y"], x_ref=out["x_ref"],
-        xdot_ref=out["xdot_ref"], u_law=out["u_law"], u_cmd=out["u_cmd"],
-        u_applied=out["u_applied"], s=out.get("s"), channels=channels, diverged=diverged,
+        name, times[:length], Readout(z, groups, loop.rows), diverged=diverged,
         divergence_time=float(times[length]) if diverged else None, path=sol.path,
         step=sol.step, switches=sol.switches, events=events,
         divergence_state=(spec.plant.state_names[int(sol.culprit[b])]
                           if diverged and sol.culprit is not None and sol.culprit[b] >= 0
-                          else None))
+                          else None),
+        channel_names=tuple(c.name for c in loop.channels),
+        alpha_airspeed=None if spec.gust is None else spec.gust.parameters.airspeed)
 
 
 def run_controller(prepared: Prepared, name: str, seeds: Sequence[int] | None = None,
@@ -357,6 +300,72 @@ def run_controller(prepared: Prepared, name: str, seeds: Sequence[int] | None = 
         results = [_trajectory(loop, name, sol, b, times, spec, events)
                    for b in range(batch)]
     return results
+
+
+def score_controller(prepared: Prepared, name: str, seeds: Sequence[int],
+                     exogenous: Array | None = None) -> list[list[tuple[str, str, float]]]:
+    """Metric rows ``(variable, metric, value)`` of one controller for each seed.
+
+    Realisations that run to the end on the batched linear path are scored together
+    (:func:`smcsq.metrics.batch_rows`: their signals are read off the batch of state
+    samples at once); a diverged realisation, or a hybrid loop, one by one."""
+    from .metrics import batch_rows, run_rows
+
+    spec = prepared.spec
+    plant = spec.plant
+    loop = prepared.loops[name]
+    sim = spec.simulation
+    seeds = list(seeds)
+    if exogenous is None:
+        exogenous = exogenous_inputs(prepared, seeds)
+
+    def one(tr: Trajectory) -> list[tuple[str, str, float]]:
+        return run_rows(tr.t, tr.y, tr.x_ref, tr.u_cmd, tr.u_applied, tr.s,
+                        plant.state_names, plant.input_names, spec.metrics, tr.diverged,
+                        tr.divergence_time, tr.error)
+
+    if loop.system.hybrid or exogenous is None:
+        return [one(tr) for tr in run_controller(prepared, name, seeds, exogenous)]
+    z0 = np.repeat(loop.z0[None], len(seeds), axis=0)
+    sol = simulate(loop.system, z0, sim.t_final, sim.dt, step=prepared.step,
+                   exogenous=exogenous, threshold=sim.divergence_threshold)
+    times = np.arange(sim.n_steps + 1) * sim.dt
+    full = np.flatnonzero(sol.length == times.size)
+    out: list[list[tuple[str, str, float]]] = [[] for _ in seeds]
+    if full.size:
+        z = sol.z[full]
+        segments = np.asarray(sol.segments)
+
+        # Segments follow one another in time: each is a slice of the samples.
+        bounds = np.flatnonzero(np.diff(segments)) + 1
+        spans = list(zip([0, *bounds], [*bounds, segments.size], strict=True))
+
+        def signal(rows_of: str, minus: str | None = None) -> Array:
+            width = loop.rows(0, None)[rows_of].shape[0]
+            values = np.empty((z.shape[0], z.shape[1], width))
+            for lo, hi in spans:
+                r = loop.rows(int(segments[lo]), None)
+                rows = r[rows_of] - r[minus] if minus else r[rows_of]
+                part = z[:, lo:hi]
+                values[:, lo:hi] = (part.reshape(-1, part.shape[2]) @ rows.T).reshape(
+                    part.shape[0], hi - lo, width)
+            return values
+
+        first = loop.rows(0, None)
+        same_u = all(np.array_equal(loop.rows(int(g), None)["u_cmd"],
+                                    loop.rows(int(g), None)["u_applied"])
+                     for g in np.unique(segments))
+        u_cmd = signal("u_cmd")
+        scored = batch_rows(times, signal("y", "x_ref"), signal("x_ref")[0], u_cmd,
+                            u_cmd if same_u else signal("u_applied"),
+                            signal("s") if "s" in first else None, plant.state_names,
+                            plant.input_names, spec.metrics)
+        for b, rows in zip(full, scored, strict=True):
+            out[b] = rows
+    events = prepared.events.get(name, ())
+    for b in np.flatnonzero(sol.length < times.size):
+        out[b] = one(_trajectory(loop, name, sol, int(b), times, spec, events))
+    return out
 
 
 def run(spec: ScenarioSpec, prepared: Prepared | None = None
