@@ -86,6 +86,11 @@ def test_ctrl_c_stops_a_sweep_cleanly_and_resume_finishes_it(tmp_path):
     assert _group_gone(proc.pid), "a worker outlived the interrupted sweep"
     points = tmp_path / "out" / "long" / "points"
     assert len([p for p in points.iterdir() if not p.name.startswith(".")]) == done
+    # The tables of what finished were written; the rest is listed as incomplete.
+    import json
+
+    info = json.loads((tmp_path / "out" / "long" / "sweep.json").read_text())
+    assert len(info["incomplete_points"]) == 12 - done
     from typer.testing import CliRunner
 
     from smcsq.cli import app

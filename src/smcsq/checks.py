@@ -35,20 +35,24 @@ PEAK_FACTOR = 10.0
 _SAMPLES = 2000
 
 
-def reference_residual(spec: ScenarioSpec) -> np.ndarray:
-    """``(I - B B^+) (xdot_d - A x_d)`` on up to 2000 instants of the run: (k, n)."""
-    plant = spec.plant
+def _references(spec: ScenarioSpec) -> tuple[np.ndarray, np.ndarray]:
+    """``x_d`` and ``xdot_d`` on up to 2000 instants of the run: (k, n) each."""
     sim = spec.simulation
-    count = min(_SAMPLES, sim.n_steps + 1)
-    t = np.linspace(0.0, sim.t_final, count)
-    x_d = np.empty((count, plant.n))
-    xdot_d = np.empty((count, plant.n))
+    t = np.linspace(0.0, sim.t_final, min(_SAMPLES, sim.n_steps + 1))
+    x_d = np.empty((t.size, spec.plant.n))
+    xdot_d = np.empty_like(x_d)
     for i, sig in enumerate(spec.references):
         x_d[:, i], xdot_d[:, i] = sig.evaluate(t)
-    need = xdot_d - x_d @ plant.A.T
-    B = plant.B
-    projector = np.eye(plant.n) - B @ np.linalg.pinv(B)
-    return need @ projector.T
+    return x_d, xdot_d
+
+
+def reference_residual(spec: ScenarioSpec, refs: tuple[np.ndarray, np.ndarray] | None = None
+                       ) -> np.ndarray:
+    """``(I - B B^+) (xdot_d - A x_d)`` on up to 2000 instants of the run: (k, n)."""
+    x_d, xdot_d = _references(spec) if refs is None else refs
+    need = xdot_d - x_d @ spec.plant.A.T
+    basis, _ = np.linalg.qr(spec.plant.B)  # B has full column rank (checked)
+    return need - (need @ basis) @ basis.T
 
 
 def reference_warnings(spec: ScenarioSpec) -> list[str]:
@@ -56,14 +60,10 @@ def reference_warnings(spec: ScenarioSpec) -> list[str]:
     if all(sig.is_zero for sig in spec.references):
         return []
     plant = spec.plant
-    res = np.abs(reference_residual(spec)).max(axis=0)
+    refs = _references(spec)
+    res = np.abs(reference_residual(spec, refs)).max(axis=0)
     worst = float(res.max())
-    sim = spec.simulation
-    t = np.linspace(0.0, sim.t_final, min(_SAMPLES, sim.n_steps + 1))
-    scale = 1.0
-    for sig in spec.references:
-        v, dv = sig.evaluate(t)
-        scale = max(scale, float(np.abs(v).max()), float(np.abs(dv).max()))
+    scale = max(1.0, float(np.abs(refs[0]).max()), float(np.abs(refs[1]).max()))
     scale *= max(1.0, float(np.abs(plant.A).max()))
     if worst <= 1e-9 * scale:
         return []
@@ -97,7 +97,9 @@ def input_warnings(spec: ScenarioSpec, trajectories: Mapping[str, Trajectory]) -
     """A warning per controller and input whose command peaks at more than
     :data:`PEAK_FACTOR` times the input's position limit."""
     plant = spec.plant
-    out = []
+    out: list[str] = []
+    if not any(act.limited for act in spec.actuators):
+        return out  # (and the commands are not read off the trajectories)
     for name, tr in trajectories.items():
         if tr.u_cmd.size == 0:
             continue
