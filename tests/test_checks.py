@@ -175,7 +175,12 @@ def test_metric_info_describes_what_is_written():
         if metric == "divergence_time":
             rows = rows[rows.controller == "squaring_exact"]
         variables = set(rows.variable)
-        assert ("total" in variables) == (info.total is not None), metric
+        # A total row only where METRIC_INFO says how it is formed (and for the
+        # cart plant, whose inputs share a unit, the effort totals are all there).
+        assert "total" not in variables or info.total is not None, metric
+        if metric in ("control_effort", "applied_control_effort", "chattering", "diverged",
+                      "simulated_time", "divergence_time", "tracking_accuracy"):
+            assert "total" in variables, metric
         expected = {"state": set(plant.state_names), "input": set(plant.input_names),
                     "sliding": {"s1", "s2"}, "run": set()}[info.per]
         assert variables - {"total"} <= expected | {f"s{k}" for k in range(1, 9)}, metric
