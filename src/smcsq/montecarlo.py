@@ -10,7 +10,7 @@ the nominal plant. Only metrics are kept, so memory does not grow with ``N``.
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -157,8 +157,11 @@ def _batches(seeds: list[int], size: int) -> Iterator[tuple[int, list[int]]]:
         yield start, seeds[start:start + size]
 
 
-def run_monte_carlo(spec: ScenarioSpec, count: int, *, batch: int = BATCH) -> MonteCarlo:
-    """Simulate ``count`` realisations of ``spec`` (base seed ``spec.seed``)."""
+def run_monte_carlo(spec: ScenarioSpec, count: int, *, batch: int = BATCH,
+                    progress: Callable[[int, int], None] | None = None) -> MonteCarlo:
+    """Simulate ``count`` realisations of ``spec`` (base seed ``spec.seed``);
+    ``progress(realisations, diverged)`` is called after each batch (diverged: how
+    many of the batch's realisations had a diverged controller)."""
     designs = design_controllers(spec)
     prepared = prepare(spec, designs=designs)
     seeds = realisation_seeds(spec.seed, count)
@@ -171,15 +174,24 @@ def run_monte_carlo(spec: ScenarioSpec, count: int, *, batch: int = BATCH) -> Mo
             rows.extend((i, seed, *row) for row in metric_rows)
             draws.extend((i, seed, label, float(d), float(v))
                          for label, d, v in zip(labels, numbers, values, strict=True))
+            if progress is not None:
+                progress(1, int(any(r[2] == "total" and r[3] == "diverged" and r[4] == 1.0
+                                    for r in metric_rows)))
         return MonteCarlo(spec=spec, prepared=prepared, seeds=seeds, rows=rows, draws=draws)
     for start, chunk in _batches(seeds, batch):
         exo = exogenous_inputs(prepared, chunk)
         per_controller = {c.name: score_controller(prepared, c.name, chunk, exo)
                           for c in spec.controllers}
+        diverged = 0
         for b, seed in enumerate(chunk):
+            hit = False
             for name, scored in per_controller.items():
                 for row in scored[b]:
                     rows.append((start + b, seed, spec.name, name, *row))
+                    hit |= row[0] == "total" and row[1] == "diverged" and row[2] == 1.0
+            diverged += hit
+        if progress is not None:
+            progress(len(chunk), diverged)
     return MonteCarlo(spec=spec, prepared=prepared, seeds=seeds, rows=rows)
 
 
