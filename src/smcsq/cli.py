@@ -236,8 +236,9 @@ def run(files: ScenarioFiles,
                                                  "(it says so).")] = True,
         timeseries: Annotated[bool, typer.Option("--timeseries/--no-timeseries",
                                                  help="Write timeseries.csv.")] = True,
-        seed: Annotated[int | None, typer.Option(min=0, max=2 ** 63 - 1, metavar="SEED",
-                                                 help="Override the scenario seed.")] = None,
+        seed: Annotated[int | None, typer.Option(min=0, metavar="SEED",
+                                                 help="Override the scenario seed "
+                                                      "(below 2^63).")] = None,
         monte_carlo: Annotated[int | None, typer.Option(
             "--monte-carlo", min=1, metavar="N", help="Run N realisations (disturbance "
             "seeds and, with 'uncertainty', drawn plants, spawned from the scenario seed) "
@@ -250,6 +251,9 @@ def run(files: ScenarioFiles,
     from .console import summary
     from .runs import simulate_scenario, with_seed, write_run
 
+    if seed is not None and seed >= 2 ** 63:
+        raise typer.BadParameter(f"{seed} is not below 2^63 (the seeds of scenario files "
+                                 "are 63-bit)", param_hint="--seed")
     _one_name(name, files)
     loaded = _load_all(files, _overrides(sets, name))
     if monte_carlo is not None:

@@ -368,18 +368,12 @@ def load_plant_file(file: Path, path: tuple[str | int, ...] = ("plant",), **name
                         path=path, **meta)  # type: ignore[arg-type]
 
 
-# Arrays a plant file may hold (the rest is reported, not ignored).
-PLANT_ARRAYS = ("A", "B", "C", "state_names", "input_names", "state_units", "input_units")
 _MAX_FILE_VALUES = (MAX_STATES + 1) ** 2
 
 
 def _check_shapes(shapes: dict[str, tuple[int, ...]], file: Path,
                   path: tuple[str | int, ...]) -> None:
-    unknown = sorted(set(shapes) - set(PLANT_ARRAYS))
-    if unknown:
-        raise InputError.single(f"plant file {file.name!r} holds arrays {unknown} that smcsq "
-                                f"does not read; it reads {', '.join(PLANT_ARRAYS)}",
-                                (*path, "path"))
+    """Refuse an array too big for any plant smcsq designs for, before it is loaded."""
     for key, shape in shapes.items():
         size = int(np.prod(shape)) if shape else 1
         if size > _MAX_FILE_VALUES:
