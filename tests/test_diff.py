@@ -70,11 +70,12 @@ def test_missing_and_extra_files(tmp_path: Path) -> None:
     b = _tree(tmp_path / "b")
     _write(a / "only_a" / "metrics.csv", _metrics())
     _write(b / "only_b.csv", _metrics())
-    (b / "notes.txt").write_text("not matched by the pattern")
+    (b / "notes.txt").write_text("a file of any kind counts")
     report = diff_results(a, b)
     assert not report.same
     assert report.missing_files == ("only_a/metrics.csv",)
-    assert report.extra_files == ("only_b.csv",)
+    assert report.extra_files == ("notes.txt", "only_b.csv")
+    assert diff_results(a, b, ignore=["*.txt"]).extra_files == ("only_b.csv",)
     assert all(f.same for f in report.files)
     text = report.render()
     assert "missing file (in A only): only_a/metrics.csv" in text
@@ -87,7 +88,7 @@ def test_pattern_selects_files(tmp_path: Path) -> None:
     changed.loc[0, "value"] = 1.0
     b = _tree(tmp_path / "b", metrics=changed)
     assert not diff_results(a, b).same
-    report = diff_results(a, b, pattern="timeseries.csv")
+    report = diff_results(a, b, only=["timeseries.csv"])
     assert report.same
     assert [f.path for f in report.files] == ["msd/timeseries.csv"]
 
@@ -386,3 +387,36 @@ def test_bad_tolerance_raises(tmp_path: Path, rtol: float, atol: float, field: s
         diff_results(a, a, rtol=rtol, atol=atol)
     with pytest.raises(InputError, match=f"field '{field}'"):
         diff_frames(_metrics(), _metrics(), rtol=rtol, atol=atol)
+
+
+def test_manifests_are_compared_without_their_provenance(tmp_path: Path) -> None:
+    import json
+
+    a, b = _tree(tmp_path / "a"), _tree(tmp_path / "b")
+    base = {"scenario": "x", "seed": 1, "versions": {"numpy": "1"}, "source": "a.yaml",
+            "controllers": {"sq": {"design": {"K": [[1.0, 2.0]]}}}}
+    (a / "msd" / "manifest.json").write_text(json.dumps(base))
+    moved = {**base, "versions": {"numpy": "2"}, "source": "elsewhere/a.yaml"}
+    (b / "msd" / "manifest.json").write_text(json.dumps(moved))
+    assert diff_results(a, b).same  # versions and paths legitimately differ
+    edited = {**base, "controllers": {"sq": {"design": {"K": [[1.0, 2.5]]}}}}
+    (b / "msd" / "manifest.json").write_text(json.dumps(edited))
+    report = diff_results(a, b)
+    assert not report.same
+    assert "controllers.sq.design.K[0][1]: 2.0 -> 2.5" in report.render()
+    (b / "msd" / "manifest.json").unlink()
+    assert diff_results(a, b).missing_files == ("msd/manifest.json",)
+    (b / "msd" / "extra.png").write_bytes(b"png")
+    assert "msd/extra.png" in diff_results(a, b).extra_files
+
+
+@pytest.mark.parametrize("text, message", [
+    ("scenario,controller,variable,metric,value\nx,a,b,c,1.0\nx,a,b\n", "line 3 has 3"),
+    ("a,a,value\n1,2,3.0\n", "header repeats"),
+    ("scenario,controller,variable,metric,value\nx,a,b,c,1.0\nx,a,b,c,2.0\n",
+     "share their keys"),
+])
+def test_malformed_tables_are_bad_input(tmp_path: Path, text: str, message: str) -> None:
+    (tmp_path / "a.csv").write_text(text)
+    with pytest.raises(InputError, match=message):
+        diff_results(tmp_path / "a.csv", tmp_path / "a.csv")

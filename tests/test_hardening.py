@@ -227,3 +227,82 @@ def test_leftovers_of_killed_writers_are_removed(tmp_path):
     atomic_directory(tmp_path / "run", lambda folder: (folder / "x").write_text("1"))
     names = sorted(p.name for p in tmp_path.iterdir())
     assert names == [alive.name, "run"]
+
+
+def test_a_sweep_too_big_is_refused_before_it_is_expanded(tmp_path):
+    text = ("base: " + str(ROOT / "configs" / "msd_track_cart3.yaml") + "\naxes:\n"
+            "  - {path: design.gamma, range: {start: 1.0, stop: 50.0, num: 100000}}\n"
+            "  - {path: design.Q.weight, range: {start: 1.0, stop: 1.0e9, num: 100000}}\n")
+    path = tmp_path / "huge.yaml"
+    path.write_text(text)
+    result = _validate_limited(path, limit_bytes=2 ** 30, timeout=60)
+    assert result.returncode == 2, result.stderr[-1000:]
+    assert "10,000,000,000 points, above the limit of 100,000" in result.stderr
+
+
+def test_resume_recomputes_a_point_whose_files_changed(tmp_path):
+    from typer.testing import CliRunner
+
+    from smcsq.cli import app
+
+    sweep = tmp_path / "s.yaml"
+    sweep.write_text("base: " + str(ROOT / "configs" / "msd_track_cart3.yaml") + "\n"
+                     "axes: [{path: design.gamma, values: [10.0, 20.0]}]\n"
+                     "name: s\n")
+    out = tmp_path / "out"
+    args = ["sweep", str(sweep), "--out", str(out), "--jobs", "1",
+            "--set", "simulation.t_final=1.0"]
+    assert CliRunner().invoke(app, args).exit_code == 0
+    first = (out / "s" / "sweep.csv").read_bytes()
+    metrics = out / "s" / "points" / "gamma-10" / "metrics.csv"
+    metrics.write_text(metrics.read_text().splitlines()[0] + "\n")  # header only
+    result = CliRunner().invoke(app, [*args, "--resume"])
+    assert result.exit_code == 0, result.output
+    assert "ran 1, skipped 1" in result.output
+    assert (out / "s" / "sweep.csv").read_bytes() == first
+
+
+def test_one_command_never_deletes_another_commands_results(tmp_path):
+    from typer.testing import CliRunner
+
+    from smcsq.cli import app
+
+    sweeps = tmp_path / "sweeps" / "tracked"
+    (sweeps / "points").mkdir(parents=True)
+    (sweeps / "sweep.json").write_text("{}")
+    path = tmp_path / "sweeps.yaml"  # a scenario named "sweeps"
+    path.write_text(BASE)
+    result = CliRunner().invoke(app, ["run", str(path), "--out", str(tmp_path)])
+    assert result.exit_code == 2 and "choose another --out or --name" in result.output
+    assert (sweeps / "sweep.json").exists()  # untouched
+    result = CliRunner().invoke(app, ["run", str(path), "--out", str(tmp_path),
+                                      "--name", "mine"])
+    assert result.exit_code == 0, result.output
+    # Rerunning it replaces its own folder.
+    assert CliRunner().invoke(app, ["run", str(path), "--out", str(tmp_path), "--name",
+                                    "mine", "--no-plots"]).exit_code == 0
+
+
+def test_names_the_metrics_use_are_reserved(tmp_path):
+    text = ("plant: {model: matrix, A: [[-1.0, 0.0], [0.0, -2.0]], B: [[1.0], [1.0]], "
+            "state_names: [total, x2]}\ncontrollers: [squaring]\n"
+            "design: {Q: [1.0, 1.0], R: 1.0, gamma: 3.0}\n")
+    assert_rejected(tmp_path, text, "plant.state_names", "'total' and s1", command="validate")
+
+
+def test_a_dask_scheduler_that_does_not_answer_is_bad_input(tmp_path):
+    import socket
+
+    from typer.testing import CliRunner
+
+    from smcsq.cli import app
+
+    with socket.socket() as s:  # a port nobody listens on
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    sweep = ROOT / "configs" / "sweeps" / "msd_tracked_state.yaml"
+    out = tmp_path / "out"
+    result = CliRunner().invoke(app, ["sweep", str(sweep), "--out", str(out), "--executor",
+                                      "dask", "--scheduler", f"tcp://127.0.0.1:{port}"])
+    assert result.exit_code == 2 and "no Dask scheduler answers" in result.output
+    assert not (out / "msd_tracked_state").exists()

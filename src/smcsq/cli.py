@@ -149,6 +149,41 @@ def _output_root(out: Path) -> None:
                                       f"{exc.strerror or exc}", file=str(out))) from None
 
 
+def _reach_scheduler(address: str) -> None:
+    """A Dask scheduler that does not answer is bad input, found before anything is
+    written (the client would wait half a minute, then fail mid-sweep)."""
+    import socket
+    from urllib.parse import urlparse
+
+    url = urlparse(address if "://" in address else f"tcp://{address}")
+    try:
+        host, port = url.hostname, url.port
+    except ValueError:
+        host, port = None, None
+    if not host or not port:
+        raise _fail(InputError.single(f"scheduler address {address!r} is not of the form "
+                                      "tcp://HOST:PORT", ("--scheduler",)))
+    try:
+        socket.create_connection((host, port), timeout=5).close()
+    except OSError as exc:
+        raise _fail(InputError.single(f"no Dask scheduler answers at {address} "
+                                      f"({exc.strerror or exc})", ("--scheduler",))) from None
+
+
+def _check_targets(targets: list[tuple[Path, str]]) -> None:
+    """Before anything runs: no target may hold another command's results."""
+    from .results import check_replaceable
+
+    problems = []
+    for target, kind in targets:
+        try:
+            check_replaceable(target, kind)
+        except InputError as exc:
+            problems.append(exc)
+    if problems:
+        raise _fail(InputError.merge(problems))
+
+
 def _fail(exc: InputError) -> typer.Exit:
     typer.echo(f"error: {exc}".replace("\n", "\nerror: "), err=True)
     return typer.Exit(code=EXIT_INPUT)
@@ -269,6 +304,9 @@ def run(files: ScenarioFiles,
               for item, _ in loaded]
     many = [(pair, n) for pair, n in zip(loaded, counts, strict=True) if n is not None]
     single = [pair for pair, n in zip(loaded, counts, strict=True) if n is None]
+    _check_targets([(out / item.spec.name, "run") for item, _ in single]
+                   + [(out / f"{item.spec.name}_montecarlo", "montecarlo")
+                      for (item, _), _n in many])
     any_diverged = _monte_carlo(many, out, seed, plots) if many else False
     done = 0
     try:
@@ -592,6 +630,14 @@ def sweep(file: Annotated[Path, typer.Argument(exists=True, dir_okay=False, meta
             raise typer.Exit(code=1)
         return
     _output_root(out)
+    root = out / loaded.name
+    if root.exists() and not ((root / "sweep.json").is_file() or (root / "points").is_dir()
+                              or not any(root.iterdir())):
+        raise _fail(InputError.single(
+            f"{root} exists and does not hold a sweep; writing the sweep there would mix it "
+            "with other results: choose another --out or --name", file=str(root)))
+    if executor == "dask":
+        _reach_scheduler(scheduler)  # type: ignore[arg-type]
     workers = jobs or os.cpu_count() or 1
     kind = executor if executor == "dask" else ("serial" if workers == 1 else "local")
     typer.echo(f"sweep {loaded.name}: {len(loaded.points)} points ({loaded.model.mode} over "
@@ -704,12 +750,22 @@ def diff(reference: Annotated[Path, typer.Argument(metavar="REFERENCE",
                                              help="Absolute tolerance.")] = 1e-12,
          max_lines: Annotated[int, typer.Option(min=1, metavar="N",
                                                 help="Differences shown per file.")]
-         = 50) -> None:
-    """Compare result trees or CSV files; exit 0 same, 1 different, 2 bad input."""
+         = 50,
+         only: Annotated[list[str] | None, typer.Option(
+             "--only", metavar="GLOB", help="Compare only files matching (path or name; "
+             "repeatable), e.g. --only metrics.csv.")] = None,
+         ignore: Annotated[list[str] | None, typer.Option(
+             "--ignore", metavar="GLOB", help="Leave out files matching (repeatable), "
+             "e.g. --ignore '*.png'.")] = None) -> None:
+    """Compare result trees or CSV files; exit 0 same, 1 different, 2 bad input.
+
+    In trees, CSV tables are compared value by value, JSON manifests field by field
+    (leaving out versions, paths and provenance), other files (figures) by presence."""
     from .diff import diff_results
 
     try:
-        report = diff_results(reference, candidate, rtol=rtol, atol=atol)
+        report = diff_results(reference, candidate, rtol=rtol, atol=atol, only=only or (),
+                              ignore=ignore or ())
     except InputError as exc:
         raise _fail(exc) from None
     typer.echo(report.render(max_lines=max_lines))

@@ -512,25 +512,138 @@ def diff_frames(a: pd.DataFrame, b: pd.DataFrame, *, rtol: float, atol: float, n
     )
 
 
-def _result_files(root: Path, pattern: str) -> dict[str, Path]:
-    """Files under ``root`` matching ``pattern``, by relative POSIX path, hidden ones skipped."""
+# Manifest fields that legitimately differ between two runs of the same experiment:
+# where and with what it ran, and checksums of files that are compared themselves.
+IGNORED_JSON_KEYS = frozenset({
+    "versions", "source", "platform", "git", "command", "command_line", "argv",
+    "provenance", "input_files", "input_sha256", "inputs", "file_sha256", "python",
+})
+
+
+def _result_files(root: Path, only: Sequence[str], ignore: Sequence[str]) -> dict[str, Path]:
+    """Files under ``root`` (hidden ones skipped) by relative POSIX path, kept if they
+    match one of ``only`` (default: all) and none of ``ignore``."""
+    from fnmatch import fnmatch
+
     try:
-        found = list(root.rglob(pattern))
-    except (OSError, ValueError) as exc:
-        raise InputError.single(f"cannot list files matching {pattern!r}: {exc}",
-                                file=str(root)) from exc
+        found = [p for p in root.rglob("*") if p.is_file()]
+    except OSError as exc:
+        raise InputError.single(f"cannot list files: {exc}", file=str(root)) from exc
     out: dict[str, Path] = {}
     for p in found:
         rel = p.relative_to(root)
-        if any(part.startswith(".") for part in rel.parts) or not p.is_file():
+        if any(part.startswith(".") for part in rel.parts):
             continue
-        out[rel.as_posix()] = p
+        name = rel.as_posix()
+        if only and not any(fnmatch(name, g) or fnmatch(rel.name, g) for g in only):
+            continue
+        if any(fnmatch(name, g) or fnmatch(rel.name, g) for g in ignore):
+            continue
+        out[name] = p
     return dict(sorted(out.items()))
 
 
+def check_table(path: Path) -> None:
+    """Refuse a CSV whose rows are ragged or whose header repeats a name (pandas would
+    fill or rename them silently)."""
+    import csv
+
+    try:
+        with open(path, newline="", encoding="utf-8") as fh:
+            reader = csv.reader(fh)
+            header = next(reader, None)
+            if header is None:
+                raise InputError.single("cannot read result CSV: it is empty (no header)",
+                                        file=str(path))
+            dup = sorted({h for h in header if header.count(h) > 1})
+            if dup:
+                raise InputError.single(f"cannot read result CSV: the header repeats {dup}",
+                                        file=str(path))
+            for line, row in enumerate(reader, start=2):
+                if len(row) != len(header):
+                    raise InputError.single(f"cannot read result CSV: line {line} has "
+                                            f"{len(row)} fields, the header {len(header)}",
+                                            file=str(path))
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError.single(f"cannot read result CSV: {exc}", file=str(path)) from None
+
+
+def _read_checked(path: Path) -> pd.DataFrame:
+    check_table(path)
+    frame = read_result_csv(path)
+    if "value" in frame.columns:
+        keys = [c for c in frame.columns if c != "value"]
+        dup = frame.duplicated(subset=keys, keep=False)
+        if dup.any():
+            first = frame[dup].iloc[0]
+            what = " ".join(f"{k}={first[k]}" for k in keys)
+            raise InputError.single(f"cannot read result CSV: {int(dup.sum())} rows share "
+                                    f"their keys (e.g. {what}); a tidy table has one row "
+                                    "per key", file=str(path))
+    return frame
+
+
+def _flatten(data: Any, prefix: str = "") -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    if isinstance(data, dict):
+        for k, v in data.items():
+            if k in IGNORED_JSON_KEYS:
+                continue
+            out.update(_flatten(v, f"{prefix}.{k}" if prefix else str(k)))
+    elif isinstance(data, list):
+        for i, v in enumerate(data):
+            out.update(_flatten(v, f"{prefix}[{i}]"))
+    else:
+        out[prefix] = data
+    return out
+
+
+def diff_json(a: Path, b: Path, *, rtol: float, atol: float, name: str,
+              max_lines: int = DEFAULT_MAX_LINES) -> FileDiff:
+    """Two JSON files (manifests): every value compared, numbers within tolerance; the
+    fields of :data:`IGNORED_JSON_KEYS` skipped."""
+    import json
+
+    def load(p: Path) -> dict[str, Any]:
+        try:
+            return _flatten(json.loads(p.read_text(encoding="utf-8")))
+        except (OSError, ValueError) as exc:
+            raise InputError.single(f"cannot read JSON: {exc}", file=str(p)) from None
+
+    fa, fb = load(a), load(b)
+    lines: list[str] = []
+    n = 0
+    for key in sorted(set(fa) | set(fb)):
+        if key not in fb:
+            line = f"{name}: missing {key} (in A only)"
+        elif key not in fa:
+            line = f"{name}: extra {key} (in B only)"
+        else:
+            x, y = fa[key], fb[key]
+            numbers = (isinstance(x, int | float) and isinstance(y, int | float)
+                       and not isinstance(x, bool) and not isinstance(y, bool))
+            if numbers and bool(_numbers_equal(np.array([float(x)]), np.array([float(y)]),
+                                               rtol, atol)[0]):
+                continue
+            if not numbers and x == y:
+                continue
+            line = f"{name}: {key}: {x!r} -> {y!r}"
+        n += 1
+        if len(lines) < max_lines:
+            lines.append(line)
+    return FileDiff(path=name, differences=tuple(lines), n_rows_compared=len(fa),
+                    n_differences=n, n_changed_cells=n)
+
+
 def diff_results(a: str | Path, b: str | Path, *, rtol: float = 1e-9, atol: float = 1e-12,
-                 pattern: str = "*.csv", max_lines: int = DEFAULT_MAX_LINES) -> DiffReport:
+                 only: Sequence[str] = (), ignore: Sequence[str] = (),
+                 max_lines: int = DEFAULT_MAX_LINES) -> DiffReport:
     """Compare two result trees, or two CSV files, numerically.
+
+    In trees every file counts: CSV tables are compared value by value, JSON files
+    (manifests, sweep.json) field by field without :data:`IGNORED_JSON_KEYS`, and any
+    other file (figures) for its presence only; a file on one side only is a
+    difference.
 
     Parameters
     ----------
@@ -540,8 +653,9 @@ def diff_results(a: str | Path, b: str | Path, *, rtol: float = 1e-9, atol: floa
         Candidate, of the same sort as ``a``.
     rtol, atol
         Numbers are equal when ``|a - b| <= atol + rtol * |a|`` (``a`` the reference).
-    pattern
-        Glob for the files compared in directories, matched at any depth. Files and
+    only, ignore
+        Glob patterns on the relative path or the file name: compare only the files
+        matching one of ``only`` (default: all), none of ``ignore``. Files and
         directories whose name starts with ``.`` are skipped.
     max_lines
         Most difference lines kept per file (counts are always complete).
@@ -554,8 +668,9 @@ def diff_results(a: str | Path, b: str | Path, *, rtol: float = 1e-9, atol: floa
     Raises
     ------
     InputError
-        For a path that does not exist, a file compared with a directory, a CSV that
-        cannot be parsed, or a negative tolerance.
+        For a path that does not exist, a file compared with a directory, a malformed
+        CSV (ragged rows, a repeated header, repeated keys) or JSON, or a negative
+        tolerance.
     """
     rtol = _check_tolerance("rtol", rtol)
     atol = _check_tolerance("atol", atol)
@@ -570,17 +685,22 @@ def diff_results(a: str | Path, b: str | Path, *, rtol: float = 1e-9, atol: floa
             "give two directories or two CSV files", file=str(file_side))
 
     if not a.is_dir():
-        frame_a, frame_b = read_result_csv(a), read_result_csv(b)
+        frame_a, frame_b = _read_checked(a), _read_checked(b)
         return DiffReport(files=(diff_frames(frame_a, frame_b, rtol=rtol, atol=atol,
                                              name=a.name, max_lines=max_lines),))
 
-    files_a, files_b = _result_files(a, pattern), _result_files(b, pattern)
+    files_a, files_b = _result_files(a, only, ignore), _result_files(b, only, ignore)
     diffs = []
     for rel, path_a in files_a.items():
-        if rel in files_b:
-            frame_a, frame_b = read_result_csv(path_a), read_result_csv(files_b[rel])
-            diffs.append(diff_frames(frame_a, frame_b, rtol=rtol, atol=atol, name=rel,
-                                     max_lines=max_lines))
+        if rel not in files_b:
+            continue
+        suffix = path_a.suffix.lower()
+        if suffix == ".csv":
+            diffs.append(diff_frames(_read_checked(path_a), _read_checked(files_b[rel]),
+                                     rtol=rtol, atol=atol, name=rel, max_lines=max_lines))
+        elif suffix == ".json":
+            diffs.append(diff_json(path_a, files_b[rel], rtol=rtol, atol=atol, name=rel,
+                                   max_lines=max_lines))
     return DiffReport(
         files=tuple(diffs),
         missing_files=tuple(rel for rel in files_a if rel not in files_b),

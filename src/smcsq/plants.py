@@ -219,6 +219,18 @@ def matrix_plant(A: object, B: object, *, C: object | None = None, name: str = "
     for label, names in (("state_names", snames), ("input_names", inames)):
         if len(set(names)) != len(names):
             raise InputError.single(f"{label} must be unique, got {list(names)}", (*path, label))
+        reserved = [v for v in names if v == "total" or re.fullmatch(r"s\d+", v) or not
+                    re.fullmatch(r"[A-Za-z][A-Za-z0-9_]*", v)]
+        if reserved:
+            raise InputError.single(
+                f"{label} {reserved} are not usable: names start with a letter and hold "
+                "letters, digits and _ (they are keys of dotted paths); 'total' and s1, "
+                "s2, .. are the metrics' own variables (summed rows, sliding variable)",
+                (*path, label))
+    if set(snames) & set(inames):
+        raise InputError.single(f"a state and an input share the name(s) "
+                                f"{sorted(set(snames) & set(inames))}: metrics would mix them",
+                                (*path, "input_names"))
     air = None
     if airdata is not None:
         try:

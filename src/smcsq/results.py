@@ -189,9 +189,55 @@ def write_json(path: Path, data: dict[str, Any]) -> None:
     path.write_text(json.dumps(data, indent=2, allow_nan=False) + "\n", encoding="utf-8")
 
 
-def atomic_directory(target: Path, fill: Callable[[Path], None]) -> None:
+def file_checksums(folder: Path, names: Sequence[str]) -> dict[str, str]:
+    """sha256 of each named file of ``folder`` (a point of a resumed sweep is complete
+    only if its files still match)."""
+    import hashlib
+
+    return {name: hashlib.sha256((folder / name).read_bytes()).hexdigest() for name in names}
+
+
+def folder_kind(folder: Path) -> str | None:
+    """What an existing results folder holds: ``run``, ``montecarlo`` (from its
+    manifest), ``empty``, or None for anything else (a sweep tree, a tune study, files
+    smcsq did not write)."""
+    if not folder.is_dir():
+        return "empty" if not folder.exists() else None
+    try:
+        entries = [p.name for p in folder.iterdir()]
+    except OSError:
+        return None
+    if not entries:
+        return "empty"
+    if "manifest.json" not in entries or "sweep.json" in entries:
+        return None
+    try:
+        data = json.loads((folder / "manifest.json").read_text())
+    except (OSError, ValueError):
+        return None
+    if not isinstance(data, dict) or "scenario" not in data:
+        return None
+    return str(data.get("kind", "montecarlo" if "monte_carlo" in data else "run"))
+
+
+def check_replaceable(target: Path, kind: str) -> None:
+    """Refuse to replace ``target`` unless it is absent, empty or a folder of the same
+    ``kind``: one command must never delete another command's results."""
+    found = folder_kind(Path(target))
+    if found not in ("empty", kind):
+        from .errors import InputError
+
+        what = "files smcsq did not write as a " + kind if found is None else f"a {found}"
+        raise InputError.single(
+            f"{target} exists and holds {what}; writing the {kind} there would delete it: "
+            "choose another --out or --name", file=str(target))
+
+
+def atomic_directory(target: Path, fill: Callable[[Path], None],
+                     kind: str | None = None) -> None:
     """Create ``target`` by filling a hidden sibling and renaming it into place; an
-    existing ``target`` is replaced only once the new one is complete, atomically where
+    existing ``target`` (of the same ``kind``, see :func:`check_replaceable`) is replaced
+    only once the new one is complete, atomically where
     the system can exchange two directories (Linux ``renameat2``). Several writers of one
     target may race: each succeeds and the last one wins. Leftovers of writers that were
     killed (hidden ``.<name>.tmp-<pid>-*`` of dead processes, ``.<name>.old-*``) are
@@ -199,6 +245,8 @@ def atomic_directory(target: Path, fill: Callable[[Path], None]) -> None:
     target = Path(target)
     if target.name in ("", ".", "..") or target.name.startswith("."):
         raise ValueError(f"refusing to replace {target}: not a plain directory name")
+    if kind is not None:
+        check_replaceable(target, kind)
     target.parent.mkdir(parents=True, exist_ok=True)
     _clean_leftovers(target)
     tag = f"{os.getpid()}-{uuid.uuid4().hex[:8]}"

@@ -15,6 +15,7 @@ from .results import (
     METRIC_COLUMNS,
     MetricRow,
     atomic_directory,
+    file_checksums,
     manifest,
     scenario_metrics,
     write_csv,
@@ -78,13 +79,15 @@ def write_run(outcome: RunOutcome, target: Path, *, resolved: dict[str, Any],
             from .plots import write_plots  # matplotlib only when plots are wanted
 
             files += write_plots(spec, outcome.trajectories, folder)
+        extra = {"kind": "run", **(extra_manifest or {}),
+                 "file_sha256": file_checksums(folder, files)}
         files.append("manifest.json")
         write_json(folder / "manifest.json",
                    manifest(outcome.prepared, outcome.trajectories, resolved, source, files,
-                            extra_manifest, margins, warnings=outcome.warnings))
+                            extra, margins, warnings=outcome.warnings))
         outcome.files = files
 
-    atomic_directory(target, fill)
+    atomic_directory(target, fill, kind="run")
     outcome.directory = target
     return outcome
 
@@ -119,7 +122,8 @@ def write_monte_carlo(mc: MonteCarlo, target: Path, *, resolved: dict[str, Any],
                                      folder / "montecarlo_distributions.png")
             files.extend(["montecarlo.png", "montecarlo_distributions.png"])
         files.append("manifest.json")
-        extra = {"monte_carlo": {"realisations": len(mc.seeds), "base_seed": mc.spec.seed,
+        extra = {"kind": "montecarlo",
+                 "monte_carlo": {"realisations": len(mc.seeds), "base_seed": mc.spec.seed,
                                  "seeds": mc.seeds,
                                  "seed_derivation": "numpy.random.SeedSequence(base_seed)"
                                  ".spawn(N)[i].generate_state(1, uint64) >> 1",
@@ -134,5 +138,5 @@ def write_monte_carlo(mc: MonteCarlo, target: Path, *, resolved: dict[str, Any],
         write_json(folder / "manifest.json",
                    manifest(mc.prepared, {}, resolved, source, files, extra))
 
-    atomic_directory(target, fill)
+    atomic_directory(target, fill, kind="montecarlo")
     return files

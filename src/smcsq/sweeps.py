@@ -27,7 +27,7 @@ from typing import Any, TextIO
 
 from .config.sweep import LoadedSweep, Point
 from .progress import Interrupted, Progress
-from .results import atomic_directory, fmt, write_csv, write_json
+from .results import atomic_directory, file_checksums, fmt, write_csv, write_json
 
 __all__ = ["Interrupted", "Progress", "SweepOutcome", "assemble", "run_sweep"]
 
@@ -186,7 +186,16 @@ def _complete(folder: Path, point: Point) -> bool:
         data = json.loads(manifest.read_text())
     except (OSError, ValueError):
         return False
-    return data.get("sweep_point", {}).get("id") == point.id
+    if not isinstance(data, dict) or data.get("sweep_point", {}).get("id") != point.id:
+        return False
+    # Every file as written (a truncated or edited metrics.csv is recomputed).
+    sums = data.get("file_sha256")
+    if not isinstance(sums, dict) or "metrics.csv" not in sums:
+        return False
+    try:
+        return file_checksums(folder, list(sums)) == sums
+    except OSError:
+        return False
 
 
 @dataclass

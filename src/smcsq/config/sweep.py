@@ -238,6 +238,10 @@ def load_sweep(path: Path | str, overrides: Sequence[Override] = ()) -> LoadedSw
     return load_sweep_source(load_yaml(path), overrides)
 
 
+# Points of one sweep (counted from the axes before anything is expanded).
+MAX_POINTS = 100_000
+
+
 def load_sweep_source(source: Source, overrides: Sequence[Override] = (), *,
                       base_dir: Path | None = None) -> LoadedSweep:
     """:func:`load_sweep` of parsed data (``base_dir``: where a relative ``base`` file
@@ -273,6 +277,14 @@ def load_sweep_source(source: Source, overrides: Sequence[Override] = (), *,
         axis_paths = {a.path: "this path is an axis of the sweep; its values come from "
                               "the axis" for a in axes}
         base = apply_overrides(base, scenario_overrides, Scenario, reserved=axis_paths)
+    counts = [a.range.num if a.range is not None else len(a.values or ()) for a in axes]
+    total = (counts[0] if len(set(counts)) == 1 else -1) if model.mode == "zip" else int(
+        np.prod(counts, dtype=object))
+    if total > MAX_POINTS:
+        raise InputError([Problem(
+            f"the axes make {total:,} points, above the limit of {MAX_POINTS:,} (each point "
+            "is validated and run; split the sweep)", ("axes",), source.line(("axes",)))],
+            source.file)
     value_lists = [a.resolved_values() for a in axes]
     if model.mode == "zip":
         lengths = {len(v) for v in value_lists}
@@ -283,9 +295,6 @@ def load_sweep_source(source: Source, overrides: Sequence[Override] = (), *,
         combos = list(zip(*value_lists, strict=True))
     else:
         combos = list(itertools.product(*value_lists))
-    if len(combos) > 1_000_000:
-        raise InputError.single(f"{len(combos)} points is too many (max 1e6)", ("axes",),
-                                file=source.file)
     # Each point's problems as (blame path, text without the point's name, line owner).
     point_problems: dict[int, list[Problem]] = {}
     points: list[Point] = []
