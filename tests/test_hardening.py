@@ -125,7 +125,7 @@ def test_parameters_the_numerics_do_not_resolve_are_refused(tmp_path, text, fiel
 
 def test_huge_gamma_and_gust_are_refused(tmp_path):
     assert_rejected(tmp_path, BASE.replace("gamma: 20.0", "gamma: 1.0e200"), "design.gamma",
-                    "underflows", command="validate")
+                    "is above 1e+09", command="validate")
     air = ("plant: {model: thesis_longitudinal}\ncontrollers: [squaring]\n"
            "design: {Q: {track: gamma_fp}, R: [0.01, 1000.0], gamma: 20.0}\n"
            "gust: {altitude: 500.0, w20: 1.0e300}\n")

@@ -185,9 +185,9 @@ class DesignModel(Strict):
             raise PydanticCustomError("gamma", "gamma must be > 0, got {v}", {"v": v})
         if v > MAX_GAMMA:
             raise PydanticCustomError(
-                "gamma", "gamma {v} is above {cap:g}: the surface constant is a rate (1/s), "
-                "and T = (B^T B) K (A + gamma I)^-1 underflows beyond it", {"v": v,
-                                                                          "cap": MAX_GAMMA})
+                "gamma", "gamma {v} is above " + f"{MAX_GAMMA:g}" + ": the surface constant "
+                "is a rate (1/s), and T = (B^T B) K (A + gamma I)^-1 underflows beyond it",
+                {"v": v})
         return v
 
 
