@@ -228,8 +228,10 @@ def scenario_from_data(source: Source, *, base_dir: Path | None = None,
     if not re.fullmatch(NAME_PATTERN, resolved_name):
         # The name becomes a directory under --out: "." or ".." would escape it.
         raise InputError([Problem(
-            f"scenario name {resolved_name!r} (from the file name) is not usable as a results "
-            "folder: use letters, digits, _ . - and start with a letter or digit; set 'name:'",
+            f"scenario name {resolved_name[:60]!r}{'...' if len(resolved_name) > 60 else ''} "
+            "(from the file name) is not usable as a results folder: at most 120 "
+            f"characters (this one has {len(resolved_name)}), letters, digits, _ . - , "
+            "starting with a letter or digit; set 'name:'",
             ("name",), source.line(("name",)))], source.file)
     try:
         spec = to_spec(model, name=resolved_name,
