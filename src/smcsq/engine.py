@@ -454,6 +454,8 @@ def _first_bad_of(out: Array, start: int, stop: int, watch: Array, threshold: fl
     vals = (out[:, start:stop, lo:hi] if hi - lo == watch.size
             else out[:, start:stop][:, :, watch])
     with np.errstate(invalid="ignore"):
+        if vals.max(initial=-math.inf) <= threshold and vals.min(initial=math.inf) >= -threshold:
+            return None  # the usual case: one pass each way, no per-sample reduction
         ok = (vals.max(axis=(0, 2)) <= threshold) & (vals.min(axis=(0, 2)) >= -threshold)
     bad = np.flatnonzero(~ok)  # NaN compares False
     return int(bad[0]) if bad.size else None

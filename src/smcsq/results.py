@@ -7,6 +7,7 @@ number reads back exactly (``nan``, ``inf`` and ``-inf`` as such).
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 import platform
@@ -63,7 +64,13 @@ def scenario_metrics(spec: ScenarioSpec, trajectories: dict[str, Trajectory]
 
 def versions() -> dict[str, str]:
     """Versions of smcsq, Python and the numerical stack (read from the installed
-    distributions: importing python-control just to ask costs a second)."""
+    distributions: importing python-control just to ask costs a second), once per
+    process (parsing the metadata cost a sweep point more than its simulation)."""
+    return dict(_versions())
+
+
+@functools.cache
+def _versions() -> tuple[tuple[str, str], ...]:
     from importlib.metadata import PackageNotFoundError, version
 
     out = {"smcsq": __version__, "python": platform.python_version()}
@@ -72,7 +79,7 @@ def versions() -> dict[str, str]:
             out[dist] = version(dist)
         except PackageNotFoundError:
             out[dist] = "unknown"
-    return out
+    return tuple(out.items())
 
 
 def _json_safe(value: Any) -> Any:
