@@ -212,19 +212,23 @@ def point_id(identity: dict[str, Any]) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
-def _base(model: SweepModel, source: Source, base_dir: Path) -> tuple[dict[str, Any], Path]:
-    if isinstance(model.base, dict):
-        return copy.deepcopy(model.base), base_dir
-    path = Path(model.base)
+def load_base(base: str | dict[str, Any], source: Source, base_dir: Path
+              ) -> tuple[dict[str, Any], Source | None, Path]:
+    """The base scenario of a sweep or tune file: a copy of an inline mapping, or a
+    file relative to ``base_dir``; with its source (None when inline) and the folder
+    its relative paths are resolved against."""
+    if isinstance(base, dict):
+        return copy.deepcopy(base), None, base_dir
+    path = Path(base)
     if not path.is_absolute():
         path = base_dir / path
     if not path.is_file():
-        raise InputError([Problem(f"base scenario {model.base!r} does not exist (resolved to "
+        raise InputError([Problem(f"base scenario {base!r} does not exist (resolved to "
                                   f"{path})", ("base",), source.line(("base",)))], source.file)
     base_source = load_yaml(path)
     if not isinstance(base_source.data, dict):
         raise InputError.single("the base scenario must be a mapping", file=str(path))
-    return base_source.data, path.parent
+    return copy.deepcopy(base_source.data), base_source, path.parent
 
 
 def load_sweep(path: Path | str, overrides: Sequence[Override] = ()) -> LoadedSweep:
@@ -256,7 +260,7 @@ def load_sweep_source(source: Source, overrides: Sequence[Override] = (), *,
     except ValidationError as exc:
         raise validation_error(exc, source, SweepModel) from None
     sweep_dir = base_dir if base_dir is not None else Path(source.file).parent
-    base, scenario_dir = _base(model, source, sweep_dir)
+    base, _, scenario_dir = load_base(model.base, source, sweep_dir)
     axes = model.axes
     names = [a.name for a in axes]
     if len(set(names)) != len(names):

@@ -356,19 +356,12 @@ def _sub_source(source: Source, prefix: FieldPath, data: Any) -> Source:
 
 
 def _load_base(model: TuneModel, source: Source) -> tuple[dict[str, Any], Source, Path]:
-    tune_dir = Path(source.file).parent
-    if isinstance(model.base, dict):
-        return copy.deepcopy(model.base), _sub_source(source, ("base",), model.base), tune_dir
-    path = Path(model.base)
-    if not path.is_absolute():
-        path = tune_dir / path
-    if not path.is_file():
-        raise InputError([Problem(f"base scenario {model.base!r} does not exist (resolved to "
-                                  f"{path})", ("base",), source.line(("base",)))], source.file)
-    base_source = load_yaml(path)
-    if not isinstance(base_source.data, dict):
-        raise InputError.single("the base scenario must be a mapping", file=str(path))
-    return copy.deepcopy(base_source.data), base_source, path.parent
+    from .sweep import load_base
+
+    data, base_source, folder = load_base(model.base, source, Path(source.file).parent)
+    if base_source is None:  # inline: its lines are the tune file's
+        base_source = _sub_source(source, ("base",), model.base)
+    return data, base_source, folder
 
 
 def _blame_set(path: FieldPath, keys: list[str]) -> FieldPath:
