@@ -248,3 +248,99 @@ def test_design_failures_stop_a_sweep_before_it_runs(tmp_path):
                                  str(tmp_path / "o")])
     assert result.exit_code == 2, result.output
     assert not (tmp_path / "o").exists()
+
+
+# --- Point IDs ---------------------------------------------------------------------------
+
+ID_BASE = {
+    "name": "base", "description": "a point",
+    "plant": {"model": "mass_spring_damper"},
+    "controllers": ["pseudo_inverse", "squaring"],
+    "design": {"Q": {"track": "cart3_pos", "weight": 1.0e9}, "R": [10.0, 10.0], "gamma": 20.0},
+    "references": {"cart3_pos": {"type": "sine", "amplitude": 1.0}},
+    "simulation": {"t_final": 1.0, "dt": 0.01},
+    "seed": 1,
+}
+
+
+def _id_of(data, tmp_path):
+    from smcsq.config import Source, scenario_from_data
+    from smcsq.config.sweep import point_id
+
+    loaded = scenario_from_data(Source(data=data, file=str(tmp_path / "p.yaml")),
+                                base_dir=tmp_path)
+    return point_id(loaded.identity())
+
+
+# Every field whose change changes the results (one per part of the scenario).
+RESULT_CHANGES = [
+    ("seed", 2),
+    ("design.gamma", 21.0),
+    ("design.Q.weight", 1.0e8),
+    ("design.Q.track", "cart2_pos"),
+    ("design.R.1", 11.0),
+    ("references.cart3_pos.amplitude", 1.5),
+    ("references.cart3_pos.type", "cosine"),
+    ("plant.stiffness", 35.0),
+    ("plant.actuated_carts", [1, 3]),
+    ("controllers", ["pseudo_inverse"]),
+    ("simulation.t_final", 2.0),
+    ("simulation.dt", 0.005),
+    ("initial_state", {"cart2_vel": 0.1}),
+    ("actuators", {"u1": {"effectiveness": 0.5}}),
+    ("metrics.tracking_guard", 0.2),
+    ("disturbances", [{"name": "d", "target": "input", "channel": "u1", "type": "sine",
+                       "amplitude": 1.0, "frequency": 2.0}]),
+]
+
+
+def _changed(path, value):
+    import copy
+
+    from smcsq.config.sweep import set_path
+
+    data = copy.deepcopy(ID_BASE)
+    set_path(data, path, value)
+    return data
+
+
+@pytest.mark.parametrize("path, value", RESULT_CHANGES, ids=[c[0] for c in RESULT_CHANGES])
+def test_point_id_changes_with_every_field_that_changes_results(tmp_path, path, value):
+    """Guards against a point-ID hash that ignores a field (the seed, say): --resume would
+    then skip a point whose results are stale."""
+    assert _id_of(_changed(path, value), tmp_path) != _id_of(ID_BASE, tmp_path)
+
+
+def test_point_ids_are_distinct_across_all_changes(tmp_path):
+    ids = [_id_of(_changed(p, v), tmp_path) for p, v in RESULT_CHANGES]
+    assert len(set(ids)) == len(ids)
+    assert all(len(i) == 16 and int(i, 16) >= 0 for i in ids)
+
+
+def test_point_id_ignores_names_description_and_spelled_out_defaults(tmp_path):
+    base = _id_of(ID_BASE, tmp_path)
+    assert _id_of(_changed("name", "renamed"), tmp_path) == base
+    assert _id_of(_changed("description", "another text"), tmp_path) == base
+    # The same experiment written with a default spelled out is the same point.
+    assert _id_of(_changed("simulation.max_step", None), tmp_path) == base
+    assert _id_of(_changed("references.cart3_pos.frequency", 1.0), tmp_path) == base
+
+
+def test_point_id_is_a_hash_of_the_identity_and_the_version(monkeypatch):
+    import hashlib
+    import json
+
+    import smcsq
+    from smcsq.config.sweep import point_id
+
+    identity = {"name": "x", "description": "d", "seed": 3, "design": {"gamma": 2.5}}
+    # Independent restatement: sha256 of the sorted compact JSON without the names,
+    # with the version added, first 16 hex digits.
+    content = {"seed": 3, "design": {"gamma": 2.5}, "smcsq_version": smcsq.__version__}
+    text = json.dumps(content, sort_keys=True, separators=(",", ":"))
+    assert point_id(identity) == hashlib.sha256(text.encode()).hexdigest()[:16]
+    assert identity == {"name": "x", "description": "d", "seed": 3,
+                        "design": {"gamma": 2.5}}  # not modified
+    before = point_id(identity)
+    monkeypatch.setattr(smcsq, "__version__", "99.0")
+    assert point_id(identity) != before
