@@ -2,12 +2,28 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from scipy.io import savemat
 
 from smcsq import plants
 from smcsq.errors import InputError
+
+# Typed here from the sources, not taken from smcsq.plants:
+# thesis eq. 133 (seed text, section 4.2.3.3), inputs [elevator, throttle];
+THESIS_EQ_133_B = [[0.069, 0.191], [0.130, 0.011], [-9.383, 0.039], [0.0, 0.0]]
+# the F-16's own B in [V_t, gamma_fp, q, theta] (design notes, section 2);
+F16_OWN_B = [[9.7534, 26.131], [0.12323, 2.0566e-3], [-10.4526, 0.0], [0.0, 0.0]]
+# Stevens & Lewis Example 3.8-1, states [V_t, alpha, theta, q] (design notes, section 2),
+# and z = P x to [V_t, gamma_fp = theta - alpha, q, theta].
+STEVENS_LEWIS_A = [[-2.0244e-2, 7.8763, -32.170, -0.65020],
+                   [-2.5372e-4, -1.0190, 0.0, 0.90484],
+                   [0.0, 0.0, 0.0, 1.0],
+                   [7.9472e-11, -2.4982, 0.0, -1.3861]]
+TO_FLIGHT_PATH = [[1, 0, 0, 0], [0, -1, 1, 0], [0, 0, 0, 1], [0, 0, 1, 0]]
+SEED_TEXT = Path(__file__).resolve().parents[2] / "shared" / "seed" / "000_720aef8cc1fca223.txt"
 
 
 def newton_chain(masses, springs, dampers, actuated):
@@ -70,9 +86,9 @@ def test_chain_rejects_bad_parameters(kwargs, field):
 
 
 def test_aircraft_coordinate_change():
-    Ap = plants.F16_A_PUBLISHED
+    Ap = np.array(STEVENS_LEWIS_A)
     Az = plants.flight_path_A()
-    P = plants.F16_TO_FLIGHT_PATH
+    P = np.array(TO_FLIGHT_PATH, float)
     # Similar matrices: same eigenvalues (short period and phugoid of the design notes).
     np.testing.assert_allclose(np.sort_complex(np.linalg.eigvals(Az)),
                                np.sort_complex(np.linalg.eigvals(Ap)), rtol=1e-12)
@@ -90,14 +106,32 @@ def test_aircraft_coordinate_change():
 
 
 def test_aircraft_variants_carry_their_B(aircraft):
-    np.testing.assert_array_equal(aircraft.B, plants.THESIS_B)
+    """Against numbers typed from the thesis and the design notes (a typo in the module's
+    eq. 133 matrix, or a swapped variant, fails here)."""
+    np.testing.assert_array_equal(aircraft.B, THESIS_EQ_133_B)
     f16 = plants.longitudinal_aircraft("f16_longitudinal")
-    np.testing.assert_array_equal(f16.B, plants.F16_B)
+    np.testing.assert_array_equal(f16.B, F16_OWN_B)
+    P = np.array(TO_FLIGHT_PATH, float)
+    A_z = P @ np.array(STEVENS_LEWIS_A) @ np.linalg.inv(P)
+    np.testing.assert_allclose(aircraft.A, A_z, rtol=1e-14, atol=1e-14)
     np.testing.assert_array_equal(f16.A, aircraft.A)
-    assert aircraft.state_names == ("V_t", "gamma_fp", "q", "theta")
+    assert aircraft.state_names == f16.state_names == ("V_t", "gamma_fp", "q", "theta")
     assert aircraft.state_units == ("ft/s", "rad", "rad/s", "rad")
     assert aircraft.input_names == ("elevator", "throttle")
     assert aircraft.airdata is not None and aircraft.airdata.trim_airspeed == 502.0
+    assert (aircraft.airdata.airspeed, aircraft.airdata.flight_path,
+            aircraft.airdata.pitch) == (0, 1, 3)
+
+
+@pytest.mark.skipif(not SEED_TEXT.is_file(), reason="the thesis text is not beside the repo")
+def test_typed_eq_133_is_the_thesis_text():
+    # The typed copy above against the equation as printed in the converted thesis.
+    text = SEED_TEXT.read_text()
+    head = text.index("(133)")
+    body = text[text.rindex("\\begin{bmatrix}", 0, head):head]
+    body = body[len("\\begin{bmatrix}"):body.index("\\end{bmatrix}")]
+    rows = [[float(v) for v in row.split("&")] for row in body.split("\\\\")]
+    assert rows == THESIS_EQ_133_B
 
 
 def test_matrix_plant_checks_shapes():
