@@ -9,12 +9,13 @@ import math
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
+from scipy.linalg import expm
 
 from smcsq import simulate
-from smcsq.controllers import design_laws
 from smcsq.spec import Disturbance, Signal, Sinusoid, WhiteNoise
 
 from .conftest import scenario, shortened
+from .reference import spec_law
 
 
 def msd_with(*disturbances, t_final=5.0):
@@ -30,7 +31,7 @@ def test_matched_sinusoid_matches_radau():
     tr = trajectories["squaring"]
     assert tr.path == "exact"  # deterministic disturbances are exosystem states
     np.testing.assert_allclose(tr.channels["push"], 2.0 * np.sin(3.0 * tr.t + 0.4), atol=1e-9)
-    law = design_laws(spec.plant, spec.design, ["squaring"])["squaring"]
+    law = spec_law(spec, "squaring")
     A, B = spec.plant.A, spec.plant.B
 
     def f(t, x):
@@ -47,16 +48,28 @@ def test_matched_sinusoid_matches_radau():
     np.testing.assert_array_equal(tr.u_applied, tr.u_cmd)
 
 
+def closed_loop(spec):
+    """``M = A - B Kx`` of the squaring law, from the independent reference."""
+    return spec.plant.A - spec.plant.B @ spec_law(spec, "squaring").Kx
+
+
 def test_unmatched_step_disturbance_enters_the_state_equation():
+    """The difference to the undisturbed run is the closed loop's response to the step
+    alone: ``e' = M e + 0.5 e_6 H(t - 1)``, i.e. ``e = M^-1 (e^{M (t-1)} - I) 0.5 e_6``.
+    Guards against a wrong channel, scale or sign (it used to check only that the state
+    moved by more than 1e-4)."""
     d = Disturbance("shove", "state", 6, Sinusoid(Signal("step", time=1.0, value=0.5)))
     spec = msd_with(d)
     plain = simulate.run(msd_with())[1]["squaring"]
     tr = simulate.run(spec)[1]["squaring"]
-    before = tr.t < 1.0
-    np.testing.assert_allclose(tr.x[before], plain.x[before], rtol=0, atol=1e-11)
-    assert np.abs(tr.x[~before] - plain.x[~before]).max() > 1e-4
-
-
+    M = closed_loop(spec)
+    push = np.zeros(8)
+    push[6] = 0.5  # cart3_vel
+    expected = np.array([np.linalg.solve(M, (expm(M * max(t - 1.0, 0.0)) - np.eye(8)) @ push)
+                         for t in tr.t[::50]])
+    np.testing.assert_allclose(tr.x[::50] - plain.x[::50], expected, rtol=0, atol=1e-9)
+    assert np.abs(expected).max() > 1e-3  # the check has something to see
+    np.testing.assert_allclose(tr.channels["shove"], np.where(tr.t >= 1.0, 0.5, 0.0))
 def test_white_noise_is_held_with_the_right_intensity():
     noise = Disturbance("n", "input", 1, WhiteNoise(intensity=0.02, sample_time=0.01))
     spec = msd_with(noise, t_final=200.0)
@@ -77,19 +90,53 @@ def test_white_noise_is_held_with_the_right_intensity():
 
 
 def test_sensor_noise_reaches_the_controller_not_the_output():
+    """Noise on the cart-3 position sensor enters through the law only: the command moves
+    by ``-Kx (x - x_plain) - Kx[:, 2] n`` and the state difference follows the held noise
+    through the closed loop, ``e_{k+1} = e^{M h} e_k + M^-1 (e^{M h} - I) (-B Kx[:, 2]) n_k``.
+    Guards against a wrong channel, scale or sign (it used to check only that the command
+    moved by more than 1e-3)."""
     noise = Disturbance("n", "sensor", 2, WhiteNoise(intensity=1e-8, sample_time=0.001))
-    tr = simulate.run(msd_with(noise, t_final=2.0))[1]["squaring"]
+    spec = msd_with(noise, t_final=1.0)
+    tr = simulate.run(spec)[1]["squaring"]
     np.testing.assert_array_equal(tr.y, tr.x)  # tracked output is the true state
-    plain = simulate.run(msd_with(t_final=2.0))[1]["squaring"]
-    assert np.abs(tr.u_cmd - plain.u_cmd).max() > 1e-3  # the controller felt it
+    plain = simulate.run(msd_with(t_final=1.0))[1]["squaring"]
+    n = tr.channels["n"]
+    Kx = spec_law(spec, "squaring").Kx
+    e = tr.x - plain.x
+    scale = np.abs(Kx[:, 2]).max() * np.abs(n).max()
+    np.testing.assert_allclose(tr.u_cmd - plain.u_cmd, -e @ Kx.T - np.outer(n, Kx[:, 2]),
+                               rtol=0, atol=1e-9 * scale)
+    M = closed_loop(spec)
+    h = spec.simulation.dt
+    Phi = expm(M * h)
+    Gam = np.linalg.solve(M, (Phi - np.eye(8)) @ (-spec.plant.B @ Kx[:, 2]))
+    expected = np.zeros_like(e)
+    for k in range(len(tr.t) - 1):
+        expected[k + 1] = Phi @ expected[k] + Gam * n[k]
+    np.testing.assert_allclose(e, expected, rtol=0, atol=1e-9 * np.abs(expected).max())
+    assert np.abs(expected).max() > 1e-6
 
 
 @pytest.mark.parametrize("seed", [0, 1])
 def test_noise_is_seeded(seed):
+    """The input noise is the seed's own draw, ``sqrt(intensity / sample_time) N(0, 1)``
+    from ``Generator(PCG64(seed))``, added to the command of u1 (B's first column)."""
     noise = Disturbance("n", "input", 0, WhiteNoise(intensity=1.0, sample_time=0.001))
     spec = dataclasses.replace(msd_with(noise, t_final=1.0), seed=seed)
     a = simulate.run(spec)[1]["squaring"]
     b = simulate.run(spec)[1]["squaring"]
     np.testing.assert_array_equal(a.x, b.x)
+    draw = np.random.Generator(np.random.PCG64(seed)).standard_normal(1001) * math.sqrt(
+        1.0 / 0.001)
+    np.testing.assert_allclose(a.channels["n"], draw, rtol=1e-15, atol=0)
+    # The state responds as the closed loop driven through B[:, 0] by the held noise.
+    plain = simulate.run(msd_with(t_final=1.0))[1]["squaring"]
+    M = closed_loop(spec)
+    Phi = expm(M * 0.001)
+    Gam = np.linalg.solve(M, (Phi - np.eye(8)) @ spec.plant.B[:, 0])
+    e = np.zeros(8)
+    for k in range(200):
+        e = Phi @ e + Gam * draw[k]
+    np.testing.assert_allclose(a.x[200] - plain.x[200], e, rtol=0, atol=1e-9)
     other = simulate.run(dataclasses.replace(spec, seed=seed + 10))[1]["squaring"]
     assert not np.array_equal(a.x, other.x)
