@@ -136,9 +136,38 @@ def test_plant_conditions_reported_with_file(tmp_path):
 
 
 def test_sweep_points_validate_from_data(tmp_path):
+    """Already-parsed data (a sweep point) gives the same spec as the file would, under
+    the given name, with relative plant files resolved against ``base_dir`` (the base
+    scenario's folder, not the sweep file's); it used to check only the name."""
+    from_file = load_text(tmp_path, BASE, "x.yaml").spec
     source = load_yaml(tmp_path / "x.yaml", text=BASE)
-    loaded = scenario_from_data(source, base_dir=tmp_path, name="point")
-    assert loaded.spec.name == "point"
+    spec = scenario_from_data(source, base_dir=tmp_path, name="point").spec
+    assert spec.name == "point" and from_file.name == "x"
+    np.testing.assert_array_equal(spec.plant.A, from_file.plant.A)
+    np.testing.assert_array_equal(spec.design.Q, from_file.design.Q)
+    np.testing.assert_array_equal(spec.design.R, from_file.design.R)
+    assert spec.design.gamma == 20.0 and spec.design.Q[2, 2] == 1e9
+    assert spec.references == from_file.references and spec.references[2].kind == "sine"
+    assert spec.simulation == from_file.simulation and spec.simulation.n_steps == 100
+    assert [c.law for c in spec.controllers] == ["squaring", "pseudo_inverse"]
+    # A plant file next to the base scenario, the point's source in another folder.
+    base_dir = tmp_path / "base"
+    base_dir.mkdir()
+    A = np.array([[0.0, 1.0], [-2.0, -0.3]])
+    np.savez(base_dir / "plant.npz", A=A, B=np.array([[0.0], [1.0]]))
+    text = textwrap.dedent("""\
+        plant: {model: file, path: plant.npz}
+        controllers: [squaring]
+        design: {Q: [10.0, 1.0], R: 1.0, gamma: 2.0}
+        simulation: {t_final: 1.0, dt: 0.01}
+        """)
+    elsewhere = tmp_path / "sweeps"
+    elsewhere.mkdir()
+    point = load_yaml(elsewhere / "sweep.yaml", text=text)
+    spec = scenario_from_data(point, base_dir=base_dir, name="p1").spec
+    np.testing.assert_array_equal(spec.plant.A, A)
+    with pytest.raises(InputError, match=r"plant\.npz"):
+        scenario_from_data(point, name="p1")  # resolved against sweeps/: not there
 
 
 @pytest.mark.parametrize("name", ["..", ".", ".hidden"])
