@@ -347,10 +347,31 @@ def record(request: pytest.FixtureRequest) -> tuple[float, np.ndarray, np.ndarra
     return step, u, w
 
 
-def test_record_shapes_and_finiteness(record: tuple[float, np.ndarray, np.ndarray]) -> None:
-    _, u, w = record
+def test_record_shapes_and_correlation_identify_each_component(
+        record: tuple[float, np.ndarray, np.ndarray]) -> None:
+    # Shapes, and the sample autocovariance at a few lags against each component's own
+    # correlation function: at 500 ft T_u = 1.9 s and T_w = 1.0 s, and R_w has the
+    # (1 - tau/(2 T_w)) factor, so a swapped, rescaled or wrongly filtered component
+    # fails (it used to check shapes and finiteness only). For a zero-mean Gaussian
+    # process Var(sum_k x_k x_{k+j}) = sum_{k,l} [R(k-l)^2 + R(k-l+j) R(k-l-j)] (Isserlis).
+    step, u, w = record
     assert u.shape == w.shape == (BATCH, N_STEPS + 1)
     assert np.all(np.isfinite(u)) and np.all(np.isfinite(w))
+    p = moderate()
+    M = N_STEPS + 1
+    for lag_s in (0.5, 1.0, 3.0):
+        j = round(lag_s / step)
+        n = M - j
+        d = np.arange(-(n - 1), n)
+        weights = n - np.abs(d)
+        R_all = autocorrelation(p, np.arange(-(n - 1) - j, n + j) * step)
+        offset = n - 1 + j  # index of lag 0 in R_all
+        for x, R, R_j in zip((u, w), R_all, autocorrelation(p, np.array([j * step])),
+                             strict=True):
+            c_hat = float(np.mean(x[:, :n] * x[:, j:]))
+            var = np.sum(weights * (R[offset + d] ** 2 + R[offset + d + j] * R[offset + d - j]))
+            sd = math.sqrt(var / BATCH) / n
+            assert abs(c_hat - float(R_j[0])) <= N_SIGMA * sd, (lag_s, c_hat, R_j, sd)
 
 
 def test_sample_variance_matches_sigma(record: tuple[float, np.ndarray, np.ndarray]) -> None:
