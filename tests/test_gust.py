@@ -12,12 +12,12 @@ from typer.testing import CliRunner
 
 from smcsq import simulate
 from smcsq.cli import app
-from smcsq.controllers import design_laws
 from smcsq.metrics import rms
 from smcsq.montecarlo import run_monte_carlo
 from smcsq.spec import Gust
 
 from .conftest import CONFIGS, assert_rejected, scenario, shortened
+from .reference import spec_law
 
 runner = CliRunner()
 
@@ -76,42 +76,103 @@ def test_output_injection_disturbs_what_is_tracked_and_measured():
     np.testing.assert_allclose(tr.channels["alpha_g"], tr.channels["w_g"] / V)
 
 
-@pytest.mark.parametrize("injection", [pytest.param("output", marks=pytest.mark.slow),
-                                       "plant"])
+# Typed from the design notes, section 2 (Stevens & Lewis Example 3.8-1, states
+# [V_t, alpha, theta, q]) and section 4, not taken from smcsq: the airspeed column, and the
+# aerodynamic alpha derivatives -- the alpha column without gravity's part in the V_t row
+# (V_t' = -g sin(theta - alpha): alpha enters gravity with +g = 32.170), which belongs to
+# the flight path, not to the air-relative angle of attack a vertical gust changes.
+SL_AIRSPEED_COLUMN = np.array([-2.0244e-2, -2.5372e-4, 0.0, 7.9472e-11])
+SL_AERO_ALPHA_COLUMN = np.array([7.8763 - 32.170, -1.0190, 0.0, -2.4982])
+# z = P x: [V_t, alpha, theta, q] -> [V_t, gamma_fp = theta - alpha, q, theta]
+SL_TO_FLIGHT_PATH = np.array([[1, 0, 0, 0], [0, -1, 1, 0], [0, 0, 0, 1], [0, 0, 1, 0]], float)
+
+
+def plant_gust_term(u_g, w_g, V):
+    """``xdot += P (A[:, V_t] dV + A_aero[:, alpha] dalpha)`` with ``dV = -u_g`` (ft/s)
+    and ``dalpha = -w_g / V`` (rad), design notes section 4 (plant injection)."""
+    return SL_TO_FLIGHT_PATH @ (np.multiply.outer(SL_AIRSPEED_COLUMN, -np.asarray(u_g))
+                                + np.multiply.outer(SL_AERO_ALPHA_COLUMN,
+                                                    -np.asarray(w_g) / V))
+
+
+@pytest.mark.parametrize("injection", ["output", "plant"])
 def test_gust_loop_matches_radau_with_the_same_gust(injection):
-    # (The output case feeds the rough gust through gains ~3e5: Radau needs ~10 s.)
-    horizon = 1.0
+    """The gust loop against Radau with the simulator's own gust samples, integrated
+    interval by interval (the first-order-hold gust has a kink at every sample, which a
+    single Radau run must resolve with ~10^5 evaluations). 0.3 s: the output-injected gust
+    goes through gains ~3e5 (a closed-loop pole at -4e4), so the fast dynamics settle
+    thousands of times over; the plant-injected gust uses the typed aerodynamic
+    derivatives above, so a units error (degrees for radians) fails here."""
+    horizon = 0.3
     spec = shortened(scenario("aircraft_gust"), horizon)
     spec = dataclasses.replace(spec, gust=Gust(spec.gust.parameters, injection))
     _, trajectories = simulate.run(spec)
     tr = trajectories["squaring"]
-    law = design_laws(spec.plant, spec.design, ["squaring"])["squaring"]
+    law = spec_law(spec, "squaring")
     A, B = spec.plant.A, spec.plant.B
     V = spec.plant.airdata.trim_airspeed
-    t = tr.t
-    u_g, w_g = tr.channels["u_g"], tr.channels["w_g"]
+    assert V == 502.0
+    t, u_g, w_g = tr.t, tr.channels["u_g"], tr.channels["w_g"]
+    M = A - B @ law.Kx
 
-    def gusts(s):  # first-order hold between samples, as the simulator does
-        return np.interp(s, t, u_g), np.interp(s, t, w_g)
+    def interval(k):
+        t0, h = t[k], t[k + 1] - t[k]
 
-    def f(s, x):
-        ug, wg = gusts(s)
-        xd = np.array([np.sin(s), -np.cos(s), np.sin(s), -np.cos(s)])
-        xdd = np.array([np.cos(s), np.sin(s), np.cos(s), np.sin(s)])
-        y = x.copy()
-        dx = np.zeros(4)
-        if injection == "output":
-            y[0] -= ug
-            y[1] += wg / V
-        else:
-            dx = -A[:, 0] * ug - A[:, 3] * wg / V
-        u = -law.Kx @ y + law.Fd @ xd + law.Fdd @ xdd
-        return A @ x + B @ u + dx
+        def f(s, x):
+            a = (s - t0) / h  # first-order hold between samples, as the simulator does
+            ug = u_g[k] + a * (u_g[k + 1] - u_g[k])
+            wg = w_g[k] + a * (w_g[k + 1] - w_g[k])
+            xd = np.array([np.sin(s), -np.cos(s), np.sin(s), -np.cos(s)])
+            xdd = np.array([np.cos(s), np.sin(s), np.cos(s), np.sin(s)])
+            y, dx = x.copy(), np.zeros(4)
+            if injection == "output":  # what is measured and tracked: V_t + dV, gamma - dalpha
+                y[0] -= ug
+                y[1] += wg / V
+            else:
+                dx = plant_gust_term(ug, wg, V)
+            u = -law.Kx @ y + law.Fd @ xd + law.Fdd @ xdd
+            return A @ x + B @ u + dx
+        return f
 
-    sol = solve_ivp(f, (0, horizon), np.zeros(4), method="Radau", t_eval=t[::10], rtol=1e-10,
-                    atol=1e-12, max_step=1e-3)
-    # V_t reaches ~10 ft/s: 1e-6 relative to the state scale.
-    assert np.abs(sol.y.T - tr.x[::10]).max() < 1e-6 * max(1.0, np.abs(tr.x).max())
+    x = np.zeros(4)
+    xs = [x]
+    for k in range(len(t) - 1):
+        sol = solve_ivp(interval(k), (t[k], t[k + 1]), x, method="Radau", rtol=1e-10,
+                        atol=1e-12, jac=lambda s, x: M, first_step=t[k + 1] - t[k])
+        assert sol.status == 0
+        x = sol.y[:, -1]
+        xs.append(x)
+    # V_t reaches ~10 ft/s: 1e-6 relative to the state scale (the agreement is ~1e-11).
+    assert np.abs(np.array(xs) - tr.x).max() < 1e-6 * max(1.0, np.abs(tr.x).max())
+
+
+def test_plant_injected_gust_acts_through_the_aerodynamic_derivatives():
+    """aircraft_gust_plant.yaml minus the same run without gust is the closed loop's
+    response to the gust term alone, ``e' = M e + d(t)`` with ``d`` the typed plant term
+    (first-order hold), computed exactly interval by interval. Radians matter here:
+    dalpha = -w_g / V in degrees would be 57 times too large."""
+    from scipy.linalg import expm
+
+    spec = shortened(scenario("aircraft_gust_plant"), 2.0)
+    assert spec.gust.injection == "plant"
+    gust = simulate.run(spec)[1]["squaring"]
+    calm = simulate.run(dataclasses.replace(spec, gust=None))[1]["squaring"]
+    np.testing.assert_array_equal(gust.y, gust.x)  # nothing reaches the sensors
+    V = spec.plant.airdata.trim_airspeed
+    d = plant_gust_term(gust.channels["u_g"], gust.channels["w_g"], V).T
+    M = spec.plant.A - spec.plant.B @ spec_law(spec, "squaring").Kx
+    h = spec.simulation.dt
+    # expm of [[M, I, 0], [0, 0, I], [0, 0, 0]] h holds Phi, int e^{Ms}, int e^{M(h-s)} s.
+    big = np.zeros((12, 12))
+    big[:4, :4], big[:4, 4:8], big[4:8, 8:] = M, np.eye(4), np.eye(4)
+    E = expm(big * h)
+    Phi, G0, G1 = E[:4, :4], E[:4, 4:8], E[:4, 8:]
+    e = np.zeros_like(gust.x)
+    for k in range(len(gust.t) - 1):
+        e[k + 1] = Phi @ e[k] + G0 @ d[k] + G1 @ (d[k + 1] - d[k]) / h
+    diff = gust.x - calm.x
+    assert np.abs(e).max() > 0.1  # V_t moves by ft/s: the check has something to see
+    np.testing.assert_allclose(diff, e, rtol=0, atol=1e-8 * np.abs(e).max())
 
 
 def test_monte_carlo_squaring_beats_pseudo_inverse_over_20_seeds():
