@@ -35,10 +35,13 @@ def test_cart3_trajectories_match_radau(law):
     assert np.abs(tr.u_applied[::every] - u_ref).max() < 1e-6 * scale
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize("cart", [1, 2, 4])
 def test_other_carts_match_radau(cart):
-    spec = scenario(f"msd_track_cart{cart}")
+    # 10 s of the 30 s run (CI runs these): 1.6 periods of the 1 rad/s references and
+    # the transient, which decays at ~1 /s for the squaring law and at 0.3 /s (besides
+    # the free translation it leaves marginal) for the pseudo-inverse law; the remaining
+    # 20 s add no new dynamics to compare, only time.
+    spec = shortened(scenario(f"msd_track_cart{cart}"), 10.0)
     _, trajectories = simulate.run(spec)
     for law in ("squaring", "pseudo_inverse"):
         tr = trajectories[law]
