@@ -6,8 +6,18 @@ an intended change, ``make golden`` rewrites them and the diff is reviewed.
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
 from smcsq import golden
+from smcsq.config import load_scenario
 from smcsq.diff import diff_results
+from smcsq.results import METRIC_COLUMNS, write_csv
+from smcsq.runs import simulate_scenario
 
 
 def test_committed_metrics_are_reproduced(tmp_path):
@@ -50,7 +60,73 @@ def test_committed_sweep_tables_are_reproduced(tmp_path):
         for generated in golden.golden_sweep_files(sweep_dir):
             committed = golden.SWEEP_RESULTS / sweep_dir.name / generated.relative_to(sweep_dir)
             assert committed.exists(), f"no golden {committed}: run `make golden`"
-            report = diff_results(committed, generated, rtol=golden.RTOL, atol=golden.ATOL)
+            rtol, atol = golden.tolerance(sweep_dir.name)
+            report = diff_results(committed, generated, rtol=rtol, atol=atol)
             if not report.same:
                 failures.append(report.render(max_lines=10))
     assert not failures, "\n".join(failures)
+
+
+def test_every_golden_file_has_a_justified_tolerance():
+    # A new canonical scenario or sweep needs its entry in golden.TOLERANCES (measured
+    # with benchmarks/golden_tolerances.py); entries of removed files go too.
+    names = {p.stem for p in golden.canonical_configs()} | {
+        p.stem for p in golden.canonical_sweeps()}
+    assert names == set(golden.TOLERANCES)
+    assert all(1e-10 <= r <= 1e-5 for r in golden.TOLERANCES.values())
+
+
+def _metrics_of(spec, tmp_path, rows=None):
+    path = tmp_path / spec.name / "metrics.csv"
+    path.parent.mkdir(parents=True)
+    write_csv(path, METRIC_COLUMNS, rows if rows is not None else simulate_scenario(spec).metrics)
+    return path
+
+
+# One file per tolerance class (golden.TOLERANCES): the largest rounding spread of its
+# class, or its largest gains.
+CLASSES = ["msd_track_cart3", "msd_track_cart1", "aircraft_flight_path", "aircraft_track_q",
+           "aircraft_track_V_t"]
+
+
+@pytest.mark.parametrize("name", CLASSES)
+def test_tolerance_catches_a_1e6_change_of_the_gains(tmp_path, name):
+    """Not so loose that it hides a real change: every gain 1e-6 (relative) off fails."""
+    spec = load_scenario(golden.CONFIGS / f"{name}.yaml").spec
+    changed = _metrics_of(golden.gains_changed(spec, 1e-6), tmp_path)
+    committed = golden.RESULTS / name / "metrics.csv"
+    diffs = golden.compare(committed, changed, golden.switching_controllers(name))
+    assert diffs and diffs[0].n_changed_cells > 0
+    assert diffs[0].n_missing_rows == diffs[0].n_extra_rows == 0  # values, not layout
+
+
+@pytest.mark.parametrize("name", CLASSES)
+def test_tolerance_passes_the_same_run_summed_in_another_order(tmp_path, name):
+    """Not so tight that summation order fails it: the states and inputs renumbered (every
+    product, solve and Riccati step sums in another order) pass the comparison."""
+    spec = load_scenario(golden.CONFIGS / f"{name}.yaml").spec
+    rng = np.random.default_rng(sum(map(ord, name)))
+    states = list(range(spec.plant.n))
+    while states == sorted(states):
+        states = [int(i) for i in rng.permutation(spec.plant.n)]
+    inputs = list(range(spec.plant.m))[::-1]
+    other = golden.permuted(spec, states, inputs)
+    assert other.plant.state_names != spec.plant.state_names
+    rows = golden.unpermute_rows(simulate_scenario(other).metrics, spec, states, inputs)
+    generated = _metrics_of(other, tmp_path, rows)
+    committed = golden.RESULTS / name / "metrics.csv"
+    diffs = golden.compare(committed, generated, golden.switching_controllers(name))
+    assert not diffs, diffs[0].summary() + "\n" + "\n".join(diffs[0].differences[:5])
+
+
+def test_tolerance_passes_with_other_blas_threads(tmp_path):
+    # smcsq pins OPENBLAS_NUM_THREADS=1 unless set: a run with 2 threads (and MKL/OMP
+    # alike) in a fresh process matches the committed file.
+    name = "aircraft_track_theta"
+    env = dict(os.environ, OPENBLAS_NUM_THREADS="2", OMP_NUM_THREADS="2",
+               MKL_NUM_THREADS="2")
+    code = ("import sys; from pathlib import Path; from smcsq import golden; "
+            "golden.generate(Path(sys.argv[1]), [golden.CONFIGS / (sys.argv[2] + '.yaml')])")
+    subprocess.run([sys.executable, "-c", code, str(tmp_path), name], env=env, check=True)
+    committed = golden.RESULTS / name / "metrics.csv"
+    assert not golden.compare(committed, tmp_path / name / "metrics.csv", set())

@@ -2,21 +2,26 @@
 
 ``python -m smcsq.golden --write`` (``make golden``) regenerates ``results/``; the
 test suite calls :func:`generate` into a temporary folder and diffs it against the
-committed files with :data:`RTOL` / :data:`ATOL`. Golden files catch *change*; the
+committed files with each file's :func:`tolerance`. Golden files catch *change*; the
 correctness tests check the numbers against independent computations.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
 import shutil
 import tempfile
+from collections.abc import Sequence
 from pathlib import Path
+
+import numpy as np
 
 from .config import load_scenario
 from .diff import FileDiff, diff_frames, read_result_csv
 from .runs import simulate_scenario, write_run
+from .spec import Design, Plant, ScenarioSpec, frozen_array
 
 ROOT = Path(__file__).resolve().parents[2]
 CONFIGS = ROOT / "configs"
@@ -25,10 +30,60 @@ SWEEP_RESULTS = RESULTS / "sweeps"
 # Sweeps whose full tidy sweep.csv is committed; for the others only tables/ (small).
 FULL_SWEEPS = frozenset({"msd_tracked_state", "aircraft_tracked_state"})
 
-# Floating-point results depend on BLAS summation order across machines; the stiff
-# aircraft loops (gains ~3e5) amplify rounding, hence not 1e-12.
+# Floating-point results depend on the summation order (BLAS kernels, blocking, threads,
+# SIMD width differ between machines), and each loop amplifies rounding by its own
+# conditioning, so each golden file has its own relative tolerance (TOLERANCES).
+# benchmarks/golden_tolerances.py measures, per file, the rounding spread -- the largest
+# relative change of a pointwise-compared metric when the states and inputs are
+# renumbered, which changes every sum's order without changing the mathematics -- and the
+# effect of a real change (every gain 1e-6 relative, :func:`gains_changed`). Each
+# tolerance sits well above the first and below the second; the tests re-check both for
+# one file of each class. Default for a file not listed (a new canonical scenario: give it
+# an entry, a test insists).
 RTOL = 1e-7
+# Metrics that are exactly zero in exact arithmetic (a failed surface's applied effort,
+# a zero reference's error) come out as rounding residues: this absolute floor.
 ATOL = 1e-10
+_WELL = 1e-8
+TOLERANCES: dict[str, float] = {
+    # Mass-spring-damper, laws that converge: gains <= 1.1e4, gain rows within a factor
+    # 2.2e2 of each other, inverted matrices with condition number <= 4.4; rounding
+    # spread <= 1.8e-11, a 1e-6 gain change moves some metric by >= 9.4e-6.
+    "msd_track_cart2": _WELL,
+    "msd_track_cart3": _WELL,
+    "msd_allocation_half_u1": _WELL,
+    "msd_matched_disturbance_reaching": _WELL,
+    "msd_nonoptimal_input": _WELL,
+    # Tracking cart 1 or 4 the exact law diverges (zero dynamics at +27.7/s): the growth
+    # to the threshold amplifies rounding to 5.2e-10 (gain rows 1.1e3 apart, TB condition
+    # 97); the 1e-6 gain change moves the divergence by 0.11 (relative).
+    "msd_track_cart1": 1e-7,
+    "msd_track_cart4": 1e-7,
+    # Aircraft, flight-path designs: gains 2.7e4, gain rows within 63 (throttle-only:
+    # 8.4e3), B^T B condition 2.4e3; rounding spread <= 6.2e-11 with or without gusts,
+    # limits and reaching laws; the 1e-6 gain change moves a metric by >= 1.8e-5.
+    "aircraft_flight_path": _WELL,
+    "aircraft_flight_path_limited": _WELL,
+    "aircraft_gust": _WELL,
+    "aircraft_gust_plant": _WELL,
+    "aircraft_gust_reaching": _WELL,
+    "aircraft_track_gamma_fp": _WELL,
+    "aircraft_throttle_only": _WELL,
+    # Tracking q, V_t or theta the heavily penalised throttle's gain row is 2.7e5, 3.6e4
+    # and 1.8e7 times smaller than the elevator's (gains 3.2e5): a Riccati solution is
+    # accurate to ~eps |X|, so that row -- and the throttle's metrics -- carry 1e-9 .. 1e-6
+    # relative rounding (measured 1.9e-8 for q, 1.1e-6 for V_t, 2.5e-7 for theta). The
+    # 1e-6 gain change moves a metric by 2.0e-5 in all three.
+    "aircraft_track_q": 1e-6,
+    "aircraft_track_V_t": 1e-5,
+    "aircraft_track_theta": 1e-5,
+    # Sweep tables: the tolerance of their worst point (same loops as above). The Q-weight
+    # x gamma grid reaches weights of 1e11 where the exact law diverges: spread 4.3e-8,
+    # a 1e-6 gain change moves its points by >= 4.3e-5.
+    "msd_tracked_state": 1e-7,
+    "aircraft_tracked_state": 1e-5,
+    "msd_q_weight_gamma": 1e-6,
+}
 # A sampled sign law flips on the rounding of s ~ 0, so its runs are not reproducible
 # pointwise across platforms: they are compared on invariants with a loose tolerance.
 SWITCHING_INVARIANTS = frozenset({"rms_error", "iae", "max_abs_error", "control_effort",
@@ -36,6 +91,11 @@ SWITCHING_INVARIANTS = frozenset({"rms_error", "iae", "max_abs_error", "control_
                                   "diverged"})
 SWITCHING_RTOL = 0.05
 SWITCHING_ATOL = 1e-4
+
+
+def tolerance(name: str) -> tuple[float, float]:
+    """``(rtol, atol)`` for the golden files of scenario (or sweep) ``name``."""
+    return TOLERANCES.get(name, RTOL), ATOL
 
 
 def canonical_configs(configs: Path = CONFIGS) -> list[Path]:
@@ -91,12 +151,14 @@ def switching_controllers(name: str, configs: Path = CONFIGS) -> set[str]:
 
 
 def compare(committed: Path, generated: Path, switching: set[str]) -> list[FileDiff]:
-    """Differences between two ``metrics.csv``: pointwise (``RTOL``/``ATOL``) for every
-    controller but those in ``switching``, which are compared on invariants."""
+    """Differences between two ``metrics.csv``: pointwise (the scenario's
+    :func:`tolerance`, the scenario being the folder name) for every controller but those
+    in ``switching``, which are compared on invariants."""
     a, b = read_result_csv(committed), read_result_csv(generated)
     exact_a = a[~a["controller"].isin(switching)]
     exact_b = b[~b["controller"].isin(switching)]
-    out = [diff_frames(exact_a, exact_b, rtol=RTOL, atol=ATOL, name=str(committed))]
+    rtol, atol = tolerance(committed.parent.name)
+    out = [diff_frames(exact_a, exact_b, rtol=rtol, atol=atol, name=str(committed))]
     if switching:
         inv_a = a[a["controller"].isin(switching) & a["metric"].isin(SWITCHING_INVARIANTS)]
         inv_b = b[b["controller"].isin(switching) & b["metric"].isin(SWITCHING_INVARIANTS)]
@@ -128,3 +190,78 @@ def main(argv: list[str] | None = None) -> int:
 
 if __name__ == "__main__":
     raise SystemExit(main())
+
+
+# --- Checks of the tolerances (used by the tests and benchmarks/golden_tolerances.py) ----
+
+def permuted(spec: ScenarioSpec, states: Sequence[int], inputs: Sequence[int]
+             ) -> ScenarioSpec:
+    """The same experiment with the states and inputs renumbered (``states[k]`` is the old
+    index of new state ``k``). Nothing changes mathematically, but every matrix product,
+    solve and Riccati iteration sums in another order: the spread of the results is the
+    rounding a machine with another BLAS (blocking, threads, SIMD width) may show."""
+    p, q = np.asarray(states), np.asarray(inputs)
+    new_state, new_input = np.argsort(p), np.argsort(q)
+
+    def plant(pl: Plant | None) -> Plant | None:
+        if pl is None:
+            return None
+        air = pl.airdata
+        if air is not None:
+            air = dataclasses.replace(air, airspeed=int(new_state[air.airspeed]),
+                                      flight_path=int(new_state[air.flight_path]),
+                                      pitch=int(new_state[air.pitch]))
+        return dataclasses.replace(
+            pl, A=frozen_array(pl.A[np.ix_(p, p)]), B=frozen_array(pl.B[np.ix_(p, q)]),
+            C=None if pl.C is None else frozen_array(pl.C[:, p]), airdata=air,
+            state_names=tuple(pl.state_names[i] for i in p),
+            state_units=tuple(pl.state_units[i] for i in p),
+            input_names=tuple(pl.input_names[j] for j in q),
+            input_units=tuple(pl.input_units[j] for j in q))
+
+    def design(d: Design | None) -> Design | None:
+        if d is None:
+            return None
+        return dataclasses.replace(d, Q=frozen_array(d.Q[np.ix_(p, p)]),
+                                   R=frozen_array(d.R[np.ix_(q, q)]))
+
+    disturbances = tuple(dataclasses.replace(
+        d, index=int(new_input[d.index] if d.target == "input" else new_state[d.index]))
+        for d in spec.disturbances)
+    return dataclasses.replace(
+        spec, plant=plant(spec.plant), design_plant=plant(spec.design_plant),
+        design=design(spec.design),
+        controllers=tuple(dataclasses.replace(c, design=design(c.design))
+                          for c in spec.controllers),
+        references=tuple(spec.references[i] for i in p), x0=frozen_array(spec.x0[p]),
+        actuators=tuple(spec.actuators[j] for j in q), disturbances=disturbances,
+        tracked=tuple(int(new_state[i]) for i in spec.tracked))
+
+
+def unpermute_rows(rows: Sequence[tuple], spec: ScenarioSpec, states: Sequence[int],
+                   inputs: Sequence[int]) -> list[tuple]:
+    """Metric rows of a :func:`permuted` run, with the sliding variables renamed back: a
+    law's ``s_k`` follows the state order (``n`` components, pseudo-inverse law) or the
+    input order (``m`` components, squaring laws), which the renumbering changed."""
+    n, m = spec.plant.n, spec.plant.m
+    width: dict[str, int] = {}
+    for _, controller, variable, *_ in rows:
+        if variable[:1] == "s" and variable[1:].isdigit():
+            width[controller] = max(width.get(controller, 0), int(variable[1:]))
+    out = []
+    for scenario, controller, variable, metric, value in rows:
+        if variable[:1] == "s" and variable[1:].isdigit():
+            order = states if width[controller] == n else inputs
+            assert width[controller] in (n, m)
+            variable = f"s{order[int(variable[1:]) - 1] + 1}"
+        out.append((scenario, controller, variable, metric, value))
+    return out
+
+
+def gains_changed(spec: ScenarioSpec, relative: float) -> ScenarioSpec:
+    """The experiment with every controller designed for a B larger by ``relative``:
+    the pseudo-inverse law's gains shrink by exactly that factor, the LQR-based laws'
+    gains change by about as much. A real change the golden comparison must notice."""
+    nominal = spec.nominal_plant
+    return dataclasses.replace(spec, design_plant=dataclasses.replace(
+        nominal, B=frozen_array(nominal.B * (1.0 + relative))))
