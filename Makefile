@@ -10,7 +10,9 @@ SCENARIO ?= configs/aircraft_throttle_only.yaml
 GOLDEN_CONFIGS := $(sort $(wildcard configs/*.yaml))
 SWEEPS := $(sort $(wildcard configs/sweeps/*.yaml))
 
-.PHONY: help install run test test-slow test-all lint golden reproduce sweep bench clean
+MUTATION_STAMP := $(VENV)/.mutation-installed
+
+.PHONY: help install run test test-slow test-all lint golden reproduce sweep bench mutation clean
 
 help:
 	@echo "make run        set up and run $(SCENARIO) into results/"
@@ -21,6 +23,7 @@ help:
 	@echo "make sweep      every sweep under configs/sweeps/ into results/sweeps/"
 	@echo "make golden     regenerate the committed golden metrics under results/"
 	@echo "make bench      benchmarks (figures printed; nothing asserted)"
+	@echo "make mutation   mutation testing (slow, not in CI); writes mutation/summary.md"
 	@echo "make clean      remove the virtual environment and caches"
 
 $(STAMP): pyproject.toml
@@ -43,7 +46,7 @@ test-all: $(STAMP)
 	$(BIN)/python -m pytest -q -m "slow or not slow"
 
 lint: $(STAMP)
-	$(BIN)/ruff check src tests benchmarks
+	$(BIN)/ruff check src tests benchmarks mutation
 
 reproduce: $(STAMP)
 	$(SMCSQ) run $(GOLDEN_CONFIGS) --out results
@@ -55,10 +58,18 @@ sweep: $(STAMP)
 golden: $(STAMP)
 	$(BIN)/python -m smcsq.golden --write
 
+# The mutated modules are the one line `only_mutate` under [tool.mutmut] in pyproject.toml.
+$(MUTATION_STAMP): $(STAMP)
+	$(BIN)/python -m pip install --quiet --disable-pip-version-check -e '.[dev,dask,mutation]'
+	@touch $(MUTATION_STAMP)
+
+mutation: $(MUTATION_STAMP)
+	$(BIN)/python mutation/run.py
+
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_simulation.py
 	$(BIN)/python benchmarks/bench_montecarlo.py
 	$(BIN)/python benchmarks/bench_sweep.py $(if $(BENCH_FULL),--memory,)
 
 clean:
-	rm -rf $(VENV) .pytest_cache .ruff_cache src/*.egg-info
+	rm -rf $(VENV) .pytest_cache .ruff_cache src/*.egg-info mutants mutants.log

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import dataclasses
+import json
+import os
 from pathlib import Path
 
 import numpy as np
@@ -24,6 +26,27 @@ def msd():
 @pytest.fixture
 def aircraft():
     return plants.longitudinal_aircraft("thesis_longitudinal")
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """Under mutation testing (``make mutation``; mutmut names the mutant in
+    ``MUTANT_UNDER_TEST`` and stops at the first failure) run cheap test files first, and
+    the cheap tests of each file first, so that a killed mutant is found early. Files stay
+    contiguous, so module-scoped fixtures are still built once. No effect otherwise."""
+    if "__mutmut_" not in os.environ.get("MUTANT_UNDER_TEST", ""):
+        return
+    stats = Path("mutmut-stats.json")
+    if not stats.is_file():
+        return
+    durations = json.loads(stats.read_text()).get("duration_by_test", {})
+
+    def cost(item: pytest.Item) -> float:
+        return durations.get(item.nodeid, durations.get(f"mutants/{item.nodeid}", 60.0))
+
+    per_file: dict[str, float] = {}
+    for item in items:
+        per_file[item.location[0]] = per_file.get(item.location[0], 0.0) + cost(item)
+    items.sort(key=lambda item: (per_file[item.location[0]], item.location[0], cost(item)))
 
 
 def scenario(name: str) -> ScenarioSpec:

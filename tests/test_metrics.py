@@ -81,3 +81,123 @@ def test_controller_rows_layout():
     assert table[("u", "applied_control_effort")] == 0.5
     assert table[("total", "diverged")] == 0.0
     assert ("total", "divergence_time") not in table
+
+
+def _trapz(t, y):
+    from scipy.integrate import trapezoid
+
+    return trapezoid(y, t, axis=0)
+
+
+def test_integral_is_the_trapezoidal_rule_on_any_grid():
+    rng = np.random.default_rng(3)
+    y = rng.standard_normal((50, 3))
+    uniform = np.linspace(1.0, 3.0, 50)
+    uneven = np.sort(np.concatenate([[1.0, 3.0], rng.uniform(1.0, 3.0, 48)]))
+    for t in (uniform, uneven):
+        np.testing.assert_allclose(metrics.integral(t, y), _trapz(t, y), rtol=1e-12)
+    # One sample: no interval, a zero integral of the right shape; the time mean is then
+    # the sample itself.
+    one = np.array([2.0])
+    np.testing.assert_array_equal(metrics.integral(one, y[:1]), np.zeros(3))
+    np.testing.assert_array_equal(metrics.time_mean(one, y[:1]), y[0])
+    assert metrics.horizon(one) == 0.0 and metrics.horizon(uniform) == 2.0
+    np.testing.assert_array_equal(metrics.chattering(one, y[:1]), np.zeros(3))
+
+
+def test_controller_rows_against_direct_formulas():
+    # Every row of one controller, recomputed from the definitions with scipy's
+    # trapezoid (design notes section 6), in the documented order.
+    t = np.linspace(0.5, 2.5, 201)
+    T = 2.0
+    ref = np.column_stack([np.sin(3 * t), np.zeros_like(t), 2 + np.cos(t)])
+    y = ref + np.column_stack([0.1 * t, 0.05 * np.sin(t), -0.2 * np.ones_like(t)])
+    u_cmd = np.column_stack([np.sin(5 * t), t**2 - 1.0])
+    u_app = 0.5 * u_cmd
+    s = np.column_stack([np.exp(-3 * (t - 0.5)), 0.3 * np.ones_like(t)])
+    settings = MetricSettings(tracking_guard=0.2, sliding_band=0.05, steady_from=0.25)
+    rows = metrics.controller_rows(t, y, ref, u_cmd, u_app, s, ("a", "b", "c"), ("u", "v"),
+                                   settings, diverged=True, divergence_time=2.6)
+    e = y - ref
+
+    def rms(x):
+        return np.sqrt(_trapz(t, x**2) / T)
+
+    def accuracy(k):
+        mag = np.abs(ref[:, k])
+        keep = mag >= 0.2 * mag.max()
+        return np.mean(np.abs(e[keep, k]) / mag[keep])
+
+    expected = []
+    for k, name in enumerate("abc"):
+        expected += [(name, "rms_error", rms(e[:, k])),
+                     (name, "iae", _trapz(t, np.abs(e[:, k]))),
+                     (name, "max_abs_error", np.abs(e[:, k]).max())]
+        if k != 1:  # b's reference is zero: no normalised error, no accuracy
+            expected += [(name, "nrms_error", rms(e[:, k]) / rms(ref[:, k])),
+                         (name, "tracking_accuracy", accuracy(k))]
+    effort = [_trapz(t, np.abs(u_cmd[:, j])) / T for j in range(2)]
+    applied = [_trapz(t, np.abs(u_app[:, j])) / T for j in range(2)]
+    chat = [np.abs(np.diff(u_cmd[:, j])).sum() / T for j in range(2)]
+    for j, name in enumerate("uv"):
+        expected += [(name, "control_effort", effort[j]),
+                     (name, "applied_control_effort", applied[j]),
+                     (name, "chattering", chat[j]), (name, "peak_input", np.abs(u_cmd[:, j]).max())]
+    expected += [("total", "control_effort", sum(effort)),
+                 ("total", "applied_control_effort", sum(applied)),
+                 ("total", "chattering", sum(chat)),
+                 ("total", "iae", sum(_trapz(t, np.abs(e[:, k])) for k in range(3))),
+                 ("total", "tracking_accuracy", accuracy(0) + accuracy(2))]
+    # s1 = e^{-3 (t - 0.5)} enters the band 0.05 at t = 0.5 + ln(20)/3 (first sample after);
+    # s2 = 0.3 never does. Steady part: t >= 0.5 + 0.25 T = 1.0.
+    late = t >= 1.0 - 1e-12
+    enter = t[np.flatnonzero(s[:, 0] > 0.05)[-1] + 1]
+    assert enter == pytest.approx(0.5 + math.log(20) / 3, abs=0.01)
+    steady = [np.sqrt(_trapz(t[late], s[late, i] ** 2) / (t[late][-1] - t[late][0]))
+              for i in range(2)]
+    for i, reach in enumerate((enter, math.inf)):
+        expected += [(f"s{i + 1}", "reaching_time", reach),
+                     (f"s{i + 1}", "steady_rms_s", steady[i]),
+                     (f"s{i + 1}", "rms_s", rms(s[:, i]))]
+    expected += [("total", "steady_rms_s", math.hypot(*steady)),
+                 ("total", "diverged", 1.0), ("total", "simulated_time", T),
+                 ("total", "divergence_time", 2.6)]
+    assert [r[:2] for r in rows] == [r[:2] for r in expected]
+    for got, want in zip(rows, expected, strict=True):
+        assert got[2] == pytest.approx(want[2], rel=1e-12, abs=1e-15), got[:2]
+        assert type(got[2]) is float
+    # Not diverged: no divergence time; no s: no sliding rows.
+    rows = metrics.controller_rows(t, y, ref, u_cmd, u_app, None, ("a", "b", "c"), ("u", "v"),
+                                   settings, diverged=False, divergence_time=None)
+    names = {r[:2] for r in rows}
+    assert ("total", "diverged") in names and ("total", "divergence_time") not in names
+    assert not any(r[0].startswith("s") for r in rows)
+    assert dict(((v, m), x) for v, m, x in rows)[("total", "diverged")] == 0.0
+
+
+def test_reaching_time_edges():
+    t = np.linspace(0.0, 1.0, 11)
+    s = np.column_stack([np.where(t < 0.35, 1.0, 0.0),    # leaves the band for good at 0.4
+                         np.where(t < 0.95, 0.0, 1.0),    # outside at the last sample
+                         np.full_like(t, 0.05)])          # on the band's edge: inside
+    np.testing.assert_array_equal(metrics.reaching_time(t, s, 0.05), [0.4, math.inf, 0.0])
+    assert metrics.reaching_time(t + 2.0, s[:, 2:], 0.05)[0] == 2.0  # the first time
+    nan = np.full((t.size, 1), math.nan)
+    assert metrics.reaching_time(t, nan, 0.05)[0] == math.inf  # NaN is not inside
+
+
+def test_steady_rms_uses_the_last_part_of_the_run():
+    t = np.linspace(0.0, 10.0, 1001)
+    s = np.where(t < 5.0, 100.0, 2.0)[:, None]
+    assert metrics.steady_rms(t, s, 0.5)[0] == pytest.approx(2.0, rel=1e-12)
+    assert metrics.steady_rms(t, s, 0.0)[0] == pytest.approx(
+        math.sqrt(_trapz(t, s[:, 0] ** 2) / 10.0), rel=1e-12)
+
+
+def test_tracking_accuracy_guard_is_relative_to_each_peak():
+    # Two columns with peaks 1 and 10: the guard 0.5 keeps |x_d| >= 0.5 and >= 5.
+    x_ref = np.array([[1.0, 10.0], [0.4, 4.0], [-0.5, -5.0], [0.0, 0.0]])
+    x = x_ref + np.array([[0.1, 1.0], [9.0, 9.0], [0.2, 0.5], [3.0, 3.0]])
+    np.testing.assert_allclose(metrics.tracking_accuracy(x_ref, x, 0.5),
+                               [(0.1 / 1.0 + 0.2 / 0.5) / 2, (1.0 / 10 + 0.5 / 5) / 2],
+                               rtol=1e-14)
