@@ -188,3 +188,141 @@ def test_aircraft_pseudo_inverse_loses_elevator_unstable(aircraft):
     Be = aircraft.B @ np.diag([0.0, 1.0])
     assert np.max(np.linalg.eigvals(aircraft.A - Be @ law.Kx).real) == pytest.approx(2.03,
                                                                                       abs=0.01)
+
+
+@pytest.mark.parametrize("cart", [1, 3])
+def test_design_facts_of_every_law(msd, cart):
+    """The manifest's design facts: each law's name, gains, the matrix it inverts and that
+    matrix's condition number, its closed-loop eigenvalues in (real, imag) order."""
+    d = msd_design(cart)
+    laws = controllers.design_laws(msd, d, list(controllers.LAWS))
+    K = controllers.lqr_gain(msd, d)
+    B = msd.B
+    T = B.T @ B @ K @ np.linalg.inv(msd.A + 20.0 * np.eye(8))
+    inverted = {"pseudo_inverse": B, "squaring": B.T @ B, "squaring_exact": T @ B, "lqr": d.R}
+    for name, law in laws.items():
+        assert law.law == name
+        np.testing.assert_allclose(law.inverted, inverted[name], rtol=1e-9, atol=1e-12)
+        assert law.condition_number == pytest.approx(np.linalg.cond(inverted[name]), rel=1e-9)
+        facts = law.facts()
+        assert set(facts) == {"law", "K", "T", "law_matrix", "Kx", "left_inverse",
+                              "inverted_matrix", "condition_number", "closed_loop_eigenvalues",
+                              "max_real_eigenvalue", "stability", "stable"}
+        assert facts["law"] == name
+        for key, value in (("K", law.K), ("T", law.T), ("law_matrix", law.L), ("Kx", law.Kx),
+                           ("left_inverse", law.G), ("inverted_matrix", law.inverted)):
+            assert facts[key] == (None if value is None else np.asarray(value).tolist()), key
+        assert facts["condition_number"] == law.condition_number
+        eig = np.linalg.eigvals(msd.A - B @ law.Kx)
+        listed = np.array(facts["closed_loop_eigenvalues"])
+        assert listed.shape == (8, 2)
+        assert [tuple(r) for r in listed] == sorted(tuple(r) for r in listed)
+        np.testing.assert_allclose(np.sort_complex(listed[:, 0] + 1j * listed[:, 1]),
+                                   np.sort_complex(eig), rtol=1e-8, atol=1e-9)
+        assert facts["max_real_eigenvalue"] == pytest.approx(eig.real.max(), abs=1e-8)
+        assert (facts["stability"], facts["stable"]) == (law.stability, law.stable)
+    assert laws["lqr"].T is None and laws["pseudo_inverse"].K is None
+    np.testing.assert_array_equal(laws["lqr"].Fdd, np.zeros((2, 8)))
+
+
+def test_classify_stability_scales_the_axis_band_by_the_spectrum():
+    # The band around the imaginary axis is 1e-9 relative to max(1, |eig|).
+    fast = np.array([-1e-7 + 1e3j, -1e-7 - 1e3j])
+    assert controllers.classify_stability(fast) == "marginal"       # 1e-7 < 1e-9 * 1e3
+    assert controllers.classify_stability(np.array([-1e-7, -0.5])) == "stable"
+    assert controllers.classify_stability(np.array([1e-7 + 1e3j])) == "marginal"
+    assert controllers.classify_stability(np.array([2e-9])) == "unstable"  # scale is 1
+    assert controllers.classify_stability(np.array([-1.5e-9, -0.5])) == "stable"
+    assert controllers.classify_stability(np.array([-1e-9])) == "marginal"  # on the edge
+    assert controllers.classify_stability(np.array([1e-9])) == "marginal"   # on the edge
+    assert controllers.classify_stability(np.array([])) == "stable"
+
+
+def _problem(call):
+    with pytest.raises(InputError) as info:
+        call()
+    (p,) = info.value.problems
+    return p.message, p.path
+
+
+def test_law_errors_name_the_field_and_say_what_to_do():
+    plant = plants.matrix_plant([[0.0, 1.0], [0.0, 0.0]], [[0.0], [1.0]])
+    ok = Design(Q=np.eye(2), R=np.eye(1), gamma=1.0)
+    assert _problem(lambda: controllers.design_laws(plant, ok, ["squaring", "sliding"])) == (
+        "unknown law(s) ['sliding']; valid: ['pseudo_inverse', 'squaring', "
+        "'squaring_exact', 'lqr']", ("controllers",))
+    assert _problem(lambda: controllers.check_design(plant, Design(
+        Q=np.eye(2), R=np.eye(2), gamma=1.0))) == (
+        "R must be 1x1 (one row per input), got (2, 2)", ("design", "R"))
+    assert _problem(lambda: controllers.check_design(plant, Design(
+        Q=np.eye(2), R=np.array([[-1.0]]), gamma=1.0))) == (
+        "R must be positive definite (every eigenvalue > 0)", ("design", "R"))
+    two = plants.matrix_plant(-np.eye(2), np.eye(2))
+    assert _problem(lambda: controllers.check_design(two, Design(
+        Q=np.eye(2), R=np.array([[2.0, 1.0], [0.0, 2.0]]), gamma=1.0))) == (
+        "R must be symmetric", ("design", "R"))
+    assert _problem(lambda: controllers.check_design(plant, Design(
+        Q=np.array([[1.0, 1e-3], [0.0, 1.0]]), R=np.eye(1), gamma=1.0))) == (
+        "Q must be symmetric", ("design", "Q"))
+    singular = plants.matrix_plant([[-1.0, 1.0], [0.0, -2.0]], [[0.0], [1.0]])
+    assert _problem(lambda: controllers.check_design(singular, ok)) == (
+        "A + gamma I is singular (A has an eigenvalue at -gamma = -1.0); choose another "
+        "gamma", ("design", "gamma"))
+    unstab = plants.matrix_plant([[1.0, 0.0], [0.0, 2.0]], [[1.0], [0.0]])
+    assert _problem(lambda: controllers.check_design(unstab, Design(
+        Q=np.eye(2), R=np.eye(1), gamma=3.0))) == (
+        "(A, B) is not stabilisable: the inputs cannot move the mode(s) at [(2+0j)], so the "
+        "LQR problem has no stabilising solution", ("plant",))
+    assert _problem(lambda: controllers.check_design(plant, Design(
+        Q=np.zeros((2, 2)), R=np.eye(1), gamma=1.0))) == (
+        "the mode at 0j sits on the imaginary axis and Q does not weight it; the LQR "
+        "problem is ill-posed (put weight on that state)", ("design", "Q"))
+
+
+def test_exact_law_refuses_a_singular_T_B_with_its_condition_number(aircraft):
+    Q = np.eye(4)
+    Q[3, 3] = 1e9  # tracking theta: T B is numerically singular (README)
+    d = Design(Q=Q, R=np.diag([0.01, 1000.0]), gamma=20.0)
+    message, path = _problem(lambda: controllers.design_laws(aircraft, d, ["squaring_exact"]))
+    T = controllers.squaring_matrix(aircraft, d, controllers.lqr_gain(aircraft, d))
+    sv = np.linalg.svd(T @ aircraft.B, compute_uv=False)
+    assert sv[-1] <= 1e-12 * sv[0]
+    assert path == ("design",)
+    assert message == (
+        f"T B is numerically singular (condition number {sv[0] / sv[-1]:.3g}), so the exact "
+        "squaring law (TB)^-1 T does not exist for this design; drop squaring_exact or "
+        "change Q, R or gamma")
+    # Just above the threshold the law is built (V_t: condition number 8.5e11).
+    Q = np.eye(4)
+    Q[0, 0] = 1e9
+    d = Design(Q=Q, R=np.diag([0.01, 1000.0]), gamma=20.0)
+    law = controllers.design_laws(aircraft, d, ["squaring_exact"])["squaring_exact"]
+    assert 1e11 < law.condition_number < 1e12
+
+
+def test_lqr_failures_are_input_errors(monkeypatch):
+    import scipy.linalg
+
+    plant = plants.matrix_plant([[0.0, 1.0], [0.0, 0.0]], [[0.0], [1.0]])
+    d = Design(Q=np.eye(2), R=np.eye(1), gamma=1.0)
+
+    def fails(*args):
+        raise np.linalg.LinAlgError("no convergence")
+
+    monkeypatch.setattr(scipy.linalg, "solve_continuous_are", fails)
+    assert _problem(lambda: controllers.lqr_gain(plant, d)) == (
+        "the LQR problem could not be solved: no convergence", ("design",))
+    monkeypatch.setattr(scipy.linalg, "solve_continuous_are", lambda *a: np.full((2, 2), np.inf))
+    with np.errstate(invalid="ignore"):
+        problem = _problem(lambda: controllers.lqr_gain(plant, d))
+    assert problem == (
+        "the LQR problem could not be solved: the Riccati solution is not finite",
+        ("design",))
+
+
+def test_laws_without_lqr_do_not_solve_it(monkeypatch):
+    plant = plants.matrix_plant([[0.0, 1.0], [0.0, 0.0]], [[0.0], [1.0]])
+    d = Design(Q=np.eye(2), R=np.eye(1), gamma=1.0)
+    monkeypatch.setattr(controllers, "lqr_gain", lambda *a: pytest.fail("LQR solved"))
+    law = controllers.design_laws(plant, d, ["pseudo_inverse"])["pseudo_inverse"]
+    assert law.K is None
