@@ -63,7 +63,7 @@ def cancellation(outcome) -> float:
 def gain_sensitivity(spec, rng) -> float:
     """``(|dK| / |K|) / (|dA| / |A|)`` for a random relative perturbation of A of 1e-12:
     the design's (Riccati, inversions) empirical condition number."""
-    from smcsq.simulate import design_controllers
+    from smcsq.simulation import design_controllers
 
     base = design_controllers(spec)[0]
     plant = spec.nominal_plant

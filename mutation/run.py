@@ -32,11 +32,11 @@ ROOT = Path(__file__).resolve().parents[1]
 SUMMARY = ROOT / "mutation" / "summary.md"
 EQUIVALENT = ROOT / "mutation" / "equivalent.toml"
 
-# Files of which only some functions are under mutation testing: simulate.py's other
+# Files of which only some functions are under mutation testing: simulation.py's other
 # functions drive the closed loop and the engine (being rewritten); sweep.py's other
 # functions are file handling and validation, not numerics.
 PARTIAL: dict[str, tuple[str, ...]] = {
-    "src/smcsq/simulate.py": ("realisation_seeds", "exogenous_inputs"),
+    "src/smcsq/simulation.py": ("realisation_seeds", "exogenous_inputs"),
     "src/smcsq/config/sweep.py": ("point_id", "point_name", "_fmt_value", "set_path"),
 }
 # Code in which no (non-equivalent) mutant may survive: the laws, T, the feed-forward,
@@ -46,7 +46,7 @@ CRITICAL: tuple[str, ...] = (
     "smcsq.controllers.x__inverse_law", "smcsq.controllers.x_design_laws",
     "smcsq.controllers.xǁPseudoInverseǁbuild", "smcsq.controllers.xǁSquaringǁbuild",
     "smcsq.controllers.xǁSquaringExactǁbuild", "smcsq.controllers.xǁLQRTrackerǁbuild",
-    "smcsq.simulate.x_realisation_seeds", "smcsq.simulate.x_exogenous_inputs",
+    "smcsq.simulation.x_realisation_seeds", "smcsq.simulation.x_exogenous_inputs",
     "smcsq.config.sweep.x_point_id", "smcsq.config.sweep.x_point_name",
     "smcsq.config.sweep.x__fmt_value",
 )
@@ -137,7 +137,7 @@ def function_of(name: str) -> str:
 
 def summarise(status: dict[str, str]) -> str:
     claims = tomllib.loads(EQUIVALENT.read_text()) if EQUIVALENT.is_file() else {}
-    survivors = sorted(n for n, s in status.items() if s not in KILLED)
+    survivors = sorted(n for n, s in status.items() if s not in KILLED and s != "not checked")
     equivalent, stale, real = {}, [], []
     diffs = {n: diff_of(n) for n in survivors}
     for name in survivors:
@@ -158,14 +158,15 @@ def summarise(status: dict[str, str]) -> str:
     rows = []
     total = Counter()
     for module in modules:
-        names = [n for n in status if module_of(n) == module]
+        names = [n for n in status if module_of(n) == module and status[n] != "not checked"]
+        unrun = sum(module_of(n) == module and status[n] == "not checked" for n in status)
         killed = sum(status[n] in KILLED for n in names)
         eq = sum(n in equivalent for n in names)
         survived = sum(n in real for n in names)
         score = killed / max(1, len(names) - eq)
         rows.append(f"| `{module}` | {len(names)} | {killed} | {eq} | {survived} | "
-                    f"{100 * score:.1f} % |")
-        total.update(mutants=len(names), killed=killed, eq=eq, survived=survived)
+                    f"{100 * score:.1f} % | {unrun} |")
+        total.update(mutants=len(names), killed=killed, eq=eq, survived=survived, unrun=unrun)
     score = total["killed"] / max(1, total["mutants"] - total["eq"])
     critical = [n for n in real if function_of(n) in CRITICAL]
     cfg = mutmut_config()
@@ -186,11 +187,11 @@ def summarise(status: dict[str, str]) -> str:
         "tests that reach the mutated function. Score = killed / (mutants - equivalent); "
         "a timeout counts as killed.",
         "",
-        "| module | mutants | killed | equivalent | survived | score |",
-        "| --- | ---: | ---: | ---: | ---: | ---: |",
+        "| module | mutants | killed | equivalent | survived | score | not run |",
+        "| --- | ---: | ---: | ---: | ---: | ---: | ---: |",
         *rows,
         f"| **all** | {total['mutants']} | {total['killed']} | {total['eq']} | "
-        f"{total['survived']} | **{100 * score:.1f} %** |",
+        f"{total['survived']} | **{100 * score:.1f} %** | {total['unrun']} |",
         "",
         f"Survivors in the law, T, feed-forward, seed and point-ID code: **{len(critical)}**"
         + (": " + ", ".join(f"`{n}`" for n in critical) if critical else "") + ".",

@@ -10,7 +10,7 @@ import pytest
 from scipy.integrate import solve_ivp
 from typer.testing import CliRunner
 
-from smcsq import simulate
+from smcsq import simulation
 from smcsq.cli import app
 from smcsq.metrics import rms
 from smcsq.montecarlo import run_monte_carlo
@@ -48,8 +48,8 @@ def test_gust_off_equals_gust_free_scenario_exactly():
     plain = scenario("aircraft_flight_path")
     off = dataclasses.replace(gust, gust=None)
     assert off.simulation == plain.simulation and off.controllers == plain.controllers
-    _, a = simulate.run(off)
-    _, b = simulate.run(plain)
+    _, a = simulation.run(off)
+    _, b = simulation.run(plain)
     for name in a:
         np.testing.assert_array_equal(a[name].x, b[name].x)
         np.testing.assert_array_equal(a[name].u_cmd, b[name].u_cmd)
@@ -67,7 +67,7 @@ def test_disabled_gust_in_the_file_is_off(tmp_path):
 
 def test_output_injection_disturbs_what_is_tracked_and_measured():
     spec = shortened(scenario("aircraft_gust"), 5.0)
-    _, trajectories = simulate.run(spec)
+    _, trajectories = simulation.run(spec)
     tr = trajectories["squaring"]
     V = spec.plant.airdata.trim_airspeed
     np.testing.assert_allclose(tr.y[:, 0] - tr.x[:, 0], -tr.channels["u_g"], atol=1e-12)
@@ -106,7 +106,7 @@ def test_gust_loop_matches_radau_with_the_same_gust(injection):
     horizon = 0.3
     spec = shortened(scenario("aircraft_gust"), horizon)
     spec = dataclasses.replace(spec, gust=Gust(spec.gust.parameters, injection))
-    _, trajectories = simulate.run(spec)
+    _, trajectories = simulation.run(spec)
     tr = trajectories["squaring"]
     law = spec_law(spec, "squaring")
     A, B = spec.plant.A, spec.plant.B
@@ -155,8 +155,8 @@ def test_plant_injected_gust_acts_through_the_aerodynamic_derivatives():
 
     spec = shortened(scenario("aircraft_gust_plant"), 2.0)
     assert spec.gust.injection == "plant"
-    gust = simulate.run(spec)[1]["squaring"]
-    calm = simulate.run(dataclasses.replace(spec, gust=None))[1]["squaring"]
+    gust = simulation.run(spec)[1]["squaring"]
+    calm = simulation.run(dataclasses.replace(spec, gust=None))[1]["squaring"]
     np.testing.assert_array_equal(gust.y, gust.x)  # nothing reaches the sensors
     V = spec.plant.airdata.trim_airspeed
     d = plant_gust_term(gust.channels["u_g"], gust.channels["w_g"], V).T
@@ -189,7 +189,7 @@ def test_each_realisation_is_reproducible_alone():
     spec = shortened(scenario("aircraft_gust"), 2.0)
     mc = run_monte_carlo(spec, 5, batch=3)
     seed = mc.seeds[4]
-    _, single = simulate.run(dataclasses.replace(spec, seed=seed))
+    _, single = simulation.run(dataclasses.replace(spec, seed=seed))
     frame = mc.frame()
     row = frame[(frame["realisation"] == 4) & (frame["controller"] == "squaring")
                 & (frame["variable"] == "gamma_fp") & (frame["metric"] == "rms_error")]
@@ -245,3 +245,44 @@ def test_gust_needs_an_aircraft(tmp_path):
     source = (CONFIGS / "msd_track_cart3.yaml").read_text()
     assert_rejected(tmp_path, source + "gust: {altitude: 500, intensity: moderate}\n", "gust",
                     "gusts need an aircraft plant", command="validate")
+
+
+def test_batched_monte_carlo_scoring_equals_scoring_each_run():
+    # The Monte Carlo path scores full-length realisations together; a diverging one
+    # (a tiny divergence threshold) is scored alone. Both must equal the one-run path.
+    import dataclasses
+
+    from smcsq.metrics import run_rows
+
+    spec = scenario("aircraft_gust")
+    sim = dataclasses.replace(spec.simulation, t_final=2.0)
+    spec = dataclasses.replace(spec, simulation=sim)
+    prepared = simulation.prepare(spec)
+    seeds = simulation.realisation_seeds(3, 4)
+    exo = simulation.exogenous_inputs(prepared, seeds)
+    for c in spec.controllers:
+        scored = simulation.score_controller(prepared, c.name, seeds, exo)
+        for b, tr in enumerate(simulation.run_controller(prepared, c.name, seeds, exo)):
+            one = run_rows(tr.t, tr.y, tr.x_ref, tr.u_cmd, tr.u_applied, tr.s,
+                           spec.plant.state_names, spec.plant.input_names, spec.metrics,
+                           tr.diverged, tr.divergence_time)
+            assert [r[:2] for r in scored[b]] == [r[:2] for r in one]
+            np.testing.assert_allclose([r[2] for r in scored[b]], [r[2] for r in one],
+                                       rtol=1e-10, atol=1e-13)
+    # A divergence threshold between the realisations' peaks makes some of them stop
+    # early: those are scored one by one, the rest together.
+    peaks = sorted(np.abs(tr.x).max() for tr in simulation.run_controller(
+        prepared, "pseudo_inverse", seeds, exo))
+    low = dataclasses.replace(spec, simulation=dataclasses.replace(
+        sim, divergence_threshold=0.5 * (peaks[1] + peaks[2])))
+    prepared = simulation.prepare(low)
+    scored = simulation.score_controller(prepared, "pseudo_inverse", seeds, exo)
+    trs = simulation.run_controller(prepared, "pseudo_inverse", seeds, exo)
+    assert sum(tr.diverged for tr in trs) == 2
+    for b, tr in enumerate(trs):
+        one = run_rows(tr.t, tr.y, tr.x_ref, tr.u_cmd, tr.u_applied, tr.s,
+                       spec.plant.state_names, spec.plant.input_names, low.metrics,
+                       tr.diverged, tr.divergence_time)
+        assert [r[:2] for r in scored[b]] == [r[:2] for r in one]
+        np.testing.assert_allclose([r[2] for r in scored[b]], [r[2] for r in one],
+                                   rtol=1e-10, atol=1e-13)

@@ -201,3 +201,23 @@ def test_tracking_accuracy_guard_is_relative_to_each_peak():
     np.testing.assert_allclose(metrics.tracking_accuracy(x_ref, x, 0.5),
                                [(0.1 / 1.0 + 0.2 / 0.5) / 2, (1.0 / 10 + 0.5 / 5) / 2],
                                rtol=1e-14)
+
+
+def test_batch_rows_equal_each_runs_own_rows():
+    rng = np.random.default_rng(5)
+    t = np.linspace(0.0, 3.0, 301)
+    x_ref = np.column_stack([np.sin(t), np.cos(t), np.zeros_like(t)])
+    e = rng.standard_normal((4, t.size, 3)) * 0.1
+    u = rng.standard_normal((4, t.size, 2))
+    ua = 0.5 * u
+    s = rng.standard_normal((4, t.size, 2)) * 0.02
+    settings = MetricSettings(windows=(("late", (1.0, 3.0)),),
+                              metric_windows=(("chattering", (0.5, 2.0)),))
+    names, inputs = ("a", "b", "c"), ("u1", "u2")
+    batched = metrics.batch_rows(t, e, x_ref, u, ua, s, names, inputs, settings)
+    for b in range(4):
+        one = metrics.run_rows(t, x_ref + e[b], x_ref, u[b], ua[b], s[b], names, inputs,
+                               settings, False, None)
+        assert [r[:2] for r in batched[b]] == [r[:2] for r in one]
+        np.testing.assert_allclose([r[2] for r in batched[b]], [r[2] for r in one],
+                                   rtol=1e-12, atol=1e-15)

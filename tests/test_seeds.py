@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 
-from smcsq import dryden, simulate
+from smcsq import dryden, simulation
 from smcsq.metrics import rms
 from smcsq.montecarlo import run_monte_carlo
 from smcsq.spec import Disturbance, Signal, Sinusoid, WhiteNoise
@@ -29,11 +29,11 @@ def expected_seeds(seed: int, count: int) -> list[int]:
 def test_realisation_seeds_are_the_spawned_children_in_order(seed, count):
     """Guards against spawning the realisations in another order (e.g. reversed), which
     no test noticed before."""
-    seeds = simulate.realisation_seeds(seed, count)
+    seeds = simulation.realisation_seeds(seed, count)
     assert seeds == expected_seeds(seed, count)
     assert all(0 <= s < 2**63 for s in seeds) and len(set(seeds)) == count
     # Realisation i does not depend on how many are drawn: a longer study extends a shorter.
-    assert simulate.realisation_seeds(seed, count + 3)[:count] == seeds
+    assert simulation.realisation_seeds(seed, count + 3)[:count] == seeds
 
 
 def test_monte_carlo_realisation_i_uses_the_ith_child_seed():
@@ -46,7 +46,7 @@ def test_monte_carlo_realisation_i_uses_the_ith_child_seed():
     for r in (0, 2):  # one realisation in each batch
         rows = frame[frame["realisation"] == r]
         assert set(rows["seed"]) == {seeds[r]}
-        _, single = simulate.run(dataclasses.replace(spec, seed=seeds[r]))
+        _, single = simulation.run(dataclasses.replace(spec, seed=seeds[r]))
         tr = single["squaring"]
         value = rows[(rows["controller"] == "squaring") & (rows["variable"] == "gamma_fp")
                      & (rows["metric"] == "rms_error")]["value"].iloc[0]
@@ -65,12 +65,12 @@ def test_exogenous_inputs_draw_gust_then_noises_in_file_order():
         Disturbance("n2", "sensor", 0, WhiteNoise(intensity=1.0, sample_time=0.005)),
     )
     spec = dataclasses.replace(base, disturbances=disturbances)
-    prepared = simulate.prepare(spec)
+    prepared = simulation.prepare(spec)
     h = prepared.step
     K = round(spec.simulation.t_final / h)
     assert K == 50
     seeds = [3, 2**62 + 5]
-    exo = simulate.exogenous_inputs(prepared, seeds)
+    exo = simulation.exogenous_inputs(prepared, seeds)
     assert exo.shape == (2, K + 1, 4)  # u_g, w_g, n1, n2
     for b, seed in enumerate(seeds):
         rng = np.random.Generator(np.random.PCG64(seed))
@@ -88,12 +88,12 @@ def test_exogenous_inputs_hold_a_noise_that_does_not_divide_the_horizon():
     base = shortened(scenario("msd_track_cart3"), 0.05)
     noise = Disturbance("n", "input", 0, WhiteNoise(intensity=1.0, sample_time=0.007))
     spec = dataclasses.replace(base, disturbances=(noise,))
-    exo = simulate.exogenous_inputs(simulate.prepare(spec), [11])
+    exo = simulation.exogenous_inputs(simulation.prepare(spec), [11])
     samples = np.random.Generator(np.random.PCG64(11)).standard_normal(8) * math.sqrt(
         1.0 / 0.007)
     np.testing.assert_allclose(exo[0, :, 0], np.repeat(samples, 7)[:51], rtol=1e-15, atol=0)
 
 
 def test_deterministic_scenarios_draw_nothing():
-    prepared = simulate.prepare(shortened(scenario("msd_track_cart3"), 0.1))
-    assert simulate.exogenous_inputs(prepared, [1, 2]) is None
+    prepared = simulation.prepare(shortened(scenario("msd_track_cart3"), 0.1))
+    assert simulation.exogenous_inputs(prepared, [1, 2]) is None

@@ -77,12 +77,23 @@ TOLERANCES: dict[str, float] = {
     "aircraft_track_q": 1e-6,
     "aircraft_track_V_t": 1e-5,
     "aircraft_track_theta": 1e-5,
+    # Transport delays (gains as above, delays inside the loop): rounding spread 1.6e-10
+    # (aircraft) and 3.4e-12 (mass-spring-damper), a 1e-6 gain change moves a metric by
+    # >= 2.0e-5. The elevator failure with reconfiguration: 1.0e-10 with the states
+    # renumbered (renumbering the inputs renames the reconfigured law's s components,
+    # which unpermute_rows does not follow), a 1e-6 gain change moves a metric by 3.1e-5.
+    "aircraft_actuator_delay": _WELL,
+    "msd_input_delay": _WELL,
+    "aircraft_elevator_failure": _WELL,
     # Sweep tables: the tolerance of their worst point (same loops as above). The Q-weight
     # x gamma grid reaches weights of 1e11 where the exact law diverges: spread 4.3e-8,
     # a 1e-6 gain change moves its points by >= 4.3e-5.
     "msd_tracked_state": 1e-7,
     "aircraft_tracked_state": 1e-5,
     "msd_q_weight_gamma": 1e-6,
+    # The delay sweep's points are msd_input_delay's loop with other delays; not measured
+    # point by point yet, so the former uniform tolerance.
+    "msd_delay": RTOL,
 }
 # A sampled sign law flips on the rounding of s ~ 0, so its runs are not reproducible
 # pointwise across platforms: they are compared on invariants with a loose tolerance.

@@ -1,7 +1,7 @@
 """The simulation core: a :class:`~smcsq.spec.ScenarioSpec` in, trajectories out.
 
 No file I/O here. Each controller is designed once, assembled into a closed loop
-(:mod:`smcsq.closedloop`) and integrated by :mod:`smcsq.engine`; every controller of
+(:mod:`smcsq.blocks`) and integrated by :mod:`smcsq.engine`; every controller of
 a scenario sees the same disturbance realisation.
 """
 
@@ -14,45 +14,13 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import dryden
-from .closedloop import Channel, ClosedLoop, build
+from .blocks import Channel, ClosedLoop, LawStage, build
 from .controllers import LawDesign, design_laws
 from .engine import Solution, simulate
+from .errors import InputError
+from .reconfigure import believed_effectiveness, failure_onset, redesign
 from .spec import Array, ControllerSpec, Design, Plant, ScenarioSpec, Sinusoid, WhiteNoise
-
-
-@dataclass
-class Trajectory:
-    """Sampled signals of one controller's run (rows are the output grid).
-
-    ``y`` is the plant output that is tracked (``x`` plus output disturbances),
-    ``u_law`` the law's output, ``u_cmd`` the controller command (after the optional
-    low-pass filter), ``u_applied`` what reaches the plant. A diverged run stops at
-    ``divergence_time``: its arrays end at the last finite sample before it.
-    """
-
-    controller: str
-    t: Array
-    x: Array
-    y: Array
-    x_ref: Array
-    xdot_ref: Array
-    u_law: Array
-    u_cmd: Array
-    u_applied: Array
-    s: Array | None
-    channels: dict[str, Array]
-    diverged: bool
-    divergence_time: float | None
-    path: str
-    step: float
-    switches: int = 0
-    divergence_state: str | None = None
-    # Instants worth marking in figures: (time [s], label), e.g. an actuator failure.
-    events: tuple[tuple[float, str], ...] = ()
-
-    @property
-    def error(self) -> Array:
-        return self.y - self.x_ref
+from .trajectory import Readout, Trajectory
 
 
 @dataclass
@@ -65,6 +33,10 @@ class Prepared:
     channels: tuple[Channel, ...]
     step: float
     warnings: list[str] = field(default_factory=list)
+    # Laws that take over after a reconfiguration, per controller.
+    stages: dict[str, tuple[LawStage, ...]] = field(default_factory=dict)
+    # Instants worth marking (failures, law switches), per controller.
+    events: dict[str, tuple[tuple[float, str], ...]] = field(default_factory=dict)
 
 
 def disturbance_channels(spec: ScenarioSpec) -> tuple[Channel, ...]:
@@ -141,18 +113,67 @@ def prepare(spec: ScenarioSpec,
     ``designs`` (the output of :func:`design_controllers`) reuses laws already designed
     on the nominal plant, for instance for each drawn plant of an uncertain scenario."""
     designs, design_warnings = designs if designs is not None else design_controllers(spec)
+    stages = reconfiguration_stages(spec)
     channels = disturbance_channels(spec)
     step = spec.simulation.internal_step
     loops: dict[str, ClosedLoop] = {}
     warnings: list[str] = []
+    events: dict[str, tuple[tuple[float, str], ...]] = {}
+    failures = failure_events(spec)
     for c in spec.controllers:
+        later = stages.get(c.name, ())
         loop = build(spec.plant, designs[c.name], c, spec.references, spec.x0, spec.actuators,
-                     channels, gamma=spec.controller_design(c).gamma)
+                     channels, gamma=spec.controller_design(c).gamma,
+                     sensor_delays=spec.sensor_delays, later_laws=later)
         loops[c.name] = loop
-        warnings.extend(_step_warnings(spec, c, designs[c.name], step))
+        events[c.name] = failures + tuple((st.start, f"{c.name}: law switched")
+                                          for st in later)
+        for law in (designs[c.name], *(st.law for st in later)):
+            warnings.extend(_step_warnings(spec, c, law, step))
     warnings.extend(design_warnings)
     return Prepared(spec=spec, designs=designs, loops=loops, channels=channels, step=step,
-                    warnings=warnings)
+                    warnings=warnings, stages=stages, events=events)
+
+
+def reconfiguration_stages(spec: ScenarioSpec) -> dict[str, tuple[LawStage, ...]]:
+    """The law each reconfiguring controller switches to, and when
+    (:mod:`smcsq.reconfigure`); :class:`InputError` where a redesign is impossible."""
+    out: dict[str, tuple[LawStage, ...]] = {}
+    onset = failure_onset(spec.actuators)
+    for i, c in enumerate(spec.controllers):
+        r = c.reconfigure
+        if r is None:
+            continue
+        if onset is None:
+            raise InputError.single("reconfigure needs an actuator failure",
+                                    ("controllers", i, "reconfigure"))
+        t_switch = onset + r.detection_delay
+        own = spec.controller_design(c)
+        try:
+            if r.auto:
+                law = redesign(spec.nominal_plant, own, c.law,
+                               believed_effectiveness(spec.actuators, t_switch))
+            else:
+                assert r.design is not None
+                law = design_laws(spec.nominal_plant, r.design, [c.law])[c.law]
+        except InputError as exc:
+            for p in exc.problems:
+                p.path = ("controllers", i, "reconfigure", *p.path)
+            raise
+        gamma = own.gamma if r.design is None else r.design.gamma
+        out[c.name] = (LawStage(t_switch, law, gamma),)
+    return out
+
+
+def failure_events(spec: ScenarioSpec) -> tuple[tuple[float, str], ...]:
+    """Actuator failures as (time, label), for figures."""
+    out = []
+    for name, a in zip(spec.plant.input_names, spec.actuators, strict=True):
+        if a.effectiveness != 1.0:
+            out.append((a.effectiveness_onset, f"{name} effectiveness {a.effectiveness:g}"))
+        if a.stuck_onset is not None:
+            out.append((a.stuck_onset, f"{name} stuck"))
+    return tuple(sorted(out))
 
 
 def _step_warnings(spec: ScenarioSpec, c: ControllerSpec, law: LawDesign, h: float
@@ -197,13 +218,13 @@ def exogenous_inputs(prepared: Prepared, seeds: Sequence[int]) -> Array | None:
     K = round(spec.simulation.t_final / h)
     out = np.zeros((len(seeds), K + 1, len(random_channels)))
     noise = [d for d in spec.disturbances if isinstance(d.source, WhiteNoise)]
-    for b, seed in enumerate(seeds):
-        rng = np.random.Generator(np.random.PCG64(seed))
-        col = 0
-        if spec.gust is not None:
-            u_g, w_g = dryden.gust_series(spec.gust.parameters, K, h, rng)
-            out[b, :, 0], out[b, :, 1] = u_g, w_g
-            col = 2
+    rngs = [np.random.Generator(np.random.PCG64(seed)) for seed in seeds]
+    if spec.gust is not None:
+        # Each realisation's normals from its own generator; filtered together.
+        Z = np.concatenate([rng.standard_normal((3, 1, K + 1)) for rng in rngs], axis=1)
+        out[:, :, 0], out[:, :, 1] = dryden.gust_from_normals(spec.gust.parameters, h, Z)
+    for b, rng in enumerate(rngs):
+        col = 2 if spec.gust is not None else 0
         for d in noise:
             src = d.source
             assert isinstance(src, WhiteNoise)
@@ -215,57 +236,35 @@ def exogenous_inputs(prepared: Prepared, seeds: Sequence[int]) -> Array | None:
     return out
 
 
-_RECORDED = frozenset({"x", "y", "x_ref", "xdot_ref", "u_law", "u_cmd", "u_applied", "s",
-                       "channels"})
-
-
 def _trajectory(loop: ClosedLoop, name: str, sol: Solution, b: int, times: Array,
-                spec: ScenarioSpec) -> Trajectory:
+                spec: ScenarioSpec, events: tuple[tuple[float, str], ...] = ()
+                ) -> Trajectory:
     length = int(sol.length[b])
     z = sol.z[b, :length]
     seg = np.asarray(sol.segments[:length])
     if sol.modes is None:
         codes = seg
-        keys = {int(k): (int(k), None) for k in np.unique(seg)}
+        # Segments follow one another in time (np.unique would hash every sample).
+        firsts = seg[np.r_[0, np.flatnonzero(np.diff(seg)) + 1]] if seg.size else seg
+        keys = {int(k): (int(k), None) for k in firsts}
     else:
         index: dict[tuple, int] = {}
         codes = np.fromiter((index.setdefault((int(g), md), len(index)) for g, md in
                              zip(seg, sol.modes[:length], strict=True)), dtype=int,
                             count=length)
         keys = {c: key for key, c in index.items()}
-    out: dict[str, Array] = {}
-    for code, key in keys.items():
-        rows = {k: v for k, v in loop.rows(*key).items() if k in _RECORDED}
-        labels = list(rows)
-        stacked = np.vstack([rows[k] for k in labels])  # one product for every signal
-        idx = None if len(keys) == 1 else np.flatnonzero(codes == code)
-        vals = (z if idx is None else z[idx]) @ stacked.T
-        start = 0
-        for label in labels:
-            width = rows[label].shape[0]
-            part = vals[:, start:start + width]
-            start += width
-            if idx is None:
-                out[label] = np.ascontiguousarray(part)
-                continue
-            arr = out.get(label)
-            if arr is None:
-                arr = out[label] = np.empty((length, width))
-            arr[idx] = part
-    n_time = times.size
-    diverged = length < n_time
-    channels = {c.name: out["channels"][:, i] for i, c in enumerate(loop.channels)}
-    if spec.gust is not None and "w_g" in channels:
-        channels["alpha_g"] = channels["w_g"] / spec.gust.parameters.airspeed
+    groups = [(key, None if len(keys) == 1 else np.flatnonzero(codes == code))
+              for code, key in keys.items()]
+    diverged = length < times.size
     return Trajectory(
-        controller=name, t=times[:length], x=out["x"], y=out["y"], x_ref=out["x_ref"],
-        xdot_ref=out["xdot_ref"], u_law=out["u_law"], u_cmd=out["u_cmd"],
-        u_applied=out["u_applied"], s=out.get("s"), channels=channels, diverged=diverged,
+        name, times[:length], Readout(z, groups, loop.rows), diverged=diverged,
         divergence_time=float(times[length]) if diverged else None, path=sol.path,
-        step=sol.step, switches=sol.switches,
+        step=sol.step, switches=sol.switches, events=events,
         divergence_state=(spec.plant.state_names[int(sol.culprit[b])]
                           if diverged and sol.culprit is not None and sol.culprit[b] >= 0
-                          else None))
+                          else None),
+        channel_names=tuple(c.name for c in loop.channels),
+        alpha_airspeed=None if spec.gust is None else spec.gust.parameters.airspeed)
 
 
 def run_controller(prepared: Prepared, name: str, seeds: Sequence[int] | None = None,
@@ -273,12 +272,13 @@ def run_controller(prepared: Prepared, name: str, seeds: Sequence[int] | None = 
     """Simulate one controller for each seed (one run when the scenario is deterministic)."""
     spec = prepared.spec
     loop = prepared.loops[name]
+    events = prepared.events.get(name, ())
     sim = spec.simulation
     seeds = [spec.seed] if seeds is None else list(seeds)
     if exogenous is None:
         exogenous = exogenous_inputs(prepared, seeds)
     times = np.arange(sim.n_steps + 1) * sim.dt
-    hybrid = loop.system.modal or loop.system.sampled is not None
+    hybrid = loop.system.hybrid
     batch = len(seeds) if exogenous is not None else 1
     results: list[Trajectory] = []
     if hybrid or exogenous is None:
@@ -286,15 +286,82 @@ def run_controller(prepared: Prepared, name: str, seeds: Sequence[int] | None = 
             exo = None if exogenous is None else exogenous[b:b + 1]
             sol = simulate(loop.system, loop.z0, sim.t_final, sim.dt, step=prepared.step,
                            exogenous=exo, threshold=sim.divergence_threshold)
-            results.append(_trajectory(loop, name, sol, 0, times, spec))
+            results.append(_trajectory(loop, name, sol, 0, times, spec, events))
         if exogenous is None:
             results = results * len(seeds)
     else:
         z0 = np.repeat(loop.z0[None], batch, axis=0)
         sol = simulate(loop.system, z0, sim.t_final, sim.dt, step=prepared.step,
                        exogenous=exogenous, threshold=sim.divergence_threshold)
-        results = [_trajectory(loop, name, sol, b, times, spec) for b in range(batch)]
+        results = [_trajectory(loop, name, sol, b, times, spec, events)
+                   for b in range(batch)]
     return results
+
+
+def score_controller(prepared: Prepared, name: str, seeds: Sequence[int],
+                     exogenous: Array | None = None) -> list[list[tuple[str, str, float]]]:
+    """Metric rows ``(variable, metric, value)`` of one controller for each seed.
+
+    Realisations that run to the end on the batched linear path are scored together
+    (:func:`smcsq.metrics.batch_rows`: their signals are read off the batch of state
+    samples at once); a diverged realisation, or a hybrid loop, one by one."""
+    from .metrics import batch_rows, run_rows
+
+    spec = prepared.spec
+    plant = spec.plant
+    loop = prepared.loops[name]
+    sim = spec.simulation
+    seeds = list(seeds)
+    if exogenous is None:
+        exogenous = exogenous_inputs(prepared, seeds)
+
+    def one(tr: Trajectory) -> list[tuple[str, str, float]]:
+        return run_rows(tr.t, tr.y, tr.x_ref, tr.u_cmd, tr.u_applied, tr.s,
+                        plant.state_names, plant.input_names, spec.metrics, tr.diverged,
+                        tr.divergence_time, tr.error)
+
+    if loop.system.hybrid or exogenous is None:
+        return [one(tr) for tr in run_controller(prepared, name, seeds, exogenous)]
+    z0 = np.repeat(loop.z0[None], len(seeds), axis=0)
+    sol = simulate(loop.system, z0, sim.t_final, sim.dt, step=prepared.step,
+                   exogenous=exogenous, threshold=sim.divergence_threshold)
+    times = np.arange(sim.n_steps + 1) * sim.dt
+    full = np.flatnonzero(sol.length == times.size)
+    out: list[list[tuple[str, str, float]]] = [[] for _ in seeds]
+    if full.size:
+        z = sol.z[full]
+        segments = np.asarray(sol.segments)
+
+        # Segments follow one another in time: each is a slice of the samples.
+        bounds = np.flatnonzero(np.diff(segments)) + 1
+        spans = list(zip([0, *bounds], [*bounds, segments.size], strict=True))
+
+        def signal(rows_of: str, minus: str | None = None) -> Array:
+            width = loop.rows(0, None)[rows_of].shape[0]
+            values = np.empty((z.shape[0], z.shape[1], width))
+            for lo, hi in spans:
+                r = loop.rows(int(segments[lo]), None)
+                rows = r[rows_of] - r[minus] if minus else r[rows_of]
+                part = z[:, lo:hi]
+                values[:, lo:hi] = (part.reshape(-1, part.shape[2]) @ rows.T).reshape(
+                    part.shape[0], hi - lo, width)
+            return values
+
+        first = loop.rows(0, None)
+        same_u = all(np.array_equal(loop.rows(int(g), None)["u_cmd"],
+                                    loop.rows(int(g), None)["u_applied"])
+                     for g in np.unique(segments))
+        u_cmd = signal("u_cmd")
+        scored = batch_rows(times, signal("y", "x_ref"), signal("x_ref")[0], u_cmd,
+                            u_cmd if same_u else signal("u_applied"),
+                            signal("s") if "s" in first else None, plant.state_names,
+                            plant.input_names, spec.metrics)
+        for b, rows in zip(full, scored, strict=True):
+            out[b] = rows
+    events = prepared.events.get(name, ())
+    for b in np.flatnonzero(sol.length < times.size):
+        out[b] = one(_trajectory(loop, name, sol, int(b), times, spec, events))
+    return out
 
 
 def run(spec: ScenarioSpec, prepared: Prepared | None = None
@@ -316,3 +383,35 @@ def faulted_eigenvalues(plant: Plant, law: LawDesign, spec: ScenarioSpec) -> Arr
     if np.all(scale == 1.0):
         return None
     return np.linalg.eigvals(plant.A - plant.B @ np.diag(scale) @ law.Kx)
+
+
+def controller_facts(prepared: Prepared, name: str, margins: bool = True) -> dict[str, object]:
+    """Facts about one controller beyond its design (for the manifest and ``design``):
+    the delay margin of each of its laws and, after a reconfiguration, when it switches
+    and to what."""
+    from .margins import delay_margin
+
+    spec = prepared.spec
+    c = next(c for c in spec.controllers if c.name == name)
+    lags = tuple(a.time_constant for a in spec.actuators)
+
+    def margin(law: LawDesign, t: float) -> dict[str, object]:
+        e = np.array([a.effectiveness if a.effectiveness_onset <= t else 1.0
+                      for a in spec.actuators])
+        return delay_margin(spec.plant.A, spec.plant.B, law.Kx, effectiveness=e,
+                            cutoff_hz=c.filter_cutoff_hz, lags=lags).facts()
+
+    out: dict[str, object] = {}
+    if margins:
+        out["delay_margin"] = margin(prepared.designs[name], 0.0)
+    stages = prepared.stages.get(name, ())
+    if stages:
+        out["reconfiguration"] = [
+            {"switch_time": st.start, "failure_onset": failure_onset(spec.actuators),
+             "auto": c.reconfigure.auto if c.reconfigure else None,
+             "believed_effectiveness": believed_effectiveness(spec.actuators,
+                                                              st.start).tolist(),
+             "gamma": st.gamma, "design": st.law.facts(),
+             **({"delay_margin": margin(st.law, st.start)} if margins else {})}
+            for st in stages]
+    return out
