@@ -163,9 +163,9 @@ def summarise(status: dict[str, str]) -> str:
         killed = sum(status[n] in KILLED for n in names)
         eq = sum(n in equivalent for n in names)
         survived = sum(n in real for n in names)
-        score = killed / max(1, len(names) - eq)
+        score = f"{100 * killed / (len(names) - eq):.1f} %" if len(names) > eq else "-"
         rows.append(f"| `{module}` | {len(names)} | {killed} | {eq} | {survived} | "
-                    f"{100 * score:.1f} % | {unrun} |")
+                    f"{score} | {unrun} |")
         total.update(mutants=len(names), killed=killed, eq=eq, survived=survived, unrun=unrun)
     score = total["killed"] / max(1, total["mutants"] - total["eq"])
     critical = [n for n in real if function_of(n) in CRITICAL]
@@ -187,6 +187,9 @@ def summarise(status: dict[str, str]) -> str:
         "tests that reach the mutated function. Score = killed / (mutants - equivalent); "
         "a timeout counts as killed.",
         "",
+        *([f"**Incomplete run: {total['unrun']} of {total['unrun'] + total['mutants']} "
+           "selected mutants were not run; the scores cover only the mutants that were.**",
+           ""] if total["unrun"] else []),
         "| module | mutants | killed | equivalent | survived | score | not run |",
         "| --- | ---: | ---: | ---: | ---: | ---: | ---: |",
         *rows,
