@@ -32,8 +32,10 @@ from ..reconfigure import failure_onset
 from ..spec import (
     MAX_STEP_DIVISOR,
     Actuator,
+    ChainParameters,
     ControllerSpec,
     Design,
+    Distribution,
     Disturbance,
     Gust,
     MetricSettings,
@@ -44,8 +46,11 @@ from ..spec import (
     Signal,
     SimulationSettings,
     Sinusoid,
+    UncertainParameter,
+    Uncertainty,
     WhiteNoise,
     frozen_array,
+    whole_steps,
 )
 
 NAME_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,119}$"
@@ -76,51 +81,69 @@ class Strict(BaseModel):
 class MassSpringDamper(Strict):
     """The N-cart chain of thesis section 4.1 (springs and dampers between carts)."""
 
-    model: Literal["mass_spring_damper"]
-    carts: Annotated[int, Field(ge=2, le=200)] = 4
+    model: Literal["mass_spring_damper"] = Field(description="plant type")
+    carts: Annotated[int, Field(ge=2, le=200)] = Field(4, description="number of carts N")
     actuated_carts: list[int] = Field(default_factory=lambda: [1, 4],
-                                      description="1-based carts carrying a force input")
-    mass: Positive | list[Positive] = 1.0
-    stiffness: NonNegative | list[NonNegative] = 36.0
-    damping: NonNegative | list[NonNegative] = 0.6
+                                      description="1-based carts carrying a force input, in "
+                                                  "input order (inputs u1, u2, ...)")
+    mass: Positive | list[Positive] = Field(1.0, description="cart mass, kg: one value or N")
+    stiffness: NonNegative | list[NonNegative] = Field(
+        36.0, description="spring constant of each link between neighbours, N/m: one value "
+                          "or N-1")
+    damping: NonNegative | list[NonNegative] = Field(
+        0.6, description="damper constant of each link, N s/m: one value or N-1")
 
 
 class Aircraft(Strict):
     """Longitudinal jet aircraft (substitute A; see the README)."""
 
-    model: Literal["thesis_longitudinal", "f16_longitudinal"]
+    model: Literal["thesis_longitudinal", "f16_longitudinal"] = Field(
+        description="thesis_longitudinal (thesis B, eq. 133) or f16_longitudinal (the "
+                    "F-16's own B); states V_t, gamma_fp, q, theta; inputs elevator, throttle")
 
 
 class AirDataNames(Strict):
-    airspeed: str
-    flight_path: str
-    pitch: str
+    """The states a gust acts through, by name."""
+
+    airspeed: str = Field(description="true airspeed state (ft/s)")
+    flight_path: str = Field(description="flight-path angle state (rad)")
+    pitch: str = Field(description="pitch angle state (rad)")
 
 
 class InlinePlant(Strict):
-    """A plant given by its matrices."""
+    """A plant given by its matrices: ``xdot = A x + B u``."""
 
-    model: Literal["matrix"]
-    A: list[list[Finite]]
-    B: list[list[Finite]]
-    C: list[list[Finite]] | None = None
-    state_names: list[str] | None = None
-    state_units: list[str] | None = None
-    input_names: list[str] | None = None
-    input_units: list[str] | None = None
-    airdata: AirDataNames | None = None
-    trim_airspeed: Positive | None = None
+    model: Literal["matrix"] = Field(description="plant type")
+    A: list[list[Finite]] = Field(description="state matrix, n x n (list of rows)")
+    B: list[list[Finite]] = Field(description="input matrix, n x m with m < n and full "
+                                              "column rank (list of rows)")
+    C: list[list[Finite]] | None = Field(None, description="output matrix, p x n (recorded "
+                                                           "only: the laws use the state)")
+    state_names: list[str] | None = Field(None, description="n names (default x1, x2, ...)")
+    state_units: list[str] | None = Field(None, description="n units, e.g. m, rad/s")
+    input_names: list[str] | None = Field(None, description="m names (default u1, u2, ...)")
+    input_units: list[str] | None = Field(None, description="m units, e.g. N, rad")
+    airdata: AirDataNames | None = Field(None, description="states a gust acts through "
+                                                           "(needed for 'gust')")
+    trim_airspeed: Positive | None = Field(None, description="ft/s, with airdata")
+
+
+# Arrays smcsq reads from a plant file; any other array is reported, not ignored.
+PLANT_FILE_ARRAYS = plants.PLANT_FILE_ARRAYS
 
 
 class FilePlant(Strict):
-    """A plant read from ``.npz`` or ``.mat`` (arrays A, B, optional C and names)."""
+    """A plant read from ``.npz`` or ``.mat``: arrays ``A``, ``B`` and optionally ``C``,
+    ``D`` (must be zero), ``state_names``, ``input_names``, ``state_units``,
+    ``input_units``; names given here win over the file's."""
 
-    model: Literal["file"]
-    path: str = Field(description="relative to the scenario file")
-    state_names: list[str] | None = None
-    state_units: list[str] | None = None
-    input_names: list[str] | None = None
-    input_units: list[str] | None = None
+    model: Literal["file"] = Field(description="plant type")
+    path: str = Field(description=".npz or .mat file, relative to the scenario file; arrays "
+                                  + ", ".join(PLANT_FILE_ARRAYS))
+    state_names: list[str] | None = Field(None, description="n names (overrides the file's)")
+    state_units: list[str] | None = Field(None, description="n units (overrides the file's)")
+    input_names: list[str] | None = Field(None, description="m names (overrides the file's)")
+    input_units: list[str] | None = Field(None, description="m units (overrides the file's)")
 
 
 PlantModel = Annotated[MassSpringDamper | Aircraft | InlinePlant | FilePlant,
@@ -132,25 +155,39 @@ PlantModel = Annotated[MassSpringDamper | Aircraft | InlinePlant | FilePlant,
 class TrackWeight(Strict):
     """``Q`` shortcut: identity (times ``base``) with ``weight`` on the tracked state(s)."""
 
-    track: str | list[str]
-    weight: Positive = 1e9
-    base: NonNegative = 1.0
+    track: str | list[str] = Field(description="state name(s) to track")
+    weight: Positive = Field(1e9, description="diagonal weight of the tracked state(s)")
+    base: NonNegative = Field(1.0, description="weight of every other state")
 
 
 Matrix = list[list[Finite]]
 
 
+MAX_GAMMA = 1e9
+
+
 class DesignModel(Strict):
+    """LQR weights and the sliding-surface constant (thesis eq. 55, 74)."""
+
     Q: TrackWeight | Matrix | list[Finite] = Field(
-        description="full matrix, diagonal list, or {track: <state>, weight: 1e9}")
-    R: Matrix | list[Finite] | Finite = Field(description="full matrix, diagonal list or scalar")
-    gamma: Finite = Field(description="sliding-surface constant, > 0")
+        description="state weight: full n x n matrix, diagonal list of n, or "
+                    "{track: <state>, weight: 1e9}")
+    R: Matrix | list[Finite] | Finite = Field(
+        description="input weight: full m x m matrix, diagonal list of m, or a scalar "
+                    "(times I)")
+    gamma: Finite = Field(description="sliding-surface constant, > 0 "
+                                      "(s = xt + gamma int xt)")
 
     @field_validator("gamma")
     @classmethod
     def _gamma(cls, v: float) -> float:
         if v <= 0:
             raise PydanticCustomError("gamma", "gamma must be > 0, got {v}", {"v": v})
+        if v > MAX_GAMMA:
+            raise PydanticCustomError(
+                "gamma", "gamma {v} is above " + f"{MAX_GAMMA:g}" + ": the surface constant "
+                "is a rate (1/s), and T = (B^T B) K (A + gamma I)^-1 underflows beyond it",
+                {"v": v})
         return v
 
 
@@ -159,10 +196,13 @@ class DesignModel(Strict):
 class ReachingModel(Strict):
     """Switching term ``-G eta phi(s / boundary_layer)``."""
 
-    function: Literal["sign", "sat", "tanh"]
-    eta: NonNegative
+    function: Literal["sign", "sat", "tanh"] = Field(
+        description="phi: sign (discontinuous, held over each internal step), sat "
+                    "(boundary layer) or tanh")
+    eta: NonNegative = Field(description="switching gain, in the units of s per second")
     boundary_layer: Positive | None = Field(
-        None, description="width of the sat/tanh layer (required for those)")
+        None, description="width of the sat/tanh layer (required for those, not used by "
+                          "sign)")
 
     @model_validator(mode="after")
     def _layer(self) -> ReachingModel:
@@ -170,13 +210,17 @@ class ReachingModel(Strict):
             raise PydanticCustomError(
                 "missing_layer", "the {f} reaching law needs boundary_layer > 0",
                 {"f": self.function})
+        if self.function == "sign" and self.boundary_layer is not None:
+            raise PydanticCustomError(
+                "unused_layer", "boundary_layer does not apply to the sign reaching law "
+                "(use function: sat or tanh for a boundary layer)")
         return self
 
 
 class OutputFilter(Strict):
     """First-order low-pass filter on the commanded input."""
 
-    cutoff_hz: Positive
+    cutoff_hz: Positive = Field(description="cut-off frequency, Hz")
 
 
 class ReconfigureModel(Strict):
@@ -199,10 +243,18 @@ class ReconfigureModel(Strict):
 
 
 class ControllerModel(Strict):
-    law: Literal["pseudo_inverse", "squaring", "squaring_exact", "lqr"]
-    name: str | None = Field(None, pattern=r"^[A-Za-z0-9_.+-]+$")
-    reaching: ReachingModel | None = None
-    output_filter: OutputFilter | None = None
+    """One controller to compare (a bare law name is short for ``{law: <name>}``)."""
+
+    law: Literal["pseudo_inverse", "squaring", "squaring_exact", "lqr"] = Field(
+        description="pseudo_inverse (eq. 115), squaring (thesis law, eq. 76), "
+                    "squaring_exact (eq. 68) or lqr (plain tracker)")
+    name: str | None = Field(None, pattern=r"^[A-Za-z0-9_.+-]+$",
+                             description="label in tables and plots (default: the law, "
+                                         "with _<reaching>, _filtered, _digital)")
+    reaching: ReachingModel | None = Field(None, description="switching term added to the "
+                                                             "equivalent control")
+    output_filter: OutputFilter | None = Field(None, description="low-pass filter on the "
+                                                                 "command")
     sample_time: Positive | None = Field(
         None, description="digital controller: evaluate the law every sample_time s and "
                           "hold it (zero-order hold); default continuous")
@@ -221,27 +273,35 @@ class ControllerModel(Strict):
 # --- References -----------------------------------------------------------------------
 
 class Zero(Strict):
-    type: Literal["zero"]
+    """x_d = 0."""
+
+    type: Literal["zero"] = Field(description="signal type")
 
 
 class Constant(Strict):
-    type: Literal["constant"]
-    value: Finite = 0.0
+    """x_d = value."""
+
+    type: Literal["constant"] = Field(description="signal type")
+    value: Finite = Field(0.0, description="constant value, in the state's unit")
 
 
 class Harmonic(Strict):
-    type: Literal["sine", "cosine"]
-    amplitude: Finite = 1.0
+    """``amplitude * sin(frequency t + phase) + offset`` (or cos)."""
+
+    type: Literal["sine", "cosine"] = Field(description="signal type")
+    amplitude: Finite = Field(1.0, description="in the state's unit")
     frequency: NonNegative = Field(1.0, description="rad/s")
     phase: Finite = Field(0.0, description="rad")
-    offset: Finite = 0.0
+    offset: Finite = Field(0.0, description="in the state's unit")
 
 
 class Step(Strict):
-    type: Literal["step"]
-    time: NonNegative = 0.0
-    value: Finite = 1.0
-    initial: Finite = 0.0
+    """``initial`` before ``time``, ``value`` from ``time`` on."""
+
+    type: Literal["step"] = Field(description="signal type")
+    time: NonNegative = Field(0.0, description="s, when the step happens")
+    value: Finite = Field(1.0, description="value after the step")
+    initial: Finite = Field(0.0, description="value before the step")
 
 
 SignalModel = Annotated[Zero | Constant | Harmonic | Step, Field(discriminator="type")]
@@ -261,18 +321,26 @@ def to_signal(model: Zero | Constant | Harmonic | Step) -> Signal:
 # --- Actuators ------------------------------------------------------------------------
 
 class Effectiveness(Strict):
-    scale: NonNegative
+    """A change of effectiveness at ``onset`` (0 for a lost surface)."""
+
+    scale: NonNegative = Field(description="effectiveness from onset on (1 nominal, 0 lost)")
     onset: NonNegative = Field(0.0, description="s; 1 before, scale from onset on")
 
 
 class Stuck(Strict):
+    """A surface stuck from ``onset``."""
+
     onset: NonNegative = Field(description="s")
     position: Finite | None = Field(None, description="stuck value; omitted: hold position")
 
 
 class ActuatorModel(Strict):
-    effectiveness: Effectiveness | NonNegative = 1.0
-    stuck: Stuck | None = None
+    """What lies between the controller's command and the plant, for one input."""
+
+    effectiveness: Effectiveness | NonNegative = Field(
+        1.0, description="scale of the applied input (0.5: half as effective), or "
+                         "{scale:, onset:}")
+    stuck: Stuck | None = Field(None, description="stuck surface from an onset time")
     limits: Annotated[list[Finite], Field(min_length=2, max_length=2)] | None = Field(
         None, description="[lower, upper] position limits")
     rate_limit: Positive | None = Field(None, description="units per second")
@@ -291,42 +359,73 @@ class ActuatorModel(Strict):
 
 # --- Disturbances ---------------------------------------------------------------------
 
+# The fields each disturbance type reads (the others do not apply to it).
+DISTURBANCE_FIELDS: dict[str, tuple[str, ...]] = {
+    "sine": ("amplitude", "frequency", "phase", "offset"),
+    "cosine": ("amplitude", "frequency", "phase", "offset"),
+    "constant": ("value",),
+    "step": ("time", "value"),
+    "white_noise": ("intensity", "sample_time"),
+}
+_DISTURBANCE_COMMON = ("name", "target", "channel", "type")
+
+
 class DisturbanceModel(Strict):
     """Matched (``input``), unmatched (``state``) or sensor disturbance."""
 
-    name: str = Field(pattern=r"^[A-Za-z0-9_]+$")
-    target: Literal["input", "state", "sensor"]
+    name: str = Field(pattern=r"^[A-Za-z0-9_]+$", description="column name in timeseries.csv")
+    target: Literal["input", "state", "sensor"] = Field(
+        description="input: added to an input (matched); state: added to a state's "
+                    "derivative; sensor: added to what the controller measures")
     channel: str = Field(description="input name (target input) or state name")
-    type: Literal["sine", "cosine", "constant", "step", "white_noise"]
-    amplitude: Finite = 1.0
-    frequency: NonNegative = 1.0
-    phase: Finite = 0.0
-    offset: Finite = 0.0
-    value: Finite = 0.0
-    time: NonNegative = 0.0
+    type: Literal["sine", "cosine", "constant", "step", "white_noise"] = Field(
+        description="signal type; each reads its own fields")
+    amplitude: Finite = Field(1.0, description="sine/cosine amplitude")
+    frequency: NonNegative = Field(1.0, description="sine/cosine frequency, rad/s")
+    phase: Finite = Field(0.0, description="sine/cosine phase, rad")
+    offset: Finite = Field(0.0, description="sine/cosine offset")
+    value: Finite = Field(0.0, description="constant value, or step value after time")
+    time: NonNegative = Field(0.0, description="step time, s")
     intensity: Positive | None = Field(None, description="white noise PSD (units^2 s)")
     sample_time: Positive | None = Field(None, description="white noise hold, s")
+
+    @model_validator(mode="after")
+    def _fields_of_type(self) -> DisturbanceModel:
+        wrong = sorted(set(self.model_fields_set) - set(_DISTURBANCE_COMMON)
+                       - set(DISTURBANCE_FIELDS[self.type]))
+        if wrong:
+            raise PydanticCustomError(
+                "field_of_other_type", "{wrong} {verb} not apply to a {t} disturbance; it "
+                "reads {valid}", {"wrong": ", ".join(wrong), "t": self.type,
+                                  "verb": "does" if len(wrong) == 1 else "do",
+                                  "valid": ", ".join(DISTURBANCE_FIELDS[self.type])})
+        return self
 
 
 class GustModel(Strict):
     """Dryden turbulence (MIL-F-8785C / MIL-HDBK-1797)."""
 
-    enabled: bool = True
+    enabled: bool = Field(True, description="false: no gust (keeps the settings)")
     altitude: Finite = Field(description="ft")
     airspeed: Finite | None = Field(None, description="ft/s; default the plant's trim")
     intensity: str | None = Field(None, description="light, moderate or severe")
-    w20: Finite | None = Field(None, description="wind speed at 20 ft, knots")
+    w20: Annotated[Finite, Field(ge=0, le=1e3)] | None = Field(
+        None, description="wind speed at 20 ft, knots (at most 1000)")
     sigma_u: Annotated[Finite, Field(ge=0, le=1e3)] | None = Field(None, description="ft/s")
     sigma_w: Annotated[Finite, Field(ge=0, le=1e3)] | None = Field(None, description="ft/s")
     length_u: Annotated[Finite, Field(ge=1.0, le=1e6)] | None = Field(None, description="ft")
     length_w: Annotated[Finite, Field(ge=1.0, le=1e6)] | None = Field(None, description="ft")
-    spec: str = "MIL-F-8785C"
-    injection: Literal["output", "plant"] = "output"
+    spec: str = Field("MIL-F-8785C", description="MIL-F-8785C or MIL-HDBK-1797")
+    injection: Literal["output", "plant"] = Field(
+        "output", description="output (the thesis's: added to what is measured and tracked) "
+                              "or plant (added to xdot)")
 
 
 # --- Simulation, metrics, output ------------------------------------------------------
 
 class SimulationModel(Strict):
+    """Horizon and steps."""
+
     t_final: Positive = Field(30.0, description="s")
     dt: Positive = Field(1e-3, description="output sample step, s")
     max_step: Positive | None = Field(
@@ -354,6 +453,8 @@ Window = Annotated[list[NonNegative], Field(min_length=2, max_length=2)]
 
 
 class MetricsModel(Strict):
+    """Metric settings (README, Metrics)."""
+
     tracking_guard: Annotated[float, Field(gt=0, lt=1)] = Field(
         0.1, description="tracking accuracy skips |x_d| below this fraction of max|x_d|")
     sliding_band: Positive = Field(1e-2, description="band for the reaching time")
@@ -376,33 +477,173 @@ class SensorModel(Strict):
 
 
 class OutputModel(Strict):
-    plots: bool = True
-    timeseries: bool = True
+    """What a run writes besides metrics.csv and manifest.json."""
+
+    plots: bool = Field(True, description="write PNG plots")
+    timeseries: bool = Field(True, description="write timeseries.csv")
     timeseries_stride: Annotated[int, Field(ge=1)] = Field(
         10, description="write every k-th sample to timeseries.csv")
+
+
+# --- Uncertainty ----------------------------------------------------------------------
+
+class NormalModel(Strict):
+    """Normal distribution."""
+
+    mean: Finite = Field(description="mean of the draw")
+    std: NonNegative = Field(description="standard deviation of the draw (0: no spread)")
+
+
+class LognormalModel(Strict):
+    """Lognormal distribution: ``ln X ~ N(ln median, sigma^2)``."""
+
+    median: Positive = Field(description="median of the draw (> 0)")
+    sigma: NonNegative = Field(description="standard deviation of ln X (0: no spread)")
+
+
+EntryModel = Annotated[list[str | int], Field(min_length=2, max_length=2)]
+
+
+class UncertainParameterModel(Strict):
+    """One uncertain parameter (or family) of the simulated plant.
+
+    Exactly one distribution: ``relative: r`` (the nominal value times U(1 - r, 1 + r)),
+    ``uniform: [low, high]``, ``normal: {mean, std}`` or ``lognormal: {median, sigma}``.
+    ``apply`` says what a draw d does to the nominal value v: ``value`` (d, the default),
+    ``add`` (v + d) or ``multiply`` (v d).
+    """
+
+    parameter: Literal["mass", "stiffness", "damping", "A", "B", "effectiveness"] = Field(
+        description="mass (per cart), stiffness or damping (per link) of a "
+                    "mass_spring_damper plant; an entry of A or B; an input's actuator "
+                    "effectiveness")
+    index: Annotated[int, Field(ge=1)] | list[Annotated[int, Field(ge=1)]] | None = Field(
+        None, description="mass: 1-based cart number(s); stiffness, damping: 1-based link "
+                          "number(s) (link i joins carts i and i+1); default: every one")
+    entry: EntryModel | None = Field(
+        None, description="A: [row state, column state]; B: [row state, column input]; "
+                          "names or 0-based indices")
+    entries: Annotated[list[EntryModel], Field(min_length=1)] | None = Field(
+        None, description="several entries of A or B, each drawn independently (or one draw "
+                          "for all with shared: true)")
+    input: str | list[str] | None = Field(
+        None, description="effectiveness: input name(s); default: every input")
+    shared: bool = Field(False, description="one draw for every index of this item "
+                                            "(default: an independent draw each)")
+    relative: NonNegative | None = Field(
+        None, description="half-width r of a uniform relative change: v * U(1 - r, 1 + r)")
+    uniform: Annotated[list[Finite], Field(min_length=2, max_length=2)] | None = Field(
+        None, description="[low, high] of a uniform draw")
+    normal: NormalModel | None = Field(None, description="a normal draw")
+    lognormal: LognormalModel | None = Field(None, description="a lognormal draw")
+    apply: Literal["value", "add", "multiply"] | None = Field(
+        None, description="value (the draw replaces the nominal value; default), add or "
+                          "multiply; relative implies multiply")
+
+    @model_validator(mode="after")
+    def _one_distribution(self) -> UncertainParameterModel:
+        given = [k for k in ("relative", "uniform", "normal", "lognormal")
+                 if getattr(self, k) is not None]
+        if len(given) != 1:
+            raise PydanticCustomError(
+                "distribution", "give exactly one distribution: relative, uniform, normal or "
+                "lognormal (got {g})", {"g": ", ".join(given) or "none"})
+        if self.uniform is not None and self.uniform[0] > self.uniform[1]:
+            raise PydanticCustomError("uniform", "uniform needs [low, high] with low <= high, "
+                                      "got {v}", {"v": self.uniform})
+        if self.relative is not None and self.apply not in (None, "multiply"):
+            raise PydanticCustomError("apply", "relative is a multiplicative change; leave "
+                                      "apply out (or set it to multiply)")
+        if self.entry is not None and self.entries is not None:
+            raise PydanticCustomError("entry", "give entry or entries, not both")
+        return self
+
+    def distribution(self) -> Distribution:
+        if self.relative is not None:
+            return Distribution("uniform", 1.0 - self.relative, 1.0 + self.relative)
+        if self.uniform is not None:
+            return Distribution("uniform", self.uniform[0], self.uniform[1])
+        if self.normal is not None:
+            return Distribution("normal", self.normal.mean, self.normal.std)
+        assert self.lognormal is not None
+        return Distribution("lognormal", self.lognormal.median, self.lognormal.sigma)
+
+    @property
+    def mode(self) -> Literal["value", "add", "multiply"]:
+        return "multiply" if self.relative is not None else (self.apply or "value")
+
+
+class MonteCarloModel(Strict):
+    """Monte Carlo defaults of the scenario."""
+
+    realisations: Annotated[int, Field(ge=1, le=1_000_000)] = Field(
+        description="realisations `smcsq run` simulates (drawn plants and disturbance "
+                    "seeds spawned from `seed`); the --monte-carlo option overrides it")
 
 
 class Scenario(Strict):
     """One experiment: a plant, controllers to compare, references and conditions."""
 
     name: str | None = Field(None, pattern=NAME_PATTERN,
-                             description="letters, digits, _ . - ; starts with a letter or digit")
-    description: str = ""
-    plant: PlantModel
-    controllers: Annotated[list[ControllerModel], Field(min_length=1)]
-    design: DesignModel
-    references: dict[str, SignalModel] = Field(default_factory=dict)
-    initial_state: dict[str, Finite] | list[Finite] = Field(default_factory=dict)
-    actuators: dict[str, ActuatorModel] = Field(default_factory=dict)
+                             description="results folder name (default: the file name); "
+                                         "letters, digits, _ . - ; starts with a letter or "
+                                         "digit")
+    description: str = Field("", description="free text")
+    plant: PlantModel = Field(description="the plant: mass_spring_damper, "
+                                          "thesis_longitudinal, f16_longitudinal, matrix or "
+                                          "file")
+    controllers: Annotated[list[ControllerModel], Field(min_length=1)] = Field(
+        description="controllers to compare: law names or {law:, name:, reaching:, ...}")
+    design: DesignModel = Field(description="Q, R and gamma shared by the controllers")
+    references: dict[str, SignalModel] = Field(
+        default_factory=dict, description="desired trajectory per state name; unlisted "
+                                          "states: zero")
+    initial_state: dict[str, Finite] | list[Finite] = Field(
+        default_factory=dict, description="by state name, or a list of n values; default "
+                                          "zero")
+    actuators: dict[str, ActuatorModel] = Field(
+        default_factory=dict, description="per input name: degradation, failure, limits, "
+                                          "lag, delay (the controller is not told)")
     input_delay: NonNegative = Field(0.0, description="transport delay of every input, s")
     sensors: dict[str, SensorModel] = Field(default_factory=dict,
-                                            description="per measured state")
-    disturbances: list[DisturbanceModel] = Field(default_factory=list)
-    gust: GustModel | None = None
-    simulation: SimulationModel = Field(default_factory=SimulationModel)
-    metrics: MetricsModel = Field(default_factory=MetricsModel)
-    output: OutputModel = Field(default_factory=OutputModel)
-    seed: Annotated[int, Field(ge=0, lt=2**63)] = 0
+                                            description="per measured state name")
+    disturbances: list[DisturbanceModel] = Field(
+        default_factory=list, description="matched, unmatched or sensor disturbances")
+    gust: GustModel | None = Field(None, description="Dryden turbulence (aircraft plants)")
+    simulation: SimulationModel = Field(default_factory=SimulationModel,
+                                        description="horizon and steps")
+    metrics: MetricsModel = Field(default_factory=MetricsModel,
+                                  description="metric settings and windows")
+    output: OutputModel = Field(default_factory=OutputModel,
+                                description="files besides metrics.csv and manifest.json")
+    seed: Annotated[int, Field(ge=0, lt=2**63)] = Field(
+        0, description="seed of the random disturbances (gusts, white noise) and of the "
+                       "plant draws of an uncertain scenario")
+    design_plant: PlantModel | None = Field(
+        None, description="the plant the controllers are designed on (default: plant); "
+                          "same states and inputs as plant, which is the one simulated")
+    uncertainty: list[UncertainParameterModel] = Field(
+        default_factory=list, description="uncertain parameters of the simulated plant; "
+        "the controllers are designed on the nominal plant and every Monte Carlo "
+        "realisation simulates a drawn one")
+    monte_carlo: MonteCarloModel | None = Field(
+        None, description="run a Monte Carlo by default (see --monte-carlo)")
+
+
+def applicable_dump(model: Scenario) -> dict[str, Any]:
+    """The resolved scenario (every default filled in, JSON-ready) without the fields
+    that do not apply to an entry's type: a disturbance keeps only what its type reads,
+    a sign reaching law has no boundary layer."""
+    data = model.model_dump(mode="json", by_alias=True)
+    for entry in data.get("disturbances", []):
+        keep = set(_DISTURBANCE_COMMON) | set(DISTURBANCE_FIELDS[entry["type"]])
+        for key in [k for k in entry if k not in keep]:
+            del entry[key]
+    for c in data.get("controllers", []):
+        reach = c.get("reaching")
+        if reach and reach.get("function") == "sign":
+            reach.pop("boundary_layer", None)
+    return data
 
 
 # --- Translation to the numeric spec ---------------------------------------------------
@@ -442,7 +683,9 @@ def _state(plant: Plant, name: str, path: tuple[str | int, ...]) -> int:
 def _input(plant: Plant, name: str, path: tuple[str | int, ...]) -> int:
     if name in plant.input_names:
         return plant.input_names.index(name)
-    raise InputError.single(f"unknown input {name!r}; inputs of this plant: "
+    close = get_close_matches(name, plant.input_names, n=1)
+    hint = f" (did you mean {close[0]!r}?)" if close else ""
+    raise InputError.single(f"unknown input {name!r}{hint}; inputs of this plant: "
                             f"{', '.join(plant.input_names)}", path)
 
 
@@ -580,6 +823,49 @@ def _actuators(models: dict[str, ActuatorModel], plant: Plant, t_final: float,
                            lower=float(lower), upper=float(upper), rate_limit=a.rate_limit,
                            time_constant=a.time_constant, delay=float(delay))
     return tuple(acts)
+
+
+# What the numerics resolve (README, "Limits"): a lag much faster than the internal
+# step makes the step's matrix exponential lose its digits, and a rate limit that moves
+# an actuator by more than this per step is no longer resolved by the mode switching.
+MIN_LAG_STEPS = 1e-6
+MAX_RATE_PER_STEP = 1e3
+# Memory of one controller's run: state samples and the signals read off them.
+MAX_RUN_BYTES = 2 ** 30
+
+
+def _resolvable(actuators: tuple[Actuator, ...], plant: Plant, h: float) -> list[Problem]:
+    out = []
+    for name, a in zip(plant.input_names, actuators, strict=True):
+        if a.time_constant is not None and a.time_constant < MIN_LAG_STEPS * h:
+            out.append(Problem(
+                f"time_constant {a.time_constant:g} s is below {MIN_LAG_STEPS:g} of the "
+                f"internal step ({h:g} s): a lag that fast is not resolved (the step's "
+                "exponential loses its digits); leave time_constant out for an ideal "
+                "actuator", ("actuators", name, "time_constant")))
+        if a.rate_limit is not None and a.rate_limit * h > MAX_RATE_PER_STEP:
+            out.append(Problem(
+                f"rate_limit {a.rate_limit:g} per second moves the actuator by up to "
+                f"{a.rate_limit * h:g} per internal step ({h:g} s), more than "
+                f"{MAX_RATE_PER_STEP:g}: a limit that loose is not resolved; leave "
+                "rate_limit out for none, or set a smaller simulation.max_step",
+                ("actuators", name, "rate_limit")))
+    return out
+
+
+def _work(model: Scenario, plant: Plant) -> list[Problem]:
+    """Refuse a run whose memory estimate exceeds :data:`MAX_RUN_BYTES`."""
+    sim = model.simulation
+    samples = round(sim.t_final / sim.dt) + 1
+    # z holds the plant, the error integral, exosystem and held states; the metrics read
+    # the error, the command and the applied input off it: about (2n + 16) columns.
+    estimate = samples * (2 * plant.n + 16) * 8 * 2
+    if estimate <= MAX_RUN_BYTES:
+        return []
+    return [Problem(
+        f"a run of {samples:,} samples of {plant.n} states needs about "
+        f"{estimate / 2 ** 30:.1f} GiB per controller, above the {MAX_RUN_BYTES // 2 ** 30} "
+        "GiB limit; use a larger dt or a shorter t_final", ("simulation",))]
 
 
 def _sensor_delays(model: Scenario, plant: Plant) -> tuple[float, ...]:
@@ -770,14 +1056,149 @@ def _initial_state(model: Scenario, plant: Plant, problems: _Problems) -> np.nda
     return x0
 
 
+def _design_plant(model: Any, plant: Plant, base_dir: Path) -> Plant:
+    """The plant the laws are designed on: same states and inputs as ``plant``."""
+    try:
+        nominal = _plant(model, base_dir)
+    except InputError as exc:
+        for p in exc.problems:
+            if p.path[:1] == ("plant",):
+                p.path = ("design_plant", *p.path[1:])
+        raise
+    for label, a, b in (("states", nominal.state_names, plant.state_names),
+                        ("inputs", nominal.input_names, plant.input_names)):
+        if a != b:
+            raise InputError.single(
+                f"the design plant's {label} {list(a)} differ from the simulated plant's "
+                f"{list(b)}; both plants need the same states and inputs", ("design_plant",))
+    return nominal
+
+
+def _entry(plant: Plant, target: str, entry: list[str | int], path: tuple[str | int, ...]
+           ) -> tuple[int, int]:
+    cols = plant.state_names if target == "A" else plant.input_names
+    out = []
+    for k, (item, names) in enumerate(zip(entry, (plant.state_names, cols), strict=True)):
+        if isinstance(item, int) and not isinstance(item, bool):
+            if not 0 <= item < len(names):
+                raise InputError.single(f"index {item} is out of range 0..{len(names) - 1}",
+                                        (*path, k))
+            out.append(item)
+        elif item in names:
+            out.append(names.index(item))
+        else:
+            close = get_close_matches(str(item), names, n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            kind = "state" if k == 0 or target == "A" else "input"
+            raise InputError.single(f"unknown {kind} {item!r}{hint}; valid: "
+                                    f"{', '.join(names)}", (*path, k))
+    return out[0], out[1]
+
+
+def _lowest(dist: Distribution) -> float:
+    """A value the draw stays above with overwhelming probability (normal: 8 std)."""
+    if dist.kind == "uniform":
+        return dist.a
+    if dist.kind == "normal":
+        return dist.a - 8.0 * dist.b
+    return 0.0 if dist.b > 0 else dist.a
+
+
+def _uncertainty(model: Scenario, plant: Plant) -> Uncertainty | None:
+    if not model.uncertainty:
+        return None
+    chain = None
+    if isinstance(model.plant, MassSpringDamper):
+        c = model.plant
+        chain = ChainParameters(
+            carts=c.carts, actuated=tuple(c.actuated_carts),
+            mass=frozen_array(np.broadcast_to(np.asarray(c.mass, float), (c.carts,))),
+            stiffness=frozen_array(np.broadcast_to(np.asarray(c.stiffness, float),
+                                                   (c.carts - 1,))),
+            damping=frozen_array(np.broadcast_to(np.asarray(c.damping, float), (c.carts - 1,))))
+    out = []
+    for i, u in enumerate(model.uncertainty):
+        path: tuple[str | int, ...] = ("uncertainty", i)
+        target = u.parameter
+        extra = {"index": u.index is not None, "entry": u.entry is not None or
+                 u.entries is not None, "input": u.input is not None}
+        allowed = {"mass": "index", "stiffness": "index", "damping": "index", "A": "entry",
+                   "B": "entry", "effectiveness": "input"}[target]
+        for key, given in extra.items():
+            if given and key != allowed:
+                raise InputError.single(f"{key} does not apply to parameter {target!r} (it "
+                                        f"takes {allowed})", (*path, key))
+        indices: list = []
+        labels: list[str] = []
+        if target in ("mass", "stiffness", "damping"):
+            if chain is None:
+                raise InputError.single(f"{target} uncertainty needs a mass_spring_damper "
+                                        "plant; for another plant perturb entries of A or B",
+                                        (*path, "parameter"))
+            count = chain.carts if target == "mass" else chain.carts - 1
+            word = "cart" if target == "mass" else "link"
+            chosen = (list(range(1, count + 1)) if u.index is None else
+                      [u.index] if isinstance(u.index, int) else list(u.index))
+            for k in chosen:
+                if not 1 <= k <= count:
+                    raise InputError.single(f"{word} {k} is not in 1..{count}", (*path, "index"))
+            indices = [k - 1 for k in chosen]
+            labels = [f"{target}[{word}{k}]" for k in chosen]
+            nominal = {"mass": chain.mass, "stiffness": chain.stiffness,
+                       "damping": chain.damping}[target][indices]
+        elif target in ("A", "B"):
+            items = [u.entry] if u.entry is not None else u.entries
+            if items is None:
+                raise InputError.single(f"parameter {target!r} needs entry: [row, column] or "
+                                        "entries: [[row, column], ...]", (*path, "entry"))
+            key = "entry" if u.entry is not None else "entries"
+            for k, e in enumerate(items):
+                indices.append(_entry(plant, target, e, (*path, key) if u.entry is not None
+                                      else (*path, key, k)))
+            cols = plant.state_names if target == "A" else plant.input_names
+            labels = [f"{target}[{plant.state_names[r]},{cols[c]}]" for r, c in indices]
+            nominal = None
+        else:
+            names = (list(plant.input_names) if u.input is None else
+                     [u.input] if isinstance(u.input, str) else list(u.input))
+            indices = [_input(plant, n, (*path, "input")) for n in names]
+            labels = [f"effectiveness[{n}]" for n in names]
+            nominal = np.ones(len(indices))
+        if len(set(map(str, indices))) != len(indices):
+            raise InputError.single("an index is listed twice", (*path, allowed))
+        dist = u.distribution()
+        if nominal is not None:
+            low = _lowest(dist)
+            mode = u.mode
+            bound = (low if mode == "value" else float(np.min(nominal)) + low if mode == "add"
+                     else float(np.min(nominal)) * low if low >= 0 else -np.inf)
+            strict = target == "mass"
+            if bound < 0 or (strict and bound <= 0):
+                raise InputError.single(
+                    f"this distribution can make {target} {'<=' if strict else '<'} 0, which is "
+                    "not physical (a normal draw is allowed down to 8 standard deviations); "
+                    "narrow it, or use a lognormal", (*path, "parameter"))
+        shared_labels = ("+".join(labels),) if u.shared else tuple(labels)
+        out.append(UncertainParameter(target=target, indices=tuple(indices), distribution=dist,
+                                      apply=u.mode, labels=shared_labels, shared=u.shared))
+    return Uncertainty(parameters=tuple(out), chain=chain)
+
+
 def to_spec(model: Scenario, *, name: str, base_dir: Path) -> ScenarioSpec:
     """Resolve names, build the plant and check everything that needs it (every
     independent problem is collected before raising)."""
     plant = _plant(model.plant, base_dir)
     problems = _Problems()
+    design_plant = None
+    if model.design_plant is not None:
+        design_plant = problems.attempt(_design_plant, model.design_plant, plant, base_dir)
+        if design_plant is None:
+            raise InputError(problems.items)
+    nominal = design_plant if design_plant is not None else plant
     design, tracked = problems.attempt(_design, model.design, plant, default=(None, ()))
     if design is not None:
-        problems.attempt(check_design, plant, design)
+        problems.attempt(check_design, nominal, design)
+    uncertainty = problems.attempt(_uncertainty, model, plant)
     sim = model.simulation
     refs = _references(model, plant, problems)
     x0 = _initial_state(model, plant, problems)
@@ -790,18 +1211,28 @@ def to_spec(model: Scenario, *, name: str, base_dir: Path) -> ScenarioSpec:
     h = settings.internal_step
     for i, d in enumerate(disturbances):
         if isinstance(d.source, WhiteNoise):
-            ratio = d.source.sample_time / h
-            if ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-6 * ratio:
+            if d.source.sample_time > sim.t_final:
+                problems.items.append(Problem(
+                    f"sample_time {d.source.sample_time:g} s is longer than the run "
+                    f"({sim.t_final:g} s): the noise would be one constant sample",
+                    ("disturbances", i, "sample_time")))
+            elif not whole_steps(d.source.sample_time, h):
                 problems.items.append(Problem(
                     f"sample_time {d.source.sample_time} s must be a whole multiple of the "
                     f"internal step {h:g} s", ("disturbances", i, "sample_time")))
-    controllers = problems.attempt(_controllers, model.controllers, plant, actuators,
+    if actuators is not None:
+        problems.items.extend(_resolvable(actuators, plant, h))
+    controllers = problems.attempt(_controllers, model.controllers, nominal, actuators,
                                    sim.t_final)
     metrics = problems.attempt(_metric_settings, model.metrics, sim.t_final)
+    problems.items.extend(_work(model, plant))
     for i, c in enumerate(model.controllers):
         if c.sample_time is not None:
-            ratio = c.sample_time / h
-            if ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-6 * ratio:
+            if c.sample_time > sim.t_final:
+                problems.items.append(Problem(
+                    f"sample_time {c.sample_time:g} s is longer than the run "
+                    f"({sim.t_final:g} s)", ("controllers", i, "sample_time")))
+            elif not whole_steps(c.sample_time, h):
                 problems.items.append(Problem(
                     f"sample_time {c.sample_time} s must be a whole multiple of the internal "
                     f"step {h:g} s (set simulation.max_step to it or a divisor of it)",
@@ -813,4 +1244,6 @@ def to_spec(model: Scenario, *, name: str, base_dir: Path) -> ScenarioSpec:
         name=name, plant=plant, design=design, controllers=controllers,
         references=tuple(refs), x0=frozen_array(x0), actuators=actuators,
         simulation=settings, metrics=metrics, disturbances=disturbances,
-        gust=gust, seed=model.seed, tracked=tracked, sensor_delays=sensor_delays)
+        gust=gust, seed=model.seed, tracked=tracked, sensor_delays=sensor_delays,
+        design_plant=design_plant, uncertainty=uncertainty,
+        realisations=None if model.monte_carlo is None else model.monte_carlo.realisations)
