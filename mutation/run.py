@@ -1,19 +1,26 @@
 """Mutation testing of smcsq's numerical modules (``make mutation``) and its summary.
 
-mutmut 3 (configured in ``pyproject.toml`` under ``[tool.mutmut]``: the modules are its
-``only_mutate`` line) copies ``src/`` into ``mutants/``, compiles every mutant of every
-function behind a trampoline, records which tests reach each function, then runs, for each
-mutant, only those tests (stopping at the first failure). This script runs it on the
-configured modules -- for the files in :data:`PARTIAL` only on the named functions -- and
-writes ``mutation/summary.md``: the score per module, every survivor with its diff, and the
-mutants judged equivalent (``mutation/equivalent.toml``, each with its reason and the
-mutated text, so a claim that no longer matches the code is reported as stale).
+mutmut 3 copies ``src/`` into ``mutants/``, compiles every mutant of every function behind
+a trampoline, records which tests reach each function, then runs, for each mutant, only
+those tests (fastest first, stopping at the first failure). One mutmut run over the whole
+suite would take far too long: every simulation test reaches the engine and the laws, so
+a surviving mutant of ``engine.simulate`` would run most of the suite. The modules are
+therefore split into *groups* (``mutation/groups.toml``), each one mutmut run with its own
+focused, fast test selection, in its own folder ``mutants/<group>/`` (a ``pyproject.toml``
+made from the project's, with the group's ``[tool.mutmut]``; ``src``, ``tests`` and the
+data folders linked). This script runs the groups one after another (at most
+``--max-children`` mutmut workers at a time) and merges their results into
+``mutation/summary.md``: the score per module, every survivor with its diff, the mutants
+judged equivalent (``mutation/equivalent.toml``, each with its reason and the mutated
+text, so a claim that no longer matches the code is reported as stale) and every mutant
+killed only by the time limit (explained in ``mutation/timeouts.toml``).
 
 Usage::
 
-    python mutation/run.py                 # fresh full run, then the summary
-    python mutation/run.py --reuse NAME... # rerun some mutants on the existing mutants/
-    python mutation/run.py --summary-only  # rewrite the summary from mutants/
+    python mutation/run.py                     # every group afresh, then the summary
+    python mutation/run.py --group engine      # one group afresh (others keep results)
+    python mutation/run.py --reuse NAME...     # rerun some mutants (names or globs)
+    python mutation/run.py --summary-only      # rewrite the summary from mutants/
 """
 
 from __future__ import annotations
@@ -21,39 +28,83 @@ from __future__ import annotations
 import argparse
 import datetime as dt
 import json
+import os
+import re
 import shutil
 import subprocess
 import sys
+import time
 import tomllib
 from collections import Counter
+from dataclasses import dataclass, field
+from fnmatch import fnmatch
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-SUMMARY = ROOT / "mutation" / "summary.md"
-EQUIVALENT = ROOT / "mutation" / "equivalent.toml"
-
-# Files of which only some functions are under mutation testing: simulation.py's other
-# functions drive the closed loop and the engine (being rewritten); sweep.py's other
-# functions are file handling and validation, not numerics.
-PARTIAL: dict[str, tuple[str, ...]] = {
-    "src/smcsq/simulation.py": ("realisation_seeds", "exogenous_inputs"),
-    "src/smcsq/config/sweep.py": ("point_id", "point_name", "_fmt_value", "set_path"),
-}
-# Code in which no (non-equivalent) mutant may survive: the laws, T, the feed-forward,
-# the seed derivation and the point IDs.
-CRITICAL: tuple[str, ...] = (
-    "smcsq.controllers.x_lqr_gain", "smcsq.controllers.x_squaring_matrix",
-    "smcsq.controllers.x__inverse_law", "smcsq.controllers.x_design_laws",
-    "smcsq.controllers.xǁPseudoInverseǁbuild", "smcsq.controllers.xǁSquaringǁbuild",
-    "smcsq.controllers.xǁSquaringExactǁbuild", "smcsq.controllers.xǁLQRTrackerǁbuild",
-    "smcsq.simulation.x_realisation_seeds", "smcsq.simulation.x_exogenous_inputs",
-    "smcsq.config.sweep.x_point_id", "smcsq.config.sweep.x_point_name",
-    "smcsq.config.sweep.x__fmt_value",
-)
+HERE = ROOT / "mutation"
+SUMMARY = HERE / "summary.md"
+EQUIVALENT = HERE / "equivalent.toml"
+TIMEOUTS = HERE / "timeouts.toml"
+GROUPS = HERE / "groups.toml"
+WORK = ROOT / "mutants"
+LINKED = ("src", "tests", "configs", "results")
 KILLED = {"killed", "timeout", "caught by type check", "segfault"}
 
 
-def mutmut_config() -> dict:
+@dataclass
+class Group:
+    """One mutmut run: the files (and, per file, optionally only some functions) it
+    mutates, the tests it runs, its time limits and its critical functions."""
+
+    name: str
+    files: list[str]
+    tests: list[str]
+    functions: dict[str, list[str]] = field(default_factory=dict)
+    critical: list[str] = field(default_factory=list)
+    timeout_multiplier: float = 3.0
+    timeout_constant: float = 5.0
+    note: str = ""
+
+    @property
+    def work(self) -> Path:
+        return WORK / self.name
+
+    def patterns(self) -> list[str]:
+        """Glob patterns of the group's mutants (mutmut's mutant names)."""
+        out = []
+        for path in self.files:
+            module = module_name(path)
+            if path in self.functions:
+                out += [f"{mangled(module, f)}__mutmut_*" for f in self.functions[path]]
+            else:
+                out.append(f"{module}.*")
+        return out
+
+    def owns(self, name: str) -> bool:
+        return any(fnmatch(name, p) for p in self.patterns())
+
+    def is_critical(self, name: str) -> bool:
+        if self.critical == ["*"]:
+            return True
+        function = function_of(name)
+        return any(function == mangled(module_name(p), f) for p in self.files
+                   for f in self.critical)
+
+
+def load_groups() -> list[Group]:
+    data = tomllib.loads(GROUPS.read_text())
+    defaults = data.get("defaults", {})
+    groups = [Group(name=name, **{**defaults, **spec}) for name, spec in data["group"].items()]
+    owners: dict[str, str] = {}
+    for g in groups:
+        for p in g.patterns():
+            if p in owners:
+                raise SystemExit(f"{GROUPS.name}: {p} is in groups {owners[p]} and {g.name}")
+            owners[p] = g.name
+    return groups
+
+
+def root_config() -> dict:
     return tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["mutmut"]
 
 
@@ -69,55 +120,83 @@ def mangled(module: str, function: str) -> str:
     return f"{module}.x_{function}"
 
 
-def selected() -> list[str]:
-    """Glob patterns of the mutants under test (mutmut's mutant names)."""
-    patterns = []
-    for path in mutmut_config()["only_mutate"]:
-        module = module_name(path)
-        if path in PARTIAL:
-            patterns += [f"{mangled(module, f)}__mutmut_*" for f in PARTIAL[path]]
-        else:
-            patterns.append(f"{module}.*")
-    return patterns
+def function_of(name: str) -> str:
+    return name.rsplit("__mutmut_", 1)[0]
 
 
-def run(names: list[str], max_children: int, fresh: bool) -> int:
+def module_of(name: str) -> str:
+    return name.partition(".x")[0]
+
+
+def toml_value(value: object) -> str:
+    return json.dumps(value, ensure_ascii=False)
+
+
+def group_pyproject(group: Group) -> str:
+    """The project's pyproject.toml with the group's ``[tool.mutmut]`` table."""
+    text = (ROOT / "pyproject.toml").read_text()
+    start = text.index("[tool.mutmut]")
+    nxt = re.search(r"^\[", text[start + 1:], flags=re.M)
+    end = len(text) if nxt is None else start + 1 + nxt.start()
+    cfg = {**root_config(), "only_mutate": group.files,
+           "pytest_add_cli_args_test_selection": group.tests,
+           "timeout_multiplier": group.timeout_multiplier,
+           "timeout_constant": group.timeout_constant}
+    table = "[tool.mutmut]\n" + "".join(f"{k} = {toml_value(v)}\n" for k, v in cfg.items())
+    return text[:start] + table + "\n" + text[end:]
+
+
+def prepare(group: Group, fresh: bool) -> None:
     if fresh:
-        shutil.rmtree(ROOT / "mutants", ignore_errors=True)
-    log = ROOT / "mutants.log"
+        shutil.rmtree(group.work, ignore_errors=True)
+    group.work.mkdir(parents=True, exist_ok=True)
+    for name in LINKED:
+        link = group.work / name
+        if not link.exists():
+            link.symlink_to(os.path.relpath(ROOT / name, group.work))
+    (group.work / "pyproject.toml").write_text(group_pyproject(group))
+
+
+def run_group(group: Group, names: list[str], max_children: int, fresh: bool) -> int:
+    prepare(group, fresh)
+    log = group.work / "mutmut.log"
     cmd = [str(Path(sys.executable).parent / "mutmut"), "run", "--max-children",
-           str(max_children), *names]
-    print("running", " ".join(cmd[1:3]), f"({len(names)} patterns); progress in {log.name}",
-          flush=True)
+           str(max_children), *(names or group.patterns())]
+    print(f"[{group.name}] mutmut run ({len(names or group.patterns())} patterns, "
+          f"{len(group.tests)} test paths); progress in {log.relative_to(ROOT)}", flush=True)
+    start = time.monotonic()
     with log.open("w") as out:
-        return subprocess.call(cmd, cwd=ROOT, stdout=out, stderr=subprocess.STDOUT)
+        code = subprocess.call(cmd, cwd=group.work, stdout=out, stderr=subprocess.STDOUT)
+    seconds = time.monotonic() - start
+    record = group.work / "runs.json"
+    runs = json.loads(record.read_text()) if record.is_file() and not fresh else []
+    runs.append({"date": dt.datetime.now().isoformat(timespec="seconds"),
+                 "seconds": round(seconds, 1), "max_children": max_children,
+                 "names": names, "exit": code})
+    record.write_text(json.dumps(runs, indent=1))
+    print(f"[{group.name}] done in {seconds / 60:.1f} min (exit {code})", flush=True)
+    return code
 
 
-def results() -> dict[str, str]:
-    """Status of every selected mutant, from mutmut's result files."""
-    from fnmatch import fnmatch
-
+def results(group: Group) -> dict[str, str]:
+    """Status of every mutant of the group, from mutmut's result files."""
     from mutmut.stats import status_by_exit_code
 
-    patterns = selected()
     out: dict[str, str] = {}
-    for meta in sorted((ROOT / "mutants" / "src").rglob("*.py.meta")):
+    for meta in sorted((group.work / "mutants" / "src").rglob("*.py.meta")):
         codes = json.loads(meta.read_text())["exit_code_by_key"]
         for name, code in codes.items():
-            if any(fnmatch(name, p) for p in patterns):
+            if group.owns(name):
                 out[name] = status_by_exit_code[code]
     return out
 
 
-def diff_of(name: str) -> str:
-    import os
-
+def diff_of(group: Group, name: str) -> str:
     from mutmut.mutation.diff_apply import get_diff_for_mutant
 
-    module = name.partition(".x")[0]
-    path = "src/" + module.replace(".", "/") + ".py"
+    path = "src/" + module_of(name).replace(".", "/") + ".py"
     cwd = Path.cwd()
-    os.chdir(ROOT)
+    os.chdir(group.work)
     try:
         return get_diff_for_mutant(name, path=path)
     finally:
@@ -131,116 +210,175 @@ def changed_lines(diff: str) -> tuple[list[str], list[str]]:
     return removed, added
 
 
-def function_of(name: str) -> str:
-    return name.rsplit("__mutmut_", 1)[0]
+def group_seconds(group: Group) -> float:
+    record = group.work / "runs.json"
+    if not record.is_file():
+        return 0.0
+    return sum(r["seconds"] for r in json.loads(record.read_text()))
 
 
-def summarise(status: dict[str, str]) -> str:
-    claims = tomllib.loads(EQUIVALENT.read_text()) if EQUIVALENT.is_file() else {}
+def claims(path: Path) -> dict[str, dict]:
+    return tomllib.loads(path.read_text()) if path.is_file() else {}
+
+
+def summarise(groups: list[Group]) -> str:
+    status: dict[str, str] = {}
+    owner: dict[str, Group] = {}
+    for g in groups:
+        for name, st in results(g).items():
+            status[name] = st
+            owner[name] = g
+    eq_claims, to_claims = claims(EQUIVALENT), claims(TIMEOUTS)
     survivors = sorted(n for n, s in status.items() if s not in KILLED and s != "not checked")
-    equivalent, stale, real = {}, [], []
-    diffs = {n: diff_of(n) for n in survivors}
-    for name in survivors:
-        claim = claims.get(name)
-        added = changed_lines(diffs[name])[1]
-        if claim is not None and claim["mutated"].strip() in added:
-            equivalent[name] = claim["reason"]
-        else:
-            if claim is not None:
-                stale.append(name)
-            real.append(name)
-    unused = sorted(set(claims) - set(survivors))
+    timeouts = sorted(n for n, s in status.items() if s == "timeout")
+    diffs = {n: diff_of(owner[n], n) for n in survivors + timeouts}
 
-    def module_of(name: str) -> str:
-        return name.partition(".x")[0]
+    def matches(claim: dict | None, name: str) -> bool:
+        return claim is not None and claim["mutated"].strip() in changed_lines(diffs[name])[1]
+
+    equivalent = {n: eq_claims[n]["reason"] for n in survivors if matches(eq_claims.get(n), n)}
+    real = [n for n in survivors if n not in equivalent]
+    stale = [n for n in survivors if n in eq_claims and n not in equivalent]
+    stale += [n for n in timeouts if n in to_claims and not matches(to_claims[n], n)]
+    unused = sorted((set(eq_claims) - set(survivors)) | (set(to_claims) - set(timeouts)))
+    unexplained = [n for n in timeouts if not matches(to_claims.get(n), n)]
 
     modules = sorted({module_of(n) for n in status})
-    rows = []
-    total = Counter()
+    rows, total = [], Counter()
     for module in modules:
-        names = [n for n in status if module_of(n) == module and status[n] != "not checked"]
-        unrun = sum(module_of(n) == module and status[n] == "not checked" for n in status)
-        killed = sum(status[n] in KILLED for n in names)
-        eq = sum(n in equivalent for n in names)
-        survived = sum(n in real for n in names)
-        score = f"{100 * killed / (len(names) - eq):.1f} %" if len(names) > eq else "-"
-        rows.append(f"| `{module}` | {len(names)} | {killed} | {eq} | {survived} | "
+        mine = [n for n in status if module_of(n) == module]
+        ran = [n for n in mine if status[n] != "not checked"]
+        unrun = len(mine) - len(ran)
+        killed = sum(status[n] in KILLED for n in ran)
+        timed = sum(status[n] == "timeout" for n in ran)
+        eq = sum(n in equivalent for n in ran)
+        survived = sum(n in real for n in ran)
+        score = f"{100 * killed / (len(ran) - eq):.1f} %" if len(ran) > eq else "-"
+        rows.append(f"| `{module}` | {len(ran)} | {killed} | {timed} | {eq} | {survived} | "
                     f"{score} | {unrun} |")
-        total.update(mutants=len(names), killed=killed, eq=eq, survived=survived, unrun=unrun)
+        total.update(mutants=len(ran), killed=killed, timeout=timed, eq=eq,
+                     survived=survived, unrun=unrun)
     score = total["killed"] / max(1, total["mutants"] - total["eq"])
-    critical = [n for n in real if function_of(n) in CRITICAL]
-    cfg = mutmut_config()
+    critical = [n for n in real if owner[n].is_critical(n)]
+    not_run = [g.name for g in groups if not (g.work / "mutants").is_dir()]
     import mutmut
 
+    cfg = root_config()
+    seconds = sum(group_seconds(g) for g in groups)
     lines = [
         "# Mutation testing: summary",
         "",
         f"Written by `make mutation` (`mutation/run.py`, mutmut {mutmut.__version__}) on "
         f"{dt.date.today().isoformat()}. Do not edit by hand; equivalent mutants are "
-        "declared in `mutation/equivalent.toml`.",
+        "declared in `mutation/equivalent.toml`, the reasons for timeouts in "
+        "`mutation/timeouts.toml`, the groups and their tests in `mutation/groups.toml`.",
         "",
-        "Mutated: " + ", ".join(f"`{p}`" + (f" (only {', '.join(PARTIAL[p])})"
-                                             if p in PARTIAL else "")
-                                for p in cfg["only_mutate"]) + ".",
-        "Tests: `pytest " + " ".join(cfg["pytest_add_cli_args_test_selection"]) + "` (the "
-        "default suite without the golden-file comparison); for each mutant mutmut runs the "
-        "tests that reach the mutated function. Score = killed / (mutants - equivalent); "
-        "a timeout counts as killed.",
+        "Score = killed / (mutants - equivalent); a mutant is killed when one of the tests "
+        "that reach its function fails (or, counted separately below, runs out of time). "
+        "Not mutated: " + ", ".join(f"lines matching `{p}`"
+                                    for p in cfg.get("do_not_mutate_patterns", [])) + ".",
         "",
         *([f"**Incomplete run: {total['unrun']} of {total['unrun'] + total['mutants']} "
-           "selected mutants were not run; the scores cover only the mutants that were.**",
-           ""] if total["unrun"] else []),
-        "| module | mutants | killed | equivalent | survived | score | not run |",
-        "| --- | ---: | ---: | ---: | ---: | ---: | ---: |",
+           "mutants were not run; the scores cover only the mutants that were.**", ""]
+          if total["unrun"] else []),
+        *([f"**Groups not run: {', '.join(not_run)}.**", ""] if not_run else []),
+        "| module | mutants | killed | of them timeouts | equivalent | survived | score "
+        "| not run |",
+        "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
         *rows,
-        f"| **all** | {total['mutants']} | {total['killed']} | {total['eq']} | "
-        f"{total['survived']} | **{100 * score:.1f} %** | {total['unrun']} |",
+        f"| **all** | {total['mutants']} | {total['killed']} | {total['timeout']} | "
+        f"{total['eq']} | {total['survived']} | **{100 * score:.1f} %** | {total['unrun']} |",
         "",
         f"Survivors in the law, T, feed-forward, seed and point-ID code: **{len(critical)}**"
         + (": " + ", ".join(f"`{n}`" for n in critical) if critical else "") + ".",
         "",
+        f"Mutation run time (wall, all groups, {len(groups) - len(not_run)} of "
+        f"{len(groups)} run): **{seconds / 60:.0f} min**.",
+        "",
+        "## Groups",
+        "",
+        "| group | mutated | tests | time limit | wall time |",
+        "| --- | --- | --- | --- | ---: |",
     ]
-    if stale or unused:
-        lines += ["## Stale equivalence claims", ""]
-        lines += [f"* `{n}`: the mutated text no longer matches; re-examine it" for n in stale]
-        lines += [f"* `{n}`: no longer a survivor (killed or gone); remove the claim"
+    for g in groups:
+        mutated = ", ".join(
+            f"`{p.removeprefix('src/smcsq/')}`"
+            + (f" ({', '.join(g.functions[p])})" if p in g.functions else "")
+            for p in g.files)
+        tests = "<br>".join(f"`{t}`" for t in g.tests)
+        lines.append(f"| {g.name} | {mutated} | {tests} | {g.timeout_multiplier:g} x "
+                     f"(tests + {g.timeout_constant:g} s) | {group_seconds(g) / 60:.1f} min |")
+    lines.append("")
+    if stale or unused or unexplained:
+        lines += ["## Claims to re-examine", ""]
+        lines += [f"* `{n}`: the mutated text no longer matches its claim" for n in stale]
+        lines += [f"* `{n}`: no longer a survivor or timeout; remove the claim"
                   for n in unused]
+        lines += [f"* `{n}`: a timeout without an explanation in `mutation/timeouts.toml`"
+                  for n in unexplained]
         lines.append("")
     lines += ["## Survivors", ""]
     if not real:
         lines += ["None.", ""]
     for name in real:
         lines += [f"### `{name}`", "", "```diff", *diffs[name].splitlines()[2:], "```", ""]
-    lines += ["## Equivalent mutants", ""]
+    lines += ["## Killed by the time limit", ""]
+    if not timeouts:
+        lines += ["None.", ""]
+    for name in timeouts:
+        removed, added = changed_lines(diffs[name])
+        change = "; ".join(f"`{a}` -> `{b}`" for a, b in zip(removed, added, strict=False))
+        reason = to_claims[name]["reason"].strip() if name in to_claims else "(unexplained)"
+        lines.append(f"* `{name}`: {change}. {reason}")
+    lines += ["", "## Equivalent mutants", ""]
     if not equivalent:
         lines += ["None.", ""]
     for name, reason in equivalent.items():
         removed, added = changed_lines(diffs[name])
         change = "; ".join(f"`{a}` -> `{b}`" for a, b in zip(removed, added, strict=False))
-        lines += [f"* `{name}`: {change}. {reason.strip()}"]
+        lines.append(f"* `{name}`: {change}. {' '.join(reason.split())}")
     lines.append("")
     return "\n".join(lines)
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("names", nargs="*", help="mutant names or globs (default: all)")
+    parser.add_argument("names", nargs="*", help="with --reuse: mutant names or globs")
+    parser.add_argument("--group", action="append", default=[],
+                        help="run only this group (repeatable); the others keep results")
     parser.add_argument("--max-children", type=int, default=2)
     parser.add_argument("--reuse", action="store_true",
-                        help="keep mutants/ (results and test stats) from the last run")
+                        help="rerun the named mutants in their groups' existing folders")
     parser.add_argument("--summary-only", action="store_true")
     args = parser.parse_args(argv)
+    groups = load_groups()
+    unknown = set(args.group) - {g.name for g in groups}
+    if unknown:
+        parser.error(f"unknown group(s) {sorted(unknown)}; groups: {[g.name for g in groups]}")
+    if args.names and not args.reuse:
+        parser.error("mutant names need --reuse")
+    code = 0
     if not args.summary_only:
-        code = run(args.names or selected(), args.max_children, fresh=not args.reuse)
-        if code != 0:
-            print(f"mutmut exited with {code}; see mutants.log", file=sys.stderr)
-            return code
-    status = results()
-    SUMMARY.write_text(summarise(status))
-    counts = Counter(status.values())
-    print(f"{len(status)} mutants: " + ", ".join(f"{v} {k}" for k, v in counts.items()))
+        for g in groups:
+            if args.group and g.name not in args.group:
+                continue
+            if args.reuse:
+                names = [n for n in args.names
+                         if any(fnmatch(n, p) or fnmatch(p, n) or n.startswith(p[:-1])
+                                for p in g.patterns())] if args.names else []
+                if args.names and not names:
+                    continue
+                code = run_group(g, names, args.max_children, fresh=False) or code
+            else:
+                code = run_group(g, [], args.max_children, fresh=True) or code
+    SUMMARY.write_text(summarise(groups))
+    counts = Counter(s for g in groups for s in results(g).values())
+    print(f"{sum(counts.values())} mutants: " + ", ".join(f"{v} {k}" for k, v in counts.items()))
     print(f"wrote {SUMMARY.relative_to(ROOT)}")
-    return 0
+    if code:
+        print(f"a mutmut run exited with {code}; see mutants/<group>/mutmut.log",
+              file=sys.stderr)
+    return code
 
 
 if __name__ == "__main__":
