@@ -141,8 +141,8 @@ def _label(name: str, unit: str) -> str:
 def timeseries_columns(plant: Plant, trajectories: dict[str, Trajectory]) -> list[str]:
     n_s = max((0 if t.s is None else t.s.shape[1]) for t in trajectories.values())
     first = next(iter(trajectories.values()))
-    filtered = any(not np.array_equal(t.u_law, t.u_cmd) for t in trajectories.values())
-    has_output = any(not np.array_equal(t.y, t.x) for t in trajectories.values())
+    filtered = any(not t.same_signal("u_law", "u_cmd") for t in trajectories.values())
+    has_output = any(not t.same_signal("y", "x") for t in trajectories.values())
     cols = ["controller", "time [s]"]
     cols += [_label(s, u) for s, u in zip(plant.state_names, plant.state_units, strict=True)]
     if has_output:
@@ -166,26 +166,27 @@ def write_timeseries(path: Path, plant: Plant, trajectories: dict[str, Trajector
                      stride: int = 1) -> None:
     """One block of rows per controller; the last sample is always included."""
     n_s = max((0 if t.s is None else t.s.shape[1]) for t in trajectories.values())
-    filtered = any(not np.array_equal(t.u_law, t.u_cmd) for t in trajectories.values())
-    has_output = any(not np.array_equal(t.y, t.x) for t in trajectories.values())
+    filtered = any(not t.same_signal("u_law", "u_cmd") for t in trajectories.values())
+    has_output = any(not t.same_signal("y", "x") for t in trajectories.values())
     with open(path, "w", encoding="utf-8", newline="") as fh:
         fh.write(",".join(fmt(c) for c in timeseries_columns(plant, trajectories)) + "\n")
         for name, tr in trajectories.items():
             idx = np.arange(0, tr.t.size, stride)
             if idx.size and idx[-1] != tr.t.size - 1:
                 idx = np.append(idx, tr.t.size - 1)
-            blocks = [tr.t[idx, None], tr.x[idx]]
+            sub = tr.at(idx)  # signals read off the written samples only
+            blocks = [sub.t[:, None], sub.x]
             if has_output:
-                blocks.append(tr.y[idx])
-            blocks.append(tr.x_ref[idx])
+                blocks.append(sub.y)
+            blocks.append(sub.x_ref)
             if filtered:
-                blocks.append(tr.u_law[idx])
-            blocks += [tr.u_cmd[idx], tr.u_applied[idx]]
+                blocks.append(sub.u_law)
+            blocks += [sub.u_cmd, sub.u_applied]
             s = np.full((idx.size, n_s), np.nan)
-            if tr.s is not None:
-                s[:, : tr.s.shape[1]] = tr.s[idx]
+            if sub.s is not None:
+                s[:, : sub.s.shape[1]] = sub.s
             blocks.append(s)
-            blocks += [ch[idx, None] for ch in tr.channels.values()]
+            blocks += [ch[:, None] for ch in sub.channels.values()]
             data = np.hstack(blocks).tolist()
             prefix = fmt(name) + ","
             fh.write("\n".join(prefix + ",".join(map(repr, row)) for row in data))

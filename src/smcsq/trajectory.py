@@ -116,6 +116,37 @@ class Trajectory:
         self.alpha_airspeed = alpha_airspeed
         self._cache: dict[str, object] = {}
 
+    def at(self, index: Array) -> Trajectory:
+        """The same run at the samples ``index`` (increasing): its signals are read off
+        those state samples only (a time series written every k-th sample)."""
+        groups = []
+        for key, members in self.readout.groups:
+            if members is None:
+                groups.append((key, None))
+                continue
+            inside = np.isin(index, members)
+            groups.append((key, np.flatnonzero(inside)))
+        if len(groups) > 1:
+            groups = [(k, g) for k, g in groups if g is None or g.size]
+        if len(groups) == 1:
+            groups = [(groups[0][0], None)]
+        sub = Trajectory(self.controller, self.t[index],
+                         Readout(self.readout.z[index], groups, self.readout.rows),
+                         diverged=self.diverged, divergence_time=self.divergence_time,
+                         path=self.path, step=self.step, switches=self.switches,
+                         divergence_state=self.divergence_state, events=self.events,
+                         channel_names=self.channel_names,
+                         alpha_airspeed=self.alpha_airspeed)
+        return sub
+
+    def same_signal(self, a: str, b: str) -> bool:
+        """Signals ``a`` and ``b`` are the same map of the state (no product needed)."""
+        ra, rb = self.readout._rows_of(a), self.readout._rows_of(b)
+        if ra is None or rb is None:
+            return ra is rb
+        return all(x.shape == y.shape and np.array_equal(x, y) for x, y in zip(ra, rb,
+                                                                              strict=True))
+
     def _get(self, name: str, minus: str | None = None) -> Array | None:
         key = name if minus is None else f"{name}-{minus}"
         if key not in self._cache:
