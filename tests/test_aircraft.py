@@ -73,7 +73,8 @@ def test_throttle_only_command_reports_and_exits_0(tmp_path):
     assert pi["simulation"]["divergence_state"] in ("V_t", "gamma_fp", "q", "theta")
     # The design facts show why: with the elevator gone, an eigenvalue near +2.03.
     assert pi["design"]["faulted_max_real_eigenvalue"] == pytest.approx(2.03, abs=0.01)
-    header = (out / "aircraft_throttle_only" / "timeseries.csv").open().readline()
+    with (out / "aircraft_throttle_only" / "timeseries.csv").open() as fh:
+        header = fh.readline()
     assert "gamma_fp [rad]" in header and "elevator_applied [rad]" in header
     strict = runner.invoke(app, ["run", str(CONFIGS / "aircraft_throttle_only.yaml"),
                                  "--out", str(out), "--no-plots", "--strict"])

@@ -277,7 +277,8 @@ def test_delay_sweep_table_flips_where_the_margins_say():
     from .conftest import ROOT
 
     table = ROOT / "results" / "sweeps" / "msd_delay" / "tables" / "diverged.csv"
-    rows = list(csv.DictReader(table.open()))
+    with table.open() as fh:
+        rows = list(csv.DictReader(fh))
     base = scenario("msd_input_delay")
     designs = simulation.prepare(base).designs
     for law in ("pseudo_inverse", "squaring", "squaring_exact", "lqr"):

@@ -126,7 +126,8 @@ def _check_contract(tmp: Path, data: dict) -> None:
         return
     if result.exit_code != 0:
         return
-    rows = list(csv.DictReader((out / "case" / "metrics.csv").open()))
+    with (out / "case" / "metrics.csv").open() as fh:
+        rows = list(csv.DictReader(fh))
     by_controller: dict[str, dict[tuple[str, str], float]] = {}
     for r in rows:
         value = float(r["value"])
