@@ -62,8 +62,8 @@ def test_throttle_only_command_reports_and_exits_0(tmp_path):
     assert "pseudo_inverse" in result.output and "DIVERGED" in result.output
     assert "effort elevator" in result.output and "effort throttle" in result.output
     metrics = (out / "aircraft_throttle_only" / "metrics.csv").read_text()
-    assert "aircraft_throttle_only,pseudo_inverse,total,diverged,1.0" in metrics
-    assert "aircraft_throttle_only,squaring,total,diverged,0.0" in metrics
+    assert "aircraft_throttle_only,pseudo_inverse,total,diverged,1,1" in metrics
+    assert "aircraft_throttle_only,squaring,total,diverged,0,1" in metrics
     assert "aircraft_throttle_only,pseudo_inverse,total,divergence_time," in metrics
     assert "aircraft_throttle_only,squaring,elevator,applied_control_effort,0.0" in metrics
     manifest = json.loads((out / "aircraft_throttle_only" / "manifest.json").read_text())

@@ -50,11 +50,13 @@ def test_run_writes_a_complete_directory(tmp_path, small):
     assert "RMS err cart1_pos" in result.output
     assert "squaring_exact" in result.output and "DIVERGED" in result.output
     metrics = pd.read_csv(run_dir / "metrics.csv")
-    assert list(metrics.columns) == ["scenario", "controller", "variable", "metric", "value"]
+    assert list(metrics.columns) == ["scenario", "controller", "variable", "metric", "value",
+                                     "unit"]
     diverged = metrics.query("variable == 'total' and metric == 'diverged'").set_index(
         "controller")["value"]
-    assert diverged.to_dict() == {"pseudo_inverse": 0.0, "squaring": 0.0,
-                                  "squaring_exact": 1.0}
+    assert diverged.to_dict() == {"pseudo_inverse": 0, "squaring": 0, "squaring_exact": 1}
+    # Written as integers, not 0.0 / 1.0.
+    assert ",total,diverged,1,1\n" in (run_dir / "metrics.csv").read_text()
     manifest = json.loads((run_dir / "manifest.json").read_text())
     sq = manifest["controllers"]["squaring"]["design"]
     assert sq["stable"] is True and len(sq["T"]) == 2 and sq["condition_number"] > 0
@@ -159,8 +161,8 @@ def test_diff_command(tmp_path, small):
     assert runner.invoke(app, ["diff", str(a), str(b)]).exit_code == 0
     metrics = b / "small" / "metrics.csv"
     text = metrics.read_text().splitlines()
-    name, value = text[1].rsplit(",", 1)
-    text[1] = f"{name},{float(value) * 1.001!r}"
+    name, value, unit = text[1].rsplit(",", 2)
+    text[1] = f"{name},{float(value) * 1.001!r},{unit}"
     metrics.write_text("\n".join(text) + "\n")
     result = runner.invoke(app, ["diff", str(a), str(b), "--rtol", "1e-6"])
     assert result.exit_code == 1 and "rms_error" in result.output

@@ -38,6 +38,20 @@ def _output_root(out: Path) -> None:
                                       file=str(out))) from None
 
 
+FIGURE_FORMATS = ("png", "pdf", "svg")  # smcsq.plots.FORMATS (not imported: matplotlib)
+
+
+def _formats(text: str) -> tuple[str, ...]:
+    """``png,pdf`` -> ``("png", "pdf")``; anything else is bad input (exit 2)."""
+    parts = tuple(dict.fromkeys(p.strip().lower() for p in text.split(",") if p.strip()))
+    bad = [p for p in parts if p not in FIGURE_FORMATS]
+    if bad or not parts:
+        raise typer.BadParameter(f"unknown figure format {', '.join(bad) or repr(text)}; "
+                                 f"valid: {', '.join(FIGURE_FORMATS)} (comma-separated)",
+                                 param_hint="--format")
+    return parts
+
+
 def _fail(exc: InputError) -> typer.Exit:
     typer.echo(f"error: {exc}".replace("\n", "\nerror: "), err=True)
     return typer.Exit(code=EXIT_INPUT)
@@ -76,7 +90,7 @@ def _summary(outcome, out_dir: Path | None) -> str:
     spec = outcome.spec
     plant = spec.plant
     tracked = [plant.state_names[i] for i in spec.tracked]
-    index = {(c, v, m): val for _, c, v, m, val in outcome.metrics}
+    index = {(c, v, m): val for _, c, v, m, val, _unit in outcome.metrics}
     cols = [f"RMS err {s}" for s in tracked] + [f"effort {u}" for u in plant.input_names] + [
         "effort total"]
     width = max(14, *(len(c) for c in cols)) + 2
@@ -114,10 +128,16 @@ def run(files: ScenarioFiles,
             "--monte-carlo", min=1, help="Run N disturbance realisations (seeds spawned from "
             "the scenario seed) and write OUT/<scenario>_montecarlo/.")] = None,
         strict: Annotated[bool, typer.Option(help="Exit 1 if any controller diverged.")
-                          ] = False) -> None:
+                          ] = False,
+        figure_format: Annotated[str, typer.Option(
+            "--format", help="Figure formats, comma-separated: png, pdf, svg (vector "
+            "figures for papers).")] = "png") -> None:
     """Simulate scenarios and write metrics, manifest, time series and plots."""
     from .runs import simulate_scenario, with_seed, write_run
 
+    formats = _formats(figure_format)
+    overrides = {"seed": seed, "plots": plots, "timeseries": timeseries,
+                 "monte_carlo": monte_carlo, "format": list(formats)}
     loaded = _load_all(files)
     if monte_carlo is not None:
         deterministic = [item for item, _ in loaded if not item.spec.stochastic]
@@ -128,7 +148,7 @@ def run(files: ScenarioFiles,
                 file=item.source.file) for item in deterministic]))
     _output_root(out)
     if monte_carlo is not None:
-        _monte_carlo(loaded, out, monte_carlo, seed, plots, strict)
+        _monte_carlo(loaded, out, monte_carlo, seed, plots, strict, formats, overrides)
         return
     any_diverged = False
     for item, prepared in loaded:
@@ -143,7 +163,8 @@ def run(files: ScenarioFiles,
         write_run(outcome, out / spec.name, resolved=resolved, source=item.source.file,
                   plots=plots and item.output.plots,
                   timeseries=timeseries and item.output.timeseries,
-                  stride=item.output.timeseries_stride)
+                  stride=item.output.timeseries_stride, formats=formats, parallel_plots=True,
+                  extra_manifest={"provenance": _provenance(item, resolved, overrides)})
         typer.echo(_summary(outcome, out / spec.name))
         if outcome.diverged:
             any_diverged = True
@@ -153,8 +174,16 @@ def run(files: ScenarioFiles,
         raise typer.Exit(code=EXIT_DIVERGED)
 
 
+def _provenance(item, resolved: dict, overrides: dict) -> dict:
+    from .provenance import plant_file, provenance
+
+    return provenance({"scenario": item.source.file,
+                       "plant": plant_file(resolved, item.source.file)}, overrides=overrides)
+
+
 def _monte_carlo(loaded: list, out: Path, count: int, seed: int | None, plots: bool,
-                 strict: bool) -> None:
+                 strict: bool, formats: tuple[str, ...] = ("png",),
+                 overrides: dict | None = None) -> None:
     from .montecarlo import run_monte_carlo
     from .runs import with_seed, write_monte_carlo
 
@@ -164,8 +193,10 @@ def _monte_carlo(loaded: list, out: Path, count: int, seed: int | None, plots: b
         mc = run_monte_carlo(spec, count)
         target = out / f"{spec.name}_montecarlo"
         write_monte_carlo(mc, target, resolved=resolved, source=item.source.file,
-                          plots=plots and item.output.plots)
+                          plots=plots and item.output.plots, formats=formats,
+                          provenance=_provenance(item, resolved, overrides or {}))
         summary = mc.summary().set_index(["controller", "variable", "metric"])
+        summary = summary[~summary.index.duplicated()]
         tracked = [spec.plant.state_names[i] for i in spec.tracked]
         typer.echo(f"{spec.name}: {count} realisations (base seed {spec.seed})  ->  {target}")
         head = "  " + "controller".ljust(18) + "".join(
@@ -271,7 +302,10 @@ def sweep(file: Annotated[Path, typer.Argument(exists=True, dir_okay=False,
                                                           "sweep file's, off).")] = None,
           timeseries: Annotated[bool | None, typer.Option(
               "--timeseries/--no-timeseries", help="Per-point timeseries.csv.")] = None,
-          batch: Annotated[int | None, typer.Option(min=1, help="Points per task.")] = None
+          batch: Annotated[int | None, typer.Option(min=1, help="Points per task.")] = None,
+          figure_format: Annotated[str, typer.Option(
+              "--format", help="Figure formats of the heat maps and per-point plots, "
+              "comma-separated: png, pdf, svg.")] = "png"
           ) -> None:
     """Run a sweep: every point validated first, then run in parallel; writes
     sweep.csv, tables/ and per-point directories. Exit 1 if any point failed."""
@@ -280,6 +314,7 @@ def sweep(file: Annotated[Path, typer.Argument(exists=True, dir_okay=False,
     from .config.sweep import load_sweep
     from .sweeps import run_sweep
 
+    formats = _formats(figure_format)
     if executor not in ("local", "dask"):
         raise typer.BadParameter("choose local or dask", param_hint="--executor")
     if executor == "dask" and not scheduler:
@@ -297,7 +332,8 @@ def sweep(file: Annotated[Path, typer.Argument(exists=True, dir_okay=False,
                + (f" x{workers}" if kind == "local" else ""), err=True)
     try:
         outcome = run_sweep(loaded, out, executor=kind, jobs=workers, scheduler=scheduler,
-                            resume=resume, plots=plots, timeseries=timeseries, batch=batch)
+                            resume=resume, plots=plots, timeseries=timeseries, batch=batch,
+                            formats=formats)
     except InputError as exc:
         raise _fail(exc) from None
     rate = outcome.ran / outcome.seconds if outcome.seconds > 0 else float("nan")

@@ -22,9 +22,10 @@ if TYPE_CHECKING:
     import pandas as pd
 
 BATCH = 16
-MC_COLUMNS = ("realisation", "seed", "scenario", "controller", "variable", "metric", "value")
+MC_COLUMNS = ("realisation", "seed", "scenario", "controller", "variable", "metric", "value",
+              "unit")
 SUMMARY_COLUMNS = ("scenario", "controller", "variable", "metric", "count", "mean", "std",
-                   "p05", "p50", "p95")
+                   "p05", "p50", "p95", "unit")
 
 
 @dataclass
@@ -52,8 +53,8 @@ class MonteCarlo:
 
 def summarise(frame: pd.DataFrame) -> pd.DataFrame:
     """Mean, sample standard deviation and 5/50/95th percentiles per metric."""
-    keys = ["scenario", "controller", "variable", "metric"]
-    grouped = frame.groupby(keys, sort=False)["value"]
+    keys = ["scenario", "controller", "variable", "metric", "unit"]
+    grouped = frame.groupby(keys, sort=False, dropna=False)["value"]
     out = grouped.agg(count="count", mean="mean", std="std")
     q = grouped.quantile([0.05, 0.5, 0.95]).unstack()
     out["p05"], out["p50"], out["p95"] = q[0.05], q[0.5], q[0.95]
@@ -82,16 +83,31 @@ def run_monte_carlo(spec: ScenarioSpec, count: int, *, batch: int = BATCH) -> Mo
     return MonteCarlo(spec=spec, prepared=prepared, seeds=seeds, rows=rows)
 
 
-def tracked_metric_values(frame: pd.DataFrame, spec: ScenarioSpec) -> dict[str, np.ndarray]:
-    """Per controller, the tracked states' RMS error and the total effort (for plots)."""
-    out: dict[str, np.ndarray] = {}
-    names = [spec.plant.state_names[i] for i in spec.tracked]
-    for controller, group in frame.groupby("controller", sort=False):
-        cols = []
-        for name in names:
-            sel = group[(group["variable"] == name) & (group["metric"] == "rms_error")]
-            cols.append(sel["value"].to_numpy())
-        sel = group[(group["variable"] == "total") & (group["metric"] == "control_effort")]
-        cols.append(sel["value"].to_numpy())
-        out[str(controller)] = np.column_stack(cols)
+def plot_panels(spec: ScenarioSpec) -> list[tuple[str, str, str]]:
+    """What the distribution figure shows, ``(variable, metric, label)``: the tracked
+    states' RMS and largest error, each input's control effort and the total effort
+    (where the inputs' units agree)."""
+    plant = spec.plant
+    out = []
+    for i in spec.tracked:
+        name = plant.state_names[i]
+        out += [(name, "rms_error", f"RMS error {name}"),
+                (name, "max_abs_error", f"max |error| {name}")]
+    out += [(u, "control_effort", f"control effort {u}") for u in plant.input_names]
+    out.append(("total", "control_effort", "total control effort (eq. 123)"))
     return out
+
+
+def metric_values(rows: list[tuple], wanted: list[tuple[str, str, str]]
+                  ) -> tuple[dict[tuple[str, str, str], np.ndarray], dict[tuple[str, str], str]]:
+    """Per (controller, variable, metric) of ``wanted``, the values over the
+    realisations (in realisation order), and the unit per (variable, metric)."""
+    keys = {(v, m) for v, m, _ in wanted}
+    values: dict[tuple[str, str, str], list[float]] = {}
+    units: dict[tuple[str, str], str] = {}
+    for row in rows:
+        _, _, _, controller, variable, metric, value, unit = row
+        if (variable, metric) in keys:
+            values.setdefault((controller, variable, metric), []).append(float(value))
+            units[(variable, metric)] = unit
+    return {k: np.asarray(v) for k, v in values.items()}, units

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import json
 import os
-import platform
 import shutil
 import uuid
 from collections.abc import Callable, Iterable, Sequence
@@ -19,13 +18,14 @@ from typing import Any
 
 import numpy as np
 
-from . import __version__
 from .metrics import controller_rows
 from .simulate import Prepared, Trajectory, faulted_eigenvalues
 from .spec import Plant, ScenarioSpec
+from .units import metric_unit, sliding_units
 
-METRIC_COLUMNS = ("scenario", "controller", "variable", "metric", "value")
-MetricRow = tuple[str, str, str, str, float]
+METRIC_COLUMNS = ("scenario", "controller", "variable", "metric", "value", "unit")
+# (scenario, controller, variable, metric, value, unit); ``diverged`` is an int.
+MetricRow = tuple[str, str, str, str, float | int, str]
 
 
 def fmt(value: object) -> str:
@@ -49,29 +49,31 @@ def write_csv(path: Path, header: Sequence[str], rows: Iterable[Sequence[object]
 
 def scenario_metrics(spec: ScenarioSpec, trajectories: dict[str, Trajectory]
                      ) -> list[MetricRow]:
-    """Tidy metric rows of every controller of a scenario."""
+    """Tidy metric rows of every controller of a scenario, each with its unit
+    (:func:`smcsq.units.metric_unit`). A ``total`` whose parts disagree in unit is
+    left out; ``diverged`` is written as an integer (0 or 1)."""
     out: list[MetricRow] = []
     plant = spec.plant
+    laws = {c.name: c.law for c in spec.controllers}
     for name, tr in trajectories.items():
+        sliding = (None if tr.s is None
+                   else sliding_units(plant, laws.get(name), tr.s.shape[1]))
         for variable, metric, value in controller_rows(
                 tr.t, tr.y, tr.x_ref, tr.u_cmd, tr.u_applied, tr.s, plant.state_names,
                 plant.input_names, spec.metrics, tr.diverged, tr.divergence_time):
-            out.append((spec.name, name, variable, metric, value))
+            unit = metric_unit(metric, variable, plant, sliding)
+            if unit is None:
+                continue
+            out.append((spec.name, name, variable, metric,
+                        int(value) if metric == "diverged" else value, unit))
     return out
 
 
 def versions() -> dict[str, str]:
-    """Versions of smcsq, Python and the numerical stack (read from the installed
-    distributions: importing python-control just to ask costs a second)."""
-    from importlib.metadata import PackageNotFoundError, version
+    """Versions of smcsq, Python and every dependency (see :mod:`smcsq.provenance`)."""
+    from .provenance import versions as _versions
 
-    out = {"smcsq": __version__, "python": platform.python_version()}
-    for dist in ("numpy", "scipy", "control"):
-        try:
-            out[dist] = version(dist)
-        except PackageNotFoundError:
-            out[dist] = "unknown"
-    return out
+    return _versions()
 
 
 def _json_safe(value: Any) -> Any:
@@ -121,6 +123,11 @@ def manifest(prepared: Prepared, trajectories: dict[str, Trajectory], resolved: 
     }
     if extra:
         out.update(extra)
+    if "provenance" not in out:
+        from .provenance import plant_file, provenance
+
+        out["provenance"] = provenance({"scenario": source,
+                                        "plant": plant_file(resolved, source)})
     return _json_safe(out)
 
 

@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from .montecarlo import MC_COLUMNS, MonteCarlo, tracked_metric_values
+from .montecarlo import MC_COLUMNS, MonteCarlo, metric_values, plot_panels
 from .results import (
     METRIC_COLUMNS,
     MetricRow,
@@ -57,8 +57,12 @@ def simulate_scenario(spec: ScenarioSpec, prepared: Prepared | None = None) -> R
 
 def write_run(outcome: RunOutcome, target: Path, *, resolved: dict[str, Any],
               source: str | None, plots: bool, timeseries: bool, stride: int,
-              extra_manifest: dict[str, Any] | None = None) -> RunOutcome:
-    """Write ``target`` atomically: metrics, manifest, optionally time series and plots."""
+              extra_manifest: dict[str, Any] | None = None,
+              formats: tuple[str, ...] = ("png",), parallel_plots: bool = False
+              ) -> RunOutcome:
+    """Write ``target`` atomically: metrics, manifest, optionally time series and
+    figures (in each of ``formats``; ``parallel_plots``: see
+    :func:`smcsq.plots.write_plots`)."""
     spec = outcome.spec
 
     def fill(folder: Path) -> None:
@@ -71,7 +75,8 @@ def write_run(outcome: RunOutcome, target: Path, *, resolved: dict[str, Any],
         if plots:
             from .plots import write_plots  # matplotlib only when plots are wanted
 
-            files += write_plots(spec, outcome.trajectories, folder)
+            files += write_plots(spec, outcome.trajectories, folder, formats,
+                                 parallel=parallel_plots)
         files.append("manifest.json")
         write_json(folder / "manifest.json",
                    manifest(outcome.prepared, outcome.trajectories, resolved, source, files,
@@ -84,7 +89,8 @@ def write_run(outcome: RunOutcome, target: Path, *, resolved: dict[str, Any],
 
 
 def write_monte_carlo(mc: MonteCarlo, target: Path, *, resolved: dict[str, Any],
-                      source: str | None, plots: bool) -> list[str]:
+                      source: str | None, plots: bool, formats: tuple[str, ...] = ("png",),
+                      provenance: dict[str, Any] | None = None) -> list[str]:
     """Write a Monte Carlo directory atomically: per-realisation metrics (with a seed
     column), their summary, a distribution plot and the manifest."""
     files: list[str] = []
@@ -98,15 +104,21 @@ def write_monte_carlo(mc: MonteCarlo, target: Path, *, resolved: dict[str, Any],
         if plots:
             from .plots import write_monte_carlo_plot
 
-            write_monte_carlo_plot(mc.spec, tracked_metric_values(mc.frame(), mc.spec),
-                                   folder / "montecarlo.png")
-            files.append("montecarlo.png")
+            panels = plot_panels(mc.spec)
+            values, units = metric_values(mc.rows, panels)
+            panels = [p for p in panels if any(k[1:] == p[:2] for k in values)]
+            files.extend(write_monte_carlo_plot(
+                f"{mc.spec.name}: distributions over {len(mc.seeds)} realisations", panels,
+                values, [c.name for c in mc.spec.controllers], folder, "montecarlo", units,
+                formats))
         files.append("manifest.json")
         extra = {"monte_carlo": {"realisations": len(mc.seeds), "base_seed": mc.spec.seed,
                                  "seeds": mc.seeds,
                                  "seed_derivation": "numpy.random.SeedSequence(base_seed)"
                                  ".spawn(N)[i].generate_state(1, uint64) >> 1",
                                  "diverged": mc.diverged_counts()}}
+        if provenance is not None:
+            extra["provenance"] = provenance
         write_json(folder / "manifest.json",
                    manifest(mc.prepared, {}, resolved, source, files, extra))
 

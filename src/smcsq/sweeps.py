@@ -46,6 +46,8 @@ class PointTask:
     values: dict[str, Any]
     plots: bool
     timeseries: bool
+    formats: tuple[str, ...] = ("png",)
+    provenance: dict[str, Any] | None = None  # the sweep's, computed once in the parent
 
 
 @dataclass
@@ -77,9 +79,11 @@ def run_point(task: PointTask) -> PointResult:
             target = Path(tmp) / "point"
             write_run(outcome, target, resolved=loaded.resolved(), source=task.source,
                       plots=task.plots, timeseries=task.timeseries,
-                      stride=loaded.output.timeseries_stride,
+                      stride=loaded.output.timeseries_stride, formats=task.formats,
                       extra_manifest={"sweep_point": {"id": task.id, "index": task.index,
-                                                      "values": task.values}})
+                                                      "values": task.values},
+                                      **({"provenance": task.provenance}
+                                         if task.provenance is not None else {})})
             result.files = {p.name: p.read_bytes() for p in sorted(target.iterdir())}
     except Exception:  # one failing point must not stop the sweep; its error is recorded
         result.error = traceback.format_exc(limit=8)
@@ -209,10 +213,43 @@ class SweepOutcome:
     compute_seconds: float
 
 
+def sweep_provenance(sweep: LoadedSweep, overrides: dict[str, Any]) -> dict[str, Any]:
+    """The provenance every point's manifest records: the sweep file, its base scenario
+    (and plant file), git facts and versions, looked up once here, in the parent."""
+    from .provenance import plant_file, provenance
+
+    base = sweep.model.base
+    base_path = None
+    if isinstance(base, str):
+        base_path = Path(base)
+        if not base_path.is_absolute():
+            base_path = Path(sweep.source.file).parent / base_path
+    plant = None
+    if isinstance(base, dict):
+        plant = plant_file(base, sweep.source.file)
+    elif base_path is not None:
+        plant = _base_plant(base_path)
+    return provenance({"sweep": sweep.source.file, "base_scenario": base_path,
+                       "plant": plant}, overrides=overrides)
+
+
+def _base_plant(base_path: Path) -> Path | None:
+    from .config.yamlio import load_yaml
+    from .errors import InputError
+    from .provenance import plant_file
+
+    try:
+        data = load_yaml(base_path).data
+    except (InputError, OSError):
+        return None
+    return plant_file(data, str(base_path)) if isinstance(data, dict) else None
+
+
 def run_sweep(sweep: LoadedSweep, out: Path, *, executor: str = "local", jobs: int = 1,
               scheduler: str | None = None, resume: bool = False, plots: bool | None = None,
               timeseries: bool | None = None, batch: int | None = None,
-              progress: TextIO | None = None) -> SweepOutcome:
+              progress: TextIO | None = None, formats: tuple[str, ...] = ("png",)
+              ) -> SweepOutcome:
     """Run every (unfinished) point of ``sweep`` into ``out/<sweep name>/``."""
     root = out / sweep.name
     points_dir = root / POINTS_DIR
@@ -221,9 +258,12 @@ def run_sweep(sweep: LoadedSweep, out: Path, *, executor: str = "local", jobs: i
     timeseries = sweep.model.output.timeseries if timeseries is None else timeseries
     todo = [p for p in sweep.points if not (resume and _complete(points_dir / p.name, p))]
     skipped = len(sweep.points) - len(todo)
+    prov = sweep_provenance(sweep, {"plots": plots, "timeseries": timeseries,
+                                    "resume": resume, "format": list(formats)})
     tasks = [PointTask(index=p.index, name=p.name, id=p.id, data=p.data,
                        base_dir=str(sweep.base_dir), source=sweep.source.file, values=p.values,
-                       plots=plots, timeseries=timeseries) for p in todo]
+                       plots=plots, timeseries=timeseries, formats=formats, provenance=prov)
+             for p in todo]
     if batch is None:
         workers = jobs if executor != "serial" else 1
         batch = max(1, min(16, len(tasks) // (8 * max(1, workers)) or 1))
@@ -246,7 +286,7 @@ def run_sweep(sweep: LoadedSweep, out: Path, *, executor: str = "local", jobs: i
             bar.update(result.error is not None, bool(result.diverged))
     finally:
         bar.close()
-    assemble(sweep, root, failed)
+    assemble(sweep, root, failed, formats=formats)
     return SweepOutcome(directory=root, ran=len(tasks), skipped=skipped, failed=failed,
                         diverged_points=diverged, seconds=time.perf_counter() - start,
                         compute_seconds=compute)
@@ -264,8 +304,8 @@ def _point_rows(path: Path) -> Iterator[list[str]]:
         yield from reader
 
 
-def assemble(sweep: LoadedSweep, root: Path, failed: list[tuple[str, str]] | None = None
-             ) -> list[str]:
+def assemble(sweep: LoadedSweep, root: Path, failed: list[tuple[str, str]] | None = None,
+             formats: tuple[str, ...] = ("png",)) -> list[str]:
     """Write ``sweep.csv``, ``tables/*.csv``, heat maps, ``failures.csv`` and
     ``sweep.json`` from the point directories (in point order)."""
     points_dir = root / POINTS_DIR
@@ -275,11 +315,12 @@ def assemble(sweep: LoadedSweep, root: Path, failed: list[tuple[str, str]] | Non
     heat = sweep.model.heatmap_metric
     wanted_all = wanted | {heat, "control_effort", "diverged"}
     cells: dict[tuple[int, str, str], float] = {}  # (point, controller, metric) -> value
+    units: dict[str, str] = {}  # metric -> unit of the tabulated variable
     controllers: list[str] = []
     missing: list[str] = []
     files = ["sweep.csv", "sweep.json"]
     header = ["point", "point_id", *axes, "scenario", "controller", "variable", "metric",
-              "value"]
+              "value", "unit"]
     tmp = root / ".sweep.csv.tmp"
     with open(tmp, "w", encoding="utf-8", newline="") as fh:
         fh.write(",".join(header) + "\n")
@@ -292,20 +333,23 @@ def assemble(sweep: LoadedSweep, root: Path, failed: list[tuple[str, str]] | Non
             tracked_state = tracked[0] if tracked else None
             prefix = ",".join([fmt(p.name), p.id, *(fmt(p.values[a]) for a in axes)]) + ","
             for row in _point_rows(folder / "metrics.csv"):
+                if len(row) == 5:  # a point written before metrics.csv had units
+                    row = [*row, ""]
                 fh.write(prefix + ",".join(fmt(c) for c in row) + "\n")
-                _, controller, variable, metric, value = row
+                _, controller, variable, metric, value, unit = row[:6]
                 if controller not in controllers:
                     controllers.append(controller)
                 if metric in wanted_all:
                     key_variable = "total" if metric in TOTAL_METRICS else tracked_state
                     if variable == key_variable:
                         cells[(p.index, controller, metric)] = float(value)
+                        units.setdefault(metric, unit)
     os.replace(tmp, root / "sweep.csv")
     if sweep.model.tables is not None and table_axis is not None:
         files += _write_tables(sweep, root, cells, controllers, table_axis,
                                sorted(wanted | {"diverged"}))
     if len(axes) == 2 and sweep.model.mode == "grid" and controllers:
-        files.append(_heatmap(sweep, root, cells, controllers, heat))
+        files += _heatmap(sweep, root, cells, controllers, heat, units.get(heat, ""), formats)
     failed = failed or []
     if failed:
         write_csv(root / "failures.csv", ("point", "error"), failed)
@@ -322,7 +366,7 @@ def assemble(sweep: LoadedSweep, root: Path, failed: list[tuple[str, str]] | Non
 
 
 def _heatmap(sweep: LoadedSweep, root: Path, cells: dict, controllers: list[str],
-             metric: str) -> str:
+             metric: str, unit: str, formats: tuple[str, ...]) -> list[str]:
     import numpy as np
 
     from .plots import write_heatmap
@@ -338,11 +382,10 @@ def _heatmap(sweep: LoadedSweep, root: Path, cells: dict, controllers: list[str]
                 grid[ys.index(p.values[y_name]), xs.index(p.values[x_name])] = cells.get(
                     (p.index, c, metric), np.nan)
         grids[c] = grid
-    name = f"heatmap_{metric}.png"
     variable = "total" if metric in TOTAL_METRICS else "tracked state"
-    write_heatmap(f"{sweep.name}: {metric} ({variable}); blank: diverged", x_name, xs,
-                  y_name, ys, grids, root / name)
-    return name
+    return write_heatmap(f"{sweep.name}: {metric} of the {variable}; blank: diverged", x_name,
+                         xs, y_name, ys, grids, root, f"heatmap_{metric}", metric=metric,
+                         unit=unit, formats=formats)
 
 
 def _write_tables(sweep: LoadedSweep, root: Path, cells: dict, controllers: list[str],

@@ -1,0 +1,122 @@
+"""Start-up and plotting cost of ``smcsq run`` (issue 11: "the same with plots").
+
+Paired rounds, in one process: each round times, as separate processes and in a
+shuffled order,
+
+* the baseline ``python -c "import numpy, scipy.linalg, yaml, pydantic, typer"``,
+* ``smcsq run configs/msd_track_cart3.yaml --no-plots``,
+* ``smcsq run configs/msd_track_cart3.yaml`` (plots and time series, the default),
+
+and the medians are printed beside the targets, as absolute times and as ratios to the
+baseline measured in the same rounds (the targets were set where the baseline took
+0.31 s: no plots <= 2x, with plots <= 1.2 s, i.e. 3.87x). Then, in this process, the
+CPU time of each figure of the run (first call, as a fresh run pays it).
+
+``--old-src DIR`` adds a fourth command: the same run with another source tree on
+``PYTHONPATH`` (``git archive main src | tar -x -C DIR``), for before/after figures.
+Prints figures only; asserts nothing.
+
+Run: ``make bench`` or ``.venv/bin/python benchmarks/bench_plots.py [--rounds N]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import random
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+CONFIG = ROOT / "configs" / "msd_track_cart3.yaml"
+BASELINE = "import numpy, scipy.linalg, yaml, pydantic, typer"
+TARGET_BASELINE = 0.31  # s, where issue 11's targets were measured
+TARGET_PLOTS = 1.2  # s there
+
+
+def wall(cmd: list[str], env: dict[str, str] | None = None) -> float:
+    start = time.perf_counter()
+    subprocess.run(cmd, check=True, capture_output=True, env=env)
+    return time.perf_counter() - start
+
+
+def figure_costs() -> list[tuple[str, float]]:
+    """CPU seconds of each figure of the cart-3 run in a fresh canvas (the first
+    figure pays for the Axes and the fonts), plus the matplotlib import."""
+    from smcsq.config import load_scenario
+    from smcsq.runs import simulate_scenario
+
+    loaded = load_scenario(CONFIG)
+    outcome = simulate_scenario(loaded.spec)
+    start = time.process_time()
+    from smcsq.plots.run import run_figures
+    from smcsq.plots.style import Canvas
+
+    out = [("import smcsq.plots (matplotlib)", time.process_time() - start)]
+    canvas = Canvas(("png",))
+    with tempfile.TemporaryDirectory() as tmp:
+        start = time.process_time()
+        for stem, fig in run_figures(loaded.spec, outcome.trajectories, canvas):
+            canvas.save(fig, Path(tmp), stem)
+            now = time.process_time()
+            out.append((f"{stem}.png", now - start))
+            start = now
+    return out
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--rounds", type=int, default=9)
+    parser.add_argument("--old-src", type=Path, default=None,
+                        help="another smcsq source tree (its src/) to time alongside")
+    args = parser.parse_args()
+    py = sys.executable
+    with tempfile.TemporaryDirectory() as tmp:
+        commands = {
+            "baseline import": ([py, "-c", BASELINE], None),
+            "run --no-plots": ([py, "-m", "smcsq", "run", str(CONFIG), "--out",
+                                f"{tmp}/a", "--no-plots"], None),
+            "run with plots": ([py, "-m", "smcsq", "run", str(CONFIG), "--out", f"{tmp}/b"],
+                               None),
+        }
+        if args.old_src is not None:
+            env = {**os.environ, "PYTHONPATH": str(args.old_src / "src")}
+            commands["run with plots (old src)"] = (
+                [py, "-m", "smcsq", "run", str(CONFIG), "--out", f"{tmp}/c"], env)
+        for cmd, env in commands.values():  # warm the file cache
+            wall(cmd, env)
+        times: dict[str, list[float]] = {k: [] for k in commands}
+        rng = random.Random(0)
+        for _ in range(args.rounds):
+            order = list(commands)
+            rng.shuffle(order)
+            for key in order:
+                cmd, env = commands[key]
+                times[key].append(wall(cmd, env))
+    base = statistics.median(times["baseline import"])
+    print(f"smcsq run {CONFIG.relative_to(ROOT)}: medians of {args.rounds} paired rounds "
+          "(wall, separate processes)")
+    print(f"  {'command':28s} {'median [s]':>10s} {'x baseline':>11s}   target")
+    targets = {"baseline import": "",
+               "run --no-plots": f"<= 2.0x ({2 * TARGET_BASELINE:.2f} s at a "
+                                 f"{TARGET_BASELINE} s baseline)",
+               "run with plots": f"<= {TARGET_PLOTS / TARGET_BASELINE:.2f}x ({TARGET_PLOTS} s at "
+                                 f"a {TARGET_BASELINE} s baseline)",
+               "run with plots (old src)": "(before)"}
+    for key, values in times.items():
+        med = statistics.median(values)
+        print(f"  {key:28s} {med:10.3f} {med / base:10.2f}x   {targets[key]}")
+    plots = statistics.median(times["run with plots"])
+    noplots = statistics.median(times["run --no-plots"])
+    print(f"  plots add {plots - noplots:.3f} s (median difference of the runs)")
+    print("\nCPU time per figure, one fresh canvas, in this process:")
+    for name, secs in figure_costs():
+        print(f"  {name:34s} {secs:7.3f} s")
+
+
+if __name__ == "__main__":
+    main()
