@@ -1,4 +1,5 @@
-"""Command line: ``smcsq run | validate | design | schema | diff | sweep``.
+"""Command line: ``smcsq run | validate | design | schema | diff | sweep | compare |
+report``.
 
 Thin: every command loads and validates its inputs up front (bad input: message on
 stderr naming file, field and line, exit status 2, nothing written), then calls the
@@ -364,6 +365,61 @@ def diff(reference: Annotated[Path, typer.Argument(help="Reference results (dir 
     typer.echo(report.render(max_lines=max_lines))
     if not report.same:
         raise typer.Exit(code=1)
+
+
+@app.command()
+def compare(runs: Annotated[list[Path], typer.Argument(
+                help="Run folders, sweep folders (each point is a run) or metrics.csv files.")],
+            metric: Annotated[list[str] | None, typer.Option(
+                "--metric", "-m", help="Metric to compare (repeatable; default rms_error "
+                "and control_effort).")] = None,
+            variable: Annotated[list[str] | None, typer.Option(
+                "--variable", help="State, input, s1.. or total (repeatable; default: the "
+                "tracked states and total for state metrics, every variable otherwise).")
+                                ] = None,
+            controller: Annotated[list[str] | None, typer.Option(
+                "--controller", help="Only these controllers (repeatable).")] = None,
+            baseline: Annotated[str | None, typer.Option(
+                help="Run (label, path or position 0, 1, ..) the others are divided by.")
+                                ] = None,
+            output_format: Annotated[str, typer.Option(
+                "--format", help="table (console), csv or markdown.")] = "table",
+            plot: Annotated[Path | None, typer.Option(
+                "--plot", dir_okay=False, help="Also draw the first metric across runs "
+                "(.png, .pdf or .svg).")] = None) -> None:
+    """Metrics of several runs side by side, ratios to a baseline, and the settings in
+    which their resolved scenarios differ. Exit 0; 2 on bad input."""
+    from . import compare as cmp
+
+    if output_format not in ("table", "csv", "markdown"):
+        raise typer.BadParameter("choose table, csv or markdown", param_hint="--format")
+    if plot is not None and plot.suffix.lower() not in (".png", ".pdf", ".svg"):
+        raise typer.BadParameter("the figure must end in .png, .pdf or .svg",
+                                 param_hint="--plot")
+    from .metrics import METRIC_NAMES
+
+    metrics = list(metric or ["rms_error", "control_effort"])
+    bad = [m for m in metrics if m not in METRIC_NAMES]
+    if bad:
+        raise typer.BadParameter(f"unknown metric {', '.join(bad)}; valid: "
+                                 f"{', '.join(METRIC_NAMES)}", param_hint="--metric")
+    try:
+        loaded = cmp.load_runs(runs)
+        comp = cmp.compare(loaded, metrics=metrics, variables=variable or (),
+                           controllers=controller or (), baseline=baseline)
+    except InputError as exc:
+        raise _fail(exc) from None
+    typer.echo(cmp.render(comp, output_format), nl=False)
+    if output_format == "csv" and comp.settings:
+        typer.echo("\n".join(cmp.settings_lines(comp)), err=True)
+    if plot is not None:
+        try:
+            plot.parent.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise _fail(InputError.single(f"cannot create the folder: {exc.strerror}",
+                                          file=str(plot))) from None
+        cmp.plot(comp, metrics[0], plot)
+        typer.echo(f"figure: {plot}", err=True)
 
 
 def main() -> None:

@@ -165,12 +165,13 @@ def write_compare_plot(title: str, runs: Sequence[str], series: Mapping[str, Seq
     names = list(series)
     styles = controller_styles(n.split(" ")[0] for n in names)
     width = max(5.5, 1.1 + 0.35 * len(runs) * max(1, len(names)) + 0.4 * len(runs))
-    height = 3.4 + 0.2 * math.ceil(len(names) / 3)
+    height = 3.0 + 0.2 * math.ceil(len(names) / 3)
     fig = Figure(figsize=(min(width, 16.0), height), dpi=DPI)
     FigureCanvasAgg(fig)
     legend_h = 0.25 + 0.2 * math.ceil(len(names) / 3)
-    ax = fig.add_axes((0.9 / fig.get_figwidth(), 1.0 / height,
-                       1 - 1.1 / fig.get_figwidth(), 1 - (1.0 + 0.45 + legend_h) / height))
+    bottom = 0.95 if len(runs) > 3 else 0.6
+    ax = fig.add_axes((0.9 / fig.get_figwidth(), bottom / height,
+                       1 - 1.1 / fig.get_figwidth(), 1 - (bottom + 0.45 + legend_h) / height))
     fig.suptitle(title, fontsize=9.5, y=1 - 0.1 / height, va="top")
     values = np.array([[float(v) for v in series[n]] for n in names]).reshape(len(names),
                                                                               len(runs))
@@ -179,13 +180,19 @@ def write_compare_plot(title: str, runs: Sequence[str], series: Mapping[str, Seq
     bar_w = 0.8 / max(1, len(names))
     x = np.arange(len(runs))
     hatches = ("", "//", "..", "xx", "\\\\", "++")
+    variables = list(dict.fromkeys(n.split(" ", 1)[1] if " " in n else "" for n in names))
+
+    def hatch(name: str) -> str:
+        v = name.split(" ", 1)[1] if " " in name else ""
+        return hatches[variables.index(v) % len(hatches)]
+
     for k, name in enumerate(names):
         st = styles[name.split(" ")[0]]
         v = values[k]
         pos = x - 0.4 + bar_w * (k + 0.5)
         ok = np.isfinite(v)
         ax.bar(pos[ok], v[ok], width=bar_w * 0.92, color=st.colour,
-               hatch=hatches[k % len(hatches)] if " " in name else "", edgecolor="white",
+               hatch=hatch(name), edgecolor="white",
                lw=0.5)
         for p in pos[~ok]:
             ax.plot([p], [finite.min() if (log and finite.size) else 0.0], marker="x",
@@ -199,9 +206,8 @@ def write_compare_plot(title: str, runs: Sequence[str], series: Mapping[str, Seq
     ax.grid(True, axis="y", alpha=0.3)
     ax.set_ylabel(ylabel, fontsize=LABEL_FONT)
     ax.set_xlabel("run", fontsize=LABEL_FONT)
-    handles = [Patch(facecolor=styles[n.split(" ")[0]].colour,
-                     hatch=hatches[k % len(hatches)] if " " in n else "", edgecolor="white")
-               for k, n in enumerate(names)]
+    handles = [Patch(facecolor=styles[n.split(" ")[0]].colour, hatch=hatch(n),
+                     edgecolor="white") for n in names]
     handles.append(Line2D([], [], marker="x", color="0.3", ls=""))
     fig.legend(handles, [*names, "missing / diverged"], loc="upper center",
                bbox_to_anchor=(0.5, 1 - 0.38 / height), ncol=3, fontsize=FONT, frameon=False)
