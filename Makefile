@@ -10,7 +10,7 @@ SCENARIO ?= configs/aircraft_throttle_only.yaml
 GOLDEN_CONFIGS := $(sort $(wildcard configs/*.yaml))
 SWEEPS := $(sort $(wildcard configs/sweeps/*.yaml))
 
-.PHONY: help install run test test-slow test-all lint golden reproduce sweep bench clean
+.PHONY: help install run test test-slow test-all lint golden reproduce sweep bench report clean
 
 help:
 	@echo "make run        set up and run $(SCENARIO) into results/"
@@ -21,6 +21,7 @@ help:
 	@echo "make sweep      every sweep under configs/sweeps/ into results/sweeps/"
 	@echo "make golden     regenerate the committed golden metrics under results/"
 	@echo "make bench      benchmarks (figures printed; nothing asserted)"
+	@echo "make report     results/index.html: every run, sweep and study under results/"
 	@echo "make clean      remove the virtual environment and caches"
 
 $(STAMP): pyproject.toml
@@ -59,6 +60,10 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_simulation.py
 	$(BIN)/python benchmarks/bench_montecarlo.py
 	$(BIN)/python benchmarks/bench_sweep.py $(if $(BENCH_FULL),--memory,)
+	$(BIN)/python benchmarks/bench_plots.py
+
+report: $(STAMP)
+	$(SMCSQ) report results
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache src/*.egg-info

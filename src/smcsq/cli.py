@@ -422,6 +422,20 @@ def compare(runs: Annotated[list[Path], typer.Argument(
         typer.echo(f"figure: {plot}", err=True)
 
 
+@app.command()
+def report(folder: Annotated[Path, typer.Argument(
+               help="Results folder; writes FOLDER/index.html.")] = Path("results")) -> None:
+    """Write FOLDER/index.html: one static page listing every run, sweep, Monte Carlo
+    and tune study under FOLDER, searchable by name (no server, no network)."""
+    from .report import write_report
+
+    try:
+        target, count = write_report(folder)
+    except InputError as exc:
+        raise _fail(exc) from None
+    typer.echo(f"{target}: {count} studies")
+
+
 def main() -> None:
     """Console entry point: the typer app, with any bad input that escaped a command
     still reported as a message and exit status 2 rather than a traceback."""

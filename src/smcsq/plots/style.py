@@ -324,17 +324,18 @@ def off_scale_note(ax: object, curves: Sequence[Curve], limits: tuple[float, flo
 
 
 def draw_order(curves: Sequence[Curve]) -> None:
-    """Chattering traces first: z-order falls with the total variation per sample; a
-    trace that jumps by more than 2 % of its range per sample on average is drawn thin
-    and translucent, so the smooth traces stay readable on top of it."""
+    """Chattering traces first: z-order falls with the total variation over the range
+    (a smooth trace sweeps its range a few times, a switching law thousands); one that
+    sweeps it more than 200 times is drawn thin and translucent, so the smooth traces
+    stay readable on top of it."""
     tv = []
     for c in curves:
         y = c.y[np.isfinite(c.y)]
-        tv.append(float(np.mean(np.abs(np.diff(y)))) / max(_span(y), 1e-300)
+        tv.append(float(np.sum(np.abs(np.diff(y)))) / max(_span(y), 1e-300)
                   if y.size > 1 else 0.0)
     for rank, i in enumerate(np.argsort(-np.asarray(tv), kind="stable")):
         curves[int(i)].zorder = 3.0 + 0.01 * rank
-        if tv[int(i)] > 0.02:
+        if tv[int(i)] > 200.0:
             curves[int(i)].style = {**curves[int(i)].style, "lw": 0.6, "alpha": 0.45,
                                     "ls": "-"}
 
@@ -473,6 +474,7 @@ class Canvas:
                 ax.set_visible(False)
                 continue
             _recycle(ax)
+            ax._smcsq_ticked = False
             c, r = divmod(k, rows)
             left = left_in + c * (pw + wgap_in)
             bottom = height - top_in - (r + 1) * row_height - r * gap_in
@@ -502,11 +504,17 @@ class Canvas:
                    bbox_to_anchor=(0.5, 1 - 0.36 / lay.height), ncol=ncol, fontsize=FONT,
                    frameon=False, handlelength=2.6, columnspacing=1.4, borderaxespad=0.0)
 
-    def save(self, fig: Figure, folder: Path, stem: str) -> list[str]:
-        """Draw the ticks of the panels, write ``stem.<format>`` for every format;
-        returns the file names."""
+    def finish(self) -> None:
+        """Add the ticks, tick labels and grid for the panels' final limits."""
         for ax in self.active:
-            draw_ticks(ax, ax._smcsq_xlabels, ax._smcsq_inches)
+            if not getattr(ax, "_smcsq_ticked", False):
+                draw_ticks(ax, ax._smcsq_xlabels, ax._smcsq_inches)
+                ax._smcsq_ticked = True
+
+    def save(self, fig: Figure, folder: Path, stem: str) -> list[str]:
+        """Finish the panels, write ``stem.<format>`` for every format; returns the
+        file names."""
+        self.finish()
         names = []
         for fmt in self.formats:
             name = f"{stem}.{fmt}"

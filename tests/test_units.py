@@ -1,0 +1,66 @@
+"""The unit column of metrics.csv and the rule for totals (smcsq.units)."""
+
+from __future__ import annotations
+
+import csv
+
+from smcsq import plants
+from smcsq.results import scenario_metrics
+from smcsq.runs import simulate_scenario
+from smcsq.units import metric_unit, total_unit
+
+from .conftest import scenario, shortened
+
+
+def test_units_of_state_input_and_time_metrics():
+    msd = plants.mass_spring_damper()
+    assert metric_unit("rms_error", "cart3_pos", msd) == "m"
+    assert metric_unit("iae", "cart3_pos", msd) == "m*s"
+    assert metric_unit("iae", "cart3_vel", msd) == "m"  # int of m/s dt
+    assert metric_unit("nrms_error", "cart3_vel", msd) == "1"
+    assert metric_unit("control_effort", "u1", msd) == "N"
+    assert metric_unit("chattering", "u2", msd) == "N/s"
+    assert metric_unit("reaching_time", "s1", msd) == "s"
+    assert metric_unit("diverged", "total", msd) == "1"
+    assert metric_unit("divergence_time", "total", msd) == "s"
+
+
+def test_totals_only_where_units_agree():
+    msd = plants.mass_spring_damper()
+    air = plants.longitudinal_aircraft("thesis_longitudinal")
+    assert metric_unit("control_effort", "total", msd) == "N"
+    assert metric_unit("iae", "total", msd) is None  # m*s and m
+    # Radians are dimensionless: elevator [rad] + throttle [1] is eq. 123's sum.
+    assert air.input_units == ("rad", "1")
+    assert metric_unit("control_effort", "total", air) == "1"
+    assert metric_unit("iae", "total", air) is None  # ft, s, 1, s
+    assert metric_unit("steady_rms_s", "total", msd, ["mixed", "mixed"]) is None
+    assert total_unit(["m", "m"]) == "m" and total_unit(["m", "N"]) is None
+
+
+def test_every_written_row_has_its_unit_and_no_mixed_total():
+    spec = shortened(scenario("aircraft_flight_path"), 2.0)
+    rows = scenario_metrics(spec, simulate_scenario(spec).trajectories)
+    by_key = {(c, v, m): (val, u) for _, c, v, m, val, u in rows}
+    assert all(isinstance(u, str) for *_, u in rows)
+    assert ("squaring", "total", "iae") not in by_key
+    assert by_key[("squaring", "gamma_fp", "rms_error")][1] == "rad"
+    assert by_key[("squaring", "V_t", "iae")][1] == "ft"
+    assert by_key[("squaring", "s1", "rms_s")][1] == "mixed"  # s = T(...) mixes states
+    assert by_key[("pseudo_inverse", "s1", "rms_s")][1] == "ft/s"  # s1 = x~1 + ...
+    total, unit = by_key[("squaring", "total", "control_effort")]
+    parts = by_key[("squaring", "elevator", "control_effort")][0] + by_key[
+        ("squaring", "throttle", "control_effort")][0]
+    assert unit == "1" and abs(total - parts) <= 1e-12 * abs(parts)
+    assert by_key[("squaring", "total", "diverged")] == (0, "1")
+    assert isinstance(by_key[("squaring", "total", "diverged")][0], int)
+
+
+def test_committed_golden_metrics_carry_units():
+    from .conftest import ROOT
+
+    with open(ROOT / "results" / "msd_track_cart3" / "metrics.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    assert rows and all(r["unit"] for r in rows)
+    assert {r["unit"] for r in rows if r["metric"] == "rms_error"} == {"m", "m/s"}
+    assert not [r for r in rows if r["variable"] == "total" and r["metric"] == "iae"]
