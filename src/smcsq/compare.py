@@ -182,7 +182,7 @@ def compare(runs: list[Run], *, metrics: Sequence[str], variables: Sequence[str]
     and the ``total``; other metrics every variable that has them.
     """
     problems = [Problem(f"unknown metric {m!r}; valid: {', '.join(METRIC_NAMES)}", ("metric",))
-                for m in metrics if m not in METRIC_NAMES]
+                for m in metrics if m.split("@", 1)[0] not in METRIC_NAMES]
     if problems:
         raise InputError(problems)
     base_index = None
@@ -214,7 +214,7 @@ def compare(runs: list[Run], *, metrics: Sequence[str], variables: Sequence[str]
         found = list(dict.fromkeys(v for r in runs for (_, v, m) in r.values if m == metric))
         if variables:
             chosen = [v for v in variables if v in found]
-        elif metric in STATE_METRICS and tracked:
+        elif metric.split("@", 1)[0] in STATE_METRICS and tracked:
             chosen = [v for v in found if v in tracked or v == "total"]
         else:
             chosen = found

@@ -21,7 +21,7 @@ from .results import (
     write_json,
     write_timeseries,
 )
-from .simulate import Prepared, Trajectory, run
+from .simulation import Prepared, Trajectory, run
 from .spec import ScenarioSpec
 
 
@@ -57,7 +57,7 @@ def simulate_scenario(spec: ScenarioSpec, prepared: Prepared | None = None) -> R
 
 def write_run(outcome: RunOutcome, target: Path, *, resolved: dict[str, Any],
               source: str | None, plots: bool, timeseries: bool, stride: int,
-              extra_manifest: dict[str, Any] | None = None,
+              extra_manifest: dict[str, Any] | None = None, margins: bool = True,
               formats: tuple[str, ...] = ("png",), parallel_plots: bool = False
               ) -> RunOutcome:
     """Write ``target`` atomically: metrics, manifest, optionally time series and
@@ -80,7 +80,7 @@ def write_run(outcome: RunOutcome, target: Path, *, resolved: dict[str, Any],
         files.append("manifest.json")
         write_json(folder / "manifest.json",
                    manifest(outcome.prepared, outcome.trajectories, resolved, source, files,
-                            extra_manifest))
+                            extra_manifest, margins))
         outcome.files = files
 
     atomic_directory(target, fill)

@@ -83,7 +83,8 @@ def run_point(task: PointTask) -> PointResult:
                       extra_manifest={"sweep_point": {"id": task.id, "index": task.index,
                                                       "values": task.values},
                                       **({"provenance": task.provenance}
-                                         if task.provenance is not None else {})})
+                                         if task.provenance is not None else {})},
+                      margins=False)  # ~20 ms a law: `smcsq design` reports them
             result.files = {p.name: p.read_bytes() for p in sorted(target.iterdir())}
     except Exception:  # one failing point must not stop the sweep; its error is recorded
         result.error = traceback.format_exc(limit=8)

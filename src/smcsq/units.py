@@ -91,7 +91,9 @@ def metric_unit(metric: str, variable: str, plant: Plant,
     """The unit of ``metric`` of ``variable`` (a state or input name, ``s1``.., or
     ``total``) for ``plant``; ``sliding`` gives the units of the sliding components
     (:func:`sliding_units`; default ``mixed``). ``None`` for a ``total`` whose parts
-    disagree in unit (it is not written)."""
+    disagree in unit (it is not written). A windowed metric ``<metric>@<window>`` has
+    the unit of ``<metric>``."""
+    metric = metric.split("@", 1)[0]
     if metric in _TIMES:
         return "s"
     if metric == "diverged":

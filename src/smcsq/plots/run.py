@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from ..simulate import Trajectory, disturbance_channels
+from ..simulation import Trajectory, disturbance_channels
 from ..spec import Array, ScenarioSpec
 from .style import (
     BAND_COLOUR,
