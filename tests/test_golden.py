@@ -29,8 +29,8 @@ def test_invariant_comparison_catches_a_real_change(tmp_path):
                if ",squaring_exact_sign,cart3_pos,rms_error," in line)
     for factor, expect_same in ((1.01, True), (1.1, False)):
         lines = list(text)
-        head, value = lines[row].rsplit(",", 1)
-        lines[row] = f"{head},{float(value) * factor!r}"
+        head, value, unit = lines[row].rsplit(",", 2)
+        lines[row] = f"{head},{float(value) * factor!r},{unit}"
         changed = tmp_path / f"m{factor}.csv"
         changed.write_text("\n".join(lines) + "\n")
         diffs = golden.compare(committed, changed, {"squaring_exact_sign",

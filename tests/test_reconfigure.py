@@ -111,7 +111,7 @@ def test_windowed_metrics_equal_a_direct_computation(failure_run):
     from smcsq.results import scenario_metrics
 
     spec, _, trs = failure_run
-    rows = {(c, v, m): val for _, c, v, m, val in scenario_metrics(spec, trs)}
+    rows = {(c, v, m): val for _, c, v, m, val, _unit in scenario_metrics(spec, trs)}
     tr = trs["reconfigured"]
     after = tr.t >= 10.0 - 1e-9
     direct = rms(tr.t[after], tr.error[after])[1]
@@ -137,7 +137,7 @@ def test_window_and_metric_window_replace_the_run_metrics():
     tr = trs["squaring"]
     windowed = dataclasses.replace(spec, metrics=MetricSettings(
         window=(2.0, 6.0), metric_windows=(("chattering", (1.0, 3.0)),)))
-    rows = {(c, v, m): val for _, c, v, m, val in scenario_metrics(windowed, trs)}
+    rows = {(c, v, m): val for _, c, v, m, val, _unit in scenario_metrics(windowed, trs)}
     keep = (tr.t >= 2.0 - 1e-9)
     assert rows[("squaring", "cart3_pos", "rms_error")] == pytest.approx(
         rms(tr.t[keep], tr.error[keep])[2], rel=1e-12)
@@ -194,7 +194,7 @@ def test_elevator_failure_figures_as_the_readme_states():
 
     spec = scenario("aircraft_elevator_failure")
     _, trs = simulation.run(spec)
-    rows = {(c, v, m): val for _, c, v, m, val in scenario_metrics(spec, trs)}
+    rows = {(c, v, m): val for _, c, v, m, val, _unit in scenario_metrics(spec, trs)}
 
     def get(c, v, m):
         return rows[(c, v, m)]

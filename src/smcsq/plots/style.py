@@ -57,7 +57,7 @@ LABEL_FONT = 8.0
 # start with a law name) take the others, chosen by a hash of the name.
 LAW_COLOURS = {"pseudo_inverse": "#1f77b4", "squaring": "#ff7f0e",
                "squaring_exact": "#2ca02c", "lqr": "#9467bd"}
-EXTRA_COLOURS = ("#8c564b", "#e377c2", "#17becf", "#bcbd22", "#d62728", "#393b79", "#7b4173")
+EXTRA_COLOURS = ("#8c564b", "#e377c2", "#17becf", "#bcbd22", "#d62728", "#393b79", "#e6ab02")
 DASHES: tuple[object, ...] = ("-", "--", ":", "-.", (0, (6, 1.5, 1, 1.5, 1, 1.5)),
                               (0, (1, 1)))
 REFERENCE = {"color": "black", "ls": (0, (4, 2)), "lw": 1.3, "zorder": 20}
@@ -347,15 +347,17 @@ def draw_curves(ax: object, curves: Sequence[Curve]) -> None:
 
 
 def draw_events(ax: object, events: Sequence[tuple[float, str]], labels: bool) -> None:
-    """A vertical line per event; with ``labels``, its short label at the top."""
+    """A vertical line per event; with ``labels``, its short label at the bottom (the
+    top left holds the off-scale notes)."""
     from matplotlib.transforms import blended_transform_factory
 
     trans = blended_transform_factory(ax.transData, ax.transAxes)  # type: ignore[attr-defined]
     for t, label in events:
         ax.axvline(t, **EVENT)  # type: ignore[attr-defined]
         if labels:
-            ax.text(t, 0.98, f" {label}", transform=trans, ha="left", va="top",  # type: ignore[attr-defined]
-                    fontsize=6.5, color="0.25", rotation=90, zorder=31)
+            ax.text(t, 0.03, f"{label} ", transform=trans, ha="right", va="bottom",  # type: ignore[attr-defined]
+                    fontsize=6.5, color="0.25", rotation=90, zorder=31,
+                    bbox={"fc": "white", "ec": "none", "alpha": 0.7, "pad": 0.5})
 
 
 def draw_divergence(ax: object, time: float | None, colour: str) -> None:
