@@ -12,6 +12,7 @@ baseline measured in the same rounds (the targets were set where the baseline to
 0.31 s: no plots <= 2x, with plots <= 1.2 s, i.e. 3.87x). Then, in this process, the
 CPU time of each figure of the run (first call, as a fresh run pays it).
 
+Wall and CPU time (user + system of the process and its children) are both shown.
 ``--old-src DIR`` adds a fourth command: the same run with another source tree on
 ``PYTHONPATH`` (``git archive main src | tar -x -C DIR``), for before/after figures.
 Prints figures only; asserts nothing.
@@ -24,6 +25,7 @@ from __future__ import annotations
 import argparse
 import os
 import random
+import resource
 import statistics
 import subprocess
 import sys
@@ -38,10 +40,14 @@ TARGET_BASELINE = 0.31  # s, where issue 11's targets were measured
 TARGET_PLOTS = 1.2  # s there
 
 
-def wall(cmd: list[str], env: dict[str, str] | None = None) -> float:
+def wall(cmd: list[str], env: dict[str, str] | None = None) -> tuple[float, float]:
+    """Wall time and CPU time (user + system, children included) of one command."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     start = time.perf_counter()
     subprocess.run(cmd, check=True, capture_output=True, env=env)
-    return time.perf_counter() - start
+    secs = time.perf_counter() - start
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return secs, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
 
 
 def figure_costs() -> list[tuple[str, float]]:
@@ -90,17 +96,22 @@ def main() -> None:
         for cmd, env in commands.values():  # warm the file cache
             wall(cmd, env)
         times: dict[str, list[float]] = {k: [] for k in commands}
+        cpu: dict[str, list[float]] = {k: [] for k in commands}
         rng = random.Random(0)
         for _ in range(args.rounds):
             order = list(commands)
             rng.shuffle(order)
             for key in order:
                 cmd, env = commands[key]
-                times[key].append(wall(cmd, env))
+                w, c = wall(cmd, env)
+                times[key].append(w)
+                cpu[key].append(c)
     base = statistics.median(times["baseline import"])
     print(f"smcsq run {CONFIG.relative_to(ROOT)}: medians of {args.rounds} paired rounds "
           "(wall, separate processes)")
-    print(f"  {'command':28s} {'median [s]':>10s} {'x baseline':>11s}   target")
+    cpu_base = statistics.median(cpu["baseline import"])
+    print(f"  {'command':28s} {'median [s]':>10s} {'x baseline':>11s} {'CPU [s]':>8s} "
+          f"{'CPU x':>6s}   target")
     targets = {"baseline import": "",
                "run --no-plots": f"<= 2.0x ({2 * TARGET_BASELINE:.2f} s at a "
                                  f"{TARGET_BASELINE} s baseline)",
@@ -109,10 +120,14 @@ def main() -> None:
                "run with plots (old src)": "(before)"}
     for key, values in times.items():
         med = statistics.median(values)
-        print(f"  {key:28s} {med:10.3f} {med / base:10.2f}x   {targets[key]}")
+        c = statistics.median(cpu[key])
+        print(f"  {key:28s} {med:10.3f} {med / base:10.2f}x {c:8.3f} {c / cpu_base:5.2f}x   "
+              f"{targets[key]}")
     plots = statistics.median(times["run with plots"])
     noplots = statistics.median(times["run --no-plots"])
     print(f"  plots add {plots - noplots:.3f} s (median difference of the runs)")
+    print("  (wall is what the targets are about; CPU counts the work of all processes, "
+          "forked ones included, and is less sensitive to a busy machine)")
     print("\nCPU time per figure, one fresh canvas, in this process:")
     for name, secs in figure_costs():
         print(f"  {name:34s} {secs:7.3f} s")

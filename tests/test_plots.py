@@ -228,3 +228,25 @@ def test_figures_are_byte_identical_in_every_format(cart1, tmp_path):
     assert {n.rsplit(".", 1)[1] for n in names} == {"png", "pdf", "svg"}
     for n in names:
         assert (first / n).read_bytes() == (second / n).read_bytes(), n
+
+
+def test_forked_figures_equal_the_serial_ones_and_a_failed_child_is_redrawn(cart1, tmp_path):
+    import os
+
+    from smcsq.plots import write_plots
+    from smcsq.plots.run import Forked, _canvas
+
+    spec, trajs = cart1
+    serial, forked, fallback = (tmp_path / n for n in ("serial", "forked", "fallback"))
+    for d in (serial, forked, fallback):
+        d.mkdir()
+    names = write_plots(spec, trajs, serial)
+    assert write_plots(spec, trajs, forked, parallel=True) == names
+    for n in names:
+        assert (serial / n).read_bytes() == (forked / n).read_bytes(), n
+    pid = os.fork()
+    if pid == 0:  # a child that fails before drawing anything
+        os._exit(1)
+    fig_names = write_plots(spec, trajs, fallback,
+                            forked=Forked(pid, spec, trajs, fallback, _canvas(("png",))))
+    assert fig_names == names and all((fallback / n).is_file() for n in names)

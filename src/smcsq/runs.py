@@ -68,15 +68,24 @@ def write_run(outcome: RunOutcome, target: Path, *, resolved: dict[str, Any],
     def fill(folder: Path) -> None:
         files = ["metrics.csv"]
         write_csv(folder / "metrics.csv", METRIC_COLUMNS, outcome.metrics)
-        if timeseries:
-            write_timeseries(folder / "timeseries.csv", spec.plant, outcome.trajectories,
-                             stride)
-            files.append("timeseries.csv")
+        forked = None
+        if plots and parallel_plots:
+            from .plots.run import start_forked  # a child draws while we write
+
+            forked = start_forked(spec, outcome.trajectories, folder, formats)
+        try:
+            if timeseries:
+                write_timeseries(folder / "timeseries.csv", spec.plant, outcome.trajectories,
+                                 stride)
+                files.append("timeseries.csv")
+        except BaseException:
+            if forked is not None:
+                forked.cancel()
+            raise
         if plots:
             from .plots import write_plots  # matplotlib only when plots are wanted
 
-            files += write_plots(spec, outcome.trajectories, folder, formats,
-                                 parallel=parallel_plots)
+            files += write_plots(spec, outcome.trajectories, folder, formats, forked=forked)
         files.append("manifest.json")
         write_json(folder / "manifest.json",
                    manifest(outcome.prepared, outcome.trajectories, resolved, source, files,

@@ -8,6 +8,7 @@ Each figure is a function ``(spec, trajectories, canvas, styles) -> Figure``; th
 
 from __future__ import annotations
 
+import contextlib
 import math
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -303,26 +304,55 @@ def _can_fork() -> bool:
             and os.environ.get("SMCSQ_PLOT_PROCESSES", "2") != "1")
 
 
-def write_plots(spec: ScenarioSpec, trajectories: Trajectories, folder: Path,
-                formats: tuple[str, ...] = ("png",), *, parallel: bool = False) -> list[str]:
-    """Write every figure of a run into ``folder`` in each format; return the names
-    (in a fixed order). The canvas is kept for the process, so a sweep's points
-    recycle its Axes too.
+class Forked:
+    """Figures being drawn by a forked child; :meth:`join` waits for it and draws here
+    whatever it did not write."""
 
-    With ``parallel`` (``smcsq run``, a single-threaded process on more than one core)
-    a forked child draws the two state figures while this process draws the others;
-    if the child fails, its figures are drawn here. ``SMCSQ_PLOT_PROCESSES=1``
-    turns this off.
-    """
-    import os
+    def __init__(self, pid: int, spec: ScenarioSpec, trajectories: Trajectories,
+                 folder: Path, canvas: Canvas) -> None:
+        self.pid, self.spec, self.trajectories = pid, spec, trajectories
+        self.folder, self.canvas = folder, canvas
+        self.stems = _FORKED
 
+    def cancel(self) -> None:
+        """Stop the child (the run failed before its figures were needed)."""
+        import os
+        import signal
+
+        with contextlib.suppress(OSError):
+            os.kill(self.pid, signal.SIGKILL)
+        with contextlib.suppress(ChildProcessError):
+            os.waitpid(self.pid, 0)
+
+    def join(self) -> list[str]:
+        import os
+
+        _, status = os.waitpid(self.pid, 0)
+        names = [f"{stem}.{fmt}" for stem in self.stems for fmt in self.canvas.formats]
+        if status != 0 or not all((self.folder / n).is_file() for n in names):
+            names = _render(self.spec, self.trajectories, self.canvas, self.folder,
+                            self.stems)
+        return names
+
+
+def _canvas(formats: tuple[str, ...]) -> Canvas:
     canvas = _CANVASES.get(formats)
     if canvas is None:
         canvas = _CANVASES[formats] = Canvas(formats)
-    all_stems = tuple(stem for stem, _ in FIGURES)
-    if not (parallel and _can_fork()):
-        return _render(spec, trajectories, canvas, folder, all_stems)
-    rest = tuple(s for s in all_stems if s not in _FORKED)
+    return canvas
+
+
+def start_forked(spec: ScenarioSpec, trajectories: Trajectories, folder: Path,
+                 formats: tuple[str, ...] = ("png",)) -> Forked | None:
+    """Fork a child that draws the two state figures (about as much work as all the
+    others) into ``folder``, so that this process can write the time series and the
+    other figures meanwhile; ``None`` where forking is not possible or wanted
+    (``SMCSQ_PLOT_PROCESSES=1``, one core, a multi-threaded process)."""
+    import os
+
+    if not _can_fork():
+        return None
+    canvas = _canvas(formats)
     pid = os.fork()
     if pid == 0:  # child: draw, then leave without running any of the parent's cleanup
         code = 1
@@ -331,13 +361,30 @@ def write_plots(spec: ScenarioSpec, trajectories: Trajectories, folder: Path,
             code = 0
         finally:
             os._exit(code)
+    return Forked(pid, spec, trajectories, folder, canvas)
+
+
+def write_plots(spec: ScenarioSpec, trajectories: Trajectories, folder: Path,
+                formats: tuple[str, ...] = ("png",), *, parallel: bool = False,
+                forked: Forked | None = None) -> list[str]:
+    """Write every figure of a run into ``folder`` in each format; return the names
+    (in a fixed order). The canvas is kept for the process, so a sweep's points
+    recycle its Axes too.
+
+    ``forked`` (from :func:`start_forked`) draws the state figures; ``parallel`` starts
+    one here. If the child fails, its figures are drawn in this process.
+    """
+    canvas = _canvas(formats)
+    all_stems = tuple(stem for stem, _ in FIGURES)
+    if forked is None and parallel:
+        forked = start_forked(spec, trajectories, folder, formats)
+    if forked is None:
+        return _render(spec, trajectories, canvas, folder, all_stems)
     try:
-        mine = _render(spec, trajectories, canvas, folder, rest)
+        mine = _render(spec, trajectories, canvas, folder,
+                       tuple(s for s in all_stems if s not in forked.stems))
     finally:
-        _, status = os.waitpid(pid, 0)
-    theirs = [f"{stem}.{fmt}" for stem in _FORKED for fmt in canvas.formats]
-    if status != 0 or not all((folder / name).is_file() for name in theirs):
-        theirs = _render(spec, trajectories, canvas, folder, _FORKED)
+        theirs = forked.join()
     done = set(mine) | set(theirs)
     return [f"{stem}.{fmt}" for stem in all_stems for fmt in canvas.formats
             if f"{stem}.{fmt}" in done]
