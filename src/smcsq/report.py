@@ -148,19 +148,21 @@ def _entry(root: Path, folder: Path, kind: str, name: str) -> Entry:
 
 def discover(root: Path) -> Iterator[tuple[str, Path]]:
     """``(kind, folder)`` of every study under ``root``, in path order; a sweep's
-    points and hidden folders (a run being written) are skipped."""
+    points and hidden folders (a run being written) are skipped. A run is a folder with
+    ``metrics.csv`` (its ``manifest.json`` adds the details), a sweep one with
+    ``sweep.json``, ``sweep.csv`` or ``tables/``."""
     for dirpath, dirnames, filenames in os.walk(root):
         dirnames[:] = sorted(d for d in dirnames if not d.startswith("."))
         here = Path(dirpath)
         names = set(filenames)
-        if "sweep.json" in names:
+        if "sweep.json" in names or "sweep.csv" in names or (here / "tables").is_dir():
             yield "sweep", here
             dirnames[:] = [d for d in dirnames if d != "points"]
         elif "montecarlo.csv" in names:
             yield "montecarlo", here
         elif "trials.csv" in names or "study.db" in names:
             yield "tune", here
-        elif "metrics.csv" in names and "manifest.json" in names:
+        elif "metrics.csv" in names:  # a golden folder has no manifest
             yield "run", here
 
 
@@ -181,7 +183,9 @@ def build_entries(root: Path) -> list[Entry]:
             e.figures = _figures(root, folder, list(manifest.get("files") or []))
             e.files = _files(root, folder, ("metrics.csv", "timeseries.csv", "manifest.json"))
             e.warnings = [str(w) for w in manifest.get("warnings") or []]
-            e.manifest = json.dumps(manifest, indent=2)
+            e.manifest = json.dumps(manifest, indent=2) if manifest else None
+            if not manifest:
+                e.facts = [("manifest", "none in this folder (metrics only)")]
         elif kind == "sweep":
             data = _read_json(folder / "sweep.json")
             e = _entry(root, folder, kind, str(data.get("sweep") or folder.name))

@@ -57,7 +57,7 @@ def write_heatmap(title: str, x_label: str, xs: Sequence[object], y_label: str,
     cols = min(3, len(names))
     rows = math.ceil(len(names) / cols)
     pw, ph = 3.1, 2.6
-    left, right, top, bottom, gap, vgap = 0.75, 1.25, 0.55, 0.75, 0.35, 0.75
+    left, right, top, bottom, gap, vgap = 0.75, 1.25, 0.55, 0.75, 0.2, 0.75
     width = left + cols * pw + (cols - 1) * gap + right
     height = top + rows * ph + (rows - 1) * vgap + bottom
     fig = Figure(figsize=(width, height), dpi=DPI)
@@ -82,6 +82,8 @@ def write_heatmap(title: str, x_label: str, xs: Sequence[object], y_label: str,
         ax.set_xlabel(x_label, fontsize=LABEL_FONT)
         if k % cols == 0:
             ax.set_ylabel(y_label, fontsize=LABEL_FONT)
+        else:  # the same rows as the panel on the left
+            ax.tick_params(labelleft=False)
         ax.set_title(name, fontsize=LABEL_FONT)
     for ax in axes.ravel()[len(names):]:
         ax.set_visible(False)
