@@ -14,8 +14,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .results import scenario_metrics
-from .simulation import Prepared, exogenous_inputs, prepare, realisation_seeds, run_controller
+from .results import unit_rows
+from .simulation import Prepared, exogenous_inputs, prepare, realisation_seeds, score_controller
 from .spec import ScenarioSpec
 
 if TYPE_CHECKING:
@@ -71,15 +71,17 @@ def run_monte_carlo(spec: ScenarioSpec, count: int, *, batch: int = BATCH) -> Mo
     """Simulate ``count`` realisations of ``spec`` (base seed ``spec.seed``)."""
     prepared = prepare(spec)
     seeds = realisation_seeds(spec.seed, count)
+    sliding = {c.name: None if prepared.designs[c.name].W is None
+               else prepared.designs[c.name].W.shape[0] for c in spec.controllers}
     rows: list[tuple] = []
     for start, chunk in _batches(seeds, batch):
         exo = exogenous_inputs(prepared, chunk)
-        per_controller = {c.name: run_controller(prepared, c.name, chunk, exo)
+        per_controller = {c.name: score_controller(prepared, c.name, chunk, exo)
                           for c in spec.controllers}
         for b, seed in enumerate(chunk):
-            trajectories = {name: trs[b] for name, trs in per_controller.items()}
-            for row in scenario_metrics(spec, trajectories):
-                rows.append((start + b, seed, *row))
+            for name, scored in per_controller.items():
+                for row in unit_rows(spec, name, scored[b], sliding[name]):
+                    rows.append((start + b, seed, spec.name, name, *row))
     return MonteCarlo(spec=spec, prepared=prepared, seeds=seeds, rows=rows)
 
 

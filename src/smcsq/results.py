@@ -47,25 +47,36 @@ def write_csv(path: Path, header: Sequence[str], rows: Iterable[Sequence[object]
             fh.write(",".join(fmt(v) for v in row) + "\n")
 
 
+def unit_rows(spec: ScenarioSpec, controller: str,
+              rows: Iterable[tuple[str, str, float]], sliding_count: int | None
+              ) -> list[tuple[str, str, float | int, str]]:
+    """``(variable, metric, value, unit)`` from a controller's metric rows
+    (:func:`smcsq.units.metric_unit`): a ``total`` whose parts disagree in unit is left
+    out, ``diverged`` becomes an integer (0 or 1). ``sliding_count``: the number of
+    components of the controller's sliding variable (``None`` without one)."""
+    plant = spec.plant
+    law = next((c.law for c in spec.controllers if c.name == controller), None)
+    sliding = None if sliding_count is None else sliding_units(plant, law, sliding_count)
+    out: list[tuple[str, str, float | int, str]] = []
+    for variable, metric, value in rows:
+        unit = metric_unit(metric, variable, plant, sliding)
+        if unit is not None:
+            out.append((variable, metric, int(value) if metric == "diverged" else value, unit))
+    return out
+
+
 def scenario_metrics(spec: ScenarioSpec, trajectories: dict[str, Trajectory]
                      ) -> list[MetricRow]:
     """Tidy metric rows of every controller of a scenario, each with its unit
-    (:func:`smcsq.units.metric_unit`). A ``total`` whose parts disagree in unit is
-    left out; ``diverged`` is written as an integer (0 or 1)."""
+    (:func:`unit_rows`)."""
     out: list[MetricRow] = []
     plant = spec.plant
-    laws = {c.name: c.law for c in spec.controllers}
     for name, tr in trajectories.items():
-        sliding = (None if tr.s is None
-                   else sliding_units(plant, laws.get(name), tr.s.shape[1]))
-        for variable, metric, value in run_rows(
-                tr.t, tr.y, tr.x_ref, tr.u_cmd, tr.u_applied, tr.s, plant.state_names,
-                plant.input_names, spec.metrics, tr.diverged, tr.divergence_time):
-            unit = metric_unit(metric, variable, plant, sliding)
-            if unit is None:
-                continue
-            out.append((spec.name, name, variable, metric,
-                        int(value) if metric == "diverged" else value, unit))
+        rows = run_rows(tr.t, tr.y, tr.x_ref, tr.u_cmd, tr.u_applied, tr.s, plant.state_names,
+                        plant.input_names, spec.metrics, tr.diverged, tr.divergence_time,
+                        tr.error)
+        out += [(spec.name, name, *row)
+                for row in unit_rows(spec, name, rows, None if tr.s is None else tr.s.shape[1])]
     return out
 
 
