@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-import dataclasses
+import copy
 import re
 
 import numpy as np
@@ -179,7 +179,11 @@ def test_styles_depend_on_the_name_alone():
 
 def test_events_are_marked_on_time_figures(cart1):
     spec, trajs = cart1
-    trajs = {k: dataclasses.replace(v, events=((2.0, "u1 fails"),)) for k, v in trajs.items()}
+    marked = {}
+    for k, v in trajs.items():
+        marked[k] = copy.copy(v)
+        marked[k].events = ((2.0, "u1 fails"),)
+    trajs = marked
     for stem, (_, axes) in built(spec, trajs).items():
         for ax in axes:
             assert any(np.allclose(ln.get_xdata(), 2.0) for ln in ax.lines), stem

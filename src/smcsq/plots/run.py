@@ -106,7 +106,7 @@ def state_figure(spec: ScenarioSpec, trajectories: Trajectories, canvas: Canvas,
     longest = max(trajectories.values(), key=lambda tr: tr.t.size)
     events = _events(trajectories)
     for p, (ax, i) in enumerate(zip(axes, panels, strict=True)):
-        curves = [Curve(name, tr.t, tr.y[:, i] - tr.x_ref[:, i] if error else tr.y[:, i],
+        curves = [Curve(name, tr.t, tr.error[:, i] if error else tr.y[:, i],
                         styles[name].line(), diverged=tr.diverged)
                   for name, tr in trajectories.items()]
         anchors: list[Array] = [] if error else [longest.x_ref[:, i]]
