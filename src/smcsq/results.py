@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from .metrics import run_rows
+from .metrics import reference_cache, run_rows
 from .simulation import Prepared, Trajectory, controller_facts, faulted_eigenvalues
 from .spec import Plant, ScenarioSpec
 from .units import metric_unit, sliding_units
@@ -71,10 +71,11 @@ def scenario_metrics(spec: ScenarioSpec, trajectories: dict[str, Trajectory]
     (:func:`unit_rows`)."""
     out: list[MetricRow] = []
     plant = spec.plant
+    cache = reference_cache(spec.references)  # its statistics, shared by the controllers
     for name, tr in trajectories.items():
         rows = run_rows(tr.t, tr.y, tr.x_ref, tr.u_cmd, tr.u_applied, tr.s, plant.state_names,
                         plant.input_names, spec.metrics, tr.diverged, tr.divergence_time,
-                        tr.error)
+                        tr.error, cache)
         out += [(spec.name, name, *row)
                 for row in unit_rows(spec, name, rows, None if tr.s is None else tr.s.shape[1])]
     return out
