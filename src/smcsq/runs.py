@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from .montecarlo import MC_COLUMNS, MonteCarlo, metric_values, plot_panels
+from .montecarlo import DRAW_COLUMNS, MC_COLUMNS, MonteCarlo, metric_values, plot_panels
 from .results import (
     METRIC_COLUMNS,
     MetricRow,
@@ -35,6 +35,8 @@ class RunOutcome:
     metrics: list[MetricRow]
     directory: Path | None
     files: list[str] = field(default_factory=list)
+    # The design's warnings and those about the run (smcsq.checks), for the manifest.
+    warnings: list[str] = field(default_factory=list)
 
     @property
     def diverged(self) -> list[str]:
@@ -50,9 +52,12 @@ def with_seed(spec: ScenarioSpec, resolved: dict[str, Any], seed: int | None
 
 def simulate_scenario(spec: ScenarioSpec, prepared: Prepared | None = None) -> RunOutcome:
     """Design (unless ``prepared`` is given), simulate and score every controller."""
+    from .checks import input_warnings
+
     prepared, trajectories = run(spec, prepared)
     return RunOutcome(spec=spec, prepared=prepared, trajectories=trajectories,
-                      metrics=scenario_metrics(spec, trajectories), directory=None)
+                      metrics=scenario_metrics(spec, trajectories), directory=None,
+                      warnings=[*prepared.warnings, *input_warnings(spec, trajectories)])
 
 
 def write_run(outcome: RunOutcome, target: Path, *, resolved: dict[str, Any],
@@ -89,7 +94,7 @@ def write_run(outcome: RunOutcome, target: Path, *, resolved: dict[str, Any],
         files.append("manifest.json")
         write_json(folder / "manifest.json",
                    manifest(outcome.prepared, outcome.trajectories, resolved, source, files,
-                            extra_manifest, margins))
+                            extra_manifest, margins, warnings=outcome.warnings))
         outcome.files = files
 
     atomic_directory(target, fill)
@@ -99,7 +104,8 @@ def write_run(outcome: RunOutcome, target: Path, *, resolved: dict[str, Any],
 
 def write_monte_carlo(mc: MonteCarlo, target: Path, *, resolved: dict[str, Any],
                       source: str | None, plots: bool, formats: tuple[str, ...] = ("png",),
-                      provenance: dict[str, Any] | None = None) -> list[str]:
+                      provenance: dict[str, Any] | None = None,
+                      extra_manifest: dict[str, Any] | None = None) -> list[str]:
     """Write a Monte Carlo directory atomically: per-realisation metrics (with a seed
     column), their summary, a distribution plot and the manifest."""
     files: list[str] = []
@@ -109,9 +115,17 @@ def write_monte_carlo(mc: MonteCarlo, target: Path, *, resolved: dict[str, Any],
         summary = mc.summary()
         write_csv(folder / "montecarlo_summary.csv", summary.columns,
                   summary.itertuples(index=False))
-        files.extend(["montecarlo.csv", "montecarlo_summary.csv"])
+        dist = mc.distributions()
+        write_csv(folder / "montecarlo_distributions.csv", dist.columns,
+                  dist.itertuples(index=False))
+        files.extend(["montecarlo.csv", "montecarlo_summary.csv",
+                      "montecarlo_distributions.csv"])
+        if mc.draws is not None:
+            write_csv(folder / "plants.csv", DRAW_COLUMNS, mc.draws)
+            files.append("plants.csv")
         if plots:
             from .plots import write_monte_carlo_plot
+            from .plots_study import write_distributions_plot
 
             panels = plot_panels(mc.spec)
             values, units = metric_values(mc.rows, panels)
@@ -120,14 +134,24 @@ def write_monte_carlo(mc: MonteCarlo, target: Path, *, resolved: dict[str, Any],
                 f"{mc.spec.name}: distributions over {len(mc.seeds)} realisations", panels,
                 values, [c.name for c in mc.spec.controllers], folder, "montecarlo", units,
                 formats))
+            write_distributions_plot(mc.spec, mc.frame(),
+                                     folder / "montecarlo_distributions.png")
+            files.append("montecarlo_distributions.png")
         files.append("manifest.json")
         extra = {"monte_carlo": {"realisations": len(mc.seeds), "base_seed": mc.spec.seed,
                                  "seeds": mc.seeds,
                                  "seed_derivation": "numpy.random.SeedSequence(base_seed)"
                                  ".spawn(N)[i].generate_state(1, uint64) >> 1",
-                                 "diverged": mc.diverged_counts()}}
+                                 "diverged": mc.diverged_counts()},
+                 **(extra_manifest or {})}
         if provenance is not None:
             extra["provenance"] = provenance
+        if mc.draws is not None:
+            from .uncertainty import SEED_DERIVATION
+
+            extra["monte_carlo"]["plant_draw"] = SEED_DERIVATION
+            extra["monte_carlo"]["uncertain_parameters"] = list(mc.spec.uncertainty.labels)
+            extra["monte_carlo"]["designed_on"] = mc.spec.nominal_plant.name
         write_json(folder / "manifest.json",
                    manifest(mc.prepared, {}, resolved, source, files, extra))
 

@@ -131,6 +131,10 @@ def prepare(spec: ScenarioSpec,
         for law in (designs[c.name], *(st.law for st in later)):
             warnings.extend(_step_warnings(spec, c, law, step))
     warnings.extend(design_warnings)
+    from .checks import gain_warnings, reference_warnings
+
+    warnings.extend(reference_warnings(spec))
+    warnings.extend(gain_warnings(spec, designs))
     return Prepared(spec=spec, designs=designs, loops=loops, channels=channels, step=step,
                     warnings=warnings, stages=stages, events=events)
 
@@ -231,7 +235,7 @@ def exogenous_inputs(prepared: Prepared, seeds: Sequence[int]) -> Array | None:
             per = max(1, round(src.sample_time / h))
             n_samples = K // per + 1
             samples = rng.standard_normal(n_samples) * math.sqrt(src.intensity / src.sample_time)
-            out[b, :, col] = np.repeat(samples, per)[: K + 1]
+            out[b, :, col] = samples[np.arange(K + 1) // per]  # held for `per` steps
             col += 1
     return out
 

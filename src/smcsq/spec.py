@@ -71,6 +71,37 @@ class Plant:
     def state_index(self, name: str) -> int:
         return self.state_names.index(name)
 
+    @classmethod
+    def from_ss(cls, sys: object, *, state_names: tuple[str, ...] | list[str] | None = None,
+                input_names: tuple[str, ...] | list[str] | None = None,
+                state_units: tuple[str, ...] | list[str] | None = None,
+                input_units: tuple[str, ...] | list[str] | None = None,
+                name: str = "state_space") -> Plant:
+        """A plant from a continuous-time ``control.StateSpace`` (or any object with
+        ``A``, ``B`` and optionally ``C``, ``D``, ``dt``, ``state_labels``,
+        ``input_labels``); see :func:`smcsq.plants.from_state_space`."""
+        from .plants import from_state_space
+
+        return from_state_space(sys, state_names=state_names, input_names=input_names,
+                                state_units=state_units, input_units=input_units, name=name)
+
+    def to_data(self) -> dict[str, object]:
+        """The plant as a scenario file's ``plant:`` entry (``model: matrix``)."""
+        out: dict[str, object] = {"model": "matrix", "A": self.A.tolist(),
+                                  "B": self.B.tolist(), "state_names": list(self.state_names),
+                                  "input_names": list(self.input_names),
+                                  "state_units": list(self.state_units),
+                                  "input_units": list(self.input_units)}
+        if self.C is not None:
+            out["C"] = self.C.tolist()
+        if self.airdata is not None:
+            air = self.airdata
+            out["airdata"] = {"airspeed": self.state_names[air.airspeed],
+                              "flight_path": self.state_names[air.flight_path],
+                              "pitch": self.state_names[air.pitch]}
+            out["trim_airspeed"] = air.trim_airspeed
+        return out
+
 
 @dataclass(frozen=True)
 class Signal:
@@ -294,6 +325,78 @@ class MetricSettings:
 
 
 @dataclass(frozen=True)
+class Distribution:
+    """A scalar distribution of an uncertain parameter.
+
+    ``uniform``: ``a`` lower and ``b`` upper bound; ``normal``: mean ``a`` and standard
+    deviation ``b``; ``lognormal``: median ``a`` and ``b`` the standard deviation of the
+    natural logarithm (``ln X ~ N(ln a, b^2)``).
+    """
+
+    kind: Literal["uniform", "normal", "lognormal"]
+    a: float
+    b: float
+
+    def sample(self, rng: np.random.Generator, size: int) -> Array:
+        """``size`` independent draws (a zero-width distribution returns ``a`` exactly)."""
+        if self.kind == "uniform":
+            return rng.uniform(self.a, self.b, size)
+        if self.kind == "normal":
+            return rng.normal(self.a, self.b, size)
+        return self.a * np.exp(rng.normal(0.0, self.b, size))
+
+
+UncertainTarget = Literal["mass", "stiffness", "damping", "A", "B", "effectiveness"]
+
+
+@dataclass(frozen=True)
+class UncertainParameter:
+    """One uncertain parameter family of the simulated plant.
+
+    ``indices`` are 0-based: carts (``mass``), links (``stiffness``, ``damping``),
+    ``(row, column)`` pairs (``A``, ``B``) or inputs (``effectiveness``). Each index gets
+    its own draw, or one draw for all when ``shared``. ``apply`` says what a draw ``d``
+    does to the nominal value ``v``: ``value`` (``d``), ``add`` (``v + d``) or
+    ``multiply`` (``v d``). ``labels`` name each draw (one label when shared).
+    """
+
+    target: UncertainTarget
+    indices: tuple
+    distribution: Distribution
+    apply: Literal["value", "add", "multiply"]
+    labels: tuple[str, ...]
+    shared: bool = False
+
+    @property
+    def draws(self) -> int:
+        return 1 if self.shared else len(self.indices)
+
+
+@dataclass(frozen=True)
+class ChainParameters:
+    """Nominal physical parameters of a mass-spring-damper plant (to rebuild a drawn one)."""
+
+    carts: int
+    actuated: tuple[int, ...]
+    mass: Array
+    stiffness: Array
+    damping: Array
+
+
+@dataclass(frozen=True)
+class Uncertainty:
+    """Uncertain parameters of the simulated plant; controllers are designed on the
+    nominal plant and every Monte Carlo realisation simulates a drawn one."""
+
+    parameters: tuple[UncertainParameter, ...]
+    chain: ChainParameters | None = None
+
+    @property
+    def labels(self) -> tuple[str, ...]:
+        return tuple(label for p in self.parameters for label in p.labels)
+
+
+@dataclass(frozen=True)
 class ScenarioSpec:
     """Everything the simulation core needs for one scenario."""
 
@@ -314,6 +417,10 @@ class ScenarioSpec:
     design_plant: Plant | None = None
     # Transport delay of each measured state (s; empty or 0: none).
     sensor_delays: tuple[float, ...] = ()
+    # Uncertain plant parameters (drawn per Monte Carlo realisation); None: exact plant.
+    uncertainty: Uncertainty | None = None
+    # Realisations ``smcsq run`` simulates by default (None: a single run).
+    realisations: int | None = None
 
     @property
     def nominal_plant(self) -> Plant:
@@ -328,3 +435,9 @@ class ScenarioSpec:
     def stochastic(self) -> bool:
         return self.gust is not None or any(
             isinstance(d.source, WhiteNoise) for d in self.disturbances)
+
+    @property
+    def uncertain(self) -> bool:
+        """Realisations differ: random disturbances or uncertain plant parameters."""
+        return self.stochastic or (self.uncertainty is not None
+                                   and bool(self.uncertainty.parameters))

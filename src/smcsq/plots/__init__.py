@@ -6,9 +6,9 @@
 
 from __future__ import annotations
 
-from .run import run_figures, write_plots
+from .run import FIGURE_NAMES, figures, run_figures, write_plots
 from .studies import write_compare_plot, write_heatmap, write_monte_carlo_plot
 from .style import FORMATS, Canvas, controller_styles
 
-__all__ = ["FORMATS", "Canvas", "controller_styles", "run_figures", "write_compare_plot",
-           "write_heatmap", "write_monte_carlo_plot", "write_plots"]
+__all__ = ["FIGURE_NAMES", "FORMATS", "Canvas", "controller_styles", "figures", "run_figures",
+           "write_compare_plot", "write_heatmap", "write_monte_carlo_plot", "write_plots"]

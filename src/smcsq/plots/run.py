@@ -267,6 +267,26 @@ FIGURES: tuple[tuple[str, FigureFn], ...] = (
 )
 
 
+FIGURE_NAMES = tuple(stem for stem, _ in FIGURES)
+
+
+def figures(spec: ScenarioSpec, trajectories: Trajectories,
+            which: tuple[str, ...] | list[str] | None = None) -> dict[str, Figure]:
+    """The run's figures (those of :func:`write_plots`, by file stem) as matplotlib
+    Figures, not saved; each has its own canvas, so the caller owns them."""
+    styles = controller_styles(trajectories)
+    out: dict[str, Figure] = {}
+    for stem, make in FIGURES:
+        if which is not None and stem not in which:
+            continue
+        canvas = Canvas(("png",))
+        fig = make(spec, trajectories, canvas, styles)
+        if fig is not None:
+            canvas.finish()
+            out[stem] = fig
+    return out
+
+
 def run_figures(spec: ScenarioSpec, trajectories: Trajectories, canvas: Canvas
                 ) -> Iterator[tuple[str, Figure]]:
     """Build the run's figures one at a time (a recycled figure is valid until the
