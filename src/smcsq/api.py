@@ -348,7 +348,7 @@ class Result:
 
     def value(self, controller: str, metric: str, variable: str = "total") -> float:
         """One metric, e.g. ``value("squaring", "rms_error", "cart3_pos")``."""
-        for _, c, v, m, val in self._outcome.metrics:
+        for _, c, v, m, val, _unit in self._outcome.metrics:
             if (c, v, m) == (controller, variable, metric):
                 return float(val)
         raise KeyError(f"no row ({controller!r}, {variable!r}, {metric!r}) in the metrics")
