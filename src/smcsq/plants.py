@@ -219,6 +219,18 @@ def matrix_plant(A: object, B: object, *, C: object | None = None, name: str = "
     for label, names in (("state_names", snames), ("input_names", inames)):
         if len(set(names)) != len(names):
             raise InputError.single(f"{label} must be unique, got {list(names)}", (*path, label))
+        reserved = [v for v in names if v == "total" or re.fullmatch(r"s\d+", v) or not
+                    re.fullmatch(r"[A-Za-z][A-Za-z0-9_]*", v)]
+        if reserved:
+            raise InputError.single(
+                f"{label} {reserved} are not usable: names start with a letter and hold "
+                "letters, digits and _ (they are keys of dotted paths); 'total' and s1, "
+                "s2, .. are the metrics' own variables (summed rows, sliding variable)",
+                (*path, label))
+    if set(snames) & set(inames):
+        raise InputError.single(f"a state and an input share the name(s) "
+                                f"{sorted(set(snames) & set(inames))}: metrics would mix them",
+                                (*path, "input_names"))
     air = None
     if airdata is not None:
         try:
@@ -368,18 +380,12 @@ def load_plant_file(file: Path, path: tuple[str | int, ...] = ("plant",), **name
                         path=path, **meta)  # type: ignore[arg-type]
 
 
-# Arrays a plant file may hold (the rest is reported, not ignored).
-PLANT_ARRAYS = ("A", "B", "C", "state_names", "input_names", "state_units", "input_units")
 _MAX_FILE_VALUES = (MAX_STATES + 1) ** 2
 
 
 def _check_shapes(shapes: dict[str, tuple[int, ...]], file: Path,
                   path: tuple[str | int, ...]) -> None:
-    unknown = sorted(set(shapes) - set(PLANT_ARRAYS))
-    if unknown:
-        raise InputError.single(f"plant file {file.name!r} holds arrays {unknown} that smcsq "
-                                f"does not read; it reads {', '.join(PLANT_ARRAYS)}",
-                                (*path, "path"))
+    """Refuse an array too big for any plant smcsq designs for, before it is loaded."""
     for key, shape in shapes.items():
         size = int(np.prod(shape)) if shape else 1
         if size > _MAX_FILE_VALUES:
