@@ -91,8 +91,17 @@ def test_write_gives_the_files_of_the_cli(tmp_path):
     assert target == api_out / "small"
     cli_files = sorted(p.name for p in (cli_out / "small").iterdir())
     assert sorted(p.name for p in target.iterdir()) == cli_files
-    for name in ("metrics.csv", "timeseries.csv", "manifest.json"):
+    for name in ("metrics.csv", "timeseries.csv"):
         assert (target / name).read_bytes() == (cli_out / "small" / name).read_bytes(), name
+    # The manifests agree except in how they were made: the provenance records each
+    # one's own command line and options.
+    manifests = []
+    for folder in (target, cli_out / "small"):
+        data = json.loads((folder / "manifest.json").read_text())
+        for key in ("command", "argv", "overrides"):
+            data["provenance"].pop(key)
+        manifests.append(data)
+    assert manifests[0] == manifests[1]
     # The tidy table in memory is the file.
     written = pd.read_csv(target / "metrics.csv")
     pd.testing.assert_frame_equal(res.metrics, written, check_exact=True)
