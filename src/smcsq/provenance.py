@@ -32,21 +32,32 @@ OPTIONAL = {"dask": "dask", "distributed": "distributed", "optuna": "optuna"}
 
 
 def versions() -> dict[str, str]:
-    """Versions of smcsq, Python and every dependency (installed metadata)."""
+    """Versions of smcsq, Python and every dependency (installed metadata), read once
+    per process (parsing the metadata costs more than a sweep point's simulation)."""
+    in_use = tuple(dist for mod, dist in OPTIONAL.items() if mod in sys.modules)
+    return dict(_versions(in_use))
+
+
+@functools.cache
+def _versions(optional: tuple[str, ...]) -> tuple[tuple[str, str], ...]:
     out = {"smcsq": __version__, "python": platform.python_version()}
-    names = list(CORE) + [dist for mod, dist in OPTIONAL.items() if mod in sys.modules]
-    for dist in names:
+    for dist in (*CORE, *optional):
         try:
             out[dist.lower()] = version(dist)
         except PackageNotFoundError:
             out[dist.lower()] = "not installed"
-    return out
+    return tuple(out.items())
 
 
 def platform_facts() -> dict[str, str]:
-    return {"system": platform.system(), "release": platform.release(),
+    return dict(_platform_facts())
+
+
+@functools.cache
+def _platform_facts() -> tuple[tuple[str, str], ...]:
+    return tuple({"system": platform.system(), "release": platform.release(),
             "machine": platform.machine(),
-            "python": f"{platform.python_implementation()} {platform.python_version()}"}
+            "python": f"{platform.python_implementation()} {platform.python_version()}"}.items())
 
 
 @functools.cache

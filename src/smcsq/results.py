@@ -81,7 +81,8 @@ def scenario_metrics(spec: ScenarioSpec, trajectories: dict[str, Trajectory]
 
 
 def versions() -> dict[str, str]:
-    """Versions of smcsq, Python and every dependency (see :mod:`smcsq.provenance`)."""
+    """Versions of smcsq, Python and every dependency (see :mod:`smcsq.provenance`;
+    read once per process)."""
     from .provenance import versions as _versions
 
     return _versions()
