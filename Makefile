@@ -11,7 +11,9 @@ GOLDEN_CONFIGS := $(sort $(wildcard configs/*.yaml))
 SWEEPS := $(sort $(wildcard configs/sweeps/*.yaml))
 TUNES := $(sort $(wildcard configs/tune/*.yaml))
 
-.PHONY: help install run test test-slow test-all lint golden reproduce sweep tune bench report clean
+MUTATION_STAMP := $(VENV)/.mutation-installed
+
+.PHONY: help install run test test-slow test-all lint golden reproduce sweep tune bench mutation report clean
 
 help:
 	@echo "make run        set up and run $(SCENARIO) into results/"
@@ -24,6 +26,7 @@ help:
 	@echo "make golden     regenerate the committed golden metrics under results/"
 	@echo "make bench      benchmarks (figures printed; nothing asserted)"
 	@echo "make report     results/index.html: every run, sweep and study under results/"
+	@echo "make mutation   mutation testing (slow, not in CI); writes mutation/summary.md"
 	@echo "make clean      remove the virtual environment and caches"
 
 $(STAMP): pyproject.toml
@@ -46,7 +49,7 @@ test-all: $(STAMP)
 	$(BIN)/python -m pytest -q -m "slow or not slow"
 
 lint: $(STAMP)
-	$(BIN)/ruff check src tests benchmarks
+	$(BIN)/ruff check src tests benchmarks mutation
 
 reproduce: $(STAMP)
 	$(SMCSQ) run $(GOLDEN_CONFIGS) --out results
@@ -62,6 +65,14 @@ tune: $(STAMP)
 golden: $(STAMP)
 	$(BIN)/python -m smcsq.golden --write
 
+# The mutated modules are the one line `only_mutate` under [tool.mutmut] in pyproject.toml.
+$(MUTATION_STAMP): $(STAMP)
+	$(BIN)/python -m pip install --quiet --disable-pip-version-check -e '.[dev,dask,mutation]'
+	@touch $(MUTATION_STAMP)
+
+mutation: $(MUTATION_STAMP)
+	$(BIN)/python mutation/run.py
+
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_simulation.py
 	$(BIN)/python benchmarks/bench_delay.py
@@ -75,4 +86,4 @@ report: $(STAMP)
 	$(SMCSQ) report results
 
 clean:
-	rm -rf $(VENV) .pytest_cache .ruff_cache src/*.egg-info
+	rm -rf $(VENV) .pytest_cache .ruff_cache src/*.egg-info mutants mutants.log
