@@ -260,12 +260,12 @@ def unpermute_rows(rows: Sequence[tuple], spec: ScenarioSpec, states: Sequence[i
         if variable[:1] == "s" and variable[1:].isdigit():
             width[controller] = max(width.get(controller, 0), int(variable[1:]))
     out = []
-    for scenario, controller, variable, metric, value in rows:
+    for scenario, controller, variable, metric, *rest in rows:  # rest: value, unit
         if variable[:1] == "s" and variable[1:].isdigit():
             order = states if width[controller] == n else inputs
             assert width[controller] in (n, m)
             variable = f"s{order[int(variable[1:]) - 1] + 1}"
-        out.append((scenario, controller, variable, metric, value))
+        out.append((scenario, controller, variable, metric, *rest))
     return out
 
 
