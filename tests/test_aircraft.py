@@ -63,8 +63,8 @@ def test_throttle_only_command_reports_and_exits_0(tmp_path):
     header = next(line for line in result.output.splitlines() if "controller" in line)
     assert "elevator" in header and "throttle" in header and "total" in header
     metrics = (out / "aircraft_throttle_only" / "metrics.csv").read_text()
-    assert "aircraft_throttle_only,pseudo_inverse,total,diverged,1.0" in metrics
-    assert "aircraft_throttle_only,squaring,total,diverged,0.0" in metrics
+    assert "aircraft_throttle_only,pseudo_inverse,total,diverged,1,1" in metrics
+    assert "aircraft_throttle_only,squaring,total,diverged,0,1" in metrics
     assert "aircraft_throttle_only,pseudo_inverse,total,divergence_time," in metrics
     assert "aircraft_throttle_only,squaring,elevator,applied_control_effort,0.0" in metrics
     manifest = json.loads((out / "aircraft_throttle_only" / "manifest.json").read_text())

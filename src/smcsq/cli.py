@@ -1,5 +1,5 @@
 """Command line: ``smcsq run | validate | design | list | schema | sweep | tune | diff |
-trim``.
+trim | compare | report``.
 
 Thin: every command loads and validates its inputs up front (bad input: message on
 stderr naming file, field and line -- or the ``--set`` override -- exit status 2,
@@ -149,6 +149,20 @@ def _output_root(out: Path) -> None:
                                       f"{exc.strerror or exc}", file=str(out))) from None
 
 
+FIGURE_FORMATS = ("png", "pdf", "svg")  # smcsq.plots.FORMATS (not imported: matplotlib)
+
+
+def _formats(text: str) -> tuple[str, ...]:
+    """``png,pdf`` -> ``("png", "pdf")``; anything else is bad input (exit 2)."""
+    parts = tuple(dict.fromkeys(p.strip().lower() for p in text.split(",") if p.strip()))
+    bad = [p for p in parts if p not in FIGURE_FORMATS]
+    if bad or not parts:
+        raise typer.BadParameter(f"unknown figure format {', '.join(bad) or repr(text)}; "
+                                 f"valid: {', '.join(FIGURE_FORMATS)} (comma-separated)",
+                                 param_hint="--format")
+    return parts
+
+
 def _reach_scheduler(address: str) -> None:
     """A Dask scheduler that does not answer is bad input, found before anything is
     written (the client would wait half a minute, then fail mid-sweep)."""
@@ -281,7 +295,10 @@ def run(files: ScenarioFiles,
             "monte_carlo.realisations).")] = None,
         strict: Annotated[bool, typer.Option("--strict",
                                              help="Exit 1 if any controller diverged.")
-                          ] = False) -> None:
+                          ] = False,
+        figure_format: Annotated[str, typer.Option(
+            "--format", metavar="FORMATS", help="Figure formats, comma-separated: png, "
+            "pdf, svg (vector figures for papers).")] = "png") -> None:
     """Simulate scenarios and write metrics, manifest, time series and plots."""
     from .console import summary
     from .runs import simulate_scenario, with_seed, write_run
@@ -289,6 +306,10 @@ def run(files: ScenarioFiles,
     if seed is not None and seed >= 2 ** 63:
         raise typer.BadParameter(f"{seed} is not below 2^63 (the seeds of scenario files "
                                  "are 63-bit)", param_hint="--seed")
+    formats = _formats(figure_format)
+    overrides = {"seed": seed, "plots": plots, "timeseries": timeseries,
+                 "monte_carlo": monte_carlo, "format": list(formats), "set": list(sets or []),
+                 "name": name}
     _one_name(name, files)
     loaded = _load_all(files, _overrides(sets, name))
     if monte_carlo is not None:
@@ -307,7 +328,7 @@ def run(files: ScenarioFiles,
     _check_targets([(out / item.spec.name, "run") for item, _ in single]
                    + [(out / f"{item.spec.name}_montecarlo", "montecarlo")
                       for (item, _), _n in many])
-    any_diverged = _monte_carlo(many, out, seed, plots) if many else False
+    any_diverged = _monte_carlo(many, out, seed, plots, formats, overrides) if many else False
     done = 0
     try:
         for item, prepared in single:
@@ -323,8 +344,10 @@ def run(files: ScenarioFiles,
             outcome = simulate_scenario(spec, prepared)
             write_run(outcome, target, resolved=resolved, source=item.source.file,
                       plots=write_plots, timeseries=timeseries and item.output.timeseries,
-                      stride=item.output.timeseries_stride,
-                      extra_manifest={"overrides": item.override_texts()})
+                      stride=item.output.timeseries_stride, formats=formats,
+                      parallel_plots=True,
+                      extra_manifest={"overrides": item.override_texts(),
+                                      "provenance": _provenance(item, resolved, overrides)})
             done += 1
             _warn(spec.name, outcome.warnings)
             typer.echo(summary(outcome, str(target), _style))
@@ -342,7 +365,15 @@ def run(files: ScenarioFiles,
         raise typer.Exit(code=EXIT_DIVERGED)
 
 
-def _monte_carlo(items: list, out: Path, seed: int | None, plots: bool) -> bool:
+def _provenance(item: Any, resolved: dict, overrides: dict) -> dict:
+    from .provenance import plant_file, provenance
+
+    return provenance({"scenario": item.source.file,
+                       "plant": plant_file(resolved, item.source.file)}, overrides=overrides)
+
+
+def _monte_carlo(items: list, out: Path, seed: int | None, plots: bool,
+                 formats: tuple[str, ...] = ("png",), overrides: dict | None = None) -> bool:
     """Run and write each ``((loaded, prepared), count)``; True if anything diverged."""
     from .montecarlo import run_monte_carlo
     from .progress import Progress
@@ -362,7 +393,8 @@ def _monte_carlo(items: list, out: Path, seed: int | None, plots: bool) -> bool:
         bar.close()
         target = out / f"{spec.name}_montecarlo"
         write_monte_carlo(mc, target, resolved=resolved, source=item.source.file,
-                          plots=plots and item.output.plots,
+                          plots=plots and item.output.plots, formats=formats,
+                          provenance=_provenance(item, resolved, overrides or {}),
                           extra_manifest={"overrides": item.override_texts()})
         _warn(spec.name, mc.prepared.warnings)
         dist = mc.distributions().set_index(["controller", "variable", "metric"])
@@ -605,7 +637,10 @@ def sweep(file: Annotated[Path, typer.Argument(exists=True, dir_okay=False, meta
           timeseries: Annotated[bool | None, typer.Option(
               "--timeseries/--no-timeseries", help="Per-point timeseries.csv.")] = None,
           batch: Annotated[int | None, typer.Option(min=1, metavar="N",
-                                                    help="Points per task.")] = None
+                                                    help="Points per task.")] = None,
+          figure_format: Annotated[str, typer.Option(
+              "--format", metavar="FORMATS", help="Figure formats of the heat maps and "
+              "per-point plots, comma-separated: png, pdf, svg.")] = "png"
           ) -> None:
     """Run a sweep: every point validated first, then the valid ones run in parallel;
     writes sweep.csv, tables/, failures.csv and per-point directories. Exit 1 if any
@@ -614,6 +649,7 @@ def sweep(file: Annotated[Path, typer.Argument(exists=True, dir_okay=False, meta
     from .progress import Interrupted
     from .sweeps import run_sweep
 
+    formats = _formats(figure_format)
     if executor not in ("local", "dask"):
         raise typer.BadParameter("choose local or dask", param_hint="--executor")
     if executor == "dask" and not scheduler:
@@ -646,7 +682,8 @@ def sweep(file: Annotated[Path, typer.Argument(exists=True, dir_okay=False, meta
                + (f" x{workers}" if kind == "local" else ""), err=True)
     try:
         outcome = run_sweep(loaded, out, executor=kind, jobs=workers, scheduler=scheduler,
-                            resume=resume, plots=plots, timeseries=timeseries, batch=batch)
+                            resume=resume, plots=plots, timeseries=timeseries, batch=batch,
+                            formats=formats)
     except InputError as exc:
         raise _fail(exc) from None
     except Interrupted as exc:
@@ -826,6 +863,77 @@ def trim_command(
     if lin is not None:
         typer.echo("")
         typer.echo(report.linear_text(lin, form))
+
+
+@command()
+def compare(runs: Annotated[list[Path], typer.Argument(
+                metavar="RUN", help="Run folders, sweep folders (each point is a run) or "
+                "metrics.csv files.")],
+            metric: Annotated[list[str] | None, typer.Option(
+                "--metric", "-m", help="Metric to compare (repeatable; default rms_error "
+                "and control_effort).")] = None,
+            variable: Annotated[list[str] | None, typer.Option(
+                "--variable", help="State, input, s1.. or total (repeatable; default: the "
+                "tracked states and total for state metrics, every variable otherwise).")
+                                ] = None,
+            controller: Annotated[list[str] | None, typer.Option(
+                "--controller", help="Only these controllers (repeatable).")] = None,
+            baseline: Annotated[str | None, typer.Option(
+                help="Run (label, path or position 0, 1, ..) the others are divided by.")
+                                ] = None,
+            output_format: Annotated[str, typer.Option(
+                "--format", help="table (console), csv or markdown.")] = "table",
+            plot: Annotated[Path | None, typer.Option(
+                "--plot", dir_okay=False, help="Also draw the first metric across runs "
+                "(.png, .pdf or .svg).")] = None) -> None:
+    """Metrics of several runs side by side, ratios to a baseline, and the settings in
+    which their resolved scenarios differ. Exit 0; 2 on bad input."""
+    from . import compare as cmp
+
+    if output_format not in ("table", "csv", "markdown"):
+        raise typer.BadParameter("choose table, csv or markdown", param_hint="--format")
+    if plot is not None and plot.suffix.lower() not in (".png", ".pdf", ".svg"):
+        raise typer.BadParameter("the figure must end in .png, .pdf or .svg",
+                                 param_hint="--plot")
+    from .metrics import METRIC_NAMES
+
+    metrics = list(metric or ["rms_error", "control_effort"])
+    bad = [m for m in metrics if m.split("@", 1)[0] not in METRIC_NAMES]
+    if bad:
+        raise typer.BadParameter(f"unknown metric {', '.join(bad)}; valid: "
+                                 f"{', '.join(METRIC_NAMES)}", param_hint="--metric")
+    try:
+        loaded = cmp.load_runs(runs)
+        comp = cmp.compare(loaded, metrics=metrics, variables=variable or (),
+                           controllers=controller or (), baseline=baseline)
+    except InputError as exc:
+        raise _fail(exc) from None
+    typer.echo(cmp.render(comp, output_format), nl=False)
+    if output_format == "csv" and comp.settings:
+        typer.echo("\n".join(cmp.settings_lines(comp)), err=True)
+    if plot is not None:
+        try:
+            plot.parent.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise _fail(InputError.single(f"cannot create the folder: {exc.strerror}",
+                                          file=str(plot))) from None
+        cmp.plot(comp, metrics[0], plot)
+        typer.echo(f"figure: {plot}", err=True)
+
+
+@command()
+def report(folder: Annotated[Path, typer.Argument(
+               metavar="DIR", help="Results folder; writes DIR/index.html.")] = Path("results")
+           ) -> None:
+    """Write DIR/index.html: one static page listing every run, sweep, Monte Carlo and
+    tune study under DIR, searchable by name (no server, no network)."""
+    from .report import write_report
+
+    try:
+        target, count = write_report(folder)
+    except InputError as exc:
+        raise _fail(exc) from None
+    typer.echo(f"{target}: {count} studies")
 
 
 def main() -> None:

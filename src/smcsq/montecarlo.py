@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .results import METRIC_COLUMNS
+from .results import METRIC_COLUMNS, unit_rows
 from .simulation import (
     Prepared,
     design_controllers,
@@ -32,9 +32,10 @@ if TYPE_CHECKING:
     import pandas as pd
 
 BATCH = 16
-MC_COLUMNS = ("realisation", "seed", "scenario", "controller", "variable", "metric", "value")
+MC_COLUMNS = ("realisation", "seed", "scenario", "controller", "variable", "metric", "value",
+              "unit")
 SUMMARY_COLUMNS = ("scenario", "controller", "variable", "metric", "count", "mean", "std",
-                   "p05", "p50", "p95")
+                   "p05", "p50", "p95", "unit")
 DRAW_COLUMNS = ("realisation", "seed", "parameter", "draw", "value")
 # Statistics over the realisations in which the controller did not diverge.
 AGGREGATES = ("mean", "median", "p95", "worst")
@@ -73,8 +74,8 @@ class MonteCarlo:
 
 def summarise(frame: pd.DataFrame) -> pd.DataFrame:
     """Mean, sample standard deviation and 5/50/95th percentiles per metric."""
-    keys = ["scenario", "controller", "variable", "metric"]
-    grouped = frame.groupby(keys, sort=False)["value"]
+    keys = ["scenario", "controller", "variable", "metric", "unit"]
+    grouped = frame.groupby(keys, sort=False, dropna=False)["value"]
     out = grouped.agg(count="count", mean="mean", std="std")
     q = grouped.quantile([0.05, 0.5, 0.95]).unstack()
     out["p05"], out["p50"], out["p95"] = q[0.05], q[0.5], q[0.95]
@@ -141,8 +142,15 @@ def realisation(spec: ScenarioSpec, designs: tuple, seed: int,
     exo = exogenous_inputs(prepared, [seed])
     names = [c.name for c in spec.controllers] if controllers is None else controllers
     rows = [(drawn.name, name, *row) for name in names
-            for row in score_controller(prepared, name, [seed], exo)[0]]
+            for row in unit_rows(drawn, name, score_controller(prepared, name, [seed], exo)[0],
+                                 _sliding_count(prepared, name))]
     return rows, numbers, values
+
+
+def _sliding_count(prepared: Prepared, name: str) -> int | None:
+    """Components of the controller's sliding variable (``None`` without one)."""
+    W = prepared.designs[name].W
+    return None if W is None else W.shape[0]
 
 
 def metric_index(rows: list[tuple]) -> dict[tuple[str, str, str], float]:
@@ -186,7 +194,7 @@ def run_monte_carlo(spec: ScenarioSpec, count: int, *, batch: int = BATCH,
         for b, seed in enumerate(chunk):
             hit = False
             for name, scored in per_controller.items():
-                for row in scored[b]:
+                for row in unit_rows(spec, name, scored[b], _sliding_count(prepared, name)):
                     rows.append((start + b, seed, spec.name, name, *row))
                     hit |= row[0] == "total" and row[1] == "diverged" and row[2] == 1.0
             diverged += hit
@@ -208,3 +216,33 @@ def tracked_metric_values(frame: pd.DataFrame, spec: ScenarioSpec) -> dict[str, 
         cols.append(sel["value"].to_numpy())
         out[str(controller)] = np.column_stack(cols)
     return out
+
+
+def plot_panels(spec: ScenarioSpec) -> list[tuple[str, str, str]]:
+    """What the distribution figure shows, ``(variable, metric, label)``: the tracked
+    states' RMS and largest error, each input's control effort and the total effort
+    (where the inputs' units agree)."""
+    plant = spec.plant
+    out = []
+    for i in spec.tracked:
+        name = plant.state_names[i]
+        out += [(name, "rms_error", f"RMS error {name}"),
+                (name, "max_abs_error", f"max |error| {name}")]
+    out += [(u, "control_effort", f"control effort {u}") for u in plant.input_names]
+    out.append(("total", "control_effort", "total control effort (eq. 123)"))
+    return out
+
+
+def metric_values(rows: list[tuple], wanted: list[tuple[str, str, str]]
+                  ) -> tuple[dict[tuple[str, str, str], np.ndarray], dict[tuple[str, str], str]]:
+    """Per (controller, variable, metric) of ``wanted``, the values over the
+    realisations (in realisation order), and the unit per (variable, metric)."""
+    keys = {(v, m) for v, m, _ in wanted}
+    values: dict[tuple[str, str, str], list[float]] = {}
+    units: dict[tuple[str, str], str] = {}
+    for row in rows:
+        _, _, _, controller, variable, metric, value, unit = row
+        if (variable, metric) in keys:
+            values.setdefault((controller, variable, metric), []).append(float(value))
+            units[(variable, metric)] = unit
+    return {k: np.asarray(v) for k, v in values.items()}, units

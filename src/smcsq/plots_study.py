@@ -64,6 +64,9 @@ def write_distributions_plot(spec: ScenarioSpec, frame: pd.DataFrame, path: Path
                  + (" (drawn plants, laws designed on the nominal plant)"
                     if spec.uncertainty is not None else ""), fontsize=10)
     rng = np.random.default_rng(0)  # jitter of the dots only
+    from .plots.style import controller_styles  # one colour per controller everywhere
+
+    styles = controller_styles(names)
     handles = {}
     for ax, (variable, metric, label) in zip(axes[0], panels, strict=True):
         data = []
@@ -78,7 +81,7 @@ def write_distributions_plot(spec: ScenarioSpec, frame: pd.DataFrame, path: Path
         for k, v in enumerate(data):
             if not v.size:
                 continue
-            colour = _COLOURS[k % len(_COLOURS)]
+            colour = styles[names[k]].colour
             ax.boxplot([v], positions=[k], widths=0.5, whis=(5, 95), showfliers=False,
                        medianprops={"color": "k"}, boxprops={"color": colour},
                        whiskerprops={"color": colour}, capprops={"color": colour})

@@ -7,10 +7,8 @@ number reads back exactly (``nan``, ``inf`` and ``-inf`` as such).
 
 from __future__ import annotations
 
-import functools
 import json
 import os
-import platform
 import shutil
 import uuid
 from collections.abc import Callable, Iterable, Sequence
@@ -19,13 +17,14 @@ from typing import Any
 
 import numpy as np
 
-from . import __version__
 from .metrics import reference_cache, run_rows
 from .simulation import Prepared, Trajectory, controller_facts, faulted_eigenvalues
 from .spec import Plant, ScenarioSpec
+from .units import metric_unit, sliding_units
 
-METRIC_COLUMNS = ("scenario", "controller", "variable", "metric", "value")
-MetricRow = tuple[str, str, str, str, float]
+METRIC_COLUMNS = ("scenario", "controller", "variable", "metric", "value", "unit")
+# (scenario, controller, variable, metric, value, unit); ``diverged`` is an int.
+MetricRow = tuple[str, str, str, str, float | int, str]
 
 
 def fmt(value: object) -> str:
@@ -47,39 +46,46 @@ def write_csv(path: Path, header: Sequence[str], rows: Iterable[Sequence[object]
             fh.write(",".join(fmt(v) for v in row) + "\n")
 
 
+def unit_rows(spec: ScenarioSpec, controller: str,
+              rows: Iterable[tuple[str, str, float]], sliding_count: int | None
+              ) -> list[tuple[str, str, float | int, str]]:
+    """``(variable, metric, value, unit)`` from a controller's metric rows
+    (:func:`smcsq.units.metric_unit`): a ``total`` whose parts disagree in unit is left
+    out, ``diverged`` becomes an integer (0 or 1). ``sliding_count``: the number of
+    components of the controller's sliding variable (``None`` without one)."""
+    plant = spec.plant
+    law = next((c.law for c in spec.controllers if c.name == controller), None)
+    sliding = None if sliding_count is None else sliding_units(plant, law, sliding_count)
+    out: list[tuple[str, str, float | int, str]] = []
+    for variable, metric, value in rows:
+        unit = metric_unit(metric, variable, plant, sliding)
+        if unit is not None:
+            out.append((variable, metric, int(value) if metric == "diverged" else value, unit))
+    return out
+
+
 def scenario_metrics(spec: ScenarioSpec, trajectories: dict[str, Trajectory]
                      ) -> list[MetricRow]:
-    """Tidy metric rows of every controller of a scenario."""
+    """Tidy metric rows of every controller of a scenario, each with its unit
+    (:func:`unit_rows`)."""
     out: list[MetricRow] = []
     plant = spec.plant
     cache = reference_cache(spec.references)  # its statistics, shared by the controllers
     for name, tr in trajectories.items():
-        for variable, metric, value in run_rows(
-                tr.t, tr.y, tr.x_ref, tr.u_cmd, tr.u_applied, tr.s, plant.state_names,
-                plant.input_names, spec.metrics, tr.diverged, tr.divergence_time,
-                tr.error, cache):
-            out.append((spec.name, name, variable, metric, value))
+        rows = run_rows(tr.t, tr.y, tr.x_ref, tr.u_cmd, tr.u_applied, tr.s, plant.state_names,
+                        plant.input_names, spec.metrics, tr.diverged, tr.divergence_time,
+                        tr.error, cache)
+        out += [(spec.name, name, *row)
+                for row in unit_rows(spec, name, rows, None if tr.s is None else tr.s.shape[1])]
     return out
 
 
 def versions() -> dict[str, str]:
-    """Versions of smcsq, Python and the numerical stack (read from the installed
-    distributions: importing python-control just to ask costs a second), once per
-    process (parsing the metadata cost a sweep point more than its simulation)."""
-    return dict(_versions())
+    """Versions of smcsq, Python and every dependency (see :mod:`smcsq.provenance`;
+    read once per process)."""
+    from .provenance import versions as _versions
 
-
-@functools.cache
-def _versions() -> tuple[tuple[str, str], ...]:
-    from importlib.metadata import PackageNotFoundError, version
-
-    out = {"smcsq": __version__, "python": platform.python_version()}
-    for dist in ("numpy", "scipy", "control"):
-        try:
-            out[dist] = version(dist)
-        except PackageNotFoundError:
-            out[dist] = "unknown"
-    return tuple(out.items())
+    return _versions()
 
 
 def _json_safe(value: Any) -> Any:
@@ -131,6 +137,11 @@ def manifest(prepared: Prepared, trajectories: dict[str, Trajectory], resolved: 
     }
     if extra:
         out.update(extra)
+    if "provenance" not in out:
+        from .provenance import plant_file, provenance
+
+        out["provenance"] = provenance({"scenario": source,
+                                        "plant": plant_file(resolved, source)})
     return _json_safe(out)
 
 

@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from .montecarlo import DRAW_COLUMNS, MC_COLUMNS, MonteCarlo, tracked_metric_values
+from .montecarlo import DRAW_COLUMNS, MC_COLUMNS, MonteCarlo, metric_values, plot_panels
 from .results import (
     METRIC_COLUMNS,
     MetricRow,
@@ -63,22 +63,35 @@ def simulate_scenario(spec: ScenarioSpec, prepared: Prepared | None = None) -> R
 
 def write_run(outcome: RunOutcome, target: Path, *, resolved: dict[str, Any],
               source: str | None, plots: bool, timeseries: bool, stride: int,
-              extra_manifest: dict[str, Any] | None = None, margins: bool = True
+              extra_manifest: dict[str, Any] | None = None, margins: bool = True,
+              formats: tuple[str, ...] = ("png",), parallel_plots: bool = False
               ) -> RunOutcome:
-    """Write ``target`` atomically: metrics, manifest, optionally time series and plots."""
+    """Write ``target`` atomically: metrics, manifest, optionally time series and
+    figures (in each of ``formats``; ``parallel_plots``: see
+    :func:`smcsq.plots.write_plots`)."""
     spec = outcome.spec
 
     def fill(folder: Path) -> None:
         files = ["metrics.csv"]
         write_csv(folder / "metrics.csv", METRIC_COLUMNS, outcome.metrics)
-        if timeseries:
-            write_timeseries(folder / "timeseries.csv", spec.plant, outcome.trajectories,
-                             stride)
-            files.append("timeseries.csv")
+        forked = None
+        if plots and parallel_plots:
+            from .plots.run import start_forked  # a child draws while we write
+
+            forked = start_forked(spec, outcome.trajectories, folder, formats)
+        try:
+            if timeseries:
+                write_timeseries(folder / "timeseries.csv", spec.plant, outcome.trajectories,
+                                 stride)
+                files.append("timeseries.csv")
+        except BaseException:
+            if forked is not None:
+                forked.cancel()
+            raise
         if plots:
             from .plots import write_plots  # matplotlib only when plots are wanted
 
-            files += write_plots(spec, outcome.trajectories, folder)
+            files += write_plots(spec, outcome.trajectories, folder, formats, forked=forked)
         extra = {"kind": "run", **(extra_manifest or {}),
                  "file_sha256": file_checksums(folder, files)}
         files.append("manifest.json")
@@ -93,7 +106,8 @@ def write_run(outcome: RunOutcome, target: Path, *, resolved: dict[str, Any],
 
 
 def write_monte_carlo(mc: MonteCarlo, target: Path, *, resolved: dict[str, Any],
-                      source: str | None, plots: bool,
+                      source: str | None, plots: bool, formats: tuple[str, ...] = ("png",),
+                      provenance: dict[str, Any] | None = None,
                       extra_manifest: dict[str, Any] | None = None) -> list[str]:
     """Write a Monte Carlo directory atomically: per-realisation metrics (with a seed
     column), their summary, a distribution plot and the manifest."""
@@ -116,11 +130,16 @@ def write_monte_carlo(mc: MonteCarlo, target: Path, *, resolved: dict[str, Any],
             from .plots import write_monte_carlo_plot
             from .plots_study import write_distributions_plot
 
-            write_monte_carlo_plot(mc.spec, tracked_metric_values(mc.frame(), mc.spec),
-                                   folder / "montecarlo.png")
+            panels = plot_panels(mc.spec)
+            values, units = metric_values(mc.rows, panels)
+            panels = [p for p in panels if any(k[1:] == p[:2] for k in values)]
+            files.extend(write_monte_carlo_plot(
+                f"{mc.spec.name}: distributions over {len(mc.seeds)} realisations", panels,
+                values, [c.name for c in mc.spec.controllers], folder, "montecarlo", units,
+                formats))
             write_distributions_plot(mc.spec, mc.frame(),
                                      folder / "montecarlo_distributions.png")
-            files.extend(["montecarlo.png", "montecarlo_distributions.png"])
+            files.append("montecarlo_distributions.png")
         files.append("manifest.json")
         extra = {"kind": "montecarlo",
                  "monte_carlo": {"realisations": len(mc.seeds), "base_seed": mc.spec.seed,
@@ -129,6 +148,8 @@ def write_monte_carlo(mc: MonteCarlo, target: Path, *, resolved: dict[str, Any],
                                  ".spawn(N)[i].generate_state(1, uint64) >> 1",
                                  "diverged": mc.diverged_counts()},
                  **(extra_manifest or {})}
+        if provenance is not None:
+            extra["provenance"] = provenance
         if mc.draws is not None:
             from .uncertainty import SEED_DERIVATION
 
