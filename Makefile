@@ -13,7 +13,7 @@ TUNES := $(sort $(wildcard configs/tune/*.yaml))
 
 MUTATION_STAMP := $(VENV)/.mutation-installed
 
-.PHONY: help install run test test-slow test-all lint golden reproduce sweep tune bench mutation clean
+.PHONY: help install run test test-slow test-all lint golden reproduce sweep tune bench mutation report clean
 
 help:
 	@echo "make run        set up and run $(SCENARIO) into results/"
@@ -25,6 +25,7 @@ help:
 	@echo "make tune       every study under configs/tune/ into results/tune/ (resumes)"
 	@echo "make golden     regenerate the committed golden metrics under results/"
 	@echo "make bench      benchmarks (figures printed; nothing asserted)"
+	@echo "make report     results/index.html: every run, sweep and study under results/"
 	@echo "make mutation   mutation testing (slow, not in CI); writes mutation/summary.md"
 	@echo "make clean      remove the virtual environment and caches"
 
@@ -79,6 +80,10 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_sweep.py $(if $(BENCH_FULL),--memory,)
 	$(BIN)/python benchmarks/bench_f16.py
 	$(BIN)/python benchmarks/bench_tune.py $(if $(BENCH_FULL),--aircraft,)
+	$(BIN)/python benchmarks/bench_plots.py
+
+report: $(STAMP)
+	$(SMCSQ) report results
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache src/*.egg-info mutants mutants.log

@@ -7,10 +7,8 @@ number reads back exactly (``nan``, ``inf`` and ``-inf`` as such).
 
 from __future__ import annotations
 
-import functools
 import json
 import os
-import platform
 import shutil
 import uuid
 from collections.abc import Callable, Iterable, Sequence
@@ -19,13 +17,14 @@ from typing import Any
 
 import numpy as np
 
-from . import __version__
 from .metrics import reference_cache, run_rows
 from .simulation import Prepared, Trajectory, controller_facts, faulted_eigenvalues
 from .spec import Plant, ScenarioSpec
+from .units import metric_unit, sliding_units
 
-METRIC_COLUMNS = ("scenario", "controller", "variable", "metric", "value")
-MetricRow = tuple[str, str, str, str, float]
+METRIC_COLUMNS = ("scenario", "controller", "variable", "metric", "value", "unit")
+# (scenario, controller, variable, metric, value, unit); ``diverged`` is an int.
+MetricRow = tuple[str, str, str, str, float | int, str]
 
 
 def fmt(value: object) -> str:
@@ -47,39 +46,46 @@ def write_csv(path: Path, header: Sequence[str], rows: Iterable[Sequence[object]
             fh.write(",".join(fmt(v) for v in row) + "\n")
 
 
+def unit_rows(spec: ScenarioSpec, controller: str,
+              rows: Iterable[tuple[str, str, float]], sliding_count: int | None
+              ) -> list[tuple[str, str, float | int, str]]:
+    """``(variable, metric, value, unit)`` from a controller's metric rows
+    (:func:`smcsq.units.metric_unit`): a ``total`` whose parts disagree in unit is left
+    out, ``diverged`` becomes an integer (0 or 1). ``sliding_count``: the number of
+    components of the controller's sliding variable (``None`` without one)."""
+    plant = spec.plant
+    law = next((c.law for c in spec.controllers if c.name == controller), None)
+    sliding = None if sliding_count is None else sliding_units(plant, law, sliding_count)
+    out: list[tuple[str, str, float | int, str]] = []
+    for variable, metric, value in rows:
+        unit = metric_unit(metric, variable, plant, sliding)
+        if unit is not None:
+            out.append((variable, metric, int(value) if metric == "diverged" else value, unit))
+    return out
+
+
 def scenario_metrics(spec: ScenarioSpec, trajectories: dict[str, Trajectory]
                      ) -> list[MetricRow]:
-    """Tidy metric rows of every controller of a scenario."""
+    """Tidy metric rows of every controller of a scenario, each with its unit
+    (:func:`unit_rows`)."""
     out: list[MetricRow] = []
     plant = spec.plant
     cache = reference_cache(spec.references)  # its statistics, shared by the controllers
     for name, tr in trajectories.items():
-        for variable, metric, value in run_rows(
-                tr.t, tr.y, tr.x_ref, tr.u_cmd, tr.u_applied, tr.s, plant.state_names,
-                plant.input_names, spec.metrics, tr.diverged, tr.divergence_time,
-                tr.error, cache):
-            out.append((spec.name, name, variable, metric, value))
+        rows = run_rows(tr.t, tr.y, tr.x_ref, tr.u_cmd, tr.u_applied, tr.s, plant.state_names,
+                        plant.input_names, spec.metrics, tr.diverged, tr.divergence_time,
+                        tr.error, cache)
+        out += [(spec.name, name, *row)
+                for row in unit_rows(spec, name, rows, None if tr.s is None else tr.s.shape[1])]
     return out
 
 
 def versions() -> dict[str, str]:
-    """Versions of smcsq, Python and the numerical stack (read from the installed
-    distributions: importing python-control just to ask costs a second), once per
-    process (parsing the metadata cost a sweep point more than its simulation)."""
-    return dict(_versions())
+    """Versions of smcsq, Python and every dependency (see :mod:`smcsq.provenance`;
+    read once per process)."""
+    from .provenance import versions as _versions
 
-
-@functools.cache
-def _versions() -> tuple[tuple[str, str], ...]:
-    from importlib.metadata import PackageNotFoundError, version
-
-    out = {"smcsq": __version__, "python": platform.python_version()}
-    for dist in ("numpy", "scipy", "control"):
-        try:
-            out[dist] = version(dist)
-        except PackageNotFoundError:
-            out[dist] = "unknown"
-    return tuple(out.items())
+    return _versions()
 
 
 def _json_safe(value: Any) -> Any:
@@ -131,6 +137,11 @@ def manifest(prepared: Prepared, trajectories: dict[str, Trajectory], resolved: 
     }
     if extra:
         out.update(extra)
+    if "provenance" not in out:
+        from .provenance import plant_file, provenance
+
+        out["provenance"] = provenance({"scenario": source,
+                                        "plant": plant_file(resolved, source)})
     return _json_safe(out)
 
 
@@ -141,8 +152,8 @@ def _label(name: str, unit: str) -> str:
 def timeseries_columns(plant: Plant, trajectories: dict[str, Trajectory]) -> list[str]:
     n_s = max((0 if t.s is None else t.s.shape[1]) for t in trajectories.values())
     first = next(iter(trajectories.values()))
-    filtered = any(not np.array_equal(t.u_law, t.u_cmd) for t in trajectories.values())
-    has_output = any(not np.array_equal(t.y, t.x) for t in trajectories.values())
+    filtered = any(not t.same_signal("u_law", "u_cmd") for t in trajectories.values())
+    has_output = any(not t.same_signal("y", "x") for t in trajectories.values())
     cols = ["controller", "time [s]"]
     cols += [_label(s, u) for s, u in zip(plant.state_names, plant.state_units, strict=True)]
     if has_output:
@@ -166,26 +177,27 @@ def write_timeseries(path: Path, plant: Plant, trajectories: dict[str, Trajector
                      stride: int = 1) -> None:
     """One block of rows per controller; the last sample is always included."""
     n_s = max((0 if t.s is None else t.s.shape[1]) for t in trajectories.values())
-    filtered = any(not np.array_equal(t.u_law, t.u_cmd) for t in trajectories.values())
-    has_output = any(not np.array_equal(t.y, t.x) for t in trajectories.values())
+    filtered = any(not t.same_signal("u_law", "u_cmd") for t in trajectories.values())
+    has_output = any(not t.same_signal("y", "x") for t in trajectories.values())
     with open(path, "w", encoding="utf-8", newline="") as fh:
         fh.write(",".join(fmt(c) for c in timeseries_columns(plant, trajectories)) + "\n")
         for name, tr in trajectories.items():
             idx = np.arange(0, tr.t.size, stride)
             if idx.size and idx[-1] != tr.t.size - 1:
                 idx = np.append(idx, tr.t.size - 1)
-            blocks = [tr.t[idx, None], tr.x[idx]]
+            sub = tr.at(idx)  # signals read off the written samples only
+            blocks = [sub.t[:, None], sub.x]
             if has_output:
-                blocks.append(tr.y[idx])
-            blocks.append(tr.x_ref[idx])
+                blocks.append(sub.y)
+            blocks.append(sub.x_ref)
             if filtered:
-                blocks.append(tr.u_law[idx])
-            blocks += [tr.u_cmd[idx], tr.u_applied[idx]]
+                blocks.append(sub.u_law)
+            blocks += [sub.u_cmd, sub.u_applied]
             s = np.full((idx.size, n_s), np.nan)
-            if tr.s is not None:
-                s[:, : tr.s.shape[1]] = tr.s[idx]
+            if sub.s is not None:
+                s[:, : sub.s.shape[1]] = sub.s
             blocks.append(s)
-            blocks += [ch[idx, None] for ch in tr.channels.values()]
+            blocks += [ch[:, None] for ch in sub.channels.values()]
             data = np.hstack(blocks).tolist()
             prefix = fmt(name) + ","
             fh.write("\n".join(prefix + ",".join(map(repr, row)) for row in data))
