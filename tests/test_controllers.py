@@ -121,6 +121,9 @@ def test_lqr_tracker(msd):
     K = controllers.lqr_gain(msd, d)
     np.testing.assert_allclose(law.Kx, K)
     np.testing.assert_allclose(law.Fd, K)
+    # No feed-forward of xdot_d: Fdd is a zero matrix of K's shape.
+    assert law.Fdd.shape == K.shape
+    np.testing.assert_array_equal(law.Fdd, np.zeros_like(K))
     assert law.W is None and law.stable
 
 
@@ -326,3 +329,14 @@ def test_laws_without_lqr_do_not_solve_it(monkeypatch):
     monkeypatch.setattr(controllers, "lqr_gain", lambda *a: pytest.fail("LQR solved"))
     law = controllers.design_laws(plant, d, ["pseudo_inverse"])["pseudo_inverse"]
     assert law.K is None
+
+
+def test_psd_square_root_clips_rounding_negative_eigenvalues():
+    # check_design accepts Q with eigenvalues down to about -1e-12 * |Q| (rounding); the
+    # root clips them to zero instead of square-rooting them into NaN.
+    np.testing.assert_array_equal(controllers._psd_sqrt(np.diag([4.0, -1e-15])),
+                                  np.diag([2.0, 0.0]))
+    # Q = v v^T (rank 1; eigh returns its zero eigenvalues as +-1e-16): root v v^T / |v|.
+    v = np.array([1.0, 1.0, 1.0])
+    Q = np.outer(v, v)
+    np.testing.assert_allclose(controllers._psd_sqrt(Q), Q / np.linalg.norm(v), atol=1e-12)

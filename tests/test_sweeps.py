@@ -343,3 +343,39 @@ def test_point_id_is_a_hash_of_the_identity_and_the_version(monkeypatch):
     before = point_id(identity)
     monkeypatch.setattr(smcsq, "__version__", "99.0")
     assert point_id(identity) != before
+
+
+# Folder names of sweep points, typed by hand: floats as integers while exact and below
+# 1e6, else 6 significant digits with a bare exponent ("1e6", "2.5e-7").
+FORMATTED = [
+    (True, "true"), (False, "false"), (5.0, "5"), (-3.0, "-3"), (0.0, "0"),
+    (999999.0, "999999"), (1e6, "1e6"), (-1e6, "-1e6"), (1e9, "1e9"), (2.5e10, "2.5e10"),
+    (1e100, "1e100"), (1234567.0, "1.23457e6"), (0.1, "0.1"), (1e-5, "1e-5"),
+    (1.5e-7, "1.5e-7"), (-2.5e-5, "-2.5e-5"), (1.23e-12, "1.23e-12"), (7, "7"),
+    (10**7, "10000000"), ("cart1_pos", "cart1_pos"),
+]
+
+
+@pytest.mark.parametrize("value, text", FORMATTED, ids=[t for _, t in FORMATTED])
+def test_point_name_formats_each_value(value, text):
+    from smcsq.config.sweep import point_name
+
+    assert point_name({"k": value}) == f"k-{text}"
+
+
+def test_point_name_joins_axes_sanitises_and_hashes_long_names():
+    import hashlib
+    import json
+
+    from smcsq.config.sweep import point_name
+
+    assert point_name({"gamma": 20.0, "w": 1e9}) == "gamma-20__w-1e9"
+    assert point_name({"p": "a/b c+d.e", "q": "x:y"}) == "p-a_b_c+d.e__q-x_y"
+    # Up to 100 characters the name is kept; beyond, 88 of them and a hash of the
+    # values (keys sorted, so the hash does not depend on the axes' order).
+    assert point_name({"k": "a" * 98}) == "k-" + "a" * 98
+    values = {"z": "a" * 60, "b": "c" * 40}
+    digest = hashlib.sha256(json.dumps({"b": "c" * 40, "z": "a" * 60}).encode()).hexdigest()
+    name = point_name(values)
+    assert name == ("z-" + "a" * 60 + "__b-" + "c" * 40)[:88] + "__" + digest[:10]
+    assert len(name) == 100
