@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import textwrap
 
 import pandas as pd
@@ -340,6 +341,11 @@ def test_point_id_is_a_hash_of_the_identity_and_the_version(monkeypatch):
     assert point_id(identity) == hashlib.sha256(text.encode()).hexdigest()[:16]
     assert identity == {"name": "x", "description": "d", "seed": 3,
                         "design": {"gamma": 2.5}}  # not modified
+    # Unbounded limits are part of a scenario: infinities hash (as JSON's Infinity).
+    unbounded = {"seed": 3, "actuators": {"u1": {"rate_limit": math.inf}}}
+    text = ('{"actuators":{"u1":{"rate_limit":Infinity}},"seed":3,"smcsq_version":'
+            f'"{smcsq.__version__}"}}')
+    assert point_id(unbounded) == hashlib.sha256(text.encode()).hexdigest()[:16]
     before = point_id(identity)
     monkeypatch.setattr(smcsq, "__version__", "99.0")
     assert point_id(identity) != before
@@ -374,6 +380,8 @@ def test_point_name_joins_axes_sanitises_and_hashes_long_names():
     # Up to 100 characters the name is kept; beyond, 88 of them and a hash of the
     # values (keys sorted, so the hash does not depend on the axes' order).
     assert point_name({"k": "a" * 98}) == "k-" + "a" * 98
+    digest = hashlib.sha256(json.dumps({"k": "a" * 99}).encode()).hexdigest()
+    assert point_name({"k": "a" * 99}) == "k-" + "a" * 86 + "__" + digest[:10]
     values = {"z": "a" * 60, "b": "c" * 40}
     digest = hashlib.sha256(json.dumps({"b": "c" * 40, "z": "a" * 60}).encode()).hexdigest()
     name = point_name(values)
