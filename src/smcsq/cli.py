@@ -91,6 +91,9 @@ def _summary(outcome, out_dir: Path | None) -> str:
         tr = outcome.trajectories[c.name]
         status = (f"DIVERGED at t = {tr.divergence_time:.4g} s in {tr.divergence_state} "
                   "(metrics up to then)" if tr.diverged else "ok")
+        if tr.divergence_reason:  # a nonlinear plant stopped at the edge of its tables
+            status = (f"STOPPED at t = {tr.divergence_time:.4g} s: {tr.divergence_reason} "
+                      "(metrics up to then)")
         design = outcome.prepared.designs[c.name]
         if design.stability != "stable":
             status += f"  [closed loop {design.stability}]"
@@ -149,6 +152,10 @@ def run(files: ScenarioFiles,
             any_diverged = True
             typer.echo(f"  note: {', '.join(outcome.diverged)} diverged; see metrics.csv "
                        "(diverged = 1, divergence_time)")
+            left = [n for n, tr in outcome.trajectories.items() if tr.divergence_reason]
+            if left:
+                typer.echo(f"  note: {', '.join(left)} left the nonlinear plant's data range "
+                           "(stopped like a divergence; metrics.csv: left_data_range)")
     if strict and any_diverged:
         raise typer.Exit(code=EXIT_DIVERGED)
 

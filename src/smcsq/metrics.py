@@ -19,11 +19,13 @@ Row = tuple[str, str, float]  # (variable, metric, value)
 METRIC_NAMES = ("rms_error", "iae", "max_abs_error", "nrms_error", "tracking_accuracy",
                 "control_effort", "applied_control_effort", "chattering", "peak_input",
                 "reaching_time", "steady_rms_s", "rms_s", "diverged", "simulated_time",
-                "divergence_time")
+                "divergence_time", "left_data_range")
 
 
-# Facts about the whole run: never windowed.
-RUN_METRICS = ("diverged", "simulated_time", "divergence_time")
+# Facts about the whole run: never windowed. ``left_data_range`` (1, with the variable
+# that left) is written for a nonlinear plant's run stopped at the edge of its tables
+# (smcsq.nonlinear; results.scenario_metrics).
+RUN_METRICS = ("diverged", "simulated_time", "divergence_time", "left_data_range")
 
 
 def horizon(t: Array) -> float:

@@ -73,7 +73,8 @@ def _panels(spec: ScenarioSpec) -> list[int]:
 def _mark_divergence(ax: plt.Axes, tr: Trajectory, colour: str) -> None:
     if tr.diverged and tr.divergence_time is not None:
         ax.axvline(tr.divergence_time, color=colour, ls=":", lw=1.0)
-        ax.annotate(f"{tr.controller} diverged\nt = {tr.divergence_time:.3g} s",
+        what = "left data range" if tr.divergence_reason else "diverged"
+        ax.annotate(f"{tr.controller} {what}\nt = {tr.divergence_time:.3g} s",
                     xy=(tr.divergence_time, 0.95), xycoords=("data", "axes fraction"),
                     fontsize=7, color=colour, ha="right", va="top")
 

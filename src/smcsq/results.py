@@ -57,6 +57,9 @@ def scenario_metrics(spec: ScenarioSpec, trajectories: dict[str, Trajectory]
                 tr.t, tr.y, tr.x_ref, tr.u_cmd, tr.u_applied, tr.s, plant.state_names,
                 plant.input_names, spec.metrics, tr.diverged, tr.divergence_time):
             out.append((spec.name, name, variable, metric, value))
+        if tr.divergence_reason is not None:  # a nonlinear plant left its data range
+            out.append((spec.name, name, tr.divergence_state or "total", "left_data_range",
+                        1.0))
     return out
 
 
@@ -104,7 +107,8 @@ def manifest(prepared: Prepared, trajectories: dict[str, Trajectory], resolved: 
         sim = {} if tr is None else {
             "path": tr.path, "internal_step": tr.step, "mode_switches": tr.switches,
             "diverged": tr.diverged, "divergence_time": tr.divergence_time,
-            "divergence_state": tr.divergence_state}
+            "divergence_state": tr.divergence_state,
+            **({"divergence_reason": tr.divergence_reason} if tr.divergence_reason else {})}
         controllers[c.name] = {"law": c.law, "design": facts, "simulation": sim,
                                "reaching": None if c.reaching is None else vars(c.reaching),
                                "filter_cutoff_hz": c.filter_cutoff_hz,

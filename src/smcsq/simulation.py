@@ -51,6 +51,9 @@ class Trajectory:
     divergence_state: str | None = None
     # Instants worth marking in figures: (time [s], label), e.g. an actuator failure.
     events: tuple[tuple[float, str], ...] = ()
+    # Why the run stopped, when not by the divergence threshold (a nonlinear plant
+    # leaving its data range: "left the data range: alpha = 45.3 deg > 45 deg").
+    divergence_reason: str | None = None
 
     @property
     def error(self) -> Array:
@@ -92,6 +95,10 @@ def disturbance_channels(spec: ScenarioSpec) -> tuple[Channel, ...]:
             out_w[air.flight_path] = 1.0 / V0
             out.append(Channel("u_g", zero, out_u, zero, unit="ft/s"))
             out.append(Channel("w_g", zero, out_w, zero, unit="ft/s"))
+        elif air.gust_inputs is not None:
+            # The plant's own gust response (the linearisation of a nonlinear plant).
+            out.append(Channel("u_g", air.gust_inputs[:, 0].copy(), zero, zero, unit="ft/s"))
+            out.append(Channel("w_g", air.gust_inputs[:, 1].copy(), zero, zero, unit="ft/s"))
         else:
             # xdot += A[:, V_t] dV + A[:, theta] dalpha (theta column = alpha derivatives).
             out.append(Channel("u_g", -A[:, air.airspeed], zero, zero, unit="ft/s"))
@@ -159,6 +166,10 @@ def prepare(spec: ScenarioSpec,
         loop = build(spec.plant, designs[c.name], c, spec.references, spec.x0, spec.actuators,
                      channels, gamma=spec.controller_design(c).gamma,
                      sensor_delays=spec.sensor_delays, later_laws=later)
+        if spec.nonlinear is not None:  # the nonlinear plant about its trim
+            from .nonlinear import closed_loop
+
+            loop = closed_loop(loop, spec)
         loops[c.name] = loop
         events[c.name] = failures + tuple((st.start, f"{c.name}: law switched")
                                           for st in later)
@@ -313,15 +324,20 @@ def _trajectory(loop: ClosedLoop, name: str, sol: Solution, b: int, times: Array
     channels = {c.name: out["channels"][:, i] for i, c in enumerate(loop.channels)}
     if spec.gust is not None and "w_g" in channels:
         channels["alpha_g"] = channels["w_g"] / spec.gust.parameters.airspeed
+    # A nonlinear plant's run may stop where it leaves its data range (smcsq.nonlinear).
+    stopped = getattr(sol, "stopped", None)
+    stop = stopped[b] if stopped else None
     return Trajectory(
         controller=name, t=times[:length], x=out["x"], y=out["y"], x_ref=out["x_ref"],
         xdot_ref=out["xdot_ref"], u_law=out["u_law"], u_cmd=out["u_cmd"],
         u_applied=out["u_applied"], s=out.get("s"), channels=channels, diverged=diverged,
         divergence_time=float(times[length]) if diverged else None, path=sol.path,
         step=sol.step, switches=sol.switches, events=events,
-        divergence_state=(spec.plant.state_names[int(sol.culprit[b])]
+        divergence_state=(stop.variable if stop is not None else
+                          spec.plant.state_names[int(sol.culprit[b])]
                           if diverged and sol.culprit is not None and sol.culprit[b] >= 0
-                          else None))
+                          else None),
+        divergence_reason=None if stop is None else stop.reason)
 
 
 def run_controller(prepared: Prepared, name: str, seeds: Sequence[int] | None = None,
@@ -336,20 +352,21 @@ def run_controller(prepared: Prepared, name: str, seeds: Sequence[int] | None = 
         exogenous = exogenous_inputs(prepared, seeds)
     times = np.arange(sim.n_steps + 1) * sim.dt
     hybrid = loop.system.hybrid
+    integrate = loop.integrator or simulate
     batch = len(seeds) if exogenous is not None else 1
     results: list[Trajectory] = []
     if hybrid or exogenous is None:
         for b in range(batch):
             exo = None if exogenous is None else exogenous[b:b + 1]
-            sol = simulate(loop.system, loop.z0, sim.t_final, sim.dt, step=prepared.step,
-                           exogenous=exo, threshold=sim.divergence_threshold)
+            sol = integrate(loop.system, loop.z0, sim.t_final, sim.dt, step=prepared.step,
+                            exogenous=exo, threshold=sim.divergence_threshold)
             results.append(_trajectory(loop, name, sol, 0, times, spec, events))
         if exogenous is None:
             results = results * len(seeds)
     else:
         z0 = np.repeat(loop.z0[None], batch, axis=0)
-        sol = simulate(loop.system, z0, sim.t_final, sim.dt, step=prepared.step,
-                       exogenous=exogenous, threshold=sim.divergence_threshold)
+        sol = integrate(loop.system, z0, sim.t_final, sim.dt, step=prepared.step,
+                        exogenous=exogenous, threshold=sim.divergence_threshold)
         results = [_trajectory(loop, name, sol, b, times, spec, events)
                    for b in range(batch)]
     return results

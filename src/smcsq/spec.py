@@ -9,12 +9,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 from numpy.typing import NDArray
 
 from .dryden import DrydenParameters
+
+if TYPE_CHECKING:
+    from .f16.trim import TrimPoint
 
 Array = NDArray[np.float64]
 
@@ -37,12 +40,17 @@ class AirData:
 
     ``airspeed`` is V_t, ``flight_path`` is gamma_fp = theta - alpha and ``pitch`` is
     theta; ``trim_airspeed`` (ft/s) converts the vertical gust into an angle of attack.
+    ``gust_inputs`` (n, 2), when given, is the plant's own first-order response to the
+    gust, ``xdot += gust_inputs @ [u_g, w_g]`` (ft/s), used for ``injection: plant`` in
+    place of the formula of design notes section 4 (the linearisation of a nonlinear
+    plant, :mod:`smcsq.nonlinear`).
     """
 
     airspeed: int
     flight_path: int
     pitch: int
     trim_airspeed: float
+    gust_inputs: Array | None = None
 
 
 @dataclass(frozen=True)
@@ -70,6 +78,23 @@ class Plant:
 
     def state_index(self, name: str) -> int:
         return self.state_names.index(name)
+
+
+@dataclass(frozen=True)
+class NonlinearPlant:
+    """A nonlinear plant simulated in place of :attr:`ScenarioSpec.plant`, which is then
+    its linearisation at the trim (states and inputs: deviations from the trim).
+
+    ``model`` names the equations (``"f16"``: :mod:`smcsq.f16`, Stevens & Lewis);
+    ``trim`` is the :class:`~smcsq.f16.trim.TrimPoint`; ``engine`` the engine treatment
+    (``"static"``: thrust follows the throttle, the power lag eliminated as in the
+    linearisation; ``"lag"``: the book's power lag as a state the controller does not
+    see). See :mod:`smcsq.nonlinear`.
+    """
+
+    model: Literal["f16"]
+    trim: TrimPoint
+    engine: Literal["static", "lag"] = "static"
 
 
 @dataclass(frozen=True)
@@ -314,6 +339,8 @@ class ScenarioSpec:
     design_plant: Plant | None = None
     # Transport delay of each measured state (s; empty or 0: none).
     sensor_delays: tuple[float, ...] = ()
+    # Simulated in place of ``plant`` (then its linearisation); ``None``: ``plant`` itself.
+    nonlinear: NonlinearPlant | None = None
 
     @property
     def nominal_plant(self) -> Plant:

@@ -9,7 +9,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..controllers import LawDesign
-from ..engine import HybridSystem, Mode
+from ..engine import HybridSystem, Mode, Solution
 from ..spec import Actuator, Array, ControllerSpec, Plant, Signal
 from .actuation import Effectiveness, PositionLimits, RateLag, Stuck
 from .control import (
@@ -53,6 +53,9 @@ class ClosedLoop:
     rows: Callable[[int, Mode], dict[str, Array]]
     stages: tuple[LawStage, ...] = ()
     warnings: list[str] = field(default_factory=list)
+    # Integrates ``system`` like :func:`smcsq.engine.simulate` (None: that function);
+    # a nonlinear plant brings its own (:mod:`smcsq.nonlinear`).
+    integrator: Callable[..., Solution] | None = None
 
     @property
     def size(self) -> int:

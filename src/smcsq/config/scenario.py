@@ -37,6 +37,7 @@ from ..spec import (
     Disturbance,
     Gust,
     MetricSettings,
+    NonlinearPlant,
     Plant,
     Reaching,
     Reconfigure,
@@ -123,7 +124,27 @@ class FilePlant(Strict):
     input_units: list[str] | None = None
 
 
-PlantModel = Annotated[MassSpringDamper | Aircraft | InlinePlant | FilePlant,
+class F16Nonlinear(Strict):
+    """The nonlinear Stevens & Lewis F-16 (longitudinal) flown about a trim; the laws are
+    designed on its linearisation there (smcsq.nonlinear). Defaults: the book's Example
+    3.8-1 (502 ft/s, sea level, level flight, xcg 0.30)."""
+
+    model: Literal["f16_nonlinear"]
+    V_t: Positive = Field(502.0, description="trim true airspeed, ft/s")
+    altitude: Finite = Field(0.0, description="trim altitude, ft (the tables: 0 to 50 000)")
+    gamma: Finite = Field(0.0, description="trim flight-path angle, deg")
+    xcg: Finite = Field(0.30, description="centre of gravity, fraction of the mean "
+                                          "aerodynamic chord (0.20 to 0.50)")
+    engine: Literal["static", "lag"] = Field(
+        "static", description="static: thrust follows the throttle (the power lag "
+        "eliminated, as in the linearisation); lag: the book's power lag, a state the "
+        "controller does not see")
+    simulate: Literal["nonlinear", "linearised"] = Field(
+        "nonlinear", description="fly the nonlinear equations, or the linearisation at the "
+        "trim (for comparison)")
+
+
+PlantModel = Annotated[MassSpringDamper | Aircraft | InlinePlant | FilePlant | F16Nonlinear,
                        Field(discriminator="model")]
 
 
@@ -407,7 +428,33 @@ class Scenario(Strict):
 
 # --- Translation to the numeric spec ---------------------------------------------------
 
+def _f16_nonlinear(model: F16Nonlinear) -> tuple[Plant, NonlinearPlant | None]:
+    """The linearisation at the requested trim, and the nonlinear plant to simulate
+    (``None`` with ``simulate: linearised``); trim problems point at the plant's fields."""
+    from ..f16.model import F16Parameters
+    from ..f16.trim import trim
+    from ..nonlinear import linear_plant
+
+    fields = {"vt": "V_t", "altitude": "altitude", "gamma": "gamma", "xcg": "xcg"}
+    if model.engine == "lag" and model.simulate == "linearised":
+        raise InputError.single("engine: lag applies to the nonlinear simulation; the "
+                                "linearisation has the power lag eliminated (use engine: "
+                                "static with simulate: linearised)", ("plant", "engine"))
+    try:
+        point = trim(model.V_t, model.altitude, math.radians(model.gamma),
+                     params=F16Parameters(xcg=model.xcg))
+    except InputError as exc:
+        for p in exc.problems:
+            p.path = ("plant", *(fields.get(str(q), q) for q in p.path))
+        raise
+    nonlinear = NonlinearPlant("f16", point, model.engine)
+    plant = linear_plant(nonlinear, simulated=model.simulate == "nonlinear")
+    return plant, nonlinear if model.simulate == "nonlinear" else None
+
+
 def _plant(model: Any, base_dir: Path) -> Plant:
+    if isinstance(model, F16Nonlinear):
+        return _f16_nonlinear(model)[0]
     if isinstance(model, MassSpringDamper):
         return plants.mass_spring_damper(model.carts, model.actuated_carts, model.mass,
                                          model.stiffness, model.damping)
@@ -706,7 +753,8 @@ def _gust(model: GustModel | None, plant: Plant) -> Gust | None:
         return None
     if plant.airdata is None:
         raise InputError.single(
-            "gusts need an aircraft plant (thesis_longitudinal, f16_longitudinal) or a "
+            "gusts need an aircraft plant (thesis_longitudinal, f16_longitudinal, "
+            "f16_nonlinear) or a "
             "matrix plant with 'airdata' naming its airspeed, flight-path and pitch states",
             ("gust",))
     airspeed = model.airspeed if model.airspeed is not None else plant.airdata.trim_airspeed
@@ -773,7 +821,11 @@ def _initial_state(model: Scenario, plant: Plant, problems: _Problems) -> np.nda
 def to_spec(model: Scenario, *, name: str, base_dir: Path) -> ScenarioSpec:
     """Resolve names, build the plant and check everything that needs it (every
     independent problem is collected before raising)."""
-    plant = _plant(model.plant, base_dir)
+    nonlinear = None
+    if isinstance(model.plant, F16Nonlinear):
+        plant, nonlinear = _f16_nonlinear(model.plant)
+    else:
+        plant = _plant(model.plant, base_dir)
     problems = _Problems()
     design, tracked = problems.attempt(_design, model.design, plant, default=(None, ()))
     if design is not None:
@@ -781,6 +833,14 @@ def to_spec(model: Scenario, *, name: str, base_dir: Path) -> ScenarioSpec:
     sim = model.simulation
     refs = _references(model, plant, problems)
     x0 = _initial_state(model, plant, problems)
+    if nonlinear is not None:
+        from ..nonlinear import initial_exit
+
+        outside = initial_exit(nonlinear, plant, x0)
+        if outside is not None:
+            problems.items.append(Problem(
+                f"the initial state is outside the F-16 tables' data range: "
+                f"{outside.reason.split(': ', 1)[1]}", ("initial_state",)))
     actuators = problems.attempt(_actuators, model.actuators, plant, sim.t_final,
                                  model.input_delay)
     sensor_delays = problems.attempt(_sensor_delays, model, plant, default=())
@@ -813,4 +873,5 @@ def to_spec(model: Scenario, *, name: str, base_dir: Path) -> ScenarioSpec:
         name=name, plant=plant, design=design, controllers=controllers,
         references=tuple(refs), x0=frozen_array(x0), actuators=actuators,
         simulation=settings, metrics=metrics, disturbances=disturbances,
-        gust=gust, seed=model.seed, tracked=tracked, sensor_delays=sensor_delays)
+        gust=gust, seed=model.seed, tracked=tracked, sensor_delays=sensor_delays,
+        nonlinear=nonlinear)

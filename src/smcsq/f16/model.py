@@ -22,6 +22,17 @@ and ``c_q = cbar q / (2 V_t)`` (the cg transfer uses the damped ``C_Z``, as the 
 does). The engine's angular momentum only couples through roll and yaw rates, so it drops
 out here.
 
+**Wind (gusts).** With a gust ``(u_g, w_g)`` (ft/s; ``u_g`` positive along the flight
+path, ``w_g`` positive down, as :mod:`smcsq.dryden`) the states stay the *inertial*
+airspeed and angle of attack; the aerodynamic look-ups, the dynamic pressure, the damping
+term ``c_q`` and the Mach number of the thrust look-up use the air-relative values
+``V_air = V_t - u_g`` and ``alpha_air = alpha - w_g / V_t`` (design notes section 4),
+while the kinematics (``u, w``, the projection onto ``V_t`` and ``alpha``, gravity and
+``h``) use the inertial ones. The body-axis force coefficients then act on the inertial
+velocity, so the tilt of the lift by a vertical gust is part of the equations. An aircraft
+whose inertial velocity exceeds the trim by a steady tailwind ``u_g`` has the trim's air
+data and is in equilibrium (a test checks it).
+
 States ``x`` (book units, no SI): ``[V_t (ft/s), alpha (rad), theta (rad), q (rad/s),
 h (ft), pow (percent)]`` (indices :data:`VT` ... :data:`POW`). Inputs ``u``:
 ``[elevator (deg), throttle (0..1)]`` -- **the elevator is in degrees at this boundary**
@@ -121,7 +132,7 @@ _SCALAR_ENGINE = engine.ScalarEngine()
 
 
 def state_derivative(x: ArrayLike, u: ArrayLike, params: F16Parameters = DEFAULT_PARAMETERS,
-                     engine_mode: EngineMode = "lag") -> Array:
+                     engine_mode: EngineMode = "lag", gust: ArrayLike | None = None) -> Array:
     """Vectorised state derivative ``xdot = f(x, u)`` (module docstring equations).
 
     Parameters
@@ -138,6 +149,9 @@ def state_derivative(x: ArrayLike, u: ArrayLike, params: F16Parameters = DEFAULT
         ``"lag"``: the power level is the state ``x[..., 5]`` and follows the book's lag.
         ``"static"``: the power level is ``tgear(throttle)`` at once (the lag's steady
         state); ``x[..., 5]`` is ignored and its derivative is 0.
+    gust
+        Optional gust ``(..., 2)``: ``[u_g, w_g]`` ft/s (module docstring); ``None``: still
+        air.
 
     Returns
     -------
@@ -150,7 +164,12 @@ def state_derivative(x: ArrayLike, u: ArrayLike, params: F16Parameters = DEFAULT
     vt, alpha, theta, q, h, pw = np.moveaxis(x, -1, 0)
     el, thtl = np.moveaxis(u, -1, 0)
     p = params
-    mach, qbar = atmosphere.air_data(vt, h)
+    if gust is None:
+        v_air, alpha_air = vt, alpha
+    else:
+        u_g, w_g = np.moveaxis(np.asarray(gust, dtype=float), -1, 0)
+        v_air, alpha_air = vt - u_g, alpha - w_g / vt
+    mach, qbar = atmosphere.air_data(v_air, h)
     cpow = engine.tgear(thtl)
     if engine_mode == "static":
         power = cpow
@@ -162,8 +181,9 @@ def state_derivative(x: ArrayLike, u: ArrayLike, params: F16Parameters = DEFAULT
         raise ValueError(f"engine_mode must be 'lag' or 'static', got {engine_mode!r}")
     thrust = engine.thrust(power, h, mach)
 
-    cx, cz, cm, cxq, czq, cmq = tables.coefficients(alpha * RAD_TO_DEG, el, p.cmq_corrected)
-    cq = p.chord * q / (2.0 * vt)
+    cx, cz, cm, cxq, czq, cmq = tables.coefficients(alpha_air * RAD_TO_DEG, el,
+                                                    p.cmq_corrected)
+    cq = p.chord * q / (2.0 * v_air)
     cxt = cx + cq * cxq
     czt = cz + cq * czq
     cmt = cm + cq * cmq + czt * (p.xcg_reference - p.xcg)
@@ -184,22 +204,27 @@ def state_derivative(x: ArrayLike, u: ArrayLike, params: F16Parameters = DEFAULT
 
 def state_derivative_one(x: ArrayLike, u: ArrayLike,
                          params: F16Parameters = DEFAULT_PARAMETERS,
-                         engine_mode: EngineMode = "lag") -> Array:
+                         engine_mode: EngineMode = "lag",
+                         gust: tuple[float, float] | None = None) -> Array:
     """:func:`state_derivative` for one state, in plain floats: the path for an ODE
     integrator. On the development machine it takes about 13 us against about 0.4 ms for
     the vectorised path on one state (numpy's per-call cost dominates there; a batch of
     1000 states takes about 1.7 ms). Same equations, cross-checked in the tests.
 
     ``x`` is a length-6 sequence, ``u`` a length-2 sequence (``[elevator deg,
-    throttle]``); returns a length-6 array.
+    throttle]``), ``gust`` an optional ``(u_g, w_g)`` in ft/s; returns a length-6 array.
     """
     vt, alpha, theta, q, h, pw = x.tolist() if isinstance(x, np.ndarray) else map(float, x)
     el, thtl = u.tolist() if isinstance(u, np.ndarray) else map(float, u)  # type: ignore[union-attr]
     p = params
+    if gust is None:
+        v_air, alpha_air = vt, alpha
+    else:
+        v_air, alpha_air = vt - gust[0], alpha - gust[1] / vt
     tfac = 1.0 - 0.703e-5 * h  # atmosphere.air_data_one, inlined
     temp = 390.0 if h >= atmosphere.TROPOPAUSE_FT else 519.0 * tfac
-    mach = vt / math.sqrt(1.4 * 1716.3 * temp)
-    qbar = 0.5 * atmosphere.SEA_LEVEL_DENSITY * tfac ** 4.14 * vt * vt
+    mach = v_air / math.sqrt(1.4 * 1716.3 * temp)
+    qbar = 0.5 * atmosphere.SEA_LEVEL_DENSITY * tfac ** 4.14 * v_air * v_air
     cpow = engine.tgear_one(thtl)
     if engine_mode == "static":
         power, pdot = cpow, 0.0
@@ -210,8 +235,8 @@ def state_derivative_one(x: ArrayLike, u: ArrayLike,
     thrust = _SCALAR_ENGINE.thrust(power, h, mach)
 
     cx, cz, cm, cxq, czq, cmq = _SCALAR_TABLES[p.cmq_corrected].coefficients(
-        alpha * RAD_TO_DEG, el)
-    cq = p.chord * q / (2.0 * vt)
+        alpha_air * RAD_TO_DEG, el)
+    cq = p.chord * q / (2.0 * v_air)
     cxt = cx + cq * cxq
     czt = cz + cq * czq
     cmt = cm + cq * cmq + czt * (p.xcg_reference - p.xcg)
