@@ -92,8 +92,7 @@ def _summary(outcome, out_dir: Path | None) -> str:
         status = (f"DIVERGED at t = {tr.divergence_time:.4g} s in {tr.divergence_state} "
                   "(metrics up to then)" if tr.diverged else "ok")
         if tr.divergence_reason:  # a nonlinear plant stopped at the edge of its tables
-            status = (f"STOPPED at t = {tr.divergence_time:.4g} s: {tr.divergence_reason} "
-                      "(metrics up to then)")
+            status = f"STOPPED: {tr.divergence_reason} (metrics up to then)"
         design = outcome.prepared.designs[c.name]
         if design.stability != "stable":
             status += f"  [closed loop {design.stability}]"

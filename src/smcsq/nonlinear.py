@@ -23,8 +23,8 @@ by the nonlinear equations about the trim:
   airspeed and angle of attack, :mod:`smcsq.f16.model`). ``T`` maps the book's derivative
   onto the block's states (``gamma_fp' = theta' - alpha'``).
 
-Integrator: exponential Euler on the re-linearised loop
---------------------------------------------------------
+Integrator: exponential time differencing on the re-linearised loop
+--------------------------------------------------------------------
 The loops are stiff: the squaring law designed on the F-16 linearisation has a
 closed-loop eigenvalue near ``-3.9e4`` (``-3e6`` with the thesis's B), so an explicit
 method at ``h = 1 ms`` is unstable. Every element but the plant is piecewise affine in
@@ -33,31 +33,35 @@ method at ``h = 1 ms`` is unstable. Every element but the plant is piecewise aff
 .. math::
 
     \\dot z = M z + D\\, N(z), \\qquad
-    N(z) = T\\,\\big(f(v) - f(v_0) - J (v - v_0)\\big),
+    N(z) = T\\,\big(f(v) - f(v_0) - J (v - v_0)\big),
 
 ``M(seg, mode)`` the loop matrix with the plant rows linearised at a point ``v_0``
 (``J`` by forward differences; the constant ``f(v_0)`` through the loop's constant state)
 and ``N`` the nonlinear residual, non-zero only in the plant rows (``D`` also carries it
 into an ideal rate limiter's state, whose rows differentiate the plant rows). Each
-internal step is the exponential Euler (ETD1) step
+internal step is the second-order exponential Adams-Bashforth step (ETD2, Cox & Matthews
+2002, J. Comput. Phys. 176, eq. 22)
 
 .. math::
 
-    z_{k+1} = e^{M h} z_k + h\\,\\varphi_1(M h)\\, D\\, N(z_k),
-    \\qquad \\varphi_1(X) = X^{-1}(e^{X} - I),
+    z_{k+1} = e^{M h} z_k + h\\,\varphi_1(M h)\\, D\\, N_k
+              + h\\,\varphi_2(M h)\\, D\\, (N_k - N_{k-1}),
+    \\qquad \varphi_1(X) = \frac{e^X - I}{X}, \\; \varphi_2(X) = \frac{e^X - I - X}{X^2},
 
-exact for the linear part, which carries the stiffness, with the residual held over the
-step: one model evaluation and three matrix-vector products per step (``e^{Mh}`` and
-``h phi_1`` come from one matrix exponential of an augmented matrix per segment, mode and
-linearisation). When a step starts with a plant variable further than a threshold from
-``v_0`` (:class:`Relinearisation`: 1 ft/s of airspeed, 0.2 deg of alpha, ...) or in another
-cell of a table (a breakpoint crossed within a step is located, and the step split
-there), the loop is re-linearised there; the residual is then zero
-and the step is the exponential Rosenbrock-Euler step (second order). Between
-re-linearisations the method is first order with an error constant proportional to the
-drift of the Jacobian, which the thresholds bound. The measured error against a tight
-``solve_ivp(Radau)`` solution of an independent formulation of the loop is in
-tests/test_nonlinear.py and the README.
+exact for the linear part, which carries the stiffness, with the residual extrapolated
+linearly over the step: one model evaluation and four matrix-vector products per step
+(``e^{Mh}``, ``h phi_1`` and ``h phi_2`` come from one matrix exponential of an augmented
+matrix per segment, mode and linearisation). Where the residual is not smooth -- the
+first step, after a re-linearisation, an event, a mode switch, a table breakpoint or a
+sampled input's jump -- the step is exponential Euler (ETD1, the same without the last
+term). When a step starts with a plant variable further than a threshold from ``v_0``
+(:class:`Relinearisation`: 1 ft/s of airspeed, 0.2 deg of alpha, ...) or in another cell of
+a table (a breakpoint crossed within a step is located, and the step split there), the
+loop is re-linearised there, which keeps the residual small. Measured against a tight
+``solve_ivp(Radau)`` solution of an independent formulation of the loop
+(tests/test_nonlinear.py): ETD2 converges at second order in ``h``, ETD1 at first order;
+at ``h = 1 ms`` the relative error is 2e-7 to 8e-7 on smooth runs and 5e-5 on a run whose
+elevator and throttle saturate (README).
 
 Everything else is the hybrid engine's (:mod:`smcsq.engine`): the fixed internal step,
 modes judged at boundaries and switching instants located within a step (Illinois method
@@ -71,7 +75,8 @@ A run whose plant variables leave the tables' data range (``alpha`` -10 to 45 de
 the elevator -25 to 25 deg, air-relative with a gust; altitude 0 to 50 000 ft, Mach 0 to
 1; the throttle 0 to 1, the power tables' range; airspeed > 0) is stopped at the step
 where it does, like a divergence: the trajectory ends there, and the reason names the
-variable, its value and the bound, e.g. ``alpha = 45.3 deg > 45 deg``.
+variable, its value and the bound, e.g. ``left the data range at t = 3.118 s: alpha =
+-10.0012 deg < -10 deg``.
 """
 
 from __future__ import annotations
@@ -158,8 +163,8 @@ class EnvelopeExit:
     def reason(self) -> str:
         rel = ">" if self.above else "<"
         unit = f" {self.unit}" if self.unit else ""
-        return (f"left the data range: {self.variable} = {self.value:.6g}{unit} {rel} "
-                f"{self.bound:g}{unit}")
+        return (f"left the data range at t = {self.time:.6g} s: {self.variable} = "
+                f"{self.value:.6g}{unit} {rel} {self.bound:g}{unit}")
 
 
 def _inspect(t: float, v: list[float]
@@ -284,8 +289,9 @@ class F16Equations:
 
     def __call__(self, v: Array) -> Array:
         self.evaluations += 1
-        g = (float(v[_UG]), float(v[_WG])) if self.gust else None
-        return state_derivative_one(v[:6], v[6:8], self.params, self.engine, g)
+        vl = v.tolist()
+        return state_derivative_one(vl[:6], vl[6:8], self.params, self.engine,
+                                    (vl[8], vl[9]) if self.gust else None)
 
     def linearise(self, v: Array, f0: Array, version: int) -> Linearisation:
         J = np.zeros((6, 10))
@@ -446,6 +452,10 @@ class _ModeData:
     # e^{Mh} - h phi1 D T J V and the linearisation's constant folded into S).
     S: Array | None = None
     SP: Array | None = None
+    # The second-order (ETD2) term: + SP2 @ (N_k - N_{k-1}) in book units.
+    SP2: Array | None = None
+    J: Array | None = None  # the linearisation's Jacobian (book units)
+    G: Array | None = None  # guard rows (None: no modal element)
 
 
 @dataclass
@@ -468,6 +478,7 @@ class NonlinearIntegrator:
         self.block = block
         self.equations = equations
         self.rule = relinearisation or Relinearisation()
+        self.order = 2  # ETD2 where the residual is smooth; 1: exponential Euler throughout
         self.one = assembly.one
         self.relinearisations = 0
         self.kinks = 0
@@ -515,16 +526,23 @@ class NonlinearIntegrator:
             M = self.assembly.matrix(seg, mode)
             Z, ns = M.shape[0], d.D.shape[1]
             h = self._h
-            aug = np.zeros((Z + ns, Z + ns))
+            # [[M h, D h, 0], [0, 0, I], [0, 0, 0]] -> e^{Mh}, h phi1(Mh) D, h phi2(Mh) D
+            aug = np.zeros((Z + 2 * ns, Z + 2 * ns))
             aug[:Z, :Z] = M * h
-            aug[:Z, Z:] = d.D * h
+            aug[:Z, Z:Z + ns] = d.D * h
+            aug[Z:Z + ns, Z + ns:] = np.eye(ns)
             F = expm(aug)
-            P1T = F[:Z, Z:] @ self.block.T
+            P1T = F[:Z, Z:Z + ns] @ self.block.T
+            P2T = F[:Z, Z + ns:] @ self.block.T
             E_res = F[:Z, :Z] - P1T @ (lin.J @ d.V)
             E_res[:, self.one] += P1T @ (lin.J @ lin.v0 - lin.f0)
             d.M = M
             d.S = np.vstack([E_res, d.V @ E_res])
             d.SP = np.vstack([P1T, d.V @ P1T])
+            d.SP2 = np.vstack([P2T, d.V @ P2T])
+            d.J = lin.J
+            if self.assembly.modal_blocks:
+                d.G = self.assembly.guard_rows(seg, mode)
             d.version = lin.version
         return d
 
@@ -624,13 +642,16 @@ class NonlinearIntegrator:
             else:
                 rings[id(a)] = _Ring(a, h)
 
-        def set_held(k: int, z: Array, mode: Mode) -> None:
+        def set_held(k: int, z: Array, mode: Mode) -> bool:
+            """Boundary actions; whether a sampled (piecewise-constant) input was set."""
+            sampled = False
             if inputs is not None:
                 z[held] = inputs[k]
             for a in system.actions:
                 if isinstance(a, Sampler):
                     if k % every[id(a)] == 0:
                         z[a.index] = a.fn(seg, mode, z)
+                        sampled = True
                     continue
                 m = mode_of(seg, z, mode) if a.modal and mode_of is not None else mode
                 ring = rings[id(a)]
@@ -638,6 +659,8 @@ class NonlinearIntegrator:
                     ring.fill(z, a.rows(seg, m) @ z)
                 else:
                     ring.push(z, a.rows(seg, m) @ z)
+                sampled = sampled or a.slope_index is None  # zero-order hold: jumps
+            return sampled
 
         # The trim's linearisation first (a mode judgement may read the loop matrix),
         # then the one at the initial state.
@@ -657,8 +680,12 @@ class NonlinearIntegrator:
         n_watch = watch.size
         last_recorded_at = 0  # internal step of the last recorded sample
         d_key: tuple[int, Mode] | None = None
+        # (f, v, linearisation) at the start of the last regular step, for ETD2
+        last: tuple[Array, Array, int] | None = None
         # (z, seg, mode, v, exit, key, cells) at the end of the last sub-step
         pending: tuple | None = None
+        equations = self.equations
+        etd2 = self.order == 2
         for k in range(K):
             t = k * h
             t_end = (k + 1) * h
@@ -676,7 +703,7 @@ class NonlinearIntegrator:
                 pending = None
                 if stop is not None:
                     break
-                f = self.equations(v)
+                f = equations(v)
                 if cells != self._cells0 or self._moved(key, thresholds):
                     self._relinearise(v, f)
                     d = self._mode_data(seg, mode)
@@ -684,9 +711,12 @@ class NonlinearIntegrator:
                 t_stop = min(t_end, next_event)
                 tau = t_stop - t
                 N = None
-                if abs(tau - h) <= 1e-9 * h:  # (k + 1) h - k h is h up to rounding
-                    assert d.S is not None and d.SP is not None
-                    y = d.S @ z + d.SP @ f
+                regular = abs(tau - h) <= 1e-9 * h  # (k + 1) h - k h is h up to rounding
+                if regular:
+                    y = d.S @ z + d.SP @ f  # type: ignore[operator]
+                    if etd2 and last is not None and last[2] == self._version:
+                        # ETD2: the residual's change over the last step, extrapolated
+                        y += d.SP2 @ (f - last[0] - d.J @ (v - last[1]))  # type: ignore[operator]
                     z_new, v_new = y[:n], y[n:]
                 else:
                     N = self._residual(d, z, f)
@@ -708,43 +738,51 @@ class NonlinearIntegrator:
                     g0 = max(g_cell(0.0), 0.0)
                     g1 = g_cell(tau)
                     if g1 < 0:
-                        s_c = _illinois(g_cell, 0.0, tau, g0, g1, 1e-3 * h)
+                        s_c = _illinois(g_cell, 0.0, tau, g0, g1, 1e-6 * h)
                         if s_c < tau:
                             z_new = expm(Mf * s_c) @ z_start
                             tau, t_stop, kinked = s_c, t + s_c, True
                             self.kinks += 1
-                if guard is not None and n_sw < _MAX_SWITCHES_PER_STEP:
+                if d.G is not None and n_sw < _MAX_SWITCHES_PER_STEP and (
+                        d.G.shape[0] and (d.G @ z_new).min() < 0):
+                    assert guard is not None and mode_of is not None
                     g_end = guard(seg, mode, z_new)
-                    if g_end < 0:
-                        if N is None:
-                            N = self._residual(d, z, f)
-                        z_start, g_start = z, max(guard(seg, mode, z), 0.0)
-                        Mf = self._forced(d, N)
+                    if N is None:
+                        N = self._residual(d, z, f)
+                    z_start, g_start = z, max(guard(seg, mode, z), 0.0)
+                    Mf = self._forced(d, N)
 
-                        def g_at(s: float, Mf: Array = Mf, z_start: Array = z_start,
-                                 mode: Mode = mode, seg: int = seg) -> float:
-                            return guard(seg, mode, expm(Mf * s) @ z_start)
+                    def g_at(s: float, Mf: Array = Mf, z_start: Array = z_start,
+                             mode: Mode = mode, seg: int = seg) -> float:
+                        return guard(seg, mode, expm(Mf * s) @ z_start)
 
-                        s_star = _illinois(g_at, 0.0, tau, g_start, g_end, tol_t)
-                        z = expm(Mf * s_star) @ z_start if s_star < tau else z_new
-                        t += s_star
-                        mode = mode_of(seg, z, mode)  # type: ignore[misc]
-                        n_sw += 1
-                        switches += 1
-                        continue
+                    s_star = _illinois(g_at, 0.0, tau, g_start, g_end, tol_t)
+                    z = expm(Mf * s_star) @ z_start if s_star < tau else z_new
+                    t += s_star
+                    mode = mode_of(seg, z, mode)
+                    n_sw += 1
+                    switches += 1
+                    last = None
+                    continue
                 z = z_new
                 t = t_stop
+                last = (f, v, self._version) if regular and not kinked else None
                 if not kinked and not mutable:
                     pending = (z, seg, mode, v_new, *end)
                 if t_stop == next_event and not kinked:
                     z = system.reset(seg, mode) @ z
                     seg += 1
                     mode = mode_of(seg, z, mode) if mode_of else None
+                    last = None
             if stop is not None:
                 break
-            set_held(k + 1, z, mode)
+            if set_held(k + 1, z, mode):
+                last = None  # a sampled input jumped: the residual is not smooth there
             if rejudge:
+                before = mode
                 mode = mode_of(seg, z, mode)  # type: ignore[misc]
+                if mode != before:
+                    last = None
             if (k + 1) % ratio == 0:
                 i = (k + 1) // ratio
                 out[i], modes[i], segs[i] = z, mode, seg

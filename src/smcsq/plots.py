@@ -70,6 +70,12 @@ def _panels(spec: ScenarioSpec) -> list[int]:
     return sorted(chosen[:_MAX_PANELS]) or list(range(_MAX_PANELS))
 
 
+def _bounded(tr: Trajectory) -> bool:
+    """The states stayed bounded: the run did not diverge, or it was stopped at the edge
+    of a nonlinear plant's data range (its states are inside the tables)."""
+    return not tr.diverged or tr.divergence_reason is not None
+
+
 def _mark_divergence(ax: plt.Axes, tr: Trajectory, colour: str) -> None:
     if tr.diverged and tr.divergence_time is not None:
         ax.axvline(tr.divergence_time, color=colour, ls=":", lw=1.0)
@@ -148,15 +154,15 @@ def _state_figure(spec: ScenarioSpec, trajectories: dict[str, Trajectory], path:
             idx = _thin(tr)
             y = (tr.y[idx, i] - tr.x_ref[idx, i]) if error else tr.y[idx, i]
             ax.plot(tr.t[idx], y, color=colour, lw=1.0, label=name)
-            if not tr.diverged:
+            if _bounded(tr):
                 bounded.append(y)
             _mark_divergence(ax, tr, colour)
         lim = _limits(bounded, robust=True)
         if lim is not None:
             ax.set_ylim(*lim)
             _clip_note(ax, [(t.y[:, i] - t.x_ref[:, i]) if error else t.y[:, i]
-                            for t in trajectories.values() if not t.diverged],
-                       [t.t for t in trajectories.values() if not t.diverged])
+                            for t in trajectories.values() if _bounded(t)],
+                       [t.t for t in trajectories.values() if _bounded(t)])
         unit = plant.state_units[i]
         label = plant.state_names[i] + (" error" if error else "")
         ax.set_ylabel(f"{label} [{unit}]" if unit else label, fontsize=8)

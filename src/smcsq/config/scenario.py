@@ -840,7 +840,9 @@ def to_spec(model: Scenario, *, name: str, base_dir: Path) -> ScenarioSpec:
         if outside is not None:
             problems.items.append(Problem(
                 f"the initial state is outside the F-16 tables' data range: "
-                f"{outside.reason.split(': ', 1)[1]}", ("initial_state",)))
+                f"{outside.variable} = {outside.value:.6g} {outside.unit} is beyond "
+                f"{outside.bound:g} {outside.unit}".replace("  ", " ").rstrip(),
+                ("initial_state",)))
     actuators = problems.attempt(_actuators, model.actuators, plant, sim.t_final,
                                  model.input_delay)
     sensor_delays = problems.attempt(_sensor_delays, model, plant, default=())
