@@ -61,6 +61,7 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_montecarlo.py
 	$(BIN)/python benchmarks/bench_sweep.py $(if $(BENCH_FULL),--memory,)
 	$(BIN)/python benchmarks/bench_f16.py
+	$(BIN)/python benchmarks/bench_nonlinear.py
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache src/*.egg-info

@@ -55,7 +55,7 @@ matrix per segment, mode and linearisation). Where the residual is not smooth --
 first step, after a re-linearisation, an event, a mode switch, a table breakpoint or a
 sampled input's jump -- the step is exponential Euler (ETD1, the same without the last
 term). When a step starts with a plant variable further than a threshold from ``v_0``
-(:class:`Relinearisation`: 1 ft/s of airspeed, 0.2 deg of alpha, ...) or in another cell of
+(:class:`Relinearisation`: 2.5 ft/s of airspeed, 0.5 deg of alpha, ...) or in another cell of
 a table (a breakpoint crossed within a step is located, and the step split there), the
 loop is re-linearised there, which keeps the residual small. Measured against a tight
 ``solve_ivp(Radau)`` solution of an independent formulation of the loop
@@ -129,17 +129,18 @@ class Relinearisation:
     throttle and ``q`` except through products with the other variables, hence their
     looser thresholds; the airspeed enters squared through the dynamic pressure and alpha
     through the tables' cross terms and the trigonometry. ``scale`` multiplies every
-    threshold. The error is first order in the step and in the thresholds
-    (tests/test_nonlinear.py)."""
+    threshold. They bound the residual, which the ETD1 steps and the stiff directions
+    see; with ETD2 the error depends on them only weakly (on a smooth run in the tests, a
+    factor 3 between 0.25 and 4 times these)."""
 
-    airspeed: float = 1.0  # ft/s
-    alpha_deg: float = 0.2
-    theta: float = 0.02  # rad
-    q: float = 0.05  # rad/s
-    altitude: float = 200.0  # ft
-    power: float = 2.0  # percent
-    elevator_deg: float = 2.0
-    throttle: float = 0.1
+    airspeed: float = 2.5  # ft/s
+    alpha_deg: float = 0.5
+    theta: float = 0.05  # rad
+    q: float = 0.125  # rad/s
+    altitude: float = 500.0  # ft
+    power: float = 5.0  # percent
+    elevator_deg: float = 5.0
+    throttle: float = 0.25
     scale: float = 1.0
 
     def thresholds(self) -> tuple[float, ...]:
@@ -447,15 +448,14 @@ class _ModeData:
     D: Array  # (Z, n_s): where the plant rows' residual enters
     version: int = -1
     M: Array | None = None
-    # One regular step, stacked with the variables at its end:
-    # [z_{k+1}; v_{k+1}] = S @ z_k + SP @ f(v_k)  (module docstring, with
-    # e^{Mh} - h phi1 D T J V and the linearisation's constant folded into S).
-    S: Array | None = None
-    SP: Array | None = None
-    # The second-order (ETD2) term: + SP2 @ (N_k - N_{k-1}) in book units.
-    SP2: Array | None = None
     J: Array | None = None  # the linearisation's Jacobian (book units)
     G: Array | None = None  # guard rows (None: no modal element)
+    # One regular step as one product, stacked with the variables and the guards at its
+    # end: [z_{k+1}; v_{k+1}; G z_{k+1}] = W @ [z_k; f_k; p_{k-1}] with p = f - J v
+    # (module docstring: ETD2; p_{k-1} = p_k gives ETD1), the linearisation's constant
+    # folded in through the constant state.
+    W: Array | None = None
+    n_guards: int = 0
 
 
 @dataclass
@@ -534,15 +534,18 @@ class NonlinearIntegrator:
             F = expm(aug)
             P1T = F[:Z, Z:Z + ns] @ self.block.T
             P2T = F[:Z, Z + ns:] @ self.block.T
-            E_res = F[:Z, :Z] - P1T @ (lin.J @ d.V)
-            E_res[:, self.one] += P1T @ (lin.J @ lin.v0 - lin.f0)
+            # z_{k+1} = e^{Mh} z + P1T (f - f0 - J (v - v0)) + P2T (p_k - p_{k-1}),
+            # v = V z, p = f - J v.
+            E = F[:Z, :Z] - (P1T + P2T) @ (lin.J @ d.V)
+            E[:, self.one] += P1T @ (lin.J @ lin.v0 - lin.f0)
+            G = (self.assembly.guard_rows(seg, mode) if self.assembly.modal_blocks
+                 else np.zeros((0, Z)))
+            step = np.hstack([E, P1T + P2T, -P2T])
+            d.W = np.vstack([step, d.V @ step, G @ step])
+            d.n_guards = G.shape[0]
             d.M = M
-            d.S = np.vstack([E_res, d.V @ E_res])
-            d.SP = np.vstack([P1T, d.V @ P1T])
-            d.SP2 = np.vstack([P2T, d.V @ P2T])
             d.J = lin.J
-            if self.assembly.modal_blocks:
-                d.G = self.assembly.guard_rows(seg, mode)
+            d.G = G if self.assembly.modal_blocks else None
             d.version = lin.version
         return d
 
@@ -680,8 +683,8 @@ class NonlinearIntegrator:
         n_watch = watch.size
         last_recorded_at = 0  # internal step of the last recorded sample
         d_key: tuple[int, Mode] | None = None
-        # (f, v, linearisation) at the start of the last regular step, for ETD2
-        last: tuple[Array, Array, int] | None = None
+        # (p = f - J v, linearisation) at the start of the last regular step, for ETD2
+        last: tuple[Array, int] | None = None
         # (z, seg, mode, v, exit, key, cells) at the end of the last sub-step
         pending: tuple | None = None
         equations = self.equations
@@ -711,17 +714,21 @@ class NonlinearIntegrator:
                 t_stop = min(t_end, next_event)
                 tau = t_stop - t
                 N = None
+                p = f - d.J @ v  # type: ignore[operator]
                 regular = abs(tau - h) <= 1e-9 * h  # (k + 1) h - k h is h up to rounding
                 if regular:
-                    y = d.S @ z + d.SP @ f  # type: ignore[operator]
-                    if etd2 and last is not None and last[2] == self._version:
-                        # ETD2: the residual's change over the last step, extrapolated
-                        y += d.SP2 @ (f - last[0] - d.J @ (v - last[1]))  # type: ignore[operator]
-                    z_new, v_new = y[:n], y[n:]
+                    # ETD2 with the residual's change over the last step (ETD1 after a
+                    # discontinuity: p_{k-1} = p_k)
+                    previous = last[0] if (etd2 and last is not None
+                                           and last[1] == self._version) else p
+                    y = d.W @ np.concatenate((z, f, previous))  # type: ignore[operator]
+                    z_new, v_new = y[:n], y[n:n + 10]
+                    crossed = d.n_guards and y[n + 10:].min() < 0
                 else:
                     N = self._residual(d, z, f)
                     z_new = self._flow(d, N, z, tau)
                     v_new = d.V @ z_new
+                    crossed = d.n_guards and (d.G @ z_new).min() < 0  # type: ignore[operator]
                 # A table breakpoint (a kink of f) inside the step: end the sub-step just
                 # past it; the next one starts with a linearisation in the new cell.
                 kinked = False
@@ -743,8 +750,9 @@ class NonlinearIntegrator:
                             z_new = expm(Mf * s_c) @ z_start
                             tau, t_stop, kinked = s_c, t + s_c, True
                             self.kinks += 1
-                if d.G is not None and n_sw < _MAX_SWITCHES_PER_STEP and (
-                        d.G.shape[0] and (d.G @ z_new).min() < 0):
+                if kinked and d.n_guards:
+                    crossed = (d.G @ z_new).min() < 0  # type: ignore[operator]
+                if crossed and n_sw < _MAX_SWITCHES_PER_STEP:
                     assert guard is not None and mode_of is not None
                     g_end = guard(seg, mode, z_new)
                     if N is None:
@@ -766,7 +774,7 @@ class NonlinearIntegrator:
                     continue
                 z = z_new
                 t = t_stop
-                last = (f, v, self._version) if regular and not kinked else None
+                last = (p, self._version) if regular and not kinked else None
                 if not kinked and not mutable:
                     pending = (z, seg, mode, v_new, *end)
                 if t_stop == next_event and not kinked:
