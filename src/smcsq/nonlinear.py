@@ -531,17 +531,21 @@ class NonlinearIntegrator:
             aug[:Z, :Z] = M * h
             aug[:Z, Z:Z + ns] = d.D * h
             aug[Z:Z + ns, Z + ns:] = np.eye(ns)
-            F = expm(aug)
-            P1T = F[:Z, Z:Z + ns] @ self.block.T
-            P2T = F[:Z, Z + ns:] @ self.block.T
-            # z_{k+1} = e^{Mh} z + P1T (f - f0 - J (v - v0)) + P2T (p_k - p_{k-1}),
-            # v = V z, p = f - J v.
-            E = F[:Z, :Z] - (P1T + P2T) @ (lin.J @ d.V)
-            E[:, self.one] += P1T @ (lin.J @ lin.v0 - lin.f0)
-            G = (self.assembly.guard_rows(seg, mode) if self.assembly.modal_blocks
-                 else np.zeros((0, Z)))
-            step = np.hstack([E, P1T + P2T, -P2T])
-            d.W = np.vstack([step, d.V @ step, G @ step])
+            # A mode may be violently unstable (an unsaturated high-gain input whose partner
+            # has failed: eigenvalues near +1e6/s); its step map overflows, which the
+            # guard test below reads as a crossing (the mode lasts microseconds).
+            with np.errstate(over="ignore", invalid="ignore"):
+                F = expm(aug)
+                P1T = F[:Z, Z:Z + ns] @ self.block.T
+                P2T = F[:Z, Z + ns:] @ self.block.T
+                # z_{k+1} = e^{Mh} z + P1T (f - f0 - J (v - v0)) + P2T (p_k - p_{k-1}),
+                # v = V z, p = f - J v.
+                E = F[:Z, :Z] - (P1T + P2T) @ (lin.J @ d.V)
+                E[:, self.one] += P1T @ (lin.J @ lin.v0 - lin.f0)
+                G = (self.assembly.guard_rows(seg, mode) if self.assembly.modal_blocks
+                     else np.zeros((0, Z)))
+                step = np.hstack([E, P1T + P2T, -P2T])
+                d.W = np.vstack([step, d.V @ step, G @ step])
             d.n_guards = G.shape[0]
             d.M = M
             d.J = lin.J
@@ -564,7 +568,8 @@ class NonlinearIntegrator:
 
     def _flow(self, d: _ModeData, N: Array, z: Array, tau: float) -> Array:
         """``z(tau)`` with the residual ``N`` held (a partial step)."""
-        return expm(self._forced(d, N) * tau) @ z
+        with np.errstate(over="ignore", invalid="ignore"):
+            return expm(self._forced(d, N) * tau) @ z
 
     def _moved(self, key: list[float], thresholds: tuple[float, ...]) -> bool:
         """Whether a variable moved past its threshold since the last linearisation."""
@@ -723,12 +728,12 @@ class NonlinearIntegrator:
                                            and last[1] == self._version) else p
                     y = d.W @ np.concatenate((z, f, previous))  # type: ignore[operator]
                     z_new, v_new = y[:n], y[n:n + 10]
-                    crossed = d.n_guards and y[n + 10:].min() < 0
+                    crossed = d.n_guards and not y[n + 10:].min() >= 0  # NaN: crossed
                 else:
                     N = self._residual(d, z, f)
                     z_new = self._flow(d, N, z, tau)
                     v_new = d.V @ z_new
-                    crossed = d.n_guards and (d.G @ z_new).min() < 0  # type: ignore[operator]
+                    crossed = d.n_guards and not (d.G @ z_new).min() >= 0  # type: ignore[operator]
                 # A table breakpoint (a kink of f) inside the step: end the sub-step just
                 # past it; the next one starts with a linearisation in the new cell.
                 kinked = False
@@ -751,10 +756,12 @@ class NonlinearIntegrator:
                             tau, t_stop, kinked = s_c, t + s_c, True
                             self.kinks += 1
                 if kinked and d.n_guards:
-                    crossed = (d.G @ z_new).min() < 0  # type: ignore[operator]
+                    crossed = not (d.G @ z_new).min() >= 0  # type: ignore[operator]
                 if crossed and n_sw < _MAX_SWITCHES_PER_STEP:
                     assert guard is not None and mode_of is not None
                     g_end = guard(seg, mode, z_new)
+                    if not math.isfinite(g_end):
+                        g_end = -math.inf  # the step map overflowed: the mode is left
                     if N is None:
                         N = self._residual(d, z, f)
                     z_start, g_start = z, max(guard(seg, mode, z), 0.0)
@@ -762,7 +769,9 @@ class NonlinearIntegrator:
 
                     def g_at(s: float, Mf: Array = Mf, z_start: Array = z_start,
                              mode: Mode = mode, seg: int = seg) -> float:
-                        return guard(seg, mode, expm(Mf * s) @ z_start)
+                        with np.errstate(over="ignore", invalid="ignore"):
+                            g = guard(seg, mode, expm(Mf * s) @ z_start)
+                        return g if math.isfinite(g) else -math.inf
 
                     s_star = _illinois(g_at, 0.0, tau, g_start, g_end, tol_t)
                     z = expm(Mf * s_star) @ z_start if s_star < tau else z_new
