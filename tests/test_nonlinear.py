@@ -331,6 +331,11 @@ def test_small_references_agree_with_the_linearisation_within_1_percent():
         data["plant"]["simulate"] = sim
         runs[sim] = _metrics(scenario_from_data(Source(data, src.file, {})).spec)
     (nl, out), (lin, _) = runs["nonlinear"], runs["linearised"]
+    spec = out.spec
+    alpha = [spec.nonlinear.trim.alpha_deg + np.degrees(tr.x[:, 3] - tr.x[:, 1])
+             for tr in out.trajectories.values()]
+    assert min(a.min() for a in alpha) == pytest.approx(2.26, abs=0.005)
+    assert max(a.max() for a in alpha) == pytest.approx(2.36, abs=0.005)
     checked = 0
     for c in ("pseudo_inverse", "squaring"):
         tr = out.trajectories[c]
@@ -425,3 +430,121 @@ def test_trim_errors_are_input_errors_with_plant_paths():
     with pytest.raises(InputError) as exc:
         spec_of(BASE, altitude=-10.0)
     assert exc.value.problems[0].path == ("plant", "altitude")
+
+
+# --- the README's linear-against-nonlinear tables ---------------------------------------
+
+def printed(value: float, text: str) -> bool:
+    """``value`` rounds to ``text`` at the digits printed ("0.0169", "4.618e-4")."""
+    mantissa, _, exponent = text.partition("e")
+    decimals = len(mantissa.partition(".")[2])
+    scale = 10.0 ** int(exponent or 0)
+    return abs(value - float(text)) <= 0.5 * 10.0 ** -decimals * scale * (1 + 1e-9)
+
+
+def _golden(name: str) -> dict:
+    from smcsq.golden import RESULTS
+    rows = (RESULTS / name / "metrics.csv").read_text().splitlines()[1:]
+    out = {}
+    for row in rows:
+        _, c, v, m, val = row.split(",")
+        out[(c, v, m)] = float(val)
+    return out
+
+
+def _linearised(name: str):
+    src = load_yaml(CONFIGS / f"{name}.yaml")
+    data = copy.deepcopy(src.data)
+    data["plant"]["simulate"] = "linearised"
+    spec = scenario_from_data(Source(data, src.file, {})).spec
+    out = simulate_scenario(spec)
+    return spec, out, {(c, v, m): val for _, c, v, m, val in out.metrics}
+
+
+def _implied_alpha(spec, tr) -> tuple[float, float]:
+    a = spec.nonlinear.trim.alpha_deg if spec.nonlinear else None
+    if a is None:  # a linearised run: the trim from the plant's own request
+        a = trim(502.0, 500.0, 0.0, params=F16Parameters(xcg=0.3)).alpha_deg
+    alpha = a + np.degrees(tr.x[:, 3] - tr.x[:, 1])
+    return float(alpha.min()), float(alpha.max())
+
+
+THESIS_TABLE = {
+    # (config, law): (linearised RMS gamma error, nonlinear stop (variable, time) or None)
+    ("aircraft_nonlinear_flight_path", "pseudo_inverse"): ("1.227", ("throttle", 0.815)),
+    ("aircraft_nonlinear_flight_path", "squaring"): ("0.0921", ("elevator", 0.001)),
+    ("aircraft_nonlinear_throttle_only", "pseudo_inverse"): ("0.7051", None),
+    ("aircraft_nonlinear_throttle_only", "squaring"): ("0.0169", ("throttle", 0.001)),
+    ("aircraft_nonlinear_gust", "pseudo_inverse"): ("1.225", ("throttle", 0.816)),
+    ("aircraft_nonlinear_gust", "squaring"): ("0.0922", ("elevator", 0.001)),
+}
+
+
+def test_readme_thesis_reference_table():
+    for name in ("aircraft_nonlinear_flight_path", "aircraft_nonlinear_throttle_only",
+                 "aircraft_nonlinear_gust"):
+        spec, out, lin = _linearised(name)
+        nl = _golden(name)
+        for law in ("pseudo_inverse", "squaring"):
+            rms, stop = THESIS_TABLE[(name, law)]
+            assert printed(lin[(law, "gamma_fp", "rms_error")], rms)
+            assert not out.trajectories[law].diverged
+            if stop is None:
+                assert nl[(law, "total", "diverged")] == 0.0
+                assert nl[(law, "gamma_fp", "rms_error")] == pytest.approx(
+                    lin[(law, "gamma_fp", "rms_error")], rel=2e-5)
+            else:
+                variable, when = stop
+                assert nl[(law, "total", "diverged")] == 1.0
+                assert nl[(law, variable, "left_data_range")] == 1.0
+                assert nl[(law, "total", "divergence_time")] == pytest.approx(when)
+    # The flight-path rows' implied alpha, throttle and elevator on the linearisation.
+    spec, out, _ = _linearised("aircraft_nonlinear_flight_path")
+    t = trim(502.0, 500.0, 0.0, params=F16Parameters(xcg=0.3))
+    pinv, sq = out.trajectories["pseudo_inverse"], out.trajectories["squaring"]
+    assert _implied_alpha(spec, pinv) == pytest.approx((-34.8, 43.1), abs=0.05)
+    assert _implied_alpha(spec, sq) == pytest.approx((-158, 50.6), abs=0.5)
+    assert (pinv.u_applied[:, 1] + t.throttle).max() == pytest.approx(2.94, abs=0.005)
+    assert np.degrees(sq.u_applied[:, 0]).max() + t.elevator_deg == pytest.approx(1.70e7,
+                                                                                  rel=3e-3)
+    gain = prepare(spec).designs["squaring"].Kx[0, spec.plant.state_index("gamma_fp")]
+    assert gain == pytest.approx(-2.545e5, rel=1e-3)  # rad of elevator per rad of error
+
+
+def test_a_sea_level_trim_leaves_the_altitude_range_on_the_first_descent():
+    src = load_yaml(CONFIGS / "aircraft_nonlinear_flight_path.yaml")
+    data = copy.deepcopy(src.data)
+    data["plant"]["altitude"] = 0.0
+    data["controllers"] = ["pseudo_inverse"]
+    tr = simulate_scenario(scenario_from_data(Source(data, src.file, {})).spec
+                           ).trajectories["pseudo_inverse"]
+    assert tr.divergence_state == "h" and tr.divergence_time == pytest.approx(0.001)
+
+
+SMALL_TABLE = {
+    # (config, law): (linearised, nonlinear) RMS gamma error, their difference in %
+    ("aircraft_nonlinear_flight_path_small", "pseudo_inverse"): ("4.618e-4", "4.615e-4", "0.08"),
+    ("aircraft_nonlinear_flight_path_small", "squaring"): ("6.106e-5", "6.097e-5", "0.16"),
+    ("aircraft_nonlinear_throttle_only_small", "pseudo_inverse"): ("1.273e-3", "1.192e-3", "6.4"),
+    ("aircraft_nonlinear_throttle_only_small", "squaring"): ("5.042e-4", "5.056e-4", "0.29"),
+    ("aircraft_nonlinear_gust_small", "pseudo_inverse"): ("6.138e-3", "6.167e-3", "0.47"),
+    ("aircraft_nonlinear_gust_small", "squaring"): ("1.3669e-3", "1.3724e-3", "0.40"),
+}
+
+
+@pytest.mark.slow
+def test_readme_small_reference_table():
+    for name in ("aircraft_nonlinear_flight_path_small", "aircraft_nonlinear_throttle_only_small",
+                 "aircraft_nonlinear_gust_small"):
+        _, out, lin = _linearised(name)
+        nl = _golden(name)
+        for law in ("pseudo_inverse", "squaring"):
+            a, b, pct = SMALL_TABLE[(name, law)]
+            x, y = lin[(law, "gamma_fp", "rms_error")], nl[(law, "gamma_fp", "rms_error")]
+            assert printed(x, a) and printed(y, b) and printed(100 * abs(y - x) / x, pct)
+            assert nl[(law, "total", "diverged")] == 0.0 and not out.trajectories[law].diverged
+    spec = load_scenario(CONFIGS / "aircraft_nonlinear_gust_small.yaml").spec
+    trs = simulate_scenario(spec).trajectories
+    lo = min(_implied_alpha(spec, tr)[0] for tr in trs.values())
+    hi = max(_implied_alpha(spec, tr)[1] for tr in trs.values())
+    assert (lo, hi) == pytest.approx((1.14, 3.51), abs=0.005)

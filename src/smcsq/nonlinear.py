@@ -90,6 +90,8 @@ import numpy as np
 from scipy.linalg import expm
 
 from .blocks import Assembly, Block, Channel, ClosedLoop, Context
+from .blocks.actuation import PositionLimits
+from .blocks.control import SatSwitching
 from .blocks.plant import PlantBlock
 from .blocks.sources import ExogenousInputs
 from .engine import (
@@ -571,6 +573,11 @@ class NonlinearIntegrator:
         with np.errstate(over="ignore", invalid="ignore"):
             return expm(self._forced(d, N) * tau) @ z
 
+    def _inside(self, seg: int, mode: Mode, z: Array) -> bool:
+        """Whether ``z`` satisfies every guard of ``(seg, mode)``."""
+        G = self.assembly.guard_rows(seg, mode)
+        return not G.shape[0] or bool((G @ z).min() >= 0)
+
     def _moved(self, key: list[float], thresholds: tuple[float, ...]) -> bool:
         """Whether a variable moved past its threshold since the last linearisation."""
         k0 = self._key0
@@ -674,6 +681,10 @@ class NonlinearIntegrator:
         # then the one at the initial state.
         self.reset()
         rejudge = mode_of is not None and (inputs is not None or bool(system.actions))
+        # Limits and boundary layers are modes of regions: a state inside every guard of
+        # its mode is still in it (a rate limiter's mode also has a memory).
+        regional = all(isinstance(b, PositionLimits | SatSwitching)
+                       for b in self.assembly.modal_blocks)
         # Boundary actions change z in place: the variables at the end of a step can then
         # not be reused at the start of the next.
         mutable = inputs is not None or bool(system.actions)
@@ -795,7 +806,7 @@ class NonlinearIntegrator:
                 break
             if set_held(k + 1, z, mode):
                 last = None  # a sampled input jumped: the residual is not smooth there
-            if rejudge:
+            if rejudge and not (regional and self._inside(seg, mode, z)):
                 before = mode
                 mode = mode_of(seg, z, mode)  # type: ignore[misc]
                 if mode != before:
