@@ -21,6 +21,7 @@ from smcsq.errors import InputError
 from smcsq.f16 import tables
 from smcsq.f16.model import F16Parameters, state_derivative, state_derivative_one
 from smcsq.f16.trim import trim
+from smcsq.golden import RESULTS
 from smcsq.runs import simulate_scenario
 from smcsq.simulation import prepare, run_controller
 from smcsq.spec import NonlinearPlant
@@ -278,13 +279,16 @@ def test_thesis_references_leave_the_data_range_at_once(tmp_path):
     result = runner.invoke(app, ["run", str(CONFIGS / "aircraft_nonlinear_flight_path.yaml"),
                                  "--out", str(out), "--no-plots", "--no-timeseries"])
     assert result.exit_code == 0, result.output
-    assert ("STOPPED: left the data range at t = 0 s: elevator = 1.70324e+07 deg > 25 deg"
-            in result.output)
-    assert "left the data range at t = 0.815 s: throttle = 1.0005" in result.output
+    text = " ".join(result.output.split())  # the notes are wrapped
+    assert "squaring 1 2.973e+05 339 2.976e+05 STOPPED" in text
+    assert ("squaring: stopped: left the data range at t = 0 s: elevator = 1.70324e+07 deg "
+            "> 25 deg" in text)
+    assert ("pseudo_inverse: stopped: left the data range at t = 0.815 s: throttle = 1.00053 "
+            "> 1" in text)
     run = out / "aircraft_nonlinear_flight_path"
-    text = (run / "metrics.csv").read_text()
-    assert "squaring,elevator,left_data_range,1.0" in text
-    assert "pseudo_inverse,throttle,left_data_range,1.0" in text
+    metrics = (run / "metrics.csv").read_text()
+    assert "squaring,total,left_data_range,1.0" in metrics
+    assert "pseudo_inverse,total,left_data_range,1.0" in metrics
     sim = json.loads((run / "manifest.json").read_text())["controllers"]["pseudo_inverse"][
         "simulation"]
     assert sim["diverged"] and sim["divergence_state"] == "throttle"
@@ -443,7 +447,6 @@ def printed(value: float, text: str) -> bool:
 
 
 def _golden(name: str) -> dict:
-    from smcsq.golden import RESULTS
     rows = (RESULTS / name / "metrics.csv").read_text().splitlines()[1:]
     out = {}
     for row in rows:
@@ -496,8 +499,16 @@ def test_readme_thesis_reference_table():
             else:
                 variable, when = stop
                 assert nl[(law, "total", "diverged")] == 1.0
-                assert nl[(law, variable, "left_data_range")] == 1.0
+                assert nl[(law, "total", "left_data_range")] == 1.0
                 assert nl[(law, "total", "divergence_time")] == pytest.approx(when)
+                # which variable left (the manifests are not committed); the run stops
+                # within a second (the whole horizon: the gust record depends on it)
+                spec1 = load_scenario(CONFIGS / f"{name}.yaml").spec
+                spec1 = dataclasses.replace(spec1, controllers=tuple(
+                    c for c in spec1.controllers if c.name == law))
+                tr = simulate_scenario(spec1).trajectories[law]
+                assert tr.divergence_state == variable
+                assert tr.divergence_time == pytest.approx(when)
     # The flight-path rows' implied alpha, throttle and elevator on the linearisation.
     spec, out, _ = _linearised("aircraft_nonlinear_flight_path")
     t = trim(502.0, 500.0, 0.0, params=F16Parameters(xcg=0.3))

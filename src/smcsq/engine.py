@@ -57,7 +57,6 @@ from .spec import Array
 
 Mode = Hashable
 
-_BLOCK = 256
 _MAX_SWITCHES_PER_STEP = 32
 
 
@@ -339,7 +338,7 @@ def _exact(system: HybridSystem, events: tuple[float, ...], z0: Array, times: Ar
     N = times.size
     dt = times[1] - times[0] if N > 1 else 1.0
     cache = _Expm(system)
-    out = np.empty((N, n, batch))
+    out = np.empty((batch, N + 256, n))  # room for the last block of powers
     seg_of = _grid_segments(times, events)
     bounds = (0.0, *events, math.inf)
     z = z0.T.copy()  # (n, batch)
@@ -355,60 +354,111 @@ def _exact(system: HybridSystem, events: tuple[float, ...], z0: Array, times: Ar
             if times[first] > t:
                 z = cache.step(seg, None, times[first] - t) @ z
             Phi = cache.step(seg, None, dt)
-            stop = _powers_into(out, Phi, z, first, idx[-1] + 1, watch, threshold)
+            stop = _powers(out, Phi, z, first, idx[-1] + 1, watch, threshold)
             if stop is not None:
                 length = stop
-                culprit = np.array([_culprit(out[stop, watch, b]) for b in range(batch)])
+                culprit = np.array([_culprit(out[b, stop, watch]) for b in range(batch)])
                 break
-            z = out[idx[-1]]
+            z = out[:, idx[-1]].T.copy()
             t = times[idx[-1]]
         if math.isfinite(t_end) and t_end <= times[-1]:
             if t_end > t:
                 z = cache.step(seg, None, t_end - t) @ z
             t = t_end
             z = system.reset(seg, None) @ z
-    zs = np.ascontiguousarray(np.transpose(out[:length], (2, 0, 1)))
-    return Solution(z=zs, segments=seg_of[:length], modes=None,
+    return Solution(z=out[:, :length], segments=seg_of[:length], modes=None,
                     length=np.full(batch, length), path="exact", step=float(dt),
                     culprit=culprit)
 
 
-def _powers_into(out: Array, Phi: Array, z: Array, start: int, stop: int, watch: Array,
-                 threshold: float) -> int | None:
-    """Fill ``out[start:stop] = Phi^(k-start) z``; return the divergence index if any.
+# A power's entries below this fraction of its largest carry nothing (the loop's
+# states are summed with weights of order one) but are subnormal numbers in a strongly
+# damped loop's high powers, which make every product through them ten times slower;
+# below _FLUSH_FROM states the products are too small for that to matter.
+_FLUSH = 1e-150
+_FLUSH_FROM = 48
+# The Python overhead of one small matrix product, in floating-point operations.
+_OVERHEAD_FLOPS = 2e4
 
-    The block starts ``Phi^(j b) z`` are computed sequentially, then every sample of
-    every block in one matrix product with the stacked powers ``[I, Phi, .., Phi^(b-1)]``.
+
+def _block_size(size: int, count: int) -> int:
+    """Samples per block: forming the stacked powers costs ``b size^3``, the sequential
+    block starts ``count / b`` products of ``size^2`` (each with its call overhead);
+    the product that fills every sample, ``count size^2``, does not depend on ``b``."""
+    c = _OVERHEAD_FLOPS
+    b = int(math.sqrt(count * (size ** 2 + c) / (size ** 3 + c)))
+    return max(1, min(256, b, count))
+
+
+def _flush(P: Array) -> Array:
+    """``P`` with the entries below ``_FLUSH`` times its largest set to zero."""
+    if P.size:
+        P[np.abs(P) < _FLUSH * np.abs(P).max()] = 0.0
+    return P
+
+
+def _powers(out: Array, F: Array, z: Array, start: int, stop: int, watch: Array,
+            threshold: float, flush: bool = True) -> int | None:
+    """Fill ``out[:, start:stop] = (F^(k-start) z)[:n]`` for the ``n = out.shape[2]``
+    recorded leading states; return the divergence index if any.
+
+    The block starts ``F^(j b) z`` are computed sequentially, then every sample of every
+    block in one product with the stacked leading rows of ``[I, F, .., F^(b-1)]``
+    (``R_j = R_(j-1) F``), laid out so that the result is already time-major.
     """
-    n = Phi.shape[0]
-    batch = z.shape[1]
+    batch, _, n_out = out.shape
+    size = F.shape[0]
+    flush = flush and size >= _FLUSH_FROM
+    if flush:
+        F = _flush(F.copy())
     count = stop - start
-    b = min(_BLOCK, count)
+    b = _block_size(size, count)
     n_blocks = -(-count // b)
-    P = np.empty((b, n, n))
-    P[0] = np.eye(n)
-    starts = np.empty((n_blocks, n, batch))
+    PT = np.empty((size, b, n_out))
+    starts = np.empty((n_blocks, batch, size))
     # A strongly unstable loop overflows here; the divergence check below catches it.
-    with np.errstate(over="ignore", invalid="ignore"):
+    with np.errstate(over="ignore", invalid="ignore", under="ignore"):
+        top = np.eye(n_out, size)
+        PT[:, 0] = top.T
         for j in range(1, b):
-            P[j] = Phi @ P[j - 1]
-        Pb = Phi @ P[b - 1]
+            top = top @ F
+            if flush:
+                _flush(top)
+            PT[:, j] = top.T
+        Fb = np.linalg.matrix_power(F, b)
+        if flush:
+            _flush(Fb)
         zk = z
         for i in range(n_blocks):
-            starts[i] = zk
-            zk = Pb @ zk
-        # (b*n, n) @ (n, blocks*batch) -> (b, n, blocks, batch) -> (blocks, b, n, batch)
-        allv = (P.reshape(b * n, n) @ starts.transpose(1, 0, 2).reshape(n, -1))
-        allv = allv.reshape(b, n, n_blocks, batch).transpose(2, 0, 1, 3)
-        out[start:stop] = allv.reshape(n_blocks * b, n, batch)[:count]
+            starts[i] = zk.T
+            zk = Fb @ zk
+        S2, P2 = starts.reshape(n_blocks * batch, size), PT.reshape(size, b * n_out)
+        if batch == 1 and start + n_blocks * b <= out.shape[1]:
+            # Straight into the (padded) output: its rows are the samples in order.
+            np.matmul(S2, P2, out=out[0, start:start + n_blocks * b].reshape(n_blocks, -1))
+        else:
+            allv = (S2 @ P2).reshape(n_blocks, batch, b, n_out).transpose(1, 0, 2, 3)
+            out[:, start:stop] = allv.reshape(batch, n_blocks * b, n_out)[:, :count]
     if watch.size:
-        bad = _first_bad(out[start:stop, watch, :], threshold)
+        bad = _first_bad_of(out, start, stop, watch, threshold)
         if bad is not None:
             return start + bad
     return None
 
 
-_BLOCK_DELAYED = 128
+def _first_bad_of(out: Array, start: int, stop: int, watch: Array, threshold: float
+                  ) -> int | None:
+    """First sample in ``out[:, start:stop]`` (batch, N, n) at which a watched state
+    of any realisation is not finite or exceeds ``threshold``."""
+    lo, hi = int(watch[0]), int(watch[-1]) + 1
+    vals = (out[:, start:stop, lo:hi] if hi - lo == watch.size
+            else out[:, start:stop][:, :, watch])
+    with np.errstate(invalid="ignore"):
+        ok = (vals.max(axis=(0, 2)) <= threshold) & (vals.min(axis=(0, 2)) >= -threshold)
+    bad = np.flatnonzero(~ok)  # NaN compares False
+    return int(bad[0]) if bad.size else None
+
+
 # Above this many states (loop plus rings) the delayed loop is stepped, not powered.
 _MAX_AUGMENTED = 400
 
@@ -536,10 +586,10 @@ def _exact_delayed(system: HybridSystem, events: tuple[float, ...], z0: Array, t
     aug = _Augmented(system, h)
     batch, n = z0.shape
     N = times.size
-    out = np.empty((N, n, batch))
+    out = np.empty((batch, N, n))
     segs = np.zeros(N, dtype=int)
     zeta = aug.initial(z0)
-    out[0] = zeta[:n]
+    out[:, 0] = zeta[:n].T
     watch = system.watch
     culprit = np.full(batch, -1)
     length = N
@@ -552,7 +602,7 @@ def _exact_delayed(system: HybridSystem, events: tuple[float, ...], z0: Array, t
             j = min(N - 1, int(np.searchsorted(times, next_event, side="left")) - 1)
             if j > i:
                 F = aug.output_step(seg, ratio)
-                stop = _powers_top_into(out, F, zeta, i, j + 1, watch, threshold)
+                stop = _powers(out, F, zeta, i, j + 1, watch, threshold)
                 segs[i:j + 1] = seg
                 if stop is not None:
                     length = stop
@@ -563,48 +613,15 @@ def _exact_delayed(system: HybridSystem, events: tuple[float, ...], z0: Array, t
             for k in range(i * ratio, (i + 1) * ratio):
                 zeta, seg = aug.internal_step(zeta, seg, k, events)
             i += 1
-            out[i], segs[i] = zeta[:n], seg
-            if watch.size and _first_bad(out[i:i + 1, watch, :], threshold) is not None:
+            out[:, i], segs[i] = zeta[:n].T, seg
+            if watch.size and _first_bad(zeta[watch].T[None], threshold) is not None:
                 length = i
                 break
     if length < N:
-        culprit = np.array([_culprit(out[length, watch, b]) for b in range(batch)])
-    zs = np.ascontiguousarray(np.transpose(out[:length], (2, 0, 1)))
-    return Solution(z=zs, segments=segs[:length], modes=None,
+        culprit = np.array([_culprit(out[b, length, watch]) for b in range(batch)])
+    return Solution(z=out[:, :length], segments=segs[:length], modes=None,
                     length=np.full(batch, length), path="exact", step=float(h),
                     culprit=culprit)
-
-
-def _powers_top_into(out: Array, F: Array, z: Array, start: int, stop: int, watch: Array,
-                     threshold: float) -> int | None:
-    """``out[start:stop] = (F^(k-start) z)[:n]`` for an augmented map ``F`` whose
-    leading ``n = out.shape[1]`` states are recorded: only those rows of the powers are
-    formed (``P_j[:n] = P_(j-1)[:n] F``), the block starts use ``F^b`` by squaring."""
-    n_out = out.shape[1]
-    size = F.shape[0]
-    batch = z.shape[1]
-    count = stop - start
-    b = min(_BLOCK_DELAYED, count)
-    n_blocks = -(-count // b)
-    P = np.empty((b, n_out, size))
-    P[0] = np.eye(n_out, size)
-    starts = np.empty((n_blocks, size, batch))
-    with np.errstate(over="ignore", invalid="ignore"):
-        for j in range(1, b):
-            P[j] = P[j - 1] @ F
-        Pb = np.linalg.matrix_power(F, b)
-        zk = z
-        for i in range(n_blocks):
-            starts[i] = zk
-            zk = Pb @ zk
-        allv = (P.reshape(b * n_out, size) @ starts.transpose(1, 0, 2).reshape(size, -1))
-        allv = allv.reshape(b, n_out, n_blocks, batch).transpose(2, 0, 1, 3)
-        out[start:stop] = allv.reshape(n_blocks * b, n_out, batch)[:count]
-    if watch.size:
-        bad = _first_bad(out[start:stop, watch, :], threshold)
-        if bad is not None:
-            return start + bad
-    return None
 
 
 def _foh_inputs(system: HybridSystem, exogenous: Array, h: float) -> Array:
@@ -633,13 +650,80 @@ def _advance(cache: _Expm, system: HybridSystem, events: tuple[float, ...], z: A
     return z, seg
 
 
+_FORCED_BLOCK = 8
+_LINEAR_CHUNK = 8192
+
+
+def _runs(index: Array) -> list[tuple[int, int, int]]:
+    """Contiguous runs of an increasing index array: (first, last + 1, position)."""
+    out, pos = [], 0
+    breaks = np.flatnonzero(np.diff(index) != 1) + 1
+    for part in np.split(index, breaks):
+        if part.size:
+            out.append((int(part[0]), int(part[-1]) + 1, pos))
+            pos += part.size
+    return out
+
+
+def _forced_steps(Phi: Array, keep: Array, held: Array, z: Array, inputs: Array,
+                  out: Array | None = None) -> Array:
+    """States after each of ``L`` steps of ``x <- A x + G w_k`` (``x = z[keep]``,
+    ``A = Phi[keep, keep]``, ``G = Phi[keep, held]``), the held states set to the
+    inputs: (batch, L, n) for ``z`` (n, batch) and ``inputs`` (batch, L + 1, p).
+
+    In blocks of ``b`` steps: ``x_(k0+j) = A^j x_(k0) + sum_(l<j) A^(j-1-l) G w_(k0+l)``.
+    The block starts run sequentially (one small product per block); every sample of
+    every block then comes from two products, with the stacked powers and with the
+    block-Toeplitz matrix of ``A^i G`` -- no Python loop over steps. Runs lead every
+    array, so the products come out in the (run, time, state) layout of the result.
+    """
+    batch = z.shape[1]
+    L = inputs.shape[1] - 1
+    A, G = Phi[np.ix_(keep, keep)], Phi[np.ix_(keep, held)]
+    nk, p = G.shape
+    b = min(_FORCED_BLOCK, L)
+    nb = -(-L // b)
+    powers = [np.eye(nk)]
+    for _ in range(b):
+        powers.append(A @ powers[-1])
+    TT = np.zeros((b * p, b * nk))  # transposed block Toeplitz: inputs l -> samples j > l
+    for j in range(b):
+        for lag in range(j + 1):
+            TT[(j - lag) * p:(j - lag + 1) * p, j * nk:(j + 1) * nk] = (powers[lag] @ G).T
+    PT = np.concatenate(powers[1:], axis=0).T  # (nk, b nk): A^1 .. A^b, transposed
+    if nb * b == L:
+        W = inputs[:, :L].reshape(batch, nb, b * p)
+    else:
+        W = np.zeros((batch, nb * b, p))
+        W[:, :L] = inputs[:, :L]
+        W = W.reshape(batch, nb, b * p)
+    W = W.reshape(batch * nb, b * p)  # 2-D operands: numpy hands them to BLAS whole
+    Fend = (W @ TT[:, (b - 1) * nk:]).reshape(batch, nb, nk)  # forced part at block ends
+    starts = np.empty((batch, nb, nk))
+    x = z[keep].T
+    AbT = powers[b].T
+    with np.errstate(over="ignore", invalid="ignore"):
+        for i in range(nb):
+            starts[:, i] = x
+            x = x @ AbT + Fend[:, i]
+        X = (starts.reshape(batch * nb, nk) @ PT + W @ TT).reshape(batch, nb * b, nk)
+    if out is None:
+        out = np.empty((batch, L, z.shape[0]))
+    for lo, hi, pos in _runs(keep):
+        out[:, :, lo:hi] = X[:, :L, pos:pos + hi - lo]
+    for lo, hi, pos in _runs(held):
+        out[:, :, lo:hi] = inputs[:, 1:, pos:pos + hi - lo]
+    return out
+
+
 def _linear(system: HybridSystem, events: tuple[float, ...], z0: Array, times: Array,
             h: float, ratio: int, exogenous: Array | None, threshold: float) -> Solution:
-    """Loop over internal steps with precomputed held inputs, batched over realisations.
+    """Internal steps with precomputed held inputs, batched over realisations.
 
-    Steps free of events run as ``z <- Phi_kept z + Phi_held v_k``; a step containing
-    an event is split exactly at it. Each realisation diverges on its own: its length is
-    recorded and the others run on (columns of the batch do not mix).
+    Steps free of events run as ``z <- Phi_kept z + Phi_held v_k``, in blocks
+    (:func:`_forced_steps`) or, with delay lines, one step at a time; a step containing
+    an event is split exactly at it. Each realisation diverges on its own: its length
+    is recorded and the others run on (columns of the batch do not mix).
     """
     if exogenous is None:
         raise ValueError("exogenous inputs are required for this system")
@@ -652,7 +736,7 @@ def _linear(system: HybridSystem, events: tuple[float, ...], z0: Array, times: A
     keep = np.setdiff1d(np.arange(n), held)
     inputs = _foh_inputs(system, exogenous, h)  # (batch, K+1, 2c)
     cache = _Expm(system)
-    out = np.empty((N, n, batch))
+    out = np.empty((batch, N, n))
     segs = np.zeros(N, dtype=int)
     special = sorted({_step_of(te, h) for te in events if te <= K * h})
     seg = 0
@@ -661,19 +745,32 @@ def _linear(system: HybridSystem, events: tuple[float, ...], z0: Array, times: A
     rings = [_Ring(line, h) for line in system.delay_lines]
     for ring in rings:
         ring.fill(z, ring.line.rows(0, None) @ z)
-    out[0] = z
+    out[:, 0] = z.T
     lengths = np.full(batch, N)
     culprit = np.full(batch, -1)
     alive = np.ones(batch, dtype=bool)
     watch = system.watch
-    chunk = 1024
     k = 0
     checked = 0
     with np.errstate(over="ignore", invalid="ignore"):
         while k < K:
             nxt = next((s for s in special if s >= k), K)
-            k_stop = min(nxt, k + chunk, K)
-            if k_stop > k:
+            k_stop = min(nxt, k + _LINEAR_CHUNK, K)
+            if k_stop > k and not rings:
+                Phi = cache.step(seg, None, h)
+                if ratio == 1:  # every step is an output sample: fill them in place
+                    states = _forced_steps(Phi, keep, held, z, inputs[:, k:k_stop + 1],
+                                           out[:, k + 1:k_stop + 1])
+                    segs[k + 1:k_stop + 1] = seg
+                else:
+                    states = _forced_steps(Phi, keep, held, z, inputs[:, k:k_stop + 1])
+                    first = -(-(k + 1) // ratio)  # output samples in (k, k_stop]
+                    grid = np.arange(first, k_stop // ratio + 1)
+                    out[:, grid] = states[:, grid * ratio - k - 1]
+                    segs[grid] = seg
+                z = states[:, -1].T.copy()
+                k = k_stop
+            elif k_stop > k:
                 Phi = cache.step(seg, None, h)
                 Pk, Ph = Phi[:, keep], Phi[:, held]
                 forced = np.einsum("ij,bkj->kib", Ph, inputs[:, k:k_stop])
@@ -684,7 +781,7 @@ def _linear(system: HybridSystem, events: tuple[float, ...], z0: Array, times: A
                     for ring in rings:
                         ring.push(z, ring.line.rows(seg, None) @ z)
                     if kk % ratio == 0:
-                        out[kk // ratio] = z
+                        out[:, kk // ratio] = z.T
                         segs[kk // ratio] = seg
                 k = k_stop
             else:
@@ -694,26 +791,41 @@ def _linear(system: HybridSystem, events: tuple[float, ...], z0: Array, times: A
                 for ring in rings:
                     ring.push(z, ring.line.rows(seg, None) @ z)
                 if k % ratio == 0:
-                    out[k // ratio] = z
+                    out[:, k // ratio] = z.T
                     segs[k // ratio] = seg
             if watch.size:
                 upto = k // ratio + 1
-                for b in np.flatnonzero(alive):
-                    bad = _first_bad(out[checked:upto, watch, b], threshold)
-                    if bad is not None:
-                        lengths[b] = checked + bad
-                        culprit[b] = _culprit(out[checked + bad, watch, b])
-                        alive[b] = False
+                _mark_diverged(out, checked, upto, watch, threshold, alive, lengths, culprit)
                 checked = upto
                 if not alive.any():
                     break
     length = int(lengths.max())
-    zs = np.ascontiguousarray(np.transpose(out[:length], (2, 0, 1)))
-    return Solution(z=zs, segments=segs[:length], modes=None, length=lengths, path="linear",
-                    step=h, culprit=culprit)
+    return Solution(z=out[:, :length], segments=segs[:length], modes=None, length=lengths,
+                    path="linear", step=h, culprit=culprit)
 
 
-def _illinois(g: Callable[[float], float], lo: float, hi: float, g_lo: float, g_hi: float,
+def _mark_diverged(out: Array, start: int, stop: int, watch: Array, threshold: float,
+                   alive: Array, lengths: Array, culprit: Array) -> None:
+    """Record, for each realisation still alive, the first sample in ``[start, stop)``
+    whose watched states exceed ``threshold`` or are not finite."""
+    idx = np.flatnonzero(alive)
+    if not idx.size or stop <= start:
+        return
+    contiguous = watch.size and np.array_equal(watch, np.arange(watch[0], watch[-1] + 1))
+    vals = (out[:, start:stop, watch[0]:watch[-1] + 1] if contiguous
+            else out[:, start:stop][:, :, watch])
+    with np.errstate(invalid="ignore"):
+        # NaN compares False; two reductions instead of forming |vals|.
+        bad = ~((vals.max(axis=2) <= threshold) & (vals.min(axis=2) >= -threshold))
+    for b in idx:
+        hits = np.flatnonzero(bad[b])
+        if hits.size:
+            lengths[b] = start + hits[0]
+            culprit[b] = _culprit(out[b, start + hits[0], watch])
+            alive[b] = False
+
+
+def illinois(g: Callable[[float], float], lo: float, hi: float, g_lo: float, g_hi: float,
               tol: float) -> float:
     """Smallest-bracket root of ``g`` on ``[lo, hi]`` with ``g(lo) >= 0 > g(hi)``;
     returns a point on the ``g < 0`` side within ``tol`` of the crossing."""
@@ -822,7 +934,7 @@ def _hybrid(system: HybridSystem, events: tuple[float, ...], z0: Array, times: A
                              mode: Mode = mode, seg: int = seg) -> float:
                         return guard(seg, mode, expm(M * s) @ z_start)
 
-                    s_star = _illinois(g_at, 0.0, tau, g_start, g_end, tol_t)
+                    s_star = illinois(g_at, 0.0, tau, g_start, g_end, tol_t)
                     z = expm(M * s_star) @ z_start if s_star < tau else z_new
                     t += s_star
                     mode = mode_of(seg, z, mode)

@@ -103,9 +103,9 @@ from .engine import (
     _culprit,
     _delay_steps,
     _foh_inputs,
-    _illinois,
     _Ring,
     _snap,
+    illinois,
 )
 from .f16 import atmosphere, engine, tables
 from .f16.model import RAD_TO_DEG, state_derivative_one
@@ -761,7 +761,7 @@ class NonlinearIntegrator:
                     g0 = max(g_cell(0.0), 0.0)
                     g1 = g_cell(tau)
                     if g1 < 0:
-                        s_c = _illinois(g_cell, 0.0, tau, g0, g1, 1e-6 * h)
+                        s_c = illinois(g_cell, 0.0, tau, g0, g1, 1e-6 * h)
                         if s_c < tau:
                             z_new = expm(Mf * s_c) @ z_start
                             tau, t_stop, kinked = s_c, t + s_c, True
@@ -784,7 +784,7 @@ class NonlinearIntegrator:
                             g = guard(seg, mode, expm(Mf * s) @ z_start)
                         return g if math.isfinite(g) else -math.inf
 
-                    s_star = _illinois(g_at, 0.0, tau, g_start, g_end, tol_t)
+                    s_star = illinois(g_at, 0.0, tau, g_start, g_end, tol_t)
                     z = expm(Mf * s_star) @ z_start if s_star < tau else z_new
                     t += s_star
                     mode = mode_of(seg, z, mode)

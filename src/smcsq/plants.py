@@ -6,6 +6,7 @@ All functions are pure and return a :class:`~smcsq.spec.Plant`.
 
 from __future__ import annotations
 
+import re
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -115,6 +116,12 @@ def mass_spring_damper(carts: int = 4, actuated: Sequence[int] = (1, 4),
     minv = np.diag(1.0 / m)
     A = np.block([[np.zeros((carts, carts)), np.eye(carts)],
                   [minv @ laplacian(k), minv @ laplacian(b)]])
+    big = float(np.abs(A).max())
+    if not big <= MAX_ENTRY:
+        raise InputError.single(
+            f"mass, stiffness and damping give A an entry of magnitude {big:.3g}, beyond "
+            f"{MAX_ENTRY:g}: the design's matrix functions do not resolve such a plant "
+            "(rescale the units)", ("plant", "mass"))
     B = np.zeros((2 * carts, len(actuated)))
     for j, c in enumerate(actuated):
         B[carts + c - 1, j] = 1.0 / m[c - 1]
@@ -163,9 +170,9 @@ def matrix_plant(A: object, B: object, *, C: object | None = None, name: str = "
                  input_units: Sequence[str] | None = None,
                  airdata: dict[str, str] | None = None, trim_airspeed: float | None = None,
                  path: tuple[str | int, ...] = ("plant",)) -> Plant:
-    """A plant from explicit matrices, checked for shape and finiteness."""
-    A = np.asarray(A, dtype=float)
-    B = np.asarray(B, dtype=float)
+    """A plant from explicit matrices, checked for shape, type, size and magnitude."""
+    A = real_matrix(A, "A", (*path, "A"))
+    B = real_matrix(B, "B", (*path, "B"))
     if B.ndim == 1:
         B = B.reshape(-1, 1)
     if A.ndim != 2 or A.shape[0] != A.shape[1] or A.shape[0] == 0:
@@ -176,12 +183,25 @@ def matrix_plant(A: object, B: object, *, C: object | None = None, name: str = "
         raise InputError.single(f"B must have {n} rows (one per state) and at least one "
                                 f"column, got shape {B.shape}", (*path, "B"))
     m = B.shape[1]
+    if n > MAX_STATES:
+        raise InputError.single(f"the plant has {n} states; at most {MAX_STATES} are "
+                                "supported (the LQR design and the stabilisability checks "
+                                "take minutes beyond)", (*path, "A"))
+    if m > n:
+        raise InputError.single(f"B has {m} columns for {n} states: at most as many inputs "
+                                "as states", (*path, "B"))
     for label, M in (("A", A), ("B", B)):
         if not np.all(np.isfinite(M)):
             raise InputError.single(f"{label} has non-finite entries", (*path, label))
+        big = float(np.abs(M).max(initial=0.0))
+        if big > MAX_ENTRY:
+            raise InputError.single(
+                f"{label} has an entry of magnitude {big:.3g}, beyond {MAX_ENTRY:g}: the "
+                "design's matrix functions do not resolve such a plant (rescale its units)",
+                (*path, label))
     Cm = None
     if C is not None:
-        Cm = np.asarray(C, dtype=float)
+        Cm = real_matrix(C, "C", (*path, "C"))
         if Cm.ndim != 2 or Cm.shape[1] != n or not np.all(np.isfinite(Cm)):
             raise InputError.single(f"C must be a finite matrix with {n} columns, got shape "
                                     f"{Cm.shape}", (*path, "C"))
@@ -199,6 +219,18 @@ def matrix_plant(A: object, B: object, *, C: object | None = None, name: str = "
     for label, names in (("state_names", snames), ("input_names", inames)):
         if len(set(names)) != len(names):
             raise InputError.single(f"{label} must be unique, got {list(names)}", (*path, label))
+        reserved = [v for v in names if v == "total" or re.fullmatch(r"s\d+", v) or not
+                    re.fullmatch(r"[A-Za-z][A-Za-z0-9_]*", v)]
+        if reserved:
+            raise InputError.single(
+                f"{label} {reserved} are not usable: names start with a letter and hold "
+                "letters, digits and _ (they are keys of dotted paths); 'total' and s1, "
+                "s2, .. are the metrics' own variables (summed rows, sliding variable)",
+                (*path, label))
+    if set(snames) & set(inames):
+        raise InputError.single(f"a state and an input share the name(s) "
+                                f"{sorted(set(snames) & set(inames))}: metrics would mix them",
+                                (*path, "input_names"))
     air = None
     if airdata is not None:
         try:
@@ -215,6 +247,80 @@ def matrix_plant(A: object, B: object, *, C: object | None = None, name: str = "
                  C=None if Cm is None else frozen_array(Cm), airdata=air)
 
 
+# Plants smcsq designs for: states (400 is the 200-cart chain) and entry magnitudes.
+MAX_STATES = 400
+MAX_ENTRY = 1e12
+
+
+def real_matrix(value: object, label: str, path: tuple[str | int, ...]) -> Array:
+    """``value`` as a float array; refuse text, records and complex entries by name."""
+    try:
+        arr = np.asarray(value)
+    except (TypeError, ValueError) as exc:
+        raise InputError.single(f"{label} is not a matrix of numbers ({exc})", path) from None
+    if arr.dtype.kind == "c":
+        if np.any(np.imag(arr) != 0):
+            raise InputError.single(f"{label} has complex entries; a plant is real", path)
+        arr = np.real(arr)
+    if arr.dtype.kind not in "biuf":
+        raise InputError.single(f"{label} must hold real numbers, got {arr.dtype} data "
+                                f"({arr.dtype.kind!r})", path)
+    return arr.astype(float)
+
+
+_DEFAULT_LABEL = re.compile(r"^[xu]\[\d+\]$")  # python-control's default x[0], u[0]
+
+
+def from_state_space(sys: object, *, state_names: Sequence[str] | None = None,
+                     input_names: Sequence[str] | None = None,
+                     state_units: Sequence[str] | None = None,
+                     input_units: Sequence[str] | None = None,
+                     name: str = "state_space") -> Plant:
+    """A plant from a continuous-time ``control.StateSpace``.
+
+    Works with any object that has ``A`` and ``B`` (and optionally ``C``, ``D``,
+    ``dt``, ``state_labels``, ``input_labels``), so python-control need not be imported
+    here. The system's own labels become the names unless they are python-control's
+    defaults (``x[0]``, ``u[0]``), which become smcsq's (``x1``, ``u1``).
+
+    Raises
+    ------
+    InputError
+        For a discrete-time system, a nonzero ``D`` (the laws are state feedback on
+        ``xdot = A x + B u``), or matrices of the wrong shape.
+    """
+    for attr in ("A", "B"):
+        if not hasattr(sys, attr):
+            raise InputError.single(f"a plant needs matrices A and B; {type(sys).__name__} "
+                                    f"has no {attr}", ("plant",))
+    dt = getattr(sys, "dt", 0)
+    if dt not in (0, None) and dt is not False:
+        raise InputError.single(f"the system is discrete-time (dt = {dt}); smcsq needs a "
+                                "continuous-time plant (control.d2c, or build it with dt=0)",
+                                ("plant",))
+    D = getattr(sys, "D", None)
+    if D is not None and np.size(D) and np.any(np.asarray(D, dtype=float) != 0):
+        raise InputError.single("D must be zero: the laws are state feedback on "
+                                "xdot = A x + B u, where a feed-through has no place",
+                                ("plant",))
+
+    def labels(given: Sequence[str] | None, attr: str) -> list[str] | None:
+        if given is not None:
+            return list(given)
+        own = getattr(sys, attr, None)
+        if own is None:
+            return None
+        own = [str(v) for v in own]
+        return None if all(_DEFAULT_LABEL.match(v) for v in own) else own
+
+    C = getattr(sys, "C", None)
+    C = None if C is None or np.size(C) == 0 else C
+    return matrix_plant(np.asarray(sys.A), np.asarray(sys.B),  # type: ignore[attr-defined]
+                        C=C, name=name, state_names=labels(state_names, "state_labels"),
+                        input_names=labels(input_names, "input_labels"),
+                        state_units=state_units, input_units=input_units)
+
+
 def _text_list(value: object) -> list[str] | None:
     if value is None:
         return None
@@ -222,24 +328,26 @@ def _text_list(value: object) -> list[str] | None:
     return [str(v).strip() for v in arr.ravel()]
 
 
+# The arrays a plant file may hold (any other is an error: a misspelt ``state_names``
+# must not be dropped silently).
+PLANT_FILE_ARRAYS = ("A", "B", "C", "D", "state_names", "input_names", "state_units",
+                     "input_units")
+
+
 def load_plant_file(file: Path, path: tuple[str | int, ...] = ("plant",), **names: object
                     ) -> Plant:
-    """Read ``A``, ``B`` and optionally ``C``, ``state_names``, ``input_names``,
-    ``state_units``, ``input_units`` from a ``.npz`` or MATLAB ``.mat`` file."""
+    """Read ``A``, ``B`` and optionally ``C``, ``D`` (zero: the laws are state feedback,
+    so a feed-through has no place), ``state_names``, ``input_names``, ``state_units``,
+    ``input_units`` from a ``.npz`` or MATLAB ``.mat`` file; any other array is an
+    error naming the ones read."""
     if not file.is_file():
         raise InputError.single(f"plant file {str(file)!r} does not exist", (*path, "path"))
     suffix = file.suffix.lower()
+    if suffix not in (".npz", ".mat"):
+        raise InputError.single(f"plant file must be .npz or .mat, got {file.name!r}",
+                                (*path, "path"))
     try:
-        if suffix == ".npz":
-            with np.load(file, allow_pickle=False) as data:
-                content = {k: data[k] for k in data.files}
-        elif suffix == ".mat":
-            from scipy.io import loadmat
-
-            content = {k: v for k, v in loadmat(file).items() if not k.startswith("__")}
-        else:
-            raise InputError.single(f"plant file must be .npz or .mat, got {file.name!r}",
-                                    (*path, "path"))
+        content = _read_npz(file, path) if suffix == ".npz" else _read_mat(file, path)
     except InputError:
         raise
     except Exception as exc:
@@ -249,8 +357,72 @@ def load_plant_file(file: Path, path: tuple[str | int, ...] = ("plant",), **name
         if key not in content:
             raise InputError.single(f"plant file {file.name!r} has no array {key!r} "
                                     f"(found: {sorted(content)})", (*path, "path"))
+    unknown = sorted(k for k in content if k not in PLANT_FILE_ARRAYS)
+    if unknown:
+        from difflib import get_close_matches
+
+        hints = [f"{k!r} (did you mean {close[0]!r}?)" if (
+            close := get_close_matches(k, PLANT_FILE_ARRAYS, n=1)) else repr(k)
+                 for k in unknown]
+        raise InputError.single(f"plant file {file.name!r} has array(s) smcsq does not read: "
+                                f"{', '.join(hints)}; it reads {', '.join(PLANT_FILE_ARRAYS)}",
+                                (*path, "path"))
+    if "D" in content:
+        D = np.asarray(content["D"], dtype=float)
+        if D.size and np.any(D != 0):
+            raise InputError.single(f"plant file {file.name!r}: D must be zero (the laws are "
+                                    "state feedback on xdot = A x + B u; a feed-through D "
+                                    "has no place in them)", (*path, "path"))
     meta = {k: _text_list(content.get(k)) for k in
             ("state_names", "input_names", "state_units", "input_units")}
     meta.update({k: v for k, v in names.items() if v is not None})
     return matrix_plant(content["A"], content["B"], C=content.get("C"), name=file.stem,
                         path=path, **meta)  # type: ignore[arg-type]
+
+
+_MAX_FILE_VALUES = (MAX_STATES + 1) ** 2
+
+
+def _check_shapes(shapes: dict[str, tuple[int, ...]], file: Path,
+                  path: tuple[str | int, ...]) -> None:
+    """Refuse an array too big for any plant smcsq designs for, before it is loaded."""
+    for key, shape in shapes.items():
+        size = int(np.prod(shape)) if shape else 1
+        if size > _MAX_FILE_VALUES:
+            raise InputError.single(
+                f"array {key!r} in {file.name!r} has shape {shape}: at most {MAX_STATES} "
+                "states are supported", (*path, "path"))
+
+
+def _read_npz(file: Path, path: tuple[str | int, ...]) -> dict[str, object]:
+    """The arrays of an ``.npz``, their shapes checked from the headers before loading
+    (a few compressed megabytes can hold gigabytes of zeros)."""
+    data = np.load(file, allow_pickle=False)
+    if not isinstance(data, np.lib.npyio.NpzFile):
+        raise InputError.single(f"plant file {file.name!r} is not an .npz archive (it holds "
+                                "a single array; write A and B with numpy.savez)",
+                                (*path, "path"))
+    with data:
+        shapes = {}
+        for key in data.files:
+            with data.zip.open(key + ".npy") as fh:
+                version = np.lib.format.read_magic(fh)
+                shape, _, _ = (np.lib.format.read_array_header_1_0(fh) if version == (1, 0)
+                               else np.lib.format.read_array_header_2_0(fh))
+            shapes[key] = shape
+        _check_shapes(shapes, file, path)
+        return {k: data[k] for k in data.files}
+
+
+def _read_mat(file: Path, path: tuple[str | int, ...]) -> dict[str, object]:
+    from scipy.io import loadmat, whosmat
+
+    info = {name: (shape, kind) for name, shape, kind in whosmat(file)}
+    for key, (_, kind) in info.items():
+        if key in ("A", "B", "C") and kind not in ("double", "single", "int8", "int16",
+                                                   "int32", "int64", "uint8", "uint16",
+                                                   "uint32", "uint64", "logical"):
+            raise InputError.single(f"array {key!r} in {file.name!r} is a MATLAB {kind}, "
+                                    "not a numeric matrix", (*path, "path"))
+    _check_shapes({k: v[0] for k, v in info.items()}, file, path)
+    return {k: v for k, v in loadmat(file).items() if not k.startswith("__")}

@@ -13,14 +13,13 @@ import platform
 import shutil
 import uuid
 from collections.abc import Callable, Iterable, Sequence
-from contextlib import suppress
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from . import __version__
-from .metrics import run_rows
+from .metrics import reference_cache, run_rows
 from .simulation import Prepared, Trajectory, controller_facts, faulted_eigenvalues
 from .spec import Plant, ScenarioSpec
 
@@ -52,14 +51,15 @@ def scenario_metrics(spec: ScenarioSpec, trajectories: dict[str, Trajectory]
     """Tidy metric rows of every controller of a scenario."""
     out: list[MetricRow] = []
     plant = spec.plant
+    cache = reference_cache(spec.references)  # its statistics, shared by the controllers
     for name, tr in trajectories.items():
         for variable, metric, value in run_rows(
                 tr.t, tr.y, tr.x_ref, tr.u_cmd, tr.u_applied, tr.s, plant.state_names,
-                plant.input_names, spec.metrics, tr.diverged, tr.divergence_time):
+                plant.input_names, spec.metrics, tr.diverged, tr.divergence_time,
+                tr.error, cache):
             out.append((spec.name, name, variable, metric, value))
         if tr.divergence_reason is not None:  # a nonlinear plant left its data range
-            out.append((spec.name, name, tr.divergence_state or "total", "left_data_range",
-                        1.0))
+            out.append((spec.name, name, "total", "left_data_range", 1.0))
     return out
 
 
@@ -89,9 +89,9 @@ def _json_safe(value: Any) -> Any:
 
 def manifest(prepared: Prepared, trajectories: dict[str, Trajectory], resolved: dict[str, Any],
              source: str | None, files: Sequence[str], extra: dict[str, Any] | None = None,
-             margins: bool = True) -> dict[str, Any]:
+             margins: bool = True, warnings: Sequence[str] | None = None) -> dict[str, Any]:
     """Everything needed to reproduce and interpret a run (no timestamps: identical
-    inputs give identical files)."""
+    inputs give identical files); ``warnings`` default to the design's."""
     spec = prepared.spec
     controllers = {}
     for c in spec.controllers:
@@ -121,7 +121,8 @@ def manifest(prepared: Prepared, trajectories: dict[str, Trajectory], resolved: 
                   "inputs": list(plant.input_names), "input_units": list(plant.input_units),
                   "A": plant.A.tolist(), "B": plant.B.tolist()},
         "tracked_states": [plant.state_names[i] for i in spec.tracked],
-        "controllers": controllers, "warnings": list(prepared.warnings),
+        "controllers": controllers,
+        "warnings": list(prepared.warnings if warnings is None else warnings),
         "files": list(files), "resolved_scenario": resolved,
     }
     if extra:
@@ -191,32 +192,152 @@ def write_json(path: Path, data: dict[str, Any]) -> None:
     path.write_text(json.dumps(data, indent=2, allow_nan=False) + "\n", encoding="utf-8")
 
 
-def atomic_directory(target: Path, fill: Callable[[Path], None]) -> None:
+def file_checksums(folder: Path, names: Sequence[str]) -> dict[str, str]:
+    """sha256 of each named file of ``folder`` (a point of a resumed sweep is complete
+    only if its files still match)."""
+    import hashlib
+
+    return {name: hashlib.sha256((folder / name).read_bytes()).hexdigest() for name in names}
+
+
+def folder_kind(folder: Path) -> str | None:
+    """What an existing results folder holds: ``run``, ``montecarlo`` (from its
+    manifest), ``empty``, or None for anything else (a sweep tree, a tune study, files
+    smcsq did not write)."""
+    if not folder.is_dir():
+        return "empty" if not folder.exists() else None
+    try:
+        entries = [p.name for p in folder.iterdir()]
+    except OSError:
+        return None
+    if not entries:
+        return "empty"
+    if "manifest.json" not in entries or "sweep.json" in entries:
+        return None
+    try:
+        data = json.loads((folder / "manifest.json").read_text())
+    except (OSError, ValueError):
+        return None
+    if not isinstance(data, dict) or "scenario" not in data:
+        return None
+    return str(data.get("kind", "montecarlo" if "monte_carlo" in data else "run"))
+
+
+def check_replaceable(target: Path, kind: str) -> None:
+    """Refuse to replace ``target`` unless it is absent, empty or a folder of the same
+    ``kind``: one command must never delete another command's results."""
+    found = folder_kind(Path(target))
+    if found not in ("empty", kind):
+        from .errors import InputError
+
+        what = "files smcsq did not write as a " + kind if found is None else f"a {found}"
+        raise InputError.single(
+            f"{target} exists and holds {what}; writing the {kind} there would delete it: "
+            "choose another --out or --name", file=str(target))
+
+
+def atomic_directory(target: Path, fill: Callable[[Path], None],
+                     kind: str | None = None) -> None:
     """Create ``target`` by filling a hidden sibling and renaming it into place; an
-    existing ``target`` is replaced only once the new one is complete."""
+    existing ``target`` (of the same ``kind``, see :func:`check_replaceable`) is replaced
+    only once the new one is complete, atomically where
+    the system can exchange two directories (Linux ``renameat2``). Several writers of one
+    target may race: each succeeds and the last one wins. Leftovers of writers that were
+    killed (hidden ``.<name>.tmp-<pid>-*`` of dead processes, ``.<name>.old-*``) are
+    removed."""
     target = Path(target)
     if target.name in ("", ".", "..") or target.name.startswith("."):
         raise ValueError(f"refusing to replace {target}: not a plain directory name")
+    if kind is not None:
+        check_replaceable(target, kind)
     target.parent.mkdir(parents=True, exist_ok=True)
+    _clean_leftovers(target)
     tag = f"{os.getpid()}-{uuid.uuid4().hex[:8]}"
     tmp = target.parent / f".{target.name}.tmp-{tag}"
     tmp.mkdir()
     try:
         fill(tmp)
+        _install(tmp, target, tag)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
-    old = None
-    if target.exists():
-        old = target.parent / f".{target.name}.old-{tag}"
-        target.rename(old)
+
+
+def _exchange(a: Path, b: Path) -> bool:
+    """Swap two paths atomically (Linux ``renameat2(RENAME_EXCHANGE)``); False where the
+    system cannot."""
+    import ctypes
+    import errno
+
     try:
-        tmp.rename(target)
-    except BaseException:
-        if old is not None:
-            old.rename(target)
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-    if old is not None:
-        with suppress(OSError):
-            shutil.rmtree(old)
+        libc = ctypes.CDLL(None, use_errno=True)
+        renameat2 = libc.renameat2
+    except (OSError, AttributeError):
+        return False
+    at_fdcwd, rename_exchange = -100, 2
+    if renameat2(at_fdcwd, os.fsencode(a), at_fdcwd, os.fsencode(b), rename_exchange) == 0:
+        return True
+    code = ctypes.get_errno()
+    if code in (errno.ENOSYS, errno.EINVAL, errno.EPERM):
+        return False
+    raise OSError(code, os.strerror(code), str(b))
+
+
+def _install(tmp: Path, target: Path, tag: str) -> None:
+    """Rename the complete ``tmp`` onto ``target`` (which another writer may be
+    installing at the same moment: retry until ours is in place)."""
+    import errno
+
+    for attempt in range(1000):
+        try:
+            tmp.rename(target)  # no target yet
+            return
+        except OSError as exc:
+            if exc.errno not in (errno.EEXIST, errno.ENOTEMPTY):
+                raise
+        try:
+            if _exchange(tmp, target):
+                shutil.rmtree(tmp, ignore_errors=True)  # the previous target
+                return
+        except FileNotFoundError:
+            continue  # the target moved in between: try again
+        old = target.parent / f".{target.name}.old-{tag}-{attempt}"
+        try:
+            target.rename(old)
+        except FileNotFoundError:
+            continue
+        try:
+            tmp.rename(target)
+        except OSError:
+            continue  # another writer got there first; ours goes in next round
+        finally:
+            shutil.rmtree(old, ignore_errors=True)
+        return
+    raise OSError(f"could not install {target}: too many concurrent writers")
+
+
+def _clean_leftovers(target: Path) -> None:
+    """Remove hidden siblings of ``target`` left by writers that did not finish."""
+    prefix_tmp, prefix_old = f".{target.name}.tmp-", f".{target.name}.old-"
+    try:
+        entries = list(target.parent.iterdir())
+    except OSError:
+        return
+    for entry in entries:
+        name = entry.name
+        if name.startswith(prefix_old):
+            shutil.rmtree(entry, ignore_errors=True)
+        elif name.startswith(prefix_tmp):
+            pid = name[len(prefix_tmp):].split("-", 1)[0]
+            if pid.isdigit() and not _alive(int(pid)):
+                shutil.rmtree(entry, ignore_errors=True)
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True

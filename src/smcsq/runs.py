@@ -10,11 +10,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from .montecarlo import MC_COLUMNS, MonteCarlo, tracked_metric_values
+from .montecarlo import DRAW_COLUMNS, MC_COLUMNS, MonteCarlo, tracked_metric_values
 from .results import (
     METRIC_COLUMNS,
     MetricRow,
     atomic_directory,
+    file_checksums,
     manifest,
     scenario_metrics,
     write_csv,
@@ -35,6 +36,8 @@ class RunOutcome:
     metrics: list[MetricRow]
     directory: Path | None
     files: list[str] = field(default_factory=list)
+    # The design's warnings and those about the run (smcsq.checks), for the manifest.
+    warnings: list[str] = field(default_factory=list)
 
     @property
     def diverged(self) -> list[str]:
@@ -50,9 +53,12 @@ def with_seed(spec: ScenarioSpec, resolved: dict[str, Any], seed: int | None
 
 def simulate_scenario(spec: ScenarioSpec, prepared: Prepared | None = None) -> RunOutcome:
     """Design (unless ``prepared`` is given), simulate and score every controller."""
+    from .checks import input_warnings
+
     prepared, trajectories = run(spec, prepared)
     return RunOutcome(spec=spec, prepared=prepared, trajectories=trajectories,
-                      metrics=scenario_metrics(spec, trajectories), directory=None)
+                      metrics=scenario_metrics(spec, trajectories), directory=None,
+                      warnings=[*prepared.warnings, *input_warnings(spec, trajectories)])
 
 
 def write_run(outcome: RunOutcome, target: Path, *, resolved: dict[str, Any],
@@ -73,19 +79,22 @@ def write_run(outcome: RunOutcome, target: Path, *, resolved: dict[str, Any],
             from .plots import write_plots  # matplotlib only when plots are wanted
 
             files += write_plots(spec, outcome.trajectories, folder)
+        extra = {"kind": "run", **(extra_manifest or {}),
+                 "file_sha256": file_checksums(folder, files)}
         files.append("manifest.json")
         write_json(folder / "manifest.json",
                    manifest(outcome.prepared, outcome.trajectories, resolved, source, files,
-                            extra_manifest, margins))
+                            extra, margins, warnings=outcome.warnings))
         outcome.files = files
 
-    atomic_directory(target, fill)
+    atomic_directory(target, fill, kind="run")
     outcome.directory = target
     return outcome
 
 
 def write_monte_carlo(mc: MonteCarlo, target: Path, *, resolved: dict[str, Any],
-                      source: str | None, plots: bool) -> list[str]:
+                      source: str | None, plots: bool,
+                      extra_manifest: dict[str, Any] | None = None) -> list[str]:
     """Write a Monte Carlo directory atomically: per-realisation metrics (with a seed
     column), their summary, a distribution plot and the manifest."""
     files: list[str] = []
@@ -95,21 +104,39 @@ def write_monte_carlo(mc: MonteCarlo, target: Path, *, resolved: dict[str, Any],
         summary = mc.summary()
         write_csv(folder / "montecarlo_summary.csv", summary.columns,
                   summary.itertuples(index=False))
-        files.extend(["montecarlo.csv", "montecarlo_summary.csv"])
+        dist = mc.distributions()
+        write_csv(folder / "montecarlo_distributions.csv", dist.columns,
+                  dist.itertuples(index=False))
+        files.extend(["montecarlo.csv", "montecarlo_summary.csv",
+                      "montecarlo_distributions.csv"])
+        if mc.draws is not None:
+            write_csv(folder / "plants.csv", DRAW_COLUMNS, mc.draws)
+            files.append("plants.csv")
         if plots:
             from .plots import write_monte_carlo_plot
+            from .plots_study import write_distributions_plot
 
             write_monte_carlo_plot(mc.spec, tracked_metric_values(mc.frame(), mc.spec),
                                    folder / "montecarlo.png")
-            files.append("montecarlo.png")
+            write_distributions_plot(mc.spec, mc.frame(),
+                                     folder / "montecarlo_distributions.png")
+            files.extend(["montecarlo.png", "montecarlo_distributions.png"])
         files.append("manifest.json")
-        extra = {"monte_carlo": {"realisations": len(mc.seeds), "base_seed": mc.spec.seed,
+        extra = {"kind": "montecarlo",
+                 "monte_carlo": {"realisations": len(mc.seeds), "base_seed": mc.spec.seed,
                                  "seeds": mc.seeds,
                                  "seed_derivation": "numpy.random.SeedSequence(base_seed)"
                                  ".spawn(N)[i].generate_state(1, uint64) >> 1",
-                                 "diverged": mc.diverged_counts()}}
+                                 "diverged": mc.diverged_counts()},
+                 **(extra_manifest or {})}
+        if mc.draws is not None:
+            from .uncertainty import SEED_DERIVATION
+
+            extra["monte_carlo"]["plant_draw"] = SEED_DERIVATION
+            extra["monte_carlo"]["uncertain_parameters"] = list(mc.spec.uncertainty.labels)
+            extra["monte_carlo"]["designed_on"] = mc.spec.nominal_plant.name
         write_json(folder / "manifest.json",
                    manifest(mc.prepared, {}, resolved, source, files, extra))
 
-    atomic_directory(target, fill)
+    atomic_directory(target, fill, kind="montecarlo")
     return files
