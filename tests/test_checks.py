@@ -217,7 +217,10 @@ def test_warnings_of_the_canonical_configs_are_as_the_readme_says():
             fastest[(path.stem, name)] = pole
             if (path.stem.startswith("aircraft_") and d.law != "pseudo_inverse"
                     and spec.controller_design(c).Q.max() == 1e9):
-                weighted.append(pole)
+                if spec.nonlinear is None:
+                    weighted.append(pole)
+                elif "throttle_only" in path.stem:  # the F-16's own B (README)
+                    assert 700 < pole < 720, (path.stem, pole)
             assert any(w.startswith(name) or f", {name}" in w.split(":")[0]
                        for w in gains) == (pole > checks.BANDWIDTH_LIMIT), (path.stem, name)
         if path.stem.startswith("msd_"):

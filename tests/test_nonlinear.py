@@ -559,3 +559,26 @@ def test_readme_small_reference_table():
     lo = min(_implied_alpha(spec, tr)[0] for tr in trs.values())
     hi = max(_implied_alpha(spec, tr)[1] for tr in trs.values())
     assert (lo, hi) == pytest.approx((1.14, 3.51), abs=0.005)
+
+
+def test_a_b_uncertainty_is_refused_on_the_nonlinear_plant(tmp_path):
+    path = tmp_path / "bad.yaml"
+    path.write_text(GOOD + "uncertainty:\n  - {parameter: A, entry: [V_t, V_t], relative: 0.1}\n")
+    result = runner.invoke(app, ["validate", str(path)])
+    assert result.exit_code == 2, result.output
+    assert "field 'uncertainty[0].parameter'" in result.output
+    assert "perturbs a linear plant" in result.output
+
+
+def test_laws_designed_on_a_named_plant_fly_the_nonlinear_aircraft():
+    d = copy.deepcopy(BASE)
+    d["design_plant"] = {"model": "f16_longitudinal"}
+    d["controllers"] = ["pseudo_inverse"]
+    spec = spec_of(d)
+    assert spec.nominal_plant.name != spec.plant.name
+    pr = prepare(spec)
+    tr = run_controller(pr, "pseudo_inverse")[0]
+    assert tr.path == "nonlinear" and not tr.diverged
+    # the law is the one designed on f16_longitudinal (sea level), not on the 500 ft trim
+    own = prepare(spec_of({**BASE, "controllers": ["pseudo_inverse"]})).designs
+    assert not np.allclose(pr.designs["pseudo_inverse"].Kx, own["pseudo_inverse"].Kx)

@@ -20,6 +20,7 @@ from .scenario import (
     Aircraft,
     Constant,
     DisturbanceModel,
+    F16Nonlinear,
     FilePlant,
     GustModel,
     Harmonic,
@@ -76,6 +77,9 @@ def _plants() -> list[Entry]:
                              "No parameters."))
     out.append(("matrix", f"{_doc(InlinePlant)} Parameters: " + _fields(InlinePlant)))
     out.append(("file", f"{_doc(FilePlant)} Parameters: " + _fields(FilePlant)))
+    out.append(("f16_nonlinear", f"{_doc(F16Nonlinear)} States V_t [ft/s], gamma_fp "
+                "[rad], q [rad/s], theta [rad] (deviations from the trim); inputs elevator "
+                "[rad], throttle [1]. Parameters: " + _fields(F16Nonlinear)))
     return out
 
 
