@@ -761,7 +761,7 @@ class NonlinearIntegrator:
                     g0 = max(g_cell(0.0), 0.0)
                     g1 = g_cell(tau)
                     if g1 < 0:
-                        s_c = illinois(g_cell, 0.0, tau, g0, g1, 1e-6 * h)
+                        s_c = illinois(g_cell, 0.0, tau, g0, g1, 1e-5 * h)
                         if s_c < tau:
                             z_new = expm(Mf * s_c) @ z_start
                             tau, t_stop, kinked = s_c, t + s_c, True
