@@ -121,13 +121,13 @@ def test_squaring_law_matches_radau():
     # 12 deg within microseconds, across the table's breakpoint at 0 deg.
     err, integ = _against_radau(spec_of(BASE), "squaring")
     assert integ.kinks >= 1
-    assert err.max() < 1e-6, err  # measured 1.8e-7 (q)
+    assert err.max() < 1e-6, err  # measured 2.2e-7 (q)
 
 
 def test_pseudo_inverse_law_matches_radau_at_larger_references():
     err, integ = _against_radau(spec_of(scaled(BASE, 0.05)), "pseudo_inverse")
     assert integ.relinearisations > 3
-    assert err.max() < 2e-6, err  # measured 3.5e-7 (V_t)
+    assert err.max() < 2e-6, err  # measured 3.3e-7 (V_t)
     assert err[1:].max() < 1e-7, err  # gamma_fp, q, theta
 
 

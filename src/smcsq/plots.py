@@ -80,9 +80,13 @@ def _mark_divergence(ax: plt.Axes, tr: Trajectory, colour: str) -> None:
     if tr.diverged and tr.divergence_time is not None:
         ax.axvline(tr.divergence_time, color=colour, ls=":", lw=1.0)
         what = "left data range" if tr.divergence_reason else "diverged"
-        ax.annotate(f"{tr.controller} {what}\nt = {tr.divergence_time:.3g} s",
+        # Right of the line when it is near the start (a stop at t = 0 would be cut off).
+        lo, hi = ax.get_xlim()
+        early = tr.divergence_time < lo + 0.25 * (hi - lo)
+        ax.annotate(f" {tr.controller} {what}\n t = {tr.divergence_time:.3g} s" if early
+                    else f"{tr.controller} {what}\nt = {tr.divergence_time:.3g} s",
                     xy=(tr.divergence_time, 0.95), xycoords=("data", "axes fraction"),
-                    fontsize=7, color=colour, ha="right", va="top")
+                    fontsize=7, color=colour, ha="left" if early else "right", va="top")
 
 
 def _clip_note(ax: plt.Axes, series: Sequence[Array], times: Sequence[Array]) -> None:
