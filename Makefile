@@ -11,7 +11,9 @@ GOLDEN_CONFIGS := $(sort $(wildcard configs/*.yaml))
 SWEEPS := $(sort $(wildcard configs/sweeps/*.yaml))
 TUNES := $(sort $(wildcard configs/tune/*.yaml))
 
-.PHONY: help install run test test-slow test-all lint golden reproduce sweep tune bench clean
+MUTATION_STAMP := $(VENV)/.mutation-installed
+
+.PHONY: help install run test test-slow test-all lint golden reproduce sweep tune bench mutation clean
 
 help:
 	@echo "make run        set up and run $(SCENARIO) into results/"
@@ -23,6 +25,7 @@ help:
 	@echo "make tune       every study under configs/tune/ into results/tune/ (resumes)"
 	@echo "make golden     regenerate the committed golden metrics under results/"
 	@echo "make bench      benchmarks (figures printed; nothing asserted)"
+	@echo "make mutation   mutation testing (slow, not in CI); writes mutation/summary.md"
 	@echo "make clean      remove the virtual environment and caches"
 
 $(STAMP): pyproject.toml
@@ -45,7 +48,7 @@ test-all: $(STAMP)
 	$(BIN)/python -m pytest -q -m "slow or not slow"
 
 lint: $(STAMP)
-	$(BIN)/ruff check src tests benchmarks
+	$(BIN)/ruff check src tests benchmarks mutation
 
 reproduce: $(STAMP)
 	$(SMCSQ) run $(GOLDEN_CONFIGS) --out results
@@ -61,6 +64,14 @@ tune: $(STAMP)
 golden: $(STAMP)
 	$(BIN)/python -m smcsq.golden --write
 
+# The mutated modules are the one line `only_mutate` under [tool.mutmut] in pyproject.toml.
+$(MUTATION_STAMP): $(STAMP)
+	$(BIN)/python -m pip install --quiet --disable-pip-version-check -e '.[dev,dask,mutation]'
+	@touch $(MUTATION_STAMP)
+
+mutation: $(MUTATION_STAMP)
+	$(BIN)/python mutation/run.py
+
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_simulation.py
 	$(BIN)/python benchmarks/bench_delay.py
@@ -71,4 +82,4 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_nonlinear.py
 
 clean:
-	rm -rf $(VENV) .pytest_cache .ruff_cache src/*.egg-info
+	rm -rf $(VENV) .pytest_cache .ruff_cache src/*.egg-info mutants mutants.log
