@@ -80,6 +80,7 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_sweep.py $(if $(BENCH_FULL),--memory,)
 	$(BIN)/python benchmarks/bench_f16.py
 	$(BIN)/python benchmarks/bench_tune.py $(if $(BENCH_FULL),--aircraft,)
+	$(BIN)/python benchmarks/bench_nonlinear.py
 	$(BIN)/python benchmarks/bench_plots.py
 
 report: $(STAMP)

@@ -26,7 +26,7 @@ def metrics(spec, unpermute=None) -> dict[tuple[str, str, str], float]:
     rows = simulate_scenario(spec).metrics
     if unpermute is not None:
         rows = golden.unpermute_rows(rows, spec, *unpermute)
-    return {(c, v, m): float(x) for _, c, v, m, x in rows}
+    return {(c, v, m): float(x) for _, c, v, m, x, *_ in rows}
 
 
 def spread(a: dict, b: dict, skip: set[str], atol: float) -> tuple[float, tuple]:

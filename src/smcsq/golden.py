@@ -85,6 +85,21 @@ TOLERANCES: dict[str, float] = {
     "aircraft_actuator_delay": _WELL,
     "msd_input_delay": _WELL,
     "aircraft_elevator_failure": _WELL,
+    # The nonlinear F-16 (exponential integrator on the re-linearised loop, table kinks
+    # and data-range stops located by root finding): measured rounding spread / effect of
+    # the 1e-6 gain change (the largest over metrics), benchmarks/golden_tolerances.py.
+    # throttle-only 1.9e-12 / 2.0e-6, flight path 8.0e-12 / 8.8e-6; the small variants
+    # 9.5e-9 (chattering 8.0e-8) / 5.1e-5 and 4.9e-9 / 2.6e-5. With the thesis's gust the
+    # run stops where the table range is left, and the root-found stop time carries the
+    # rounding: 8.3e-7 / 1.0e-5; its small variant 6.0e-8 with one renumbering but 7e-5 in
+    # the squaring law's elevator chattering with another, so 1e-5 there (which does not
+    # catch a 1e-6 gain change: 1.9e-6; a 1e-5 change is caught).
+    "aircraft_nonlinear_throttle_only": 1e-7,
+    "aircraft_nonlinear_flight_path": 1e-7,
+    "aircraft_nonlinear_throttle_only_small": 1e-6,
+    "aircraft_nonlinear_flight_path_small": 1e-6,
+    "aircraft_nonlinear_gust": 5e-6,
+    "aircraft_nonlinear_gust_small": 1e-5,
     # Sweep tables: the tolerance of their worst point (same loops as above). The Q-weight
     # x gamma grid reaches weights of 1e11 where the exact law diverges: spread 4.3e-8,
     # a 1e-6 gain change moves its points by >= 4.3e-5.

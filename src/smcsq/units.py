@@ -96,7 +96,7 @@ def metric_unit(metric: str, variable: str, plant: Plant,
     metric = metric.split("@", 1)[0]
     if metric in _TIMES:
         return "s"
-    if metric == "diverged":
+    if metric in ("diverged", "left_data_range"):
         return DIMENSIONLESS
     if variable == "total":
         if metric in _STATE_RATIO:

@@ -39,6 +39,7 @@ from ..spec import (
     Disturbance,
     Gust,
     MetricSettings,
+    NonlinearPlant,
     Plant,
     Reaching,
     Reconfigure,
@@ -146,7 +147,27 @@ class FilePlant(Strict):
     input_units: list[str] | None = Field(None, description="m units (overrides the file's)")
 
 
-PlantModel = Annotated[MassSpringDamper | Aircraft | InlinePlant | FilePlant,
+class F16Nonlinear(Strict):
+    """The nonlinear Stevens & Lewis F-16 (longitudinal) flown about a trim; the laws are
+    designed on its linearisation there (smcsq.nonlinear). Defaults: the book's Example
+    3.8-1 (502 ft/s, sea level, level flight, xcg 0.30)."""
+
+    model: Literal["f16_nonlinear"] = Field(description="plant type")
+    V_t: Positive = Field(502.0, description="trim true airspeed, ft/s")
+    altitude: Finite = Field(0.0, description="trim altitude, ft (the tables: 0 to 50 000)")
+    gamma: Finite = Field(0.0, description="trim flight-path angle, deg")
+    xcg: Finite = Field(0.30, description="centre of gravity, fraction of the mean "
+                                          "aerodynamic chord (0.20 to 0.50)")
+    engine: Literal["static", "lag"] = Field(
+        "static", description="static: thrust follows the throttle (the power lag "
+        "eliminated, as in the linearisation); lag: the book's power lag, a state the "
+        "controller does not see")
+    simulate: Literal["nonlinear", "linearised"] = Field(
+        "nonlinear", description="fly the nonlinear equations, or the linearisation at the "
+        "trim (for comparison)")
+
+
+PlantModel = Annotated[MassSpringDamper | Aircraft | InlinePlant | FilePlant | F16Nonlinear,
                        Field(discriminator="model")]
 
 
@@ -648,7 +669,33 @@ def applicable_dump(model: Scenario) -> dict[str, Any]:
 
 # --- Translation to the numeric spec ---------------------------------------------------
 
+def _f16_nonlinear(model: F16Nonlinear) -> tuple[Plant, NonlinearPlant | None]:
+    """The linearisation at the requested trim, and the nonlinear plant to simulate
+    (``None`` with ``simulate: linearised``); trim problems point at the plant's fields."""
+    from ..f16.model import F16Parameters
+    from ..f16.trim import trim
+    from ..nonlinear import linear_plant
+
+    fields = {"vt": "V_t", "altitude": "altitude", "gamma": "gamma", "xcg": "xcg"}
+    if model.engine == "lag" and model.simulate == "linearised":
+        raise InputError.single("engine: lag applies to the nonlinear simulation; the "
+                                "linearisation has the power lag eliminated (use engine: "
+                                "static with simulate: linearised)", ("plant", "engine"))
+    try:
+        point = trim(model.V_t, model.altitude, math.radians(model.gamma),
+                     params=F16Parameters(xcg=model.xcg))
+    except InputError as exc:
+        for p in exc.problems:
+            p.path = ("plant", *(fields.get(str(q), q) for q in p.path))
+        raise
+    nonlinear = NonlinearPlant("f16", point, model.engine)
+    plant = linear_plant(nonlinear, simulated=model.simulate == "nonlinear")
+    return plant, nonlinear if model.simulate == "nonlinear" else None
+
+
 def _plant(model: Any, base_dir: Path) -> Plant:
+    if isinstance(model, F16Nonlinear):
+        return _f16_nonlinear(model)[0]
     if isinstance(model, MassSpringDamper):
         return plants.mass_spring_damper(model.carts, model.actuated_carts, model.mass,
                                          model.stiffness, model.damping)
@@ -992,7 +1039,8 @@ def _gust(model: GustModel | None, plant: Plant) -> Gust | None:
         return None
     if plant.airdata is None:
         raise InputError.single(
-            "gusts need an aircraft plant (thesis_longitudinal, f16_longitudinal) or a "
+            "gusts need an aircraft plant (thesis_longitudinal, f16_longitudinal, "
+            "f16_nonlinear) or a "
             "matrix plant with 'airdata' naming its airspeed, flight-path and pitch states",
             ("gust",))
     airspeed = model.airspeed if model.airspeed is not None else plant.airdata.trim_airspeed
@@ -1124,6 +1172,12 @@ def _uncertainty(model: Scenario, plant: Plant) -> Uncertainty | None:
                  u.entries is not None, "input": u.input is not None}
         allowed = {"mass": "index", "stiffness": "index", "damping": "index", "A": "entry",
                    "B": "entry", "effectiveness": "input"}[target]
+        if target in ("A", "B") and isinstance(model.plant, F16Nonlinear) and (
+                model.plant.simulate == "nonlinear"):
+            raise InputError.single(
+                f"{target} uncertainty perturbs a linear plant; the f16_nonlinear plant is "
+                "flown from its equations (perturb them through the trim request, or use "
+                "simulate: linearised)", (*path, "parameter"))
         for key, given in extra.items():
             if given and key != allowed:
                 raise InputError.single(f"{key} does not apply to parameter {target!r} (it "
@@ -1187,7 +1241,11 @@ def _uncertainty(model: Scenario, plant: Plant) -> Uncertainty | None:
 def to_spec(model: Scenario, *, name: str, base_dir: Path) -> ScenarioSpec:
     """Resolve names, build the plant and check everything that needs it (every
     independent problem is collected before raising)."""
-    plant = _plant(model.plant, base_dir)
+    nonlinear = None
+    if isinstance(model.plant, F16Nonlinear):
+        plant, nonlinear = _f16_nonlinear(model.plant)
+    else:
+        plant = _plant(model.plant, base_dir)
     problems = _Problems()
     design_plant = None
     if model.design_plant is not None:
@@ -1202,6 +1260,16 @@ def to_spec(model: Scenario, *, name: str, base_dir: Path) -> ScenarioSpec:
     sim = model.simulation
     refs = _references(model, plant, problems)
     x0 = _initial_state(model, plant, problems)
+    if nonlinear is not None:
+        from ..nonlinear import initial_exit
+
+        outside = initial_exit(nonlinear, plant, x0)
+        if outside is not None:
+            problems.items.append(Problem(
+                f"the initial state is outside the F-16 tables' data range: "
+                f"{outside.variable} = {outside.value:.6g} {outside.unit} is beyond "
+                f"{outside.bound:g} {outside.unit}".replace("  ", " ").rstrip(),
+                ("initial_state",)))
     actuators = problems.attempt(_actuators, model.actuators, plant, sim.t_final,
                                  model.input_delay)
     sensor_delays = problems.attempt(_sensor_delays, model, plant, default=())
@@ -1246,4 +1314,5 @@ def to_spec(model: Scenario, *, name: str, base_dir: Path) -> ScenarioSpec:
         simulation=settings, metrics=metrics, disturbances=disturbances,
         gust=gust, seed=model.seed, tracked=tracked, sensor_delays=sensor_delays,
         design_plant=design_plant, uncertainty=uncertainty,
-        realisations=None if model.monte_carlo is None else model.monte_carlo.realisations)
+        realisations=None if model.monte_carlo is None else model.monte_carlo.realisations,
+        nonlinear=nonlinear)

@@ -63,13 +63,20 @@ def state_panels(spec: ScenarioSpec) -> list[int]:
     return sorted(chosen[:MAX_PANELS]) or list(range(MAX_PANELS))
 
 
+def unbounded(tr: Trajectory) -> bool:
+    """The run diverged: its states must not set an axis. A run stopped at the edge of a
+    nonlinear plant's data range stays inside the tables, so it does set the scale."""
+    return tr.diverged and tr.divergence_reason is None
+
+
 def _legend_entries(trajectories: Trajectories, styles: dict[str, Style]
                     ) -> list[tuple[str, dict[str, object]]]:
     out = []
     for name, tr in trajectories.items():
         label = name
         if tr.diverged and tr.divergence_time is not None:
-            label += f" (diverged at t = {tr.divergence_time:.3g} s)"
+            what = "left data range" if tr.divergence_reason else "diverged"
+            label += f" ({what} at t = {tr.divergence_time:.3g} s)"
         out.append((label, styles[name].line(1.4)))
     return out
 
@@ -107,7 +114,7 @@ def state_figure(spec: ScenarioSpec, trajectories: Trajectories, canvas: Canvas,
     events = _events(trajectories)
     for p, (ax, i) in enumerate(zip(axes, panels, strict=True)):
         curves = [Curve(name, tr.t, tr.error[:, i] if error else tr.y[:, i],
-                        styles[name].line(), diverged=tr.diverged)
+                        styles[name].line(), diverged=unbounded(tr))
                   for name, tr in trajectories.items()]
         anchors: list[Array] = [] if error else [longest.x_ref[:, i]]
         limits = robust_limits(curves, anchors, t_skip=STARTUP * t_end)
@@ -160,11 +167,11 @@ def input_figure(spec: ScenarioSpec, trajectories: Trajectories, canvas: Canvas,
         curves = []
         for name, tr in trajectories.items():
             curves.append(Curve(name, tr.t, tr.u_applied[:, j], styles[name].line(),
-                                diverged=tr.diverged))
+                                diverged=unbounded(tr)))
             if _differs(tr.u_cmd[:, j], tr.u_applied[:, j]):
                 curves.append(Curve(f"{name} command", tr.t, tr.u_cmd[:, j],
                                     {"color": styles[name].colour, **COMMANDED},
-                                    diverged=tr.diverged, scale=not bounds))
+                                    diverged=unbounded(tr), scale=not bounds))
         limits = robust_limits(curves, [np.array(bounds)] if bounds else [],
                                t_skip=STARTUP * t_end)
         draw_curves(ax, curves)
@@ -189,7 +196,7 @@ def effort_figure(spec: ScenarioSpec, trajectories: Trajectories, canvas: Canvas
     events = _events(trajectories)
     for j, ax in enumerate(axes):
         curves = [Curve(name, tr.t, running_effort(tr.t, tr.u_cmd[:, j]),
-                        styles[name].line(), diverged=tr.diverged)
+                        styles[name].line(), diverged=unbounded(tr))
                   for name, tr in trajectories.items()]
         lo, hi = robust_limits(curves, [np.zeros(1)], t_skip=EFFORT_STARTUP * t_end)
         limits = (max(lo, 0.0) if lo > -1e-300 else lo, hi)
@@ -221,7 +228,7 @@ def sliding_figure(spec: ScenarioSpec, trajectories: Trajectories, canvas: Canva
         assert tr.s is not None
         mag = np.max(np.abs(tr.s), axis=1)
         curves.append(Curve(name, tr.t, np.maximum(mag, floor * 0.1), styles[name].line(),
-                            diverged=tr.diverged))
+                            diverged=unbounded(tr)))
     ax.set_yscale("log")
     limits = robust_limits(curves, [np.array([band])], t_skip=STARTUP * t_end, floor=floor,
                            log=True, pad=0.05)
