@@ -254,3 +254,26 @@ def test_forked_figures_equal_the_serial_ones_and_a_failed_child_is_redrawn(cart
     fig_names = write_plots(spec, trajs, fallback,
                             forked=Forked(pid, spec, trajs, fallback, _canvas(("png",))))
     assert fig_names == names and all((fallback / n).is_file() for n in names)
+
+
+def test_study_tick_labels_stay_distinct_on_a_narrow_range():
+    # Monte Carlo histograms of a metric that varies in its fourth digit (RMS error
+    # 11.65 .. 11.93 rad): three significant digits alone read "11.8" three times.
+    from matplotlib.figure import Figure
+    from matplotlib.ticker import MaxNLocator
+
+    from smcsq.plots.studies import DistinctFormatter
+
+    fig = Figure()
+    ax = fig.add_subplot()
+    ax.hist(np.linspace(11.65, 11.93, 30))
+    ax.xaxis.set_major_locator(MaxNLocator(5))
+    ax.xaxis.set_major_formatter(DistinctFormatter())
+    fig.canvas.draw()
+    labels = [t.get_text() for t in ax.get_xticklabels() if t.get_text()]
+    assert len(labels) >= 3 and len(set(labels)) == len(labels)
+    values = [float(v) for v in labels]
+    assert values == sorted(values)
+    # Three digits stay three where they suffice.
+    assert DistinctFormatter().format_ticks([0.001, 0.002, 0.005]) == ["0.001", "0.002", "0.005"]
+    assert DistinctFormatter().format_ticks([11.75, 11.8, 11.85]) == ["11.75", "11.8", "11.85"]

@@ -13,12 +13,27 @@ from matplotlib.colors import LogNorm, Normalize
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
-from matplotlib.ticker import FuncFormatter, LogLocator, MaxNLocator, NullFormatter
+from matplotlib.ticker import Formatter, LogLocator, MaxNLocator, NullFormatter
 
 from ..spec import Array
 from .style import DPI, FONT, LABEL_FONT, axis_label, controller_styles, save_figure
 
-_plain = FuncFormatter(lambda v, _: f"{v:.3g}")
+
+class DistinctFormatter(Formatter):
+    """Plain numbers with as few significant digits as keep neighbouring ticks apart
+    (three at least): ticks 11.75 and 11.8 never both read ``11.8``."""
+
+    def __call__(self, x: float, pos: int | None = None) -> str:
+        return f"{x:.3g}"
+
+    def format_ticks(self, values: Sequence[float]) -> list[str]:
+        for digits in range(3, 16):
+            labels = [f"{v:.{digits}g}" for v in values]
+            if len(set(labels)) == len(labels):
+                return labels
+        return labels
+
+
 
 
 def _tick(value: object) -> str:
@@ -96,7 +111,7 @@ def write_heatmap(title: str, x_label: str, xs: Sequence[object], y_label: str,
             bar.ax.yaxis.set_minor_formatter(NullFormatter())
         else:
             bar.ax.yaxis.set_major_locator(MaxNLocator(6))
-        bar.ax.yaxis.set_major_formatter(_plain)
+        bar.ax.yaxis.set_major_formatter(DistinctFormatter())
         bar.ax.tick_params(labelsize=FONT)
         bar.set_label(axis_label(metric, unit), fontsize=LABEL_FONT)
     return _save(fig, folder, stem, formats)
@@ -147,7 +162,7 @@ def write_monte_carlo_plot(title: str, panels: Sequence[tuple[str, str, str]],
                         fontsize=FONT)
             ax.yaxis.set_major_locator(MaxNLocator(integer=True, nbins=4))
             ax.xaxis.set_major_locator(MaxNLocator(5))
-            ax.xaxis.set_major_formatter(_plain)
+            ax.xaxis.set_major_formatter(DistinctFormatter())
             ax.tick_params(labelsize=FONT)
             ax.grid(True, alpha=0.3)
             ax.set_xlabel(axis_label(label, units.get((variable, metric), "")),
@@ -203,7 +218,7 @@ def write_compare_plot(title: str, runs: Sequence[str], series: Mapping[str, Seq
         ax.set_yscale("log")
     ax.set_xticks(x, list(runs), fontsize=FONT, rotation=20 if len(runs) > 3 else 0,
                   ha="right" if len(runs) > 3 else "center")
-    ax.yaxis.set_major_formatter(_plain)
+    ax.yaxis.set_major_formatter(DistinctFormatter())
     ax.tick_params(labelsize=FONT)
     ax.grid(True, axis="y", alpha=0.3)
     ax.set_ylabel(ylabel, fontsize=LABEL_FONT)
