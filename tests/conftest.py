@@ -84,3 +84,33 @@ def assert_rejected(tmp_path: Path, text: str, field: str, message: str,
     assert "bad.yaml:" in result.output
     assert "Traceback" not in result.output
     assert not out.exists()
+
+
+def small_yaml(cart: int = 1, t_final: float = 2.0, dt: float = 0.01, *,
+               name: str | None = "small",
+               controllers: tuple[str, ...] = ("pseudo_inverse", "squaring", "squaring_exact"),
+               velocity_reference: bool = True) -> str:
+    """A small mass-spring-damper scenario tracking cart ``cart`` (the thesis design:
+    weight 1e9, R = 10 I, gamma = 20), as YAML text for CLI tests."""
+    lines = ([f"name: {name}"] if name is not None else []) + [
+        "plant: {model: mass_spring_damper}",
+        f"controllers: [{', '.join(controllers)}]",
+        "design:",
+        f"  Q: {{track: cart{cart}_pos, weight: 1.0e9}}",
+        "  R: [10.0, 10.0]",
+        "  gamma: 20.0",
+        "references:",
+        f"  cart{cart}_pos: {{type: sine}}",
+        *([f"  cart{cart}_vel: {{type: cosine}}"] if velocity_reference else []),
+        f"simulation: {{t_final: {t_final}, dt: {dt}}}",
+    ]
+    return "\n".join(lines) + "\n"
+
+
+@pytest.fixture
+def small(tmp_path: Path, request: pytest.FixtureRequest) -> Path:
+    """The test module's ``SMALL`` scenario text (default :func:`small_yaml`) written to
+    ``tmp_path / "small.yaml"``."""
+    path = tmp_path / "small.yaml"
+    path.write_text(getattr(request.module, "SMALL", small_yaml()))
+    return path

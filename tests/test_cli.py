@@ -10,30 +10,12 @@ from typer.testing import CliRunner
 
 from smcsq.cli import app
 
-from .conftest import CONFIGS, assert_rejected
+from .conftest import CONFIGS, assert_rejected, small_yaml
 
 runner = CliRunner()
 
-SMALL = """\
-name: small
-plant: {model: mass_spring_damper}
-controllers: [pseudo_inverse, squaring, squaring_exact]
-design:
-  Q: {track: cart1_pos, weight: 1.0e9}
-  R: [10.0, 10.0]
-  gamma: 20.0
-references:
-  cart1_pos: {type: sine}
-  cart1_vel: {type: cosine}
-simulation: {t_final: 3.0, dt: 0.01}
-"""
+SMALL = small_yaml(cart=1, t_final=3.0)
 
-
-@pytest.fixture
-def small(tmp_path):
-    path = tmp_path / "small.yaml"
-    path.write_text(SMALL)
-    return path
 
 
 def test_run_writes_a_complete_directory(tmp_path, small):

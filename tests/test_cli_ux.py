@@ -17,31 +17,13 @@ from typer.testing import CliRunner
 from smcsq.cli import app
 from smcsq.config.sweep import load_sweep
 
-from .conftest import CONFIGS, ROOT
+from .conftest import CONFIGS, ROOT, small_yaml
 
 runner = CliRunner()
 ANSI = re.compile(r"\x1b\[[0-9;]*m")
 
-SMALL = """\
-name: small
-plant: {model: mass_spring_damper}
-controllers: [pseudo_inverse, squaring, squaring_exact]
-design:
-  Q: {track: cart1_pos, weight: 1.0e9}
-  R: [10.0, 10.0]
-  gamma: 20.0
-references:
-  cart1_pos: {type: sine}
-  cart1_vel: {type: cosine}
-simulation: {t_final: 2.0, dt: 0.01}
-"""
+SMALL = small_yaml(cart=1, t_final=2.0)
 
-
-@pytest.fixture
-def small(tmp_path):
-    path = tmp_path / "small.yaml"
-    path.write_text(SMALL)
-    return path
 
 
 def test_version_matches_the_package():

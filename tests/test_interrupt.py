@@ -13,17 +13,10 @@ import time
 
 import pytest
 
-BASE = """\
-plant: {model: mass_spring_damper}
-controllers: [pseudo_inverse, squaring]
-design:
-  Q: {track: cart3_pos, weight: 1.0e9}
-  R: [10.0, 10.0]
-  gamma: 20.0
-references:
-  cart3_pos: {type: sine}
-simulation: {t_final: 0.5, dt: 0.001}
-"""
+from .conftest import small_yaml
+
+BASE = small_yaml(cart=3, t_final=0.5, dt=0.001, name=None,
+                  controllers=("pseudo_inverse", "squaring"), velocity_reference=False)
 SWEEP = """\
 name: long
 base: base.yaml

@@ -12,28 +12,12 @@ from typer.testing import CliRunner
 
 from smcsq.cli import app
 
+from .conftest import small_yaml
+
 runner = CliRunner()
 
-SMALL = """\
-name: small
-plant: {model: mass_spring_damper}
-controllers: [pseudo_inverse, squaring, squaring_exact]
-design:
-  Q: {track: cart3_pos, weight: 1.0e9}
-  R: [10.0, 10.0]
-  gamma: 20.0
-references:
-  cart3_pos: {type: sine}
-  cart3_vel: {type: cosine}
-simulation: {t_final: 2.0, dt: 0.01}
-"""
+SMALL = small_yaml(cart=3, t_final=2.0)
 
-
-@pytest.fixture
-def small(tmp_path):
-    path = tmp_path / "small.yaml"
-    path.write_text(SMALL)
-    return path
 
 
 def test_overrides_equal_the_edited_file(tmp_path, small):

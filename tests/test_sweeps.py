@@ -12,21 +12,12 @@ from smcsq import sweeps
 from smcsq.cli import app
 from smcsq.config.sweep import load_sweep
 
-from .conftest import CONFIGS
+from .conftest import CONFIGS, small_yaml
 
 runner = CliRunner()
 
-BASE = """\
-plant: {model: mass_spring_damper}
-controllers: [pseudo_inverse, squaring]
-design:
-  Q: {track: cart3_pos, weight: 1.0e9}
-  R: [10.0, 10.0]
-  gamma: 20.0
-references:
-  cart3_pos: {type: sine}
-simulation: {t_final: 1.0, dt: 0.01}
-"""
+BASE = small_yaml(cart=3, t_final=1.0, name=None, controllers=("pseudo_inverse", "squaring"),
+                  velocity_reference=False)
 
 
 def write_sweep(tmp_path, body, name="sw.yaml"):
