@@ -73,10 +73,15 @@ def summary(outcome: RunOutcome, target: str | None, style: Style = plain,
                         for (_, _, v, m), w in zip(cols, ws, strict=True))
         tr = outcome.trajectories[c.name]
         design = outcome.prepared.designs[c.name]
-        status = style("DIVERGED", "bad") if tr.diverged else style("ok", "ok")
+        stopped = getattr(tr, "divergence_reason", None)  # a nonlinear plant's tables
+        status = (style("STOPPED", "bad") if stopped else style("DIVERGED", "bad")
+                  if tr.diverged else style("ok", "ok"))
         lines.append("  " + c.name.ljust(name_w) + cells + "  " + status)
         parts = []
-        if tr.diverged:
+        if stopped:
+            parts.append(f"stopped: {stopped}; its metrics cover the run up to then "
+                         "(metrics.csv: diverged = 1, left_data_range = 1)")
+        elif tr.diverged:
             where = f" in {tr.divergence_state}" if tr.divergence_state else ""
             parts.append(f"diverged at t = {tr.divergence_time:.4g} s{where}; its metrics "
                          "cover the run up to then")

@@ -67,14 +67,20 @@ METRIC_INFO: dict[str, MetricInfo] = {
                                  "time simulated (up to the divergence)"),
     "divergence_time": MetricInfo("run", "s", "the run",
                                   "when the run diverged (only for diverged runs)"),
+    "left_data_range": MetricInfo("run", "1", "the run",
+                                  "1 if a nonlinear plant's run was stopped where it left "
+                                  "the tables' data range (only such runs; the variable: "
+                                  "manifest divergence_state, divergence_reason)"),
 }
 
 # Every metric name controller_rows can write (sweep files refer to them).
 METRIC_NAMES = tuple(METRIC_INFO)
 
 
-# Facts about the whole run: never windowed.
-RUN_METRICS = ("diverged", "simulated_time", "divergence_time")
+# Facts about the whole run: never windowed. ``left_data_range`` (1, with the variable
+# that left) is written for a nonlinear plant's run stopped at the edge of its tables
+# (smcsq.nonlinear; results.scenario_metrics).
+RUN_METRICS = ("diverged", "simulated_time", "divergence_time", "left_data_range")
 
 
 def horizon(t: Array) -> float:

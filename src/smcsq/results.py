@@ -17,8 +17,8 @@ from typing import Any
 
 import numpy as np
 
-from .metrics import reference_cache, run_rows
-from .simulation import Prepared, Trajectory, controller_facts, faulted_eigenvalues
+from .metrics import reference_cache
+from .simulation import Prepared, Trajectory, controller_facts, faulted_eigenvalues, trajectory_rows
 from .spec import Plant, ScenarioSpec
 from .units import metric_unit, sliding_units
 
@@ -46,6 +46,9 @@ def write_csv(path: Path, header: Sequence[str], rows: Iterable[Sequence[object]
             fh.write(",".join(fmt(v) for v in row) + "\n")
 
 
+_FLAGS = ("diverged", "left_data_range")  # 0/1 facts, written as integers
+
+
 def unit_rows(spec: ScenarioSpec, controller: str,
               rows: Iterable[tuple[str, str, float]], sliding_count: int | None
               ) -> list[tuple[str, str, float | int, str]]:
@@ -60,7 +63,7 @@ def unit_rows(spec: ScenarioSpec, controller: str,
     for variable, metric, value in rows:
         unit = metric_unit(metric, variable, plant, sliding)
         if unit is not None:
-            out.append((variable, metric, int(value) if metric == "diverged" else value, unit))
+            out.append((variable, metric, int(value) if metric in _FLAGS else value, unit))
     return out
 
 
@@ -69,12 +72,9 @@ def scenario_metrics(spec: ScenarioSpec, trajectories: dict[str, Trajectory]
     """Tidy metric rows of every controller of a scenario, each with its unit
     (:func:`unit_rows`)."""
     out: list[MetricRow] = []
-    plant = spec.plant
     cache = reference_cache(spec.references)  # its statistics, shared by the controllers
     for name, tr in trajectories.items():
-        rows = run_rows(tr.t, tr.y, tr.x_ref, tr.u_cmd, tr.u_applied, tr.s, plant.state_names,
-                        plant.input_names, spec.metrics, tr.diverged, tr.divergence_time,
-                        tr.error, cache)
+        rows = trajectory_rows(spec, tr, cache)
         out += [(spec.name, name, *row)
                 for row in unit_rows(spec, name, rows, None if tr.s is None else tr.s.shape[1])]
     return out
@@ -118,7 +118,8 @@ def manifest(prepared: Prepared, trajectories: dict[str, Trajectory], resolved: 
         sim = {} if tr is None else {
             "path": tr.path, "internal_step": tr.step, "mode_switches": tr.switches,
             "diverged": tr.diverged, "divergence_time": tr.divergence_time,
-            "divergence_state": tr.divergence_state}
+            "divergence_state": tr.divergence_state,
+            **({"divergence_reason": tr.divergence_reason} if tr.divergence_reason else {})}
         controllers[c.name] = {"law": c.law, "design": facts, "simulation": sim,
                                "reaching": None if c.reaching is None else vars(c.reaching),
                                "filter_cutoff_hz": c.filter_cutoff_hz,

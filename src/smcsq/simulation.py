@@ -58,6 +58,10 @@ def disturbance_channels(spec: ScenarioSpec) -> tuple[Channel, ...]:
             out_w[air.flight_path] = 1.0 / V0
             out.append(Channel("u_g", zero, out_u, zero, unit="ft/s"))
             out.append(Channel("w_g", zero, out_w, zero, unit="ft/s"))
+        elif air.gust_inputs is not None:
+            # The plant's own gust response (the linearisation of a nonlinear plant).
+            out.append(Channel("u_g", air.gust_inputs[:, 0].copy(), zero, zero, unit="ft/s"))
+            out.append(Channel("w_g", air.gust_inputs[:, 1].copy(), zero, zero, unit="ft/s"))
         else:
             # xdot += A[:, V_t] dV + A[:, theta] dalpha (theta column = alpha derivatives).
             out.append(Channel("u_g", -A[:, air.airspeed], zero, zero, unit="ft/s"))
@@ -125,6 +129,10 @@ def prepare(spec: ScenarioSpec,
         loop = build(spec.plant, designs[c.name], c, spec.references, spec.x0, spec.actuators,
                      channels, gamma=spec.controller_design(c).gamma,
                      sensor_delays=spec.sensor_delays, later_laws=later)
+        if spec.nonlinear is not None:  # the nonlinear plant about its trim
+            from .nonlinear import closed_loop
+
+            loop = closed_loop(loop, spec)
         loops[c.name] = loop
         events[c.name] = failures + tuple((st.start, f"{c.name}: law switched")
                                           for st in later)
@@ -260,15 +268,20 @@ def _trajectory(loop: ClosedLoop, name: str, sol: Solution, b: int, times: Array
     groups = [(key, None if len(keys) == 1 else np.flatnonzero(codes == code))
               for code, key in keys.items()]
     diverged = length < times.size
+    # A nonlinear plant's run may stop where it leaves its data range (smcsq.nonlinear).
+    stopped = getattr(sol, "stopped", None)
+    stop = stopped[b] if stopped else None
     return Trajectory(
         name, times[:length], Readout(z, groups, loop.rows), diverged=diverged,
         divergence_time=float(times[length]) if diverged else None, path=sol.path,
         step=sol.step, switches=sol.switches, events=events,
-        divergence_state=(spec.plant.state_names[int(sol.culprit[b])]
+        divergence_state=(stop.variable if stop is not None else
+                          spec.plant.state_names[int(sol.culprit[b])]
                           if diverged and sol.culprit is not None and sol.culprit[b] >= 0
                           else None),
         channel_names=tuple(c.name for c in loop.channels),
-        alpha_airspeed=None if spec.gust is None else spec.gust.parameters.airspeed)
+        alpha_airspeed=None if spec.gust is None else spec.gust.parameters.airspeed,
+        divergence_reason=None if stop is None else stop.reason)
 
 
 def run_controller(prepared: Prepared, name: str, seeds: Sequence[int] | None = None,
@@ -283,23 +296,42 @@ def run_controller(prepared: Prepared, name: str, seeds: Sequence[int] | None = 
         exogenous = exogenous_inputs(prepared, seeds)
     times = np.arange(sim.n_steps + 1) * sim.dt
     hybrid = loop.system.hybrid
+    integrate = loop.integrator or simulate
     batch = len(seeds) if exogenous is not None else 1
     results: list[Trajectory] = []
     if hybrid or exogenous is None:
         for b in range(batch):
             exo = None if exogenous is None else exogenous[b:b + 1]
-            sol = simulate(loop.system, loop.z0, sim.t_final, sim.dt, step=prepared.step,
-                           exogenous=exo, threshold=sim.divergence_threshold)
+            sol = integrate(loop.system, loop.z0, sim.t_final, sim.dt, step=prepared.step,
+                            exogenous=exo, threshold=sim.divergence_threshold)
             results.append(_trajectory(loop, name, sol, 0, times, spec, events))
         if exogenous is None:
             results = results * len(seeds)
     else:
         z0 = np.repeat(loop.z0[None], batch, axis=0)
-        sol = simulate(loop.system, z0, sim.t_final, sim.dt, step=prepared.step,
-                       exogenous=exogenous, threshold=sim.divergence_threshold)
+        sol = integrate(loop.system, z0, sim.t_final, sim.dt, step=prepared.step,
+                        exogenous=exogenous, threshold=sim.divergence_threshold)
         results = [_trajectory(loop, name, sol, b, times, spec, events)
                    for b in range(batch)]
     return results
+
+
+def trajectory_rows(spec: ScenarioSpec, tr: Trajectory, cache: object | None = None
+                    ) -> list[tuple[str, str, float]]:
+    """Metric rows ``(variable, metric, value)`` of one trajectory
+    (:func:`smcsq.metrics.run_rows`), with ``total, left_data_range = 1`` when a
+    nonlinear plant stopped the run at the edge of its data range. ``cache``: the
+    references' statistics (:func:`smcsq.metrics.reference_cache`), shared between
+    controllers."""
+    from .metrics import run_rows
+
+    plant = spec.plant
+    rows = run_rows(tr.t, tr.y, tr.x_ref, tr.u_cmd, tr.u_applied, tr.s, plant.state_names,
+                    plant.input_names, spec.metrics, tr.diverged, tr.divergence_time,
+                    tr.error, cache)
+    if tr.divergence_reason is not None:
+        rows.append(("total", "left_data_range", 1.0))
+    return rows
 
 
 def score_controller(prepared: Prepared, name: str, seeds: Sequence[int],
@@ -309,7 +341,7 @@ def score_controller(prepared: Prepared, name: str, seeds: Sequence[int],
     Realisations that run to the end on the batched linear path are scored together
     (:func:`smcsq.metrics.batch_rows`: their signals are read off the batch of state
     samples at once); a diverged realisation, or a hybrid loop, one by one."""
-    from .metrics import batch_rows, run_rows
+    from .metrics import batch_rows
 
     spec = prepared.spec
     plant = spec.plant
@@ -320,11 +352,10 @@ def score_controller(prepared: Prepared, name: str, seeds: Sequence[int],
         exogenous = exogenous_inputs(prepared, seeds)
 
     def one(tr: Trajectory) -> list[tuple[str, str, float]]:
-        return run_rows(tr.t, tr.y, tr.x_ref, tr.u_cmd, tr.u_applied, tr.s,
-                        plant.state_names, plant.input_names, spec.metrics, tr.diverged,
-                        tr.divergence_time, tr.error)
+        return trajectory_rows(spec, tr)
 
-    if loop.system.hybrid or exogenous is None:
+    # A nonlinear plant brings its own integrator (one realisation at a time).
+    if loop.system.hybrid or exogenous is None or loop.integrator is not None:
         return [one(tr) for tr in run_controller(prepared, name, seeds, exogenous)]
     z0 = np.repeat(loop.z0[None], len(seeds), axis=0)
     sol = simulate(loop.system, z0, sim.t_final, sim.dt, step=prepared.step,

@@ -100,7 +100,8 @@ class Trajectory:
                  divergence_time: float | None, path: str, step: float, switches: int = 0,
                  divergence_state: str | None = None,
                  events: tuple[tuple[float, str], ...] = (),
-                 channel_names: tuple[str, ...] = (), alpha_airspeed: float | None = None):
+                 channel_names: tuple[str, ...] = (), alpha_airspeed: float | None = None,
+                 divergence_reason: str | None = None):
         self.controller = controller
         self.t = t
         self.readout = readout
@@ -114,6 +115,10 @@ class Trajectory:
         self.events = events
         self.channel_names = channel_names
         self.alpha_airspeed = alpha_airspeed
+        # Why the run stopped, when not by the divergence threshold (a nonlinear plant
+        # leaving its data range, smcsq.nonlinear: "left the data range at t = 0.815 s:
+        # throttle = 1.00053 > 1").
+        self.divergence_reason = divergence_reason
         self._cache: dict[str, object] = {}
 
     def at(self, index: Array) -> Trajectory:
