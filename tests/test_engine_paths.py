@@ -8,13 +8,19 @@ import math
 
 import numpy as np
 import pytest
+from scipy.linalg import expm
 
 from smcsq import engine
 
 NX = 3  # dynamic states; then exogenous values, their slopes, delayed value and slope
 
 
-def system(*, exo: bool, delay: float | None, events=(0.35, 0.5), seed=0):
+EVENTS = (0.355, 0.5, 0.985)  # off the grid, on it, and inside the last output step
+
+
+def system(*, exo: bool, delay: float | None, events=EVENTS, seed=0):
+    """A random stable loop (its states in shuffled order, so that the held and watched
+    states are not contiguous), another matrix and another reset on every segment."""
     rng = np.random.default_rng(seed)
     A = rng.standard_normal((NX, NX)) - 2.5 * np.eye(NX)
     c = 2 if exo else 0
@@ -25,31 +31,40 @@ def system(*, exo: bool, delay: float | None, events=(0.35, 0.5), seed=0):
     if c:
         M[:NX, val] = rng.standard_normal((NX, c))
         M[val, slope] = 1.0  # value' = slope (used by first-order hold channels)
-    actions = ()
+    row = np.zeros((1, n))
     if delay:
         dv = NX + 2 * c
         M[:NX, dv] = rng.standard_normal(NX)  # x' also driven by c^T x(t - delay)
         M[dv, dv + 1] = 1.0
-        row = np.zeros((1, n))
         row[0, :NX] = rng.standard_normal(NX)
+    Ms, Rs = [], []
+    for seg in range(len(events) + 1):
+        Mi = M.copy()
+        Mi[:NX, :NX] -= 0.5 * seg * np.eye(NX)
+        Mi[0, 1] += seg
+        Ms.append(Mi)
+        R = np.eye(n)
+        R[0, :2] = [0.5 + 0.1 * seg, 0.3]  # event i resets x0 := (0.5 + 0.1 i) x0 + 0.3 x1
+        Rs.append(R)
+    perm = rng.permutation(n)  # new state j is old state perm[j]
+    pos = np.argsort(perm)
+    Ms = [Mi[np.ix_(perm, perm)] for Mi in Ms]
+    Rs = [R[np.ix_(perm, perm)] for R in Rs]
+    row = row[:, perm]
+    actions = ()
+    if delay:
         actions = (engine.DelayLine(rows=lambda seg, mode: row, delay=delay,
-                                    value_index=np.array([dv]),
-                                    slope_index=np.array([dv + 1])),)
-    R = np.eye(n)
-    R[0, :2] = [0.5, 0.3]  # the events reset x0 := 0.5 x0 + 0.3 x1
-    Ms = [M, M.copy(), M.copy()]
-    Ms[1][:NX, :NX] -= np.eye(NX)  # another matrix on each segment
-    Ms[2][0, 1] += 1.0
+                                    value_index=pos[[dv]], slope_index=pos[[dv + 1]]),)
     return engine.HybridSystem(
         n=n, event_times=events, matrix=lambda seg, mode: Ms[seg],
-        reset=lambda ev, mode: R, exo_index=val, exo_slope_index=slope,
+        reset=lambda ev, mode: Rs[ev], exo_index=pos[val], exo_slope_index=pos[slope],
         exo_foh=np.array([True, False][:c], dtype=bool), actions=actions,
-        watch=np.arange(NX))
+        watch=pos[:NX])
 
 
 CASES = {  # name: (exogenous, delay, t_final, dt, step, path)
     "exact": (False, None, 1.0, 0.01, None, "exact"),
-    "exact_events_off_and_on_grid": (False, None, 1.0, 0.05, None, "exact"),
+    "exact_coarse": (False, None, 1.0, 0.05, None, "exact"),
     "exact_delayed": (False, 0.03, 1.0, 0.02, 0.01, "exact"),
     "linear": (True, None, 1.0, 0.01, None, "linear"),
     "linear_internal_steps": (True, None, 0.99, 0.03, 0.01, "linear"),
@@ -79,61 +94,106 @@ def test_fast_path_equals_stepping(case):
         np.testing.assert_allclose(fast.z[b], slow.z[0], rtol=0, atol=1e-10 * scale)
         np.testing.assert_array_equal(fast.segments, slow.segments)
         assert fast.length[b] == slow.length[0] == fast.z.shape[1]
+        assert fast.step == slow.step == h
     # The segments are those of the events (an event on a grid time starts the new one).
     t = np.arange(fast.z.shape[1]) * dt
-    np.testing.assert_array_equal(fast.segments, (t >= 0.35 - 1e-12).astype(int)
-                                  + (t >= 0.5 - 1e-12))
-
-
-def unstable(exo: bool):
-    """x' = diag(1, 2) x (+ exogenous states that do not drive it)."""
-    n = 2 + (2 if exo else 0)
-    M = np.zeros((n, n))
-    M[0, 0], M[1, 1] = 1.0, 2.0
-    if exo:
-        M[2, 3] = 1.0
-    return engine.HybridSystem(
-        n=n, event_times=(), matrix=lambda s, m: M, reset=lambda e, m: np.eye(n),
-        exo_index=np.array([2]) if exo else np.zeros(0, dtype=int),
-        exo_slope_index=np.array([3]) if exo else np.zeros(0, dtype=int),
-        exo_foh=np.array([False]) if exo else np.zeros(0, dtype=bool),
-        watch=np.arange(2))
+    np.testing.assert_array_equal(fast.segments,
+                                  sum((t >= te - 1e-12).astype(int) for te in EVENTS))
 
 
 @pytest.mark.parametrize("exo", [False, True], ids=["exact", "linear"])
+def test_one_and_two_sample_grids(exo):
+    sys_ = system(exo=exo, delay=None, events=())
+    z0 = np.random.default_rng(3).standard_normal(sys_.n)
+    u = np.zeros((1, 2, 2)) if exo else None
+    one = engine.simulate(sys_, z0, 0.0, 0.1, exogenous=None if u is None else u[:, :1])
+    assert one.z.shape == (1, 1, sys_.n) and one.length[0] == 1
+    np.testing.assert_array_equal(one.z[0, 0][sys_.watch], z0[sys_.watch])
+    two = engine.simulate(sys_, z0, 0.1, 0.1, exogenous=u)
+    assert two.step == 0.1 and two.length[0] == 2
+    z_start = z0.copy()
+    z_start[sys_.exo_index] = z_start[sys_.exo_slope_index] = 0.0  # the inputs' zeros
+    z1 = expm(sys_.matrix(0, None) * 0.1) @ z_start
+    np.testing.assert_allclose(two.z[0, 1][sys_.watch], z1[sys_.watch], rtol=1e-12)
+
+
+def unstable(kind: str):
+    """x' = diag(1, 2) x (+ exogenous states, or a delay line, that do not drive it)."""
+    extra = {"exact": 0, "linear": 2, "delayed": 2}[kind]
+    n = 2 + extra
+    M = np.zeros((n, n))
+    M[0, 0], M[1, 1] = 1.0, 2.0
+    none = np.zeros(0, dtype=int)
+    actions, events = (), ()
+    if extra:
+        M[2, 3] = 1.0
+    if kind == "delayed":  # x0(t - 0.02) into state 2; events inside the crossing steps
+        row = np.array([[1.0, 0.0, 0.0, 0.0]])
+        actions = (engine.DelayLine(rows=lambda s, m: row, delay=0.02,
+                                    value_index=np.array([2]), slope_index=np.array([3])),)
+        events = (0.805, 0.915, 1.605)
+    exo = kind == "linear"
+    return engine.HybridSystem(
+        n=n, event_times=events, matrix=lambda s, m: M, reset=lambda e, m: np.eye(n),
+        exo_index=np.array([2]) if exo else none,
+        exo_slope_index=np.array([3]) if exo else none,
+        exo_foh=np.array([False]) if exo else np.zeros(0, dtype=bool), actions=actions,
+        watch=np.arange(2))
+
+
+@pytest.mark.parametrize("kind", ["exact", "linear", "delayed"])
 @pytest.mark.parametrize("stepwise", [False, True], ids=["fast", "stepwise"])
-def test_divergence_stops_each_realisation_at_its_crossing(exo, stepwise):
+def test_divergence_stops_each_realisation_at_its_crossing(kind, stepwise):
     # Realisation 0: x0 = e^t crosses 5 at ln 5 = 1.609 (x1 = 0.1 e^2t at 1.956);
     # realisation 1: x1 = e^2t crosses 5 at ln(5)/2 = 0.805; realisation 2: x0 = -2 e^t
     # crosses -5 at ln 2.5 = 0.916. The linear path runs them as one batch, each
-    # stopping on its own; the exact path (deterministic runs) one at a time.
+    # stopping on its own; the exact paths (deterministic runs) one at a time.
     dt, thr = 0.01, 5.0
     z0 = np.array([[1.0, 0.1], [0.1, 1.0], [-2.0, 0.0]])
     crossing = [math.log(5), math.log(5) / 2, math.log(2.5)]
     culprit = [0, 1, 0]
-    if exo:
+    if kind != "exact":
         z0 = np.hstack([z0, np.zeros((3, 2))])
-    u = np.zeros((3, 301, 1)) if exo else None
+    u = np.zeros((3, 301, 1)) if kind == "linear" else None
+    sys_ = unstable(kind)
     for b in range(3):
-        if stepwise or not exo:
-            sol = engine.simulate(unstable(exo), z0[b], 3.0, dt, threshold=thr,
-                                  stepwise=stepwise,
-                                  exogenous=None if u is None else u[b:b + 1])
+        if stepwise or kind != "linear":
+            sol = engine.simulate(sys_, z0[b], 3.0, dt, threshold=thr, stepwise=stepwise,
+                                  exogenous=None if u is None else u[b:b + 1],
+                                  step=dt / 2 if kind == "delayed" else None)
             assert sol.path == ("hybrid" if stepwise else "exact")
             length, who = sol.length[0], sol.culprit[0]
         else:
-            sol = engine.simulate(unstable(exo), z0, 3.0, dt, threshold=thr, exogenous=u)
+            sol = engine.simulate(sys_, z0, 3.0, dt, threshold=thr, exogenous=u)
             length, who = sol.length[b], sol.culprit[b]
         # The first sample past the bound ends the run (it is not part of it).
         assert length == math.floor(crossing[b] / dt) + 1, b
         assert who == culprit[b], b
+        assert sol.z.shape[1] >= length
         assert np.all(np.abs(sol.z[b if sol.z.shape[0] > 1 else 0, :length, :2]) <= thr)
-    if exo and not stepwise:
+    if kind == "linear" and not stepwise:
         assert sol.path == "linear"
         assert sol.z.shape[1] == max(math.floor(c / dt) + 1 for c in crossing)
 
 
 def test_a_run_within_bounds_is_not_cut():
-    sol = engine.simulate(unstable(False), np.array([1.0, 0.1]), 1.0, 0.01,
+    sol = engine.simulate(unstable("exact"), np.array([1.0, 0.1]), 1.0, 0.01,
                           threshold=math.e ** 1 + 1e-9)
     assert sol.length[0] == 101 and sol.culprit[0] == -1
+
+
+@pytest.mark.parametrize("h", [0.1, 1e-3, 0.01 / 3, 0.25])
+def test_step_of_an_event_is_the_step_that_contains_it(h):
+    # Definition: the k with k h < te <= (k + 1) h, in the products k * h the
+    # integrators form (so an event at 0.3 with h = 0.1 ends step 2, not step 3).
+    def brute(te):
+        k = 0
+        while (k + 1) * h < te:
+            k += 1
+        return k
+
+    for te in [1e-6 * h, 0.5 * h, h, 1.5 * h, 2 * h, 3 * h, 7 * h, 0.3, 0.7, 1.1, 1.0,
+               10 * h + 1e-12, 33 * h - 1e-12]:
+        k = engine._step_of(te, h)
+        assert k == brute(te), (te, h)
+        assert k * h < te <= (k + 1) * h
