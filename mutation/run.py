@@ -157,6 +157,38 @@ def prepare(group: Group, fresh: bool) -> None:
     (group.work / "pyproject.toml").write_text(group_pyproject(group))
 
 
+def shared_fixture_files(group: Group) -> list[str]:
+    """Test files of the group's selection with module- or session-scoped fixtures.
+
+    mutmut maps a function to the tests during which it ran; a shared fixture runs
+    during the first test that uses it only, so the other tests of its file (which may
+    be the ones that check its result) would never be run against the function's
+    mutants."""
+    files = set()
+    for arg in group.tests:
+        path = ROOT / arg.split("::")[0]
+        candidates = sorted(path.glob("test_*.py")) if path.is_dir() else [path]
+        for f in candidates:
+            if f.suffix == ".py" and f.is_file() and re.search(
+                    r"scope\s*=\s*[\"'](module|session|package)", f.read_text()):
+                files.add(str(f.relative_to(ROOT)))
+    return sorted(files)
+
+
+def widen_test_map(group: Group, files: list[str]) -> None:
+    """Map every function reached by a test of ``files`` to all the tests of that file."""
+    path = group.work / "mutants" / "mutmut-stats.json"
+    stats = json.loads(path.read_text())
+    tests = list(stats["duration_by_test"])
+    by_file = {f: [t for t in tests if t.removeprefix("mutants/").split("::")[0] == f]
+               for f in files}
+    for function, mapped in stats["tests_by_mangled_function_name"].items():
+        extra = {t for f in files if any(m.split("::")[0] == f for m in mapped)
+                 for t in by_file[f]}
+        stats["tests_by_mangled_function_name"][function] = sorted(set(mapped) | extra)
+    path.write_text(json.dumps(stats))
+
+
 def run_group(group: Group, names: list[str], max_children: int, fresh: bool) -> int:
     prepare(group, fresh)
     log = group.work / "mutmut.log"
@@ -165,7 +197,15 @@ def run_group(group: Group, names: list[str], max_children: int, fresh: bool) ->
     print(f"[{group.name}] mutmut run ({len(names or group.patterns())} patterns, "
           f"{len(group.tests)} test paths); progress in {log.relative_to(ROOT)}", flush=True)
     start = time.monotonic()
+    shared = shared_fixture_files(group)
     with log.open("w") as out:
+        if shared and fresh:
+            # A first run collects the stats and stops (no mutant matches the name);
+            # the tests of files with shared fixtures are then all mapped to what any of
+            # them reaches, and the second run tests the mutants with that map.
+            subprocess.call([*cmd[:4], "no.such.mutant"], cwd=group.work, stdout=out,
+                            stderr=subprocess.STDOUT)
+            widen_test_map(group, shared)
         code = subprocess.call(cmd, cwd=group.work, stdout=out, stderr=subprocess.STDOUT)
     seconds = time.monotonic() - start
     record = group.work / "runs.json"
