@@ -140,3 +140,31 @@ def test_noise_is_seeded(seed):
     np.testing.assert_allclose(a.x[200] - plain.x[200], e, rtol=0, atol=1e-9)
     other = simulation.run(dataclasses.replace(spec, seed=seed + 10))[1]["squaring"]
     assert not np.array_equal(a.x, other.x)
+
+
+def test_interleaved_channels_superpose():
+    """Deterministic and random channels interleaved in the file: each keeps its own
+    signal, and the loop being linear, the response to all four is the sum of the
+    responses to the deterministic pair and to the random pair (the random pair drawn
+    in the same order, so with the same samples)."""
+    a = Disturbance("a", "state", 6, Sinusoid(Signal("step", time=1.0, value=0.5)))
+    n1 = Disturbance("n1", "input", 1, WhiteNoise(intensity=1e-4, sample_time=0.01))
+    b = Disturbance("b", "input", 0, Sinusoid(Signal("sine", amplitude=0.3,
+                                                     frequency=0.5)))
+    n2 = Disturbance("n2", "sensor", 2, WhiteNoise(intensity=1e-8, sample_time=0.005))
+    runs = {key: simulation.run(msd_with(*ds, t_final=2.0))[1]["squaring"]
+            for key, ds in (("all", (a, n1, b, n2)), ("det", (a, b)), ("rand", (n1, n2)),
+                            ("none", ()))}
+    x = {k: tr.x for k, tr in runs.items()}
+    np.testing.assert_allclose(x["all"] - x["none"], (x["det"] - x["none"])
+                               + (x["rand"] - x["none"]), rtol=0, atol=1e-10)
+    assert np.abs(x["det"] - x["none"]).max() > 1e-3
+    assert np.abs(x["rand"] - x["none"]).max() > 1e-6
+    t = runs["all"].t
+    np.testing.assert_allclose(runs["all"].channels["a"], np.where(t >= 1.0, 0.5, 0.0))
+    np.testing.assert_allclose(runs["all"].channels["b"], 0.3 * np.sin(0.5 * t),  # rad/s
+                               atol=1e-12)
+    for name in ("n1", "n2"):
+        np.testing.assert_array_equal(runs["all"].channels[name],
+                                      runs["rand"].channels[name])
+    np.testing.assert_array_equal(runs["all"].y, runs["all"].x)
