@@ -381,6 +381,27 @@ def summarise(groups: list[Group]) -> str:
     return "\n".join(lines)
 
 
+def declare(groups: list[Group], names: list[str], reason: str) -> int:
+    """Append equivalence claims for ``names`` (survivors of a run) to equivalent.toml."""
+    known = claims(EQUIVALENT)
+    entries = []
+    for name in names:
+        group = next((g for g in groups if g.owns(name)), None)
+        if group is None:
+            print(f"{name}: in no group", file=sys.stderr)
+            return 2
+        added = changed_lines(diff_of(group, name))[1]
+        if name in known or not added:
+            print(f"{name}: already claimed or no added line; skipped", file=sys.stderr)
+            continue
+        entries.append(f"\n[{toml_value(name)}]\nmutated = {toml_value(added[0].strip())}\n"
+                       f"reason = {toml_value(' '.join(reason.split()))}\n")
+    with EQUIVALENT.open("a") as out:
+        out.writelines(entries)
+    print(f"declared {len(entries)} equivalent mutant(s)")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("names", nargs="*", help="with --reuse: mutant names or globs")
@@ -390,8 +411,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--reuse", action="store_true",
                         help="rerun the named mutants in their groups' existing folders")
     parser.add_argument("--summary-only", action="store_true")
+    parser.add_argument("--declare-equivalent", metavar="REASON",
+                        help="append the named survivors to equivalent.toml with REASON "
+                             "(their mutated lines are filled in from the diffs)")
     args = parser.parse_args(argv)
     groups = load_groups()
+    if args.declare_equivalent:
+        return declare(groups, args.names, args.declare_equivalent)
     unknown = set(args.group) - {g.name for g in groups}
     if unknown:
         parser.error(f"unknown group(s) {sorted(unknown)}; groups: {[g.name for g in groups]}")

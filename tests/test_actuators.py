@@ -124,3 +124,25 @@ def test_saturation_holds_with_sensor_noise():
     tr = simulation.run(spec)[1]["squaring"]
     assert np.abs(tr.u_applied[:, 0]).max() <= 30 and np.abs(tr.u_applied[:, 1]).max() <= 15
     assert np.abs(tr.u_applied[:, 1]).max() == 15  # it does saturate
+
+
+@pytest.mark.parametrize("first, second", [
+    (Actuator(stuck_onset=0.0, stuck_position=0.2), Actuator(stuck_onset=0.7)),
+    (Actuator(stuck_onset=0.7, stuck_position=-0.3), Actuator(stuck_onset=0.0)),
+], ids=["at_start_and_later", "later_and_at_start_unset"])
+def test_two_stuck_surfaces_in_the_loop(first, second):
+    # A surface stuck from t = 0 sits at its position (0 when none is given); one stuck
+    # later sits at its position, or at the command it had at the onset; before the
+    # onset it passes the command. Each surface keeps its own value.
+    spec = shortened(scenario("msd_track_cart3"), 1.5, actuators=(first, second))
+    tr = simulation.run(spec)[1]["squaring"]
+    k = round(0.7 / spec.simulation.dt)
+    for j, a in enumerate((first, second)):
+        applied, cmd = tr.u_applied[:, j], tr.u_cmd[:, j]
+        if a.stuck_onset == 0.0:
+            np.testing.assert_array_equal(applied, a.stuck_position or 0.0)
+        else:
+            np.testing.assert_allclose(applied[:k], cmd[:k], rtol=1e-12, atol=1e-12)
+            held = cmd[k] if a.stuck_position is None else a.stuck_position
+            np.testing.assert_allclose(applied[k:], held, rtol=1e-9)
+            assert np.ptp(cmd[k:]) > 1e-3  # the command moves on; the surface does not
