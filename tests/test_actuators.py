@@ -65,6 +65,7 @@ def test_servo_lag_with_rate_limit():
 def test_failure_and_stuck_surface():
     sig = Signal("sine", amplitude=1.0, frequency=1.0)
     t, _, app = response(Actuator(effectiveness=0.0, effectiveness_onset=2.0), sig, 4.0, 0.01)
+    np.testing.assert_allclose(t, np.linspace(0.0, 4.0, 401), rtol=0, atol=1e-12)
     np.testing.assert_allclose(app, np.where(t < 2.0, np.sin(t), 0.0), atol=1e-12)
     t, _, app = response(Actuator(effectiveness=0.5), sig, 4.0, 0.01)
     np.testing.assert_allclose(app, 0.5 * np.sin(t), atol=1e-12)
