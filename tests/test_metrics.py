@@ -221,3 +221,63 @@ def test_batch_rows_equal_each_runs_own_rows():
         assert [r[:2] for r in batched[b]] == [r[:2] for r in one]
         np.testing.assert_allclose([r[2] for r in batched[b]], [r[2] for r in one],
                                    rtol=1e-12, atol=1e-15)
+
+
+def test_windows_take_the_grid_samples_within_rounding():
+    t = np.arange(101) * 0.01  # t[30] = 0.30000000000000004, t[70] = 0.7000000000000001
+    np.testing.assert_array_equal(metrics._in_window(t, (0.3, 0.7)), np.arange(30, 71))
+    np.testing.assert_array_equal(metrics._in_window(t, (0.0, 1.0)), np.arange(101))
+    # The allowance is 1e-9 relative to the window's end (absolute below 1 s).
+    assert metrics._in_window(np.array([0.0, 0.5, 1.0 + 1.5e-9]), (0.0, 1.0)).tolist() == [0, 1]
+    assert metrics._in_window(np.array([0.0, 50.0, 100.0 + 5e-8]), (0.0, 100.0)).tolist() \
+        == [0, 1, 2]
+    assert metrics._in_window(np.array([0.0, 50.0, 100.0 + 2e-7]), (0.0, 100.0)).tolist() \
+        == [0, 1]
+
+
+def test_reference_statistics_cache_is_keyed_on_grid_guard_and_references():
+    metrics._REFERENCES.clear()
+    cache = metrics.reference_cache(("sine and cosine",))
+
+    def ref(t):
+        return np.column_stack([np.sin(3 * t) + 0.5, np.cos(t)])
+
+    def same(a, b):
+        np.testing.assert_array_equal(a.rms, b.rms)
+        np.testing.assert_array_equal(a.weights, b.weights)
+        np.testing.assert_array_equal(a.count, b.count)
+
+    t = np.linspace(0.0, 2.0, 201)
+    first = metrics._reference(t, ref(t), 0.1, cache)
+    same(first, metrics.ReferenceStats(t, ref(t), 0.1))
+    assert metrics._reference(t, ref(t), 0.1, cache) is first  # computed once
+    # Another guard, grid length, start or end: statistics of their own.
+    for t2, guard in ((t, 0.3), (np.linspace(0.0, 2.0, 401), 0.1),
+                      (np.linspace(0.5, 2.0, 201), 0.1), (np.linspace(0.0, 3.0, 201), 0.1)):
+        got = metrics._reference(t2, ref(t2), guard, cache)
+        assert got is not first
+        same(got, metrics.ReferenceStats(t2, ref(t2), guard))
+    # Batched references (one per realisation) are never shared through the key.
+    a, b = ref(t)[None], 2.0 * ref(t)[None]
+    same(metrics._reference(t, a, 0.1, cache), metrics.ReferenceStats(t, a, 0.1))
+    same(metrics._reference(t, b, 0.1, cache), metrics.ReferenceStats(t, b, 0.1))
+    # Bounded: at most 64 grids are kept.
+    for k in range(100):
+        tk = np.linspace(0.0, 1.0 + k, 11)
+        metrics._reference(tk, ref(tk), 0.1, cache)
+        assert len(metrics._REFERENCES) <= 64
+    metrics._REFERENCES.clear()
+
+
+def test_a_zero_reference_gives_nan_ratios_without_warnings():
+    import warnings
+
+    t = np.linspace(0.0, 1.0, 101)
+    e = np.column_stack([np.sin(t), 0.1 * np.cos(t)])  # an error where x_ref = 0
+    x_ref = np.column_stack([np.ones_like(t), np.zeros_like(t)])
+    u = np.ones((t.size, 1))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        v = metrics._values(t, e, x_ref, u, u, None, MetricSettings())
+    assert np.isnan(v["nrms_error"][1]) and np.isnan(v["tracking_accuracy"][1])
+    assert v["nrms_error"][0] == pytest.approx(metrics.rms(t, e)[0], rel=1e-12)
