@@ -410,6 +410,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--max-children", type=int, default=2)
     parser.add_argument("--reuse", action="store_true",
                         help="rerun the named mutants in their groups' existing folders")
+    parser.add_argument("--unsettled", action="store_true",
+                        help="with --reuse: rerun the group's mutants not yet killed "
+                             "(survivors, not run, no tests) after tests were added")
     parser.add_argument("--summary-only", action="store_true")
     parser.add_argument("--declare-equivalent", metavar="REASON",
                         help="append the named survivors to equivalent.toml with REASON "
@@ -428,7 +431,12 @@ def main(argv: list[str] | None = None) -> int:
         for g in groups:
             if args.group and g.name not in args.group:
                 continue
-            if args.reuse:
+            if args.reuse and args.unsettled:
+                names = sorted(n for n, st in results(g).items() if st not in KILLED)
+                if not names:
+                    continue
+                code = run_group(g, names, args.max_children, fresh=False) or code
+            elif args.reuse:
                 names = [n for n in args.names
                          if any(fnmatch(n, p) or fnmatch(p, n) or n.startswith(p[:-1])
                                 for p in g.patterns())] if args.names else []

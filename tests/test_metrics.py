@@ -281,3 +281,63 @@ def test_a_zero_reference_gives_nan_ratios_without_warnings():
         v = metrics._values(t, e, x_ref, u, u, None, MetricSettings())
     assert np.isnan(v["nrms_error"][1]) and np.isnan(v["tracking_accuracy"][1])
     assert v["nrms_error"][0] == pytest.approx(metrics.rms(t, e)[0], rel=1e-12)
+
+
+def test_uniform_grid_detection():
+    assert metrics._uniform(np.arange(101) * 0.01) == pytest.approx(0.01, rel=1e-15)
+    assert metrics._uniform(np.linspace(5.0, 6.0, 11)) == pytest.approx(0.1, rel=1e-15)
+    assert metrics._uniform(np.array([0.0, 1.5, 2.0, 3.0, 4.0])) is None  # first step
+    assert metrics._uniform(np.array([0.0, 1.0, 2.0, 3.0, 4.5])) is None  # last step
+    # Within 1e-9 of the step (relative) it is uniform; beyond, not.
+    t = np.arange(11) * 1e-3
+    close, far = t.copy(), t.copy()
+    close[1] += 1e-13
+    far[1] += 1e-11
+    assert metrics._uniform(close) is not None and metrics._uniform(far) is None
+    close, far = t.copy(), t.copy()
+    close[-2] -= 1e-13
+    far[-2] -= 1e-11
+    assert metrics._uniform(close) is not None and metrics._uniform(far) is None
+
+
+def test_integrals_and_means_on_short_and_uneven_grids():
+    from scipy.integrate import trapezoid
+
+    rng = np.random.default_rng(4)
+    uneven = np.sort(np.concatenate([[0.0, 0.7], rng.uniform(0.0, 0.7, 30)]))
+    for t in (np.array([0.0, 0.5]), np.array([2.0, 2.25, 2.5]), uneven,
+              np.linspace(1.0, 1.4, 41)):
+        y = rng.standard_normal((2, t.size, 3))  # a batch of two runs, three columns
+        T = t[-1] - t[0]
+        assert metrics.horizon(t) == pytest.approx(T, rel=1e-15)
+        np.testing.assert_allclose(metrics.integral(t, y), trapezoid(y, t, axis=-2),
+                                   rtol=1e-12)
+        np.testing.assert_allclose(metrics.time_mean(t, y), trapezoid(y, t, axis=-2) / T,
+                                   rtol=1e-12)
+        np.testing.assert_allclose(metrics.rms(t, y),
+                                   np.sqrt(trapezoid(y**2, t, axis=-2) / T), rtol=1e-12)
+        np.testing.assert_allclose(metrics.chattering(t, y),
+                                   np.abs(np.diff(y, axis=-2)).sum(axis=-2) / T, rtol=1e-12)
+    # One sample (or no time): the integral is zero, means and RMS are the sample's.
+    for t in (np.array([3.0]), np.array([3.0, 3.0])):
+        y = rng.standard_normal((2, t.size, 3))
+        assert metrics.horizon(t) == 0.0
+        np.testing.assert_array_equal(metrics.time_mean(t, y), y[:, 0])
+        np.testing.assert_array_equal(metrics.rms(t, y), np.abs(y[:, 0]))
+        np.testing.assert_array_equal(metrics.chattering(t, y), np.zeros((2, 3)))
+    y = rng.standard_normal((2, 1, 3))
+    np.testing.assert_array_equal(metrics.integral(np.array([3.0]), y), np.zeros((2, 3)))
+
+
+def test_reaching_time_when_only_the_last_sample_is_inside():
+    t = np.linspace(0.0, 1.0, 11)
+    s = np.ones((11, 1))
+    s[-1] = 0.0
+    assert metrics.reaching_time(t, s, 0.1)[0] == 1.0
+
+
+def test_tracking_accuracy_with_one_defined_sample():
+    # Only the sample at the reference's peak passes the guard: the mean is over it alone.
+    x_ref = np.array([[0.01], [2.0], [0.0]])
+    x = np.array([[0.0], [1.5], [0.3]])
+    assert metrics.tracking_accuracy(x_ref, x, 0.5)[0] == pytest.approx(0.25, rel=1e-15)
