@@ -64,6 +64,7 @@ class Group:
     timeout_multiplier: float = 3.0
     timeout_constant: float = 5.0
     note: str = ""
+    widen: bool = True
 
     @property
     def work(self) -> Path:
@@ -197,7 +198,7 @@ def run_group(group: Group, names: list[str], max_children: int, fresh: bool) ->
     print(f"[{group.name}] mutmut run ({len(names or group.patterns())} patterns, "
           f"{len(group.tests)} test paths); progress in {log.relative_to(ROOT)}", flush=True)
     start = time.monotonic()
-    shared = shared_fixture_files(group)
+    shared = shared_fixture_files(group) if group.widen else []
     with log.open("w") as out:
         if shared and fresh:
             # A first run collects the stats and stops (no mutant matches the name);
