@@ -50,10 +50,10 @@ def system(*, exo: bool, delay: float | None, events=EVENTS, seed=0):
     pos = np.argsort(perm)
     Ms = [Mi[np.ix_(perm, perm)] for Mi in Ms]
     Rs = [R[np.ix_(perm, perm)] for R in Rs]
-    row = row[:, perm]
+    rows = [row[:, perm] * (1.0 + 0.2 * seg) for seg in range(len(events) + 1)]
     actions = ()
-    if delay:
-        actions = (engine.DelayLine(rows=lambda seg, mode: row, delay=delay,
+    if delay:  # the delayed signal's rows change from segment to segment too
+        actions = (engine.DelayLine(rows=lambda seg, mode: rows[seg], delay=delay,
                                     value_index=pos[[dv]], slope_index=pos[[dv + 1]]),)
     return engine.HybridSystem(
         n=n, event_times=events, matrix=lambda seg, mode: Ms[seg],
@@ -174,6 +174,21 @@ def test_divergence_stops_each_realisation_at_its_crossing(kind, stepwise):
     if kind == "linear" and not stepwise:
         assert sol.path == "linear"
         assert sol.z.shape[1] == max(math.floor(c / dt) + 1 for c in crossing)
+
+
+def test_divergence_inside_the_last_step_with_an_event_is_caught():
+    # Realisation 1 above crosses at 0.805 inside the step (0.80, 0.81], which holds an
+    # event; that step is composed step by step and is the last one of this run.
+    sol = engine.simulate(unstable("delayed"), np.array([0.1, 1.0, 0.0, 0.0]), 0.81, 0.01,
+                          threshold=5.0, step=0.005)
+    assert sol.path == "exact" and sol.length[0] == 81 and sol.culprit[0] == 1
+
+
+def test_runs_of_an_index():
+    assert engine._runs(np.array([0, 1, 3, 4, 7])) == [(0, 2, 0), (3, 5, 2), (7, 8, 4)]
+    assert engine._runs(np.array([2, 3, 4])) == [(2, 5, 0)]
+    assert engine._runs(np.array([5])) == [(5, 6, 0)]
+    assert engine._runs(np.zeros(0, dtype=int)) == []
 
 
 def test_a_run_within_bounds_is_not_cut():
