@@ -66,9 +66,11 @@ CASES = {  # name: (exogenous, delay, t_final, dt, step, path)
     "exact": (False, None, 1.0, 0.01, None, "exact"),
     "exact_coarse": (False, None, 1.0, 0.05, None, "exact"),
     "exact_delayed": (False, 0.03, 1.0, 0.02, 0.01, "exact"),
+    "exact_delayed_one_step": (False, 0.01, 1.0, 0.02, 0.01, "exact"),
     "linear": (True, None, 1.0, 0.01, None, "linear"),
     "linear_internal_steps": (True, None, 0.99, 0.03, 0.01, "linear"),
     "linear_delayed": (True, 0.02, 1.0, 0.02, 0.01, "linear"),
+    "linear_delayed_one_step": (True, 0.01, 1.0, 0.02, 0.01, "linear"),
     "linear_past_one_chunk": (True, None, 0.9, 1e-4, None, "linear"),
 }
 
@@ -133,6 +135,8 @@ def unstable(kind: str):
                                     value_index=np.array([2]), slope_index=np.array([3])),)
         events = (0.805, 0.915, 1.605)
     exo = kind == "linear"
+    if exo:  # identity resets that split the batched run into pieces
+        events = (0.3, 0.9, 1.2)
     return engine.HybridSystem(
         n=n, event_times=events, matrix=lambda s, m: M, reset=lambda e, m: np.eye(n),
         exo_index=np.array([2]) if exo else none,
@@ -154,7 +158,8 @@ def test_divergence_stops_each_realisation_at_its_crossing(kind, stepwise):
     culprit = [0, 1, 0]
     if kind != "exact":
         z0 = np.hstack([z0, np.zeros((3, 2))])
-    u = np.zeros((3, 301, 1)) if kind == "linear" else None
+    # The exogenous state (not driving x, not watched) is beyond the bound throughout.
+    u = np.full((3, 301, 1), 10.0) if kind == "linear" else None
     sys_ = unstable(kind)
     for b in range(3):
         if stepwise or kind != "linear":
@@ -191,10 +196,29 @@ def test_runs_of_an_index():
     assert engine._runs(np.zeros(0, dtype=int)) == []
 
 
-def test_a_run_within_bounds_is_not_cut():
-    sol = engine.simulate(unstable("exact"), np.array([1.0, 0.1]), 1.0, 0.01,
-                          threshold=math.e ** 1 + 1e-9)
+@pytest.mark.parametrize("kind", ["exact", "linear", "delayed"])
+@pytest.mark.parametrize("stepwise", [False, True], ids=["fast", "stepwise"])
+def test_a_run_within_bounds_is_not_cut(kind, stepwise):
+    z0 = np.array([1.0, 0.1] + [0.0, 0.0] * (kind != "exact"))
+    u = np.zeros((1, 101, 1)) if kind == "linear" else None
+    sol = engine.simulate(unstable(kind), z0, 1.0, 0.01, threshold=math.e ** 1 + 1e-9,
+                          exogenous=u, stepwise=stepwise)
     assert sol.length[0] == 101 and sol.culprit[0] == -1
+
+
+@pytest.mark.parametrize("stepwise", [False, True], ids=["fast", "stepwise"])
+def test_linear_divergence_in_the_last_sample_and_at_the_start(stepwise):
+    u = np.zeros((2, 82, 1))
+    z0 = np.array([[0.1, 1.0, 0.0, 0.0], [6.0, 0.0, 0.0, 0.0]])
+    # (The stepwise path keeps a bad initial sample, length 1: only the fast paths are
+    # checked at the start.)
+    for b, (length, who) in enumerate([(81, 1), (0, 0)][:1 if stepwise else 2]):
+        zb = z0 if not stepwise else z0[b]
+        sol = engine.simulate(unstable("linear"), zb, 0.81, 0.01, threshold=5.0,
+                              exogenous=u if not stepwise else u[b:b + 1],
+                              stepwise=stepwise)
+        i = b if not stepwise else 0
+        assert (sol.length[i], sol.culprit[i]) == (length, who), b
 
 
 @pytest.mark.parametrize("h", [0.1, 1e-3, 0.01 / 3, 0.25])
