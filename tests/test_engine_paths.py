@@ -236,3 +236,23 @@ def test_step_of_an_event_is_the_step_that_contains_it(h):
         k = engine._step_of(te, h)
         assert k == brute(te), (te, h)
         assert k * h < te <= (k + 1) * h
+
+
+@pytest.mark.parametrize("g, lo, hi, root", [
+    (lambda t: 0.5 - t**10, 0.0, 1.0, 0.5 ** 0.1),  # plain regula falsi stalls at hi
+    (lambda t: 2.0 - math.exp(t), 0.0, 5.0, math.log(2.0)),
+    (lambda t: 1.0 - 3.0 * t, 0.0, 1.0, 1.0 / 3.0),  # linear: one step
+    (lambda t: math.cos(t), 1.0, 3.0, math.pi / 2),
+    (lambda t: 1.0 if t < 0.7 else -1.0, 0.0, 2.0, 0.7),  # a jump: bisection steps
+], ids=["t^10", "exp", "linear", "cos", "jump"])
+def test_illinois_brackets_the_crossing_within_tol(g, lo, hi, root):
+    tol = 1e-12
+    calls = []
+
+    def counted(t):
+        calls.append(t)
+        return g(t)
+
+    x = engine.illinois(counted, lo, hi, g(lo), g(hi), tol)
+    assert g(x) < 0 and root <= x <= root + 2 * tol
+    assert all(lo < t < hi for t in calls) and len(calls) <= 100
