@@ -883,7 +883,14 @@ MAX_RUN_BYTES = 2 ** 30
 
 def _resolvable(actuators: tuple[Actuator, ...], plant: Plant, h: float) -> list[Problem]:
     out = []
-    for name, a in zip(plant.input_names, actuators, strict=True):
+    for j, (name, a) in enumerate(zip(plant.input_names, actuators, strict=True)):
+        column = float(np.max(np.abs(plant.B[:, j])))
+        if not a.effectiveness * column <= plants.MAX_ENTRY:
+            out.append(Problem(
+                f"effectiveness {a.effectiveness:g} makes {name} move the plant as a B entry "
+                f"of {a.effectiveness * column:.3g}, beyond {plants.MAX_ENTRY:g} (the limit on "
+                "plant entries): the numerics do not resolve such a plant",
+                ("actuators", name, "effectiveness")))
         if a.time_constant is not None and a.time_constant < MIN_LAG_STEPS * h:
             out.append(Problem(
                 f"time_constant {a.time_constant:g} s is below {MIN_LAG_STEPS:g} of the "
@@ -900,19 +907,81 @@ def _resolvable(actuators: tuple[Actuator, ...], plant: Plant, h: float) -> list
     return out
 
 
-def _work(model: Scenario, plant: Plant) -> list[Problem]:
-    """Refuse a run whose memory estimate exceeds :data:`MAX_RUN_BYTES`."""
+# Work of one run (README, "Limits"), in internal-step equivalents of a small linear loop:
+# each controller's run costs about (1 + (2n + 16)^2 / 32000) such steps per internal
+# step (the per-step overhead plus the matrix-vector work of the loop), 2.5 times that on
+# the nonlinear F-16 (one model evaluation per step). 5e7 took about a quarter of an hour
+# on one core of the shared machine this was measured on (200 carts with a limit, 1e5
+# steps: 41 s, 2.2e6 equivalents; 4 carts, 1e5 steps: 2 s; the F-16, 2 x 2e5 steps: 18 s).
+MAX_WORK = 5e7
+WORK_NONLINEAR = 2.5
+MAX_CONTROLLERS = 100
+MAX_WINDOWS = 100
+
+
+def run_work(n: int, steps: int, controllers: int, nonlinear: bool) -> float:
+    """Work estimate of a run (see :data:`MAX_WORK`)."""
+    per_step = 1.0 + (2 * n + 16) ** 2 / 32000.0
+    return controllers * steps * per_step * (WORK_NONLINEAR if nonlinear else 1.0)
+
+
+def _counts(model: Scenario) -> None:
+    """Refuse more controllers or metric windows than the limits before any design."""
+    problems = []
+    count = len(model.controllers)
+    if count > MAX_CONTROLLERS:
+        problems.append(Problem(
+            f"{count} controllers is more than the limit of {MAX_CONTROLLERS} per scenario "
+            "(each is designed and simulated); use a sweep over the controllers' settings",
+            ("controllers",)))
+    windows = len(model.metrics.windows) + len(model.metrics.metric_windows)
+    if windows > MAX_WINDOWS:
+        problems.append(Problem(
+            f"{windows} metric windows (windows and metric_windows together) is more than "
+            f"the limit of {MAX_WINDOWS}", ("metrics",)))
+    if problems:
+        raise InputError(problems)
+
+
+def _work(model: Scenario, plant: Plant, settings: SimulationSettings) -> list[Problem]:
+    """Refuse a run whose memory estimate exceeds :data:`MAX_RUN_BYTES` or whose work
+    estimate exceeds :data:`MAX_WORK`, before anything is computed."""
     sim = model.simulation
+    out: list[Problem] = []
     samples = round(sim.t_final / sim.dt) + 1
+    try:
+        h = settings.internal_step
+    except ValueError:  # no common internal step: reported by _settings
+        h = sim.dt
+    steps = round(sim.t_final / h)
     # z holds the plant, the error integral, exosystem and held states; the metrics read
-    # the error, the command and the applied input off it: about (2n + 16) columns.
+    # the error, the command and the applied input off it: about (2n + 16) columns. Each
+    # delayed signal keeps a ring of its last tau/h samples.
     estimate = samples * (2 * plant.n + 16) * 8 * 2
-    if estimate <= MAX_RUN_BYTES:
-        return []
-    return [Problem(
-        f"a run of {samples:,} samples of {plant.n} states needs about "
-        f"{estimate / 2 ** 30:.1f} GiB per controller, above the {MAX_RUN_BYTES // 2 ** 30} "
-        "GiB limit; use a larger dt or a shorter t_final", ("simulation",))]
+    rings = [(d, w) for d, w in ((model.input_delay, plant.m),) if d > 0]
+    rings += [(model.input_delay + a.delay, 1) for a in model.actuators.values() if a.delay > 0]
+    rings += [(sn.delay, 1) for sn in model.sensors.values() if sn.delay > 0]
+    ring_bytes = sum(round(d / h) * w for d, w in rings) * 8
+    if estimate + ring_bytes > MAX_RUN_BYTES:
+        what = f"a run of {samples:,} samples of {plant.n} states"
+        if ring_bytes:
+            what += f" with delay rings of {ring_bytes // 8:,} samples (internal step {h:g} s)"
+        out.append(Problem(
+            f"{what} needs about {(estimate + ring_bytes) / 2 ** 30:.1f} GiB per controller, "
+            f"above the {MAX_RUN_BYTES // 2 ** 30} GiB limit; use a larger dt or a shorter "
+            "t_final" + (", or shorter delays" if ring_bytes else ""), ("simulation",)))
+    count = len(model.controllers)
+    nonlinear = isinstance(model.plant, F16Nonlinear) and model.plant.simulate == "nonlinear"
+    work = run_work(plant.n, steps, count, nonlinear)
+    if work > MAX_WORK:
+        out.append(Problem(
+            f"the run's work estimate is {work:.3g} step equivalents ({count} controller(s) x "
+            f"{steps:,} internal steps of {h:g} s x {work / max(count * steps, 1):.3g} for "
+            f"{plant.n} states{' on the nonlinear F-16' if nonlinear else ''}), above the "
+            f"limit of {MAX_WORK:g} (about a quarter of an hour); use a larger dt or "
+            "max_step, delays that are whole multiples of dt, a shorter t_final or fewer "
+            "controllers", ("simulation",)))
+    return out
 
 
 def _sensor_delays(model: Scenario, plant: Plant) -> tuple[float, ...]:
@@ -970,16 +1039,25 @@ def _step_exists(settings: SimulationSettings) -> bool:
         return False
 
 
-def _window(value: list[float], t_final: float, path: FieldPath) -> tuple[float, float]:
+def _window(value: list[float], t_final: float, dt: float,
+            path: FieldPath) -> tuple[float, float]:
     t0, t1 = (float(v) for v in value)
     if not t0 < t1:
         raise InputError.single(f"a window is [t0, t1] with t0 < t1, got {value}", path)
     if t1 > t_final * (1 + 1e-12):
         raise InputError.single(f"window {value} ends after the run ({t_final} s)", path)
+    # The metrics integrate over the output samples in the window (metrics._in_window):
+    # with fewer than two there is nothing to integrate, and every row would be missing.
+    tol = 1e-9 * max(1.0, abs(t1))
+    samples = math.floor((t1 + tol) / dt) - math.ceil((t0 - tol) / dt) + 1
+    if samples < 2:
+        raise InputError.single(
+            f"window {value} holds {max(samples, 0)} output sample(s) at dt = {dt:g} s; a "
+            "window needs at least two (make it at least dt long)", path)
     return t0, t1
 
 
-def _metric_settings(model: MetricsModel, t_final: float) -> MetricSettings:
+def _metric_settings(model: MetricsModel, t_final: float, dt: float) -> MetricSettings:
     from ..metrics import METRIC_NAMES, RUN_METRICS
 
     windowed = [m for m in METRIC_NAMES if m not in RUN_METRICS]
@@ -993,11 +1071,11 @@ def _metric_settings(model: MetricsModel, t_final: float) -> MetricSettings:
     return MetricSettings(
         tracking_guard=model.tracking_guard, sliding_band=model.sliding_band,
         steady_from=model.steady_from,
-        window=None if model.window is None else _window(model.window, t_final,
+        window=None if model.window is None else _window(model.window, t_final, dt,
                                                          ("metrics", "window")),
-        windows=tuple((name, _window(w, t_final, ("metrics", "windows", name)))
+        windows=tuple((name, _window(w, t_final, dt, ("metrics", "windows", name)))
                       for name, w in model.windows.items()),
-        metric_windows=tuple((metric, _window(w, t_final, ("metrics", "metric_windows",
+        metric_windows=tuple((metric, _window(w, t_final, dt, ("metrics", "metric_windows",
                                                            metric)))
                              for metric, w in model.metric_windows.items()))
 
@@ -1143,13 +1221,55 @@ def _entry(plant: Plant, target: str, entry: list[str | int], path: tuple[str | 
     return out[0], out[1]
 
 
+# A normal (lognormal) draw is taken to stay within this many standard deviations (of
+# its logarithm); beyond, the probability is below 1e-15.
+DRAW_SIGMAS = 8.0
+
+
+def _draw_range(dist: Distribution) -> tuple[float, float]:
+    """The values a draw stays within with overwhelming probability: a uniform's bounds,
+    a normal's mean +- 8 std, a lognormal's median * exp(+-8 sigma) (0 and inf where
+    that underflows or overflows, as the draw itself would)."""
+    if dist.kind == "uniform":
+        return dist.a, dist.b
+    if dist.kind == "normal":
+        return dist.a - DRAW_SIGMAS * dist.b, dist.a + DRAW_SIGMAS * dist.b
+
+    def scaled(k: float) -> float:
+        log = math.log(dist.a) + k * DRAW_SIGMAS * dist.b
+        return 0.0 if log < -745.0 else math.inf if log > 709.0 else math.exp(log)
+
+    return scaled(-1.0), scaled(1.0)
+
+
+def _applied_range(dist: Distribution, mode: str, nominal: np.ndarray) -> tuple[float, float]:
+    """The range of ``apply`` of a draw in :func:`_draw_range` to the ``nominal`` values."""
+    lo, hi = _draw_range(dist)
+    if mode == "value":
+        return lo, hi
+    n_lo, n_hi = float(np.min(nominal)), float(np.max(nominal))
+    if mode == "add":
+        return n_lo + lo, n_hi + hi
+    with np.errstate(all="ignore"):
+        corners = [a * b for a in (n_lo, n_hi) for b in (lo, hi)]
+    corners = [0.0 if math.isnan(c) else c for c in corners]  # 0 * inf: a zero entry
+    return min(corners), max(corners)
+
+
 def _lowest(dist: Distribution) -> float:
     """A value the draw stays above with overwhelming probability (normal: 8 std)."""
-    if dist.kind == "uniform":
-        return dist.a
+    return _draw_range(dist)[0]
+
+
+def _range_message(dist: Distribution) -> str:
+    lo, hi = _draw_range(dist)
     if dist.kind == "normal":
-        return dist.a - 8.0 * dist.b
-    return 0.0 if dist.b > 0 else dist.a
+        how = f"mean +- {DRAW_SIGMAS:g} std"
+    elif dist.kind == "lognormal":
+        how = f"median * exp(+-{DRAW_SIGMAS:g} sigma)"
+    else:
+        how = "its bounds"
+    return f"its draws span [{lo:.3g}, {hi:.3g}] ({how})"
 
 
 def _uncertainty(model: Scenario, plant: Plant) -> Uncertainty | None:
@@ -1164,6 +1284,11 @@ def _uncertainty(model: Scenario, plant: Plant) -> Uncertainty | None:
             stiffness=frozen_array(np.broadcast_to(np.asarray(c.stiffness, float),
                                                    (c.carts - 1,))),
             damping=frozen_array(np.broadcast_to(np.asarray(c.damping, float), (c.carts - 1,))))
+    # The chain at the draws' worst corner (lightest masses, stiffest and most damped
+    # links) must stay a plant the numerics resolve.
+    worst = {} if chain is None else {"mass": np.array(chain.mass), "stiffness":
+                                      np.array(chain.stiffness), "damping":
+                                      np.array(chain.damping)}
     out = []
     for i, u in enumerate(model.uncertainty):
         path: tuple[str | int, ...] = ("uncertainty", i)
@@ -1221,17 +1346,55 @@ def _uncertainty(model: Scenario, plant: Plant) -> Uncertainty | None:
         if len(set(map(str, indices))) != len(indices):
             raise InputError.single("an index is listed twice", (*path, allowed))
         dist = u.distribution()
+        mode = u.mode
         if nominal is not None:
-            low = _lowest(dist)
-            mode = u.mode
-            bound = (low if mode == "value" else float(np.min(nominal)) + low if mode == "add"
-                     else float(np.min(nominal)) * low if low >= 0 else -np.inf)
+            bound, top = _applied_range(dist, mode, nominal)
             strict = target == "mass"
             if bound < 0 or (strict and bound <= 0):
+                hint = ("narrow its sigma" if dist.kind == "lognormal" else
+                        "narrow it, or use a lognormal")
                 raise InputError.single(
                     f"this distribution can make {target} {'<=' if strict else '<'} 0, which is "
-                    "not physical (a normal draw is allowed down to 8 standard deviations); "
-                    "narrow it, or use a lognormal", (*path, "parameter"))
+                    f"not physical: {_range_message(dist)}, giving {target} down to "
+                    f"{bound:.3g}; {hint}", (*path, "parameter"))
+            if not top <= plants.MAX_ENTRY:
+                raise InputError.single(
+                    f"this distribution can make {target} {top:.3g}, beyond "
+                    f"{plants.MAX_ENTRY:g}: {_range_message(dist)}; the numerics do not "
+                    "resolve such a plant (narrow it)", (*path, "parameter"))
+            if chain is not None and target in ("mass", "stiffness", "damping"):
+                worst[target][indices] = (np.minimum if target == "mass" else np.maximum)(
+                    worst[target][indices], bound if target == "mass" else top)
+                try:
+                    plants.mass_spring_damper(chain.carts, chain.actuated, worst["mass"],
+                                              worst["stiffness"], worst["damping"])
+                except InputError as exc:
+                    raise InputError.single(
+                        f"the draws can give the chain masses down to "
+                        f"{float(np.min(worst['mass'])):.3g} with stiffness up to "
+                        f"{float(np.max(worst['stiffness'], initial=0.0)):.3g} and damping up "
+                        f"to {float(np.max(worst['damping'], initial=0.0)):.3g}: "
+                        f"{exc.problems[0].message}", (*path, "parameter")) from None
+        else:
+            M = plant.A if target == "A" else plant.B
+            entries = np.array([M[r, c] for r, c in indices])
+            lo, hi = _applied_range(dist, mode, entries)
+            big = max(abs(lo), abs(hi))
+            if not big <= plants.MAX_ENTRY:
+                raise InputError.single(
+                    f"this distribution can give {target} entries of magnitude {big:.3g}, "
+                    f"beyond {plants.MAX_ENTRY:g} (the limit on plant entries): "
+                    f"{_range_message(dist)}; the numerics do not resolve such a plant",
+                    (*path, "parameter"))
+        if target == "effectiveness":
+            for j in indices:
+                column = float(np.max(np.abs(plant.B[:, j])))
+                if not column * top <= plants.MAX_ENTRY:
+                    raise InputError.single(
+                        f"this distribution can make {plant.input_names[j]}'s effectiveness "
+                        f"{top:.3g}, so that it moves the plant as a B entry of "
+                        f"{column * top:.3g}, beyond {plants.MAX_ENTRY:g}: "
+                        f"{_range_message(dist)}; narrow it", (*path, "parameter"))
         shared_labels = ("+".join(labels),) if u.shared else tuple(labels)
         out.append(UncertainParameter(target=target, indices=tuple(indices), distribution=dist,
                                       apply=u.mode, labels=shared_labels, shared=u.shared))
@@ -1241,6 +1404,7 @@ def _uncertainty(model: Scenario, plant: Plant) -> Uncertainty | None:
 def to_spec(model: Scenario, *, name: str, base_dir: Path) -> ScenarioSpec:
     """Resolve names, build the plant and check everything that needs it (every
     independent problem is collected before raising)."""
+    _counts(model)
     nonlinear = None
     if isinstance(model.plant, F16Nonlinear):
         plant, nonlinear = _f16_nonlinear(model.plant)
@@ -1292,8 +1456,8 @@ def to_spec(model: Scenario, *, name: str, base_dir: Path) -> ScenarioSpec:
         problems.items.extend(_resolvable(actuators, plant, h))
     controllers = problems.attempt(_controllers, model.controllers, nominal, actuators,
                                    sim.t_final)
-    metrics = problems.attempt(_metric_settings, model.metrics, sim.t_final)
-    problems.items.extend(_work(model, plant))
+    metrics = problems.attempt(_metric_settings, model.metrics, sim.t_final, sim.dt)
+    problems.items.extend(_work(model, plant, settings))
     for i, c in enumerate(model.controllers):
         if c.sample_time is not None:
             if c.sample_time > sim.t_final:

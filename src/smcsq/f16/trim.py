@@ -153,12 +153,37 @@ def _check_request(vt: float, altitude: float, gamma: float) -> None:
             f"{gamma * RAD_TO_DEG:g} deg", ("gamma",))
 
 
+def _check_lift(vt: float, h: float, gamma: float, params: F16Parameters) -> None:
+    """Refuse a speed at which no point of the tables can carry the weight: the largest
+    normal force the aerodynamic tables give (``|CZ|`` at most its table's largest value
+    plus the elevator's 0.19) and the engine's largest thrust at the tables' largest
+    alpha (``T sin 45 deg``) together fall short of ``m g cos(gamma)``. Such a request
+    (``V_t = 1e-300``) otherwise underflows the dynamic pressure and the solver's
+    scaling."""
+    qbar = atmosphere.air_data_one(vt, h)[1]
+    cz_max = float(np.max(np.abs(tables.CZ_ALPHA))) + 0.19
+    thrust_max = float(np.max(engine.THRUST_MAXIMUM)) * math.sin(
+        tables.ALPHA_RANGE_DEG[1] / RAD_TO_DEG)
+    capacity = qbar * params.wing_area * cz_max + thrust_max
+    weight = params.mass * params.gravity * math.cos(gamma)
+    if capacity < weight:
+        v_min = math.sqrt(max(weight - thrust_max, 0.0) / (
+            0.5 * params.wing_area * cz_max * (2.0 * atmosphere.air_data_one(1.0, h)[1])))
+        raise InputError.single(
+            f"V_t = {vt:g} ft/s is too slow to trim at {h:g} ft: the tables' largest normal "
+            f"force (|CZ| <= {cz_max:.3g} at {qbar:.3g} lbf/ft^2) and full thrust at "
+            f"alpha 45 deg ({thrust_max:.6g} lbf upwards) cannot carry the weight "
+            f"({weight:.6g} lbf); trims need V_t above about {v_min:.3g} ft/s there", ("vt",))
+
+
 def _initial_alphas(vt: float, h: float, params: F16Parameters) -> list[float]:
     """Starting angles of attack (rad): a lift estimate from the CZ slope near zero
     (about -0.063 per deg), then a spread over the table."""
     qbar = float(atmosphere.air_data(vt, h)[1])
-    cz_needed = params.mass * params.gravity / (qbar * params.wing_area)
-    estimate = (cz_needed - 0.1) / 0.063
+    with np.errstate(all="ignore"):
+        cz_needed = params.mass * params.gravity / (qbar * params.wing_area) if qbar > 0 \
+            else math.inf
+    estimate = (cz_needed - 0.1) / 0.063 if math.isfinite(cz_needed) else 40.0
     starts = [min(max(estimate, -5.0), 40.0), 5.0, 15.0, 30.0, -5.0]
     return [a / RAD_TO_DEG for a in starts]
 
@@ -191,22 +216,36 @@ def trim(airspeed: float, altitude: float = 0.0, flight_path_angle: float = 0.0,
     """
     vt, h, gamma = float(airspeed), float(altitude), float(flight_path_angle)
     _check_request(vt, h, gamma)
+    _check_lift(vt, h, gamma, params)
     lo = np.array([0.0, tables.ELEVATOR_RANGE_DEG[0], tables.ALPHA_RANGE_DEG[0] / RAD_TO_DEG])
     hi = np.array([1.0, tables.ELEVATOR_RANGE_DEG[1], tables.ALPHA_RANGE_DEG[1] / RAD_TO_DEG])
     best = None
     evaluations = 0
     for alpha0 in _initial_alphas(vt, h, params):
         z0 = np.clip(np.array([0.3, 0.0, alpha0]), lo, hi)
-        sol = least_squares(_residual, z0, bounds=(lo, hi), args=(vt, h, gamma, params),
-                            method="trf", x_scale=np.array([0.1, 1.0, 0.05]),
-                            xtol=1e-15, ftol=1e-15, gtol=1e-15, max_nfev=400)
+        # A speed so small that the residual's scaling overflows (V_t = 1e-200 at a
+        # steep climb, where _check_lift cannot refuse it) is a failed start, not a crash.
+        with np.errstate(all="ignore"):
+            try:
+                sol = least_squares(_residual, z0, bounds=(lo, hi),
+                                    args=(vt, h, gamma, params), method="trf",
+                                    x_scale=np.array([0.1, 1.0, 0.05]),
+                                    xtol=1e-15, ftol=1e-15, gtol=1e-15, max_nfev=400)
+            except (ValueError, ZeroDivisionError, FloatingPointError):
+                continue
         evaluations += sol.nfev
         res = float(np.max(np.abs(sol.fun)))
+        if not math.isfinite(res):
+            continue
         if best is None or res < best[1]:
             best = (sol.x, res)
         if res <= tol:
             break
-    assert best is not None
+    if best is None:
+        raise InputError.single(
+            f"no trim found for V_t = {vt:g} ft/s, h = {h:g} ft, gamma = "
+            f"{gamma * RAD_TO_DEG:g} deg, xcg = {params.xcg:g}: the trim equations are not "
+            "finite at any starting point (the airspeed is too small to resolve)", ("vt",))
     z, res = best
     if res > tol:
         at_bound = [f"{name} = {v * (RAD_TO_DEG if name == 'alpha' else 1.0):.4g} {unit}"
