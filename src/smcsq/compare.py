@@ -20,6 +20,7 @@ from typing import Any
 
 from .errors import InputError, Problem
 from .metrics import METRIC_NAMES
+from .readers import csv_rows, json_object
 
 Key = tuple[str, str, str]  # (controller, variable, metric)
 STATE_METRICS = frozenset({"rms_error", "iae", "max_abs_error", "nrms_error",
@@ -41,40 +42,37 @@ class Run:
 
 
 def _read_metrics(path: Path, run: Run) -> None:
-    try:
-        with open(path, newline="", encoding="utf-8") as fh:
-            reader = csv.reader(fh)
-            header = next(reader, None)
-            if header is None or not {"controller", "variable", "metric", "value"} <= set(header):
-                raise InputError.single("not a metrics table: the header must name "
-                                        "controller, variable, metric and value",
-                                        file=str(path))
-            col = {name: i for i, name in enumerate(header)}
-            for row in reader:
-                if len(row) < len(header):
-                    continue
-                key = (row[col["controller"]], row[col["variable"]], row[col["metric"]])
-                try:
-                    run.values[key] = float(row[col["value"]])
-                except ValueError:
-                    run.values[key] = math.nan
-                run.units[key] = row[col["unit"]] if "unit" in col else ""
-                if key[0] not in run.controllers:
-                    run.controllers.append(key[0])
-    except OSError as exc:
-        raise InputError.single(f"cannot read: {exc.strerror}", file=str(path)) from None
+    rows = csv_rows(path, what="metrics table")
+    _, header = next(rows)
+    if not {"controller", "variable", "metric", "value"} <= set(header):
+        raise InputError.single("not a metrics table: the header must name "
+                                "controller, variable, metric and value", file=str(path))
+    col = {name: i for i, name in enumerate(header)}
+    for line, row in rows:
+        key = (row[col["controller"]], row[col["variable"]], row[col["metric"]])
+        try:
+            run.values[key] = float(row[col["value"]])
+        except ValueError:
+            raise InputError.single(
+                f"not a metrics table: line {line} has the value {row[col['value']][:40]!r}, "
+                "not a number", file=str(path)) from None
+        run.units[key] = row[col["unit"]] if "unit" in col else ""
+        if key[0] not in run.controllers:
+            run.controllers.append(key[0])
 
 
 def _read_manifest(folder: Path, run: Run) -> None:
     manifest = folder / "manifest.json"
     if not manifest.is_file():
         return
-    try:
-        data = json.loads(manifest.read_text(encoding="utf-8"))
-    except (OSError, ValueError) as exc:
-        raise InputError.single(f"cannot read the manifest: {exc}", file=str(manifest)) from None
-    run.resolved = data.get("resolved_scenario")
-    run.tracked = list(data.get("tracked_states") or [])
+    data = json_object(manifest, what="the manifest")
+    resolved = data.get("resolved_scenario")
+    tracked = data.get("tracked_states") or []
+    if not (resolved is None or isinstance(resolved, dict)) or not isinstance(tracked, list):
+        raise InputError.single("not a run manifest: resolved_scenario must be an object "
+                                "and tracked_states a list", file=str(manifest))
+    run.resolved = resolved
+    run.tracked = [str(t) for t in tracked]
 
 
 def load_runs(paths: Sequence[Path]) -> list[Run]:
@@ -111,13 +109,19 @@ def load_runs(paths: Sequence[Path]) -> list[Run]:
 
 
 def _sweep_runs(folder: Path) -> list[Run]:
-    try:
-        data = json.loads((folder / "sweep.json").read_text(encoding="utf-8"))
-    except (OSError, ValueError) as exc:
-        raise InputError.single(f"cannot read sweep.json: {exc}", file=str(folder)) from None
+    data = json_object(folder / "sweep.json", what="sweep.json")
+    points = data.get("points", [])
+    if not isinstance(points, list) or not all(
+            isinstance(p, dict) and isinstance(p.get("name"), str) for p in points):
+        raise InputError.single("not a sweep record: points must be a list of objects with "
+                                "a name", file=str(folder / "sweep.json"))
     out = []
-    for point in data.get("points", []):
-        pdir = folder / "points" / str(point.get("name"))
+    for point in points:
+        name = point["name"]
+        if not name or name in (".", "..") or "/" in name or "\\" in name:
+            raise InputError.single(f"not a sweep record: point name {name[:60]!r} is not a "
+                                    "folder name", file=str(folder / "sweep.json"))
+        pdir = folder / "points" / name
         if not (pdir / "metrics.csv").is_file():
             continue
         run = Run(label=f"{folder.name}/{point.get('name')}", path=pdir)

@@ -545,27 +545,11 @@ def _result_files(root: Path, only: Sequence[str], ignore: Sequence[str]) -> dic
 
 def check_table(path: Path) -> None:
     """Refuse a CSV whose rows are ragged or whose header repeats a name (pandas would
-    fill or rename them silently)."""
-    import csv
+    fill or rename them silently), that is not UTF-8 or has an oversized field."""
+    from .readers import csv_rows
 
-    try:
-        with open(path, newline="", encoding="utf-8") as fh:
-            reader = csv.reader(fh)
-            header = next(reader, None)
-            if header is None:
-                raise InputError.single("cannot read result CSV: it is empty (no header)",
-                                        file=str(path))
-            dup = sorted({h for h in header if header.count(h) > 1})
-            if dup:
-                raise InputError.single(f"cannot read result CSV: the header repeats {dup}",
-                                        file=str(path))
-            for line, row in enumerate(reader, start=2):
-                if len(row) != len(header):
-                    raise InputError.single(f"cannot read result CSV: line {line} has "
-                                            f"{len(row)} fields, the header {len(header)}",
-                                            file=str(path))
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError.single(f"cannot read result CSV: {exc}", file=str(path)) from None
+    for _ in csv_rows(path):
+        pass
 
 
 def _read_checked(path: Path) -> pd.DataFrame:
@@ -607,6 +591,9 @@ def diff_json(a: Path, b: Path, *, rtol: float, atol: float, name: str,
     def load(p: Path) -> dict[str, Any]:
         try:
             return _flatten(json.loads(p.read_text(encoding="utf-8")))
+        except RecursionError:
+            raise InputError.single("cannot read JSON: it nests too deeply to parse",
+                                    file=str(p)) from None
         except (OSError, ValueError) as exc:
             raise InputError.single(f"cannot read JSON: {exc}", file=str(p)) from None
 

@@ -11,7 +11,6 @@ template with autoescaping, so every name and text from the results is shown as 
 
 from __future__ import annotations
 
-import csv
 import json
 import math
 import os
@@ -22,6 +21,7 @@ from typing import Any
 from urllib.parse import quote
 
 from .errors import InputError
+from .readers import csv_rows, json_object
 
 FIGURE_SUFFIXES = (".png", ".svg")
 MAX_ROWS = 60
@@ -66,26 +66,32 @@ def _cell(text: str) -> str:
 
 
 def read_table(path: Path, limit: int = MAX_ROWS) -> Table:
-    with open(path, newline="", encoding="utf-8") as fh:
-        reader = csv.reader(fh)
-        header = next(reader, [])
-        rows, extra = [], 0
-        for row in reader:
-            if len(rows) < limit:
-                rows.append([_cell(c) for c in row])
-            else:
-                extra += 1
+    """The first ``limit`` rows of a CSV (and how many more there are); a malformed file
+    raises InputError naming it (:func:`smcsq.readers.csv_rows`)."""
+    rows_in = csv_rows(path)
+    _, header = next(rows_in)
+    rows, extra = [], 0
+    for _, row in rows_in:
+        if len(rows) < limit:
+            rows.append([_cell(c) for c in row])
+        else:
+            extra += 1
     return Table(header, rows, extra)
 
 
 def _metrics(path: Path) -> dict[tuple[str, str, str], tuple[str, str]]:
-    out = {}
-    with open(path, newline="", encoding="utf-8") as fh:
-        reader = csv.DictReader(fh)
-        for row in reader:
-            out[(row.get("controller", ""), row.get("variable", ""), row.get("metric", ""))] = (
-                row.get("value", ""), row.get("unit", "") or "")
-    return out
+    rows = csv_rows(path, what="metrics table")
+    _, header = next(rows)
+    col = {name: i for i, name in enumerate(header)}
+    if not {"controller", "variable", "metric", "value"} <= set(col):
+        raise InputError.single("not a metrics table: the header must name controller, "
+                                "variable, metric and value", file=str(path))
+
+    def get(row: list[str], name: str) -> str:
+        return row[col[name]] if name in col else ""
+
+    return {(get(r, "controller"), get(r, "variable"), get(r, "metric")):
+            (get(r, "value"), get(r, "unit")) for _, r in rows}
 
 
 def run_summary(metrics_csv: Path, manifest: dict[str, Any]) -> Table:
@@ -93,8 +99,8 @@ def run_summary(metrics_csv: Path, manifest: dict[str, Any]) -> Table:
     control effort, and whether it diverged."""
     values = _metrics(metrics_csv)
     controllers = list(dict.fromkeys(c for c, _, _ in values))
-    tracked = list(manifest.get("tracked_states") or [])
-    inputs = list((manifest.get("plant") or {}).get("inputs") or [])
+    tracked = _strings(manifest.get("tracked_states"))
+    inputs = _strings(_mapping(manifest.get("plant")).get("inputs"))
     columns = [(s, "rms_error", f"RMS error {s}") for s in tracked]
     columns += [(u, "control_effort", f"effort {u}") for u in inputs]
     columns.append(("total", "control_effort", "effort total"))
@@ -117,11 +123,20 @@ def run_summary(metrics_csv: Path, manifest: dict[str, Any]) -> Table:
 
 
 def _read_json(path: Path) -> dict[str, Any]:
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, ValueError):
+    """The object in ``path``, ``{}`` when there is no such file; a malformed file raises
+    InputError naming it."""
+    if not path.is_file():
         return {}
-    return data if isinstance(data, dict) else {}
+    return json_object(path, what=path.name)
+
+
+def _strings(value: Any) -> list[str]:
+    """A manifest's list of names as text (anything else in that field: none)."""
+    return [str(v) for v in value] if isinstance(value, list) else []
+
+
+def _mapping(value: Any) -> dict[str, Any]:
+    return value if isinstance(value, dict) else {}
 
 
 def _figures(root: Path, folder: Path, order: list[str] | None = None
@@ -172,29 +187,31 @@ def build_entries(root: Path) -> list[Entry]:
         if kind == "run":
             manifest = _read_json(folder / "manifest.json")
             e = _entry(root, folder, kind, folder.name)
-            resolved = manifest.get("resolved_scenario") or {}
+            resolved = _mapping(manifest.get("resolved_scenario"))
             e.description = str(resolved.get("description") or "")
             if manifest.get("scenario") and manifest["scenario"] != folder.name:
                 e.facts.append(("scenario", str(manifest["scenario"])))
-            plant = manifest.get("plant") or {}
+            plant = _mapping(manifest.get("plant"))
             e.facts += [("plant", str(plant.get("name", ""))),
-                        ("tracked", ", ".join(manifest.get("tracked_states") or []))]
+                        ("tracked", ", ".join(_strings(manifest.get("tracked_states"))))]
             e.tables.append(("summary", run_summary(folder / "metrics.csv", manifest)))
-            e.figures = _figures(root, folder, list(manifest.get("files") or []))
+            e.figures = _figures(root, folder, _strings(manifest.get("files")))
             e.files = _files(root, folder, ("metrics.csv", "timeseries.csv", "manifest.json"))
-            e.warnings = [str(w) for w in manifest.get("warnings") or []]
+            e.warnings = _strings(manifest.get("warnings"))
             e.manifest = json.dumps(manifest, indent=2) if manifest else None
             if not manifest:
                 e.facts = [("manifest", "none in this folder (metrics only)")]
         elif kind == "sweep":
             data = _read_json(folder / "sweep.json")
             e = _entry(root, folder, kind, str(data.get("sweep") or folder.name))
-            axes = data.get("axes") or []
-            e.facts = [("axes", ", ".join(f"{a.get('label')} ({len(a.get('values') or [])})"
-                                          for a in axes)),
-                       ("points", str(len(data.get("points") or [])))]
-            if data.get("incomplete_points"):
-                e.warnings.append(f"{len(data['incomplete_points'])} incomplete points")
+            axes = [a for a in data.get("axes") or [] if isinstance(a, dict)]
+            e.facts = [("axes", ", ".join(
+                f"{a.get('label')} ({len(_strings(a.get('values')))})" for a in axes)),
+                       ("points", str(len(_strings(data.get("points")))))]
+            incomplete = data.get("incomplete_points")
+            if incomplete:
+                e.warnings.append(f"{len(incomplete) if isinstance(incomplete, list) else 1} "
+                                  "incomplete points")
             for t in sorted((folder / "tables").glob("*.csv")):
                 e.tables.append((f"tables/{t.name}", read_table(t)))
             if (folder / "failures.csv").is_file():
@@ -206,7 +223,7 @@ def build_entries(root: Path) -> list[Entry]:
         elif kind == "montecarlo":
             manifest = _read_json(folder / "manifest.json")
             e = _entry(root, folder, kind, folder.name)
-            mc = manifest.get("monte_carlo") or {}
+            mc = _mapping(manifest.get("monte_carlo"))
             e.facts = [("realisations", str(mc.get("realisations", ""))),
                        ("base seed", str(mc.get("base_seed", ""))),
                        ("diverged", json.dumps(mc.get("diverged", {})))]
@@ -216,7 +233,7 @@ def build_entries(root: Path) -> list[Entry]:
             e.figures = _figures(root, folder)
             e.files = _files(root, folder, ("montecarlo.csv", "montecarlo_summary.csv",
                                             "manifest.json"))
-            e.warnings = [str(w) for w in manifest.get("warnings") or []]
+            e.warnings = _strings(manifest.get("warnings"))
             e.manifest = json.dumps(manifest, indent=2) if manifest else None
         else:
             e = _entry(root, folder, kind, folder.name)
@@ -245,6 +262,22 @@ def render(root: Path, entries: list[Entry]) -> str:
                                                   entries=entries, counts=counts)
 
 
+GENERATOR = '<meta name="generator" content="smcsq report">'
+
+
+def _ours(path: Path) -> bool:
+    """``path`` is a regular file that ``smcsq report`` wrote (its generator tag, or the
+    title of the pages written before the tag was added)."""
+    if path.is_symlink() or not path.is_file():
+        return False
+    try:
+        with open(path, encoding="utf-8", errors="replace") as fh:
+            head = fh.read(4096)
+    except OSError:
+        return False
+    return GENERATOR in head or "<title>smcsq results: " in head
+
+
 def write_report(root: Path) -> tuple[Path, int]:
     """Write ``root/index.html``; returns its path and the number of studies listed."""
     root = Path(root)
@@ -254,7 +287,16 @@ def write_report(root: Path) -> tuple[Path, int]:
     entries = build_entries(root)
     page = render(root, entries)
     target = root / "index.html"
+    # Never replace what another command (a run named index.html) or a person put there.
+    if (target.exists() or target.is_symlink()) and not _ours(target):
+        raise InputError.single(
+            "is not a page smcsq report wrote, so it is not replaced; move it away or "
+            "report on another folder", file=str(target))
     tmp = root / ".index.html.tmp"
-    tmp.write_text(page, encoding="utf-8")
-    os.replace(tmp, target)
+    try:
+        tmp.write_text(page, encoding="utf-8")
+        os.replace(tmp, target)
+    except OSError as exc:
+        raise InputError.single(f"cannot write the page: {exc.strerror or exc}",
+                                file=str(target)) from None
     return target, len(entries)

@@ -48,6 +48,12 @@ Bounds = Annotated[list[Annotated[float, Field(allow_inf_nan=False)]],
                    Field(min_length=2, max_length=2)]
 
 
+# Every dimension is validated at its bounds, every choice on its own, before a study
+# starts (README, "Limits"): these caps bound that work.
+MAX_CHOICES = 1000
+MAX_DIMENSIONS = 100
+
+
 class Dimension(_Strict):
     """One dimension of the search space: exactly one of the four forms."""
 
@@ -56,8 +62,9 @@ class Dimension(_Strict):
         None, description="[low, high], both > 0: a float, uniformly in its logarithm")
     int: Annotated[list[builtins.int], Field(min_length=2, max_length=2)] | None = Field(
         None, description="[low, high]: an integer, inclusive")
-    choice: Annotated[list[Scalar], Field(min_length=1)] | None = Field(
-        None, description="one of these values (numbers, strings or booleans)")
+    choice: Annotated[list[Scalar], Field(min_length=1, max_length=MAX_CHOICES)] | None = Field(
+        None, description=f"one of these values (numbers, strings or booleans; at most "
+                          f"{MAX_CHOICES}: each is validated before the study starts)")
 
     @model_validator(mode="after")
     def _one_form(self) -> Dimension:
@@ -170,7 +177,7 @@ class TuneModel(_Strict):
         default_factory=dict, description="fixed changes to the base at dotted paths "
                                           "(any YAML value), applied before the space")
     space: Annotated[dict[Annotated[str, Field(pattern=PATH_PATTERN)], Dimension],
-                     Field(min_length=1)] = Field(
+                     Field(min_length=1, max_length=MAX_DIMENSIONS)] = Field(
         description="dotted field path -> dimension, e.g. design.gamma: {log_uniform: [1, "
                     "200]}; list indices as numbers (design.R.0)")
     objectives: Annotated[list[Objective], Field(min_length=1, max_length=4)] = Field(
