@@ -594,6 +594,9 @@ def diff_json(a: Path, b: Path, *, rtol: float, atol: float, name: str,
         except RecursionError:
             raise InputError.single("cannot read JSON: it nests too deeply to parse",
                                     file=str(p)) from None
+        except UnicodeDecodeError as exc:
+            raise InputError.single(f"cannot read JSON: it is not UTF-8 text ({exc.reason} "
+                                    f"at byte {exc.start})", file=str(p)) from None
         except (OSError, ValueError) as exc:
             raise InputError.single(f"cannot read JSON: {exc}", file=str(p)) from None
 

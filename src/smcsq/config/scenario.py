@@ -1411,6 +1411,10 @@ def to_spec(model: Scenario, *, name: str, base_dir: Path) -> ScenarioSpec:
     else:
         plant = _plant(model.plant, base_dir)
     problems = _Problems()
+    settings = _settings(model, plant, problems)
+    work = _work(model, plant, settings)
+    if work:  # refuse before the designs, which cost most of a big plant's validation
+        raise InputError(problems.items + work)
     design_plant = None
     if model.design_plant is not None:
         design_plant = problems.attempt(_design_plant, model.design_plant, plant, base_dir)
@@ -1439,7 +1443,6 @@ def to_spec(model: Scenario, *, name: str, base_dir: Path) -> ScenarioSpec:
     sensor_delays = problems.attempt(_sensor_delays, model, plant, default=())
     disturbances = problems.attempt(_disturbances, model.disturbances, plant, sim.dt,
                                     sim.t_final, default=())
-    settings = _settings(model, plant, problems)
     h = settings.internal_step
     for i, d in enumerate(disturbances):
         if isinstance(d.source, WhiteNoise):
@@ -1457,7 +1460,6 @@ def to_spec(model: Scenario, *, name: str, base_dir: Path) -> ScenarioSpec:
     controllers = problems.attempt(_controllers, model.controllers, nominal, actuators,
                                    sim.t_final)
     metrics = problems.attempt(_metric_settings, model.metrics, sim.t_final, sim.dt)
-    problems.items.extend(_work(model, plant, settings))
     for i, c in enumerate(model.controllers):
         if c.sample_time is not None:
             if c.sample_time > sim.t_final:
