@@ -60,6 +60,7 @@ def test_a_trim_too_slow_to_carry_the_weight_is_bad_input(vt):
 
 def test_the_too_slow_bound_is_the_weight_balance():
     v = _v_min(0.0)
+    assert v == pytest.approx(8.64, abs=0.005)  # the README's "about 8.6 ft/s"
     with pytest.raises(InputError, match="too slow"):
         trim(0.99 * v, 0.0)
     with pytest.raises(InputError) as info:  # no trim there either, but not by the bound
@@ -206,7 +207,29 @@ def test_a_tune_choice_too_long_is_refused(tmp_path):
     assert "at most 1000" in result.output
 
 
+def test_a_tune_space_too_large_is_refused(tmp_path):
+    (tmp_path / "base.yaml").write_text(BASE)
+    space = "".join(f"  design.x{i}: {{uniform: [0, 1]}}\n" for i in range(101))
+    (tmp_path / "t.yaml").write_text(
+        f"name: t\nbase: base.yaml\nspace:\n{space}objectives:\n  - minimize: {{controller: "
+        "squaring, variable: cart3_pos, metric: rms_error}\ntrials: 2\n")
+    result = _invoke(["validate", tmp_path / "t.yaml"])
+    assert result.exit_code == 2 and "field 'space'" in result.output
+    assert "at most 100" in result.output
+
+
 # --- 6. Result files another program left in any state -------------------------------
+
+def test_a_result_file_above_the_size_limit_is_refused(tmp_path, monkeypatch):
+    from smcsq import readers
+
+    path = tmp_path / "metrics.csv"
+    path.write_text("controller,variable,metric,value\n" + "a,b,c,1\n" * 100)
+    assert readers.MAX_RESULT_BYTES == 256 * 2 ** 20  # the README's limit
+    assert len(list(readers.csv_rows(path))) == 101
+    monkeypatch.setattr(readers, "MAX_RESULT_BYTES", 100)
+    with pytest.raises(InputError, match="above the 0 MiB limit"):
+        list(readers.csv_rows(path))
 
 def _run_folder(tmp_path):
     path = tmp_path / "s.yaml"
