@@ -300,3 +300,20 @@ def test_report_never_replaces_a_page_it_did_not_write(tmp_path):
     (other / "index.html").unlink()
     assert _invoke(["report", other]).exit_code == 0
     assert _invoke(["report", other]).exit_code == 0
+
+
+# --- 7. A Monte Carlo whose rows would not fit in memory ------------------------------
+
+def test_a_monte_carlo_too_large_for_memory_is_refused_before_it_runs(tmp_path):
+    import smcsq
+    from smcsq.montecarlo import run_monte_carlo
+
+    path = tmp_path / "mc.yaml"
+    path.write_text(BASE.replace("t_final: 0.2", "t_final: 0.01")
+                    + "uncertainty: [{parameter: mass, relative: 0.1}]\n")
+    rows = len(run_monte_carlo(smcsq.load(path).spec, 3).rows) // 3  # the probe's count
+    result = _invoke(["run", path, "--out", tmp_path / "out", "--monte-carlo", 1_000_000])
+    assert result.exit_code == 2, result.output
+    assert f"1,000,000 realisations of {rows} metric rows each" in result.output
+    assert "field 'monte_carlo.realisations'" in result.output and "mc.yaml" in result.output
+    assert not (tmp_path / "out").exists()

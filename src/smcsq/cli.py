@@ -390,6 +390,9 @@ def _monte_carlo(items: list, out: Path, seed: int | None, plots: bool,
             bar.close()
             raise _interrupted(f"interrupted: {bar.done} of {count} realisations of "
                                f"{spec.name} done; nothing written for it") from None
+        except InputError as exc:  # a set too large, found after its first realisations
+            bar.close()
+            raise _fail(InputError(exc.problems, item.source.file)) from None
         bar.close()
         target = out / f"{spec.name}_montecarlo"
         write_monte_carlo(mc, target, resolved=resolved, source=item.source.file,

@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from .errors import InputError
 from .results import METRIC_COLUMNS, unit_rows
 from .simulation import (
     Prepared,
@@ -165,6 +166,26 @@ def _batches(seeds: list[int], size: int) -> Iterator[tuple[int, list[int]]]:
         yield start, seeds[start:start + size]
 
 
+# Memory of a Monte Carlo's tidy rows, which are held until the tables are written: about
+# 190 bytes per row as tuples (measured with tracemalloc on aircraft_gust and a chain) and
+# as much again while the table is built. README, "Limits".
+MC_BYTES_PER_ROW = 400
+MAX_MC_BYTES = 2 ** 30
+
+
+def _check_rows(done: int, rows: int, count: int) -> None:
+    """Refuse, after the first realisations, a set whose rows would exceed
+    :data:`MAX_MC_BYTES` (nothing is written before the whole set has run)."""
+    per = rows / max(done, 1)
+    estimate = per * count * MC_BYTES_PER_ROW
+    if estimate > MAX_MC_BYTES:
+        raise InputError.single(
+            f"{count:,} realisations of {per:.0f} metric rows each need about "
+            f"{estimate / 2 ** 30:.1f} GiB, above the {MAX_MC_BYTES // 2 ** 30} GiB limit for a "
+            f"Monte Carlo's rows; at most {int(MAX_MC_BYTES / (per * MC_BYTES_PER_ROW)):,} "
+            "realisations of this scenario fit", ("monte_carlo", "realisations"))
+
+
 def run_monte_carlo(spec: ScenarioSpec, count: int, *, batch: int = BATCH,
                     progress: Callable[[int, int], None] | None = None) -> MonteCarlo:
     """Simulate ``count`` realisations of ``spec`` (base seed ``spec.seed``);
@@ -172,6 +193,17 @@ def run_monte_carlo(spec: ScenarioSpec, count: int, *, batch: int = BATCH,
     many of the batch's realisations had a diverged controller)."""
     designs = design_controllers(spec)
     prepared = prepare(spec, designs=designs)
+    if count > batch:  # one probe realisation (seed s_0, which spawn(1) and spawn(N) share)
+        first = realisation_seeds(spec.seed, 1)
+        if spec.uncertainty is not None and spec.uncertainty.parameters:
+            probe = len(realisation(spec, designs, first[0])[0])
+        else:
+            exo = exogenous_inputs(prepared, first)
+            probe = sum(len(unit_rows(spec, c.name, score_controller(prepared, c.name, first,
+                                                                     exo)[0],
+                                      _sliding_count(prepared, c.name)))
+                        for c in spec.controllers)
+        _check_rows(1, probe, count)
     seeds = realisation_seeds(spec.seed, count)
     rows: list[tuple] = []
     if spec.uncertainty is not None and spec.uncertainty.parameters:
