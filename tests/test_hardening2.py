@@ -316,4 +316,4 @@ def test_a_monte_carlo_too_large_for_memory_is_refused_before_it_runs(tmp_path):
     assert result.exit_code == 2, result.output
     assert f"1,000,000 realisations of {rows} metric rows each" in result.output
     assert "field 'monte_carlo.realisations'" in result.output and "mc.yaml" in result.output
-    assert not (tmp_path / "out").exists()
+    assert not list((tmp_path / "out").rglob("*"))  # the checked --out folder, empty
