@@ -853,6 +853,63 @@ def illinois(g: Callable[[float], float], lo: float, hi: float, g_lo: float, g_h
     return hi
 
 
+class BoundaryActions:
+    """What happens at each internal step boundary of the stepped (hybrid) path: the
+    held exogenous inputs are set, each sampler fires on its own period and each delay
+    line samples its signal into its ring (:class:`_Ring`), in the system's order.
+
+    Shared by :func:`_hybrid` and the nonlinear integrator, which steps the same loop.
+    ``exogenous``: the (1, steps + 1, channels) samples of the exogenous inputs."""
+
+    def __init__(self, system: HybridSystem, h: float, exogenous: Array | None,
+                 steps: int) -> None:
+        self.system = system
+        self.held = np.concatenate([system.exo_index, system.exo_slope_index])
+        self.inputs: Array | None = None  # held values at each of steps + 1 boundaries
+        if system.has_exogenous:
+            if exogenous is None or exogenous.shape[:2] != (1, steps + 1):
+                raise ValueError(f"exogenous inputs need shape (1, {steps + 1}, channels)")
+            self.inputs = _foh_inputs(system, exogenous, h)[0]
+        # Whether boundaries move the state at all (then a mode is re-judged after them).
+        self.active = self.inputs is not None or bool(system.actions)
+        self.every: dict[int, int] = {}
+        self.rings: dict[int, _Ring] = {}
+        for a in system.actions:
+            if isinstance(a, Sampler):
+                every = 1 if a.period is None else round(a.period / h)
+                if a.period is not None and (every < 1 or abs(every * h - a.period)
+                                             > 1e-9 * a.period):
+                    raise ValueError(f"sample time {a.period} must be a whole multiple of "
+                                     f"the internal step {h}")
+                self.every[id(a)] = every
+            else:
+                self.rings[id(a)] = _Ring(a, h)
+
+    def apply(self, k: int, z: Array, seg: int, mode: Mode) -> bool:
+        """The actions of boundary ``k`` on ``z`` (in place); whether a piecewise-constant
+        value was set (a sampler fired, or a zero-order-hold delay line moved)."""
+        system, mode_of = self.system, self.system.mode_of
+        jumped = False
+        if self.inputs is not None:
+            z[self.held] = self.inputs[k]
+        for a in system.actions:
+            if isinstance(a, Sampler):
+                if k % self.every[id(a)] == 0:
+                    z[a.index] = a.fn(seg, mode, z)
+                    jumped = True
+                continue
+            # An earlier action may have moved the state: judge the mode the signal's
+            # rows need afresh (not kept: the mode proper is judged after all actions).
+            m = mode_of(seg, z, mode) if a.modal and mode_of is not None else mode
+            ring = self.rings[id(a)]
+            if k == 0:
+                ring.fill(z, a.rows(seg, m) @ z)
+            else:
+                ring.push(z, a.rows(seg, m) @ z)
+            jumped = jumped or a.slope_index is None  # zero-order hold: jumps
+        return jumped
+
+
 def _hybrid(system: HybridSystem, events: tuple[float, ...], z0: Array, times: Array,
             h: float, ratio: int, exogenous: Array | None, threshold: float) -> Solution:
     """Fixed internal step, exact within a mode, switching instants located."""
@@ -860,12 +917,7 @@ def _hybrid(system: HybridSystem, events: tuple[float, ...], z0: Array, times: A
     N = times.size
     K = (N - 1) * ratio
     cache = _Expm(system)
-    inputs = None
-    held = np.concatenate([system.exo_index, system.exo_slope_index])
-    if system.has_exogenous:
-        if exogenous is None or exogenous.shape[:2] != (1, K + 1):
-            raise ValueError(f"exogenous inputs need shape (1, {K + 1}, channels)")
-        inputs = _foh_inputs(system, exogenous, h)[0]
+    boundary = BoundaryActions(system, h, exogenous, K)
     out = np.empty((N, n))
     modes: list[Mode] = [None] * N
     segs = np.zeros(N, dtype=int)
@@ -880,39 +932,10 @@ def _hybrid(system: HybridSystem, events: tuple[float, ...], z0: Array, times: A
     watch = system.watch
     tol_t = 1e-12 * max(1.0, times[-1])
 
-    every: dict[int, int] = {}
-    rings: dict[int, _Ring] = {}
-    for a in system.actions:
-        if isinstance(a, Sampler):
-            every[id(a)] = 1 if a.period is None else round(a.period / h)
-            if a.period is not None and (every[id(a)] < 1 or abs(every[id(a)] * h - a.period)
-                                         > 1e-9 * a.period):
-                raise ValueError(f"sample time {a.period} must be a whole multiple of the "
-                                 f"internal step {h}")
-        else:
-            rings[id(a)] = _Ring(a, h)
-
-    def set_held(k: int, z: Array, mode: Mode) -> None:
-        if inputs is not None:
-            z[held] = inputs[k]
-        for a in system.actions:
-            if isinstance(a, Sampler):
-                if k % every[id(a)] == 0:
-                    z[a.index] = a.fn(seg, mode, z)
-                continue
-            # An earlier action may have moved the state: judge the mode the signal's
-            # rows need afresh (not kept: the mode proper is judged after all actions).
-            m = mode_of(seg, z, mode) if a.modal and mode_of is not None else mode
-            ring = rings[id(a)]
-            if k == 0:
-                ring.fill(z, a.rows(seg, m) @ z)
-            else:
-                ring.push(z, a.rows(seg, m) @ z)
-
     # Held values change at step boundaries; a mode is always judged after they are set
     # (a held jump can cross a limit, or outrun a rate limiter, like an event).
-    rejudge = mode_of is not None and (inputs is not None or bool(system.actions))
-    set_held(0, z, mode)
+    rejudge = mode_of is not None and boundary.active
+    boundary.apply(0, z, seg, mode)
     if mode_of is not None:
         mode = mode_of(seg, z, None)
     out[0], modes[0], segs[0] = z, mode, seg
@@ -949,7 +972,7 @@ def _hybrid(system: HybridSystem, events: tuple[float, ...], z0: Array, times: A
                 z = system.reset(seg, mode) @ z
                 seg += 1
                 mode = mode_of(seg, z, mode) if mode_of else None
-        set_held(k + 1, z, mode)
+        boundary.apply(k + 1, z, seg, mode)
         if rejudge:
             mode = mode_of(seg, z, mode)  # type: ignore[misc]
         if (k + 1) % ratio == 0:

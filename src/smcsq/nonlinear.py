@@ -96,14 +96,12 @@ from .blocks.plant import PlantBlock
 from .blocks.sources import ExogenousInputs
 from .engine import (
     _MAX_SWITCHES_PER_STEP,
+    BoundaryActions,
     HybridSystem,
     Mode,
-    Sampler,
     Solution,
     _culprit,
     _delay_steps,
-    _foh_inputs,
-    _Ring,
     _snap,
     illinois,
 )
@@ -626,12 +624,7 @@ class NonlinearIntegrator:
         n = z0.size
         N_out = times.size
         K = (N_out - 1) * ratio
-        inputs = None
-        held = np.concatenate([system.exo_index, system.exo_slope_index])
-        if system.has_exogenous:
-            if exogenous is None or exogenous.shape[:2] != (1, K + 1):
-                raise ValueError(f"exogenous inputs need shape (1, {K + 1}, channels)")
-            inputs = _foh_inputs(system, exogenous, h)[0]
+        boundary = BoundaryActions(system, h, exogenous, K)
         out = np.empty((N_out, n))
         modes: list[Mode] = [None] * N_out
         segs = np.zeros(N_out, dtype=int)
@@ -645,50 +638,19 @@ class NonlinearIntegrator:
         stop: EnvelopeExit | None = None
         watch = system.watch
         tol_t = 1e-12 * max(1.0, times[-1])
-        every: dict[int, int] = {}
-        rings: dict[int, _Ring] = {}
-        for a in system.actions:
-            if isinstance(a, Sampler):
-                every[id(a)] = 1 if a.period is None else round(a.period / h)
-                if a.period is not None and (every[id(a)] < 1 or abs(
-                        every[id(a)] * h - a.period) > 1e-9 * a.period):
-                    raise ValueError(f"sample time {a.period} must be a whole multiple of "
-                                     f"the internal step {h}")
-            else:
-                rings[id(a)] = _Ring(a, h)
-
-        def set_held(k: int, z: Array, mode: Mode) -> bool:
-            """Boundary actions; whether a sampled (piecewise-constant) input was set."""
-            sampled = False
-            if inputs is not None:
-                z[held] = inputs[k]
-            for a in system.actions:
-                if isinstance(a, Sampler):
-                    if k % every[id(a)] == 0:
-                        z[a.index] = a.fn(seg, mode, z)
-                        sampled = True
-                    continue
-                m = mode_of(seg, z, mode) if a.modal and mode_of is not None else mode
-                ring = rings[id(a)]
-                if k == 0:
-                    ring.fill(z, a.rows(seg, m) @ z)
-                else:
-                    ring.push(z, a.rows(seg, m) @ z)
-                sampled = sampled or a.slope_index is None  # zero-order hold: jumps
-            return sampled
 
         # The trim's linearisation first (a mode judgement may read the loop matrix),
         # then the one at the initial state.
         self.reset()
-        rejudge = mode_of is not None and (inputs is not None or bool(system.actions))
+        rejudge = mode_of is not None and boundary.active
         # Limits and boundary layers are modes of regions: a state inside every guard of
         # its mode is still in it (a rate limiter's mode also has a memory).
         regional = all(isinstance(b, PositionLimits | SatSwitching)
                        for b in self.assembly.modal_blocks)
         # Boundary actions change z in place: the variables at the end of a step can then
         # not be reused at the start of the next.
-        mutable = inputs is not None or bool(system.actions)
-        set_held(0, z, mode)
+        mutable = boundary.active
+        boundary.apply(0, z, seg, mode)
         if mode_of is not None:
             mode = mode_of(seg, z, None)
         d = self._mode_data(seg, mode)
@@ -804,7 +766,7 @@ class NonlinearIntegrator:
                     last = None
             if stop is not None:
                 break
-            if set_held(k + 1, z, mode):
+            if boundary.apply(k + 1, z, seg, mode):
                 last = None  # a sampled input jumped: the residual is not smooth there
             if rejudge and not (regional and self._inside(seg, mode, z)):
                 before = mode
