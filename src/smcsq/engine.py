@@ -238,6 +238,22 @@ def _step_of(te: float, h: float) -> int:
     return k
 
 
+def time_grid(system: HybridSystem, t_final: float, dt: float, step: float | None
+              ) -> tuple[Array, float, int]:
+    """The output times ``0, dt, .., t_final``, the internal step ``h`` (``dt`` unless
+    ``step``) and the number of internal steps per output step; checks that ``h``
+    divides ``dt`` and that every delay is a whole number of internal steps."""
+    n_out = round(t_final / dt)
+    times = np.arange(n_out + 1) * dt
+    h = dt if step is None else step
+    ratio = round(dt / h)
+    if abs(ratio * h - dt) > 1e-9 * dt or ratio < 1:
+        raise ValueError(f"internal step {h} must divide the output step {dt}")
+    for line in system.delay_lines:
+        _delay_steps(line, h)
+    return times, h, ratio
+
+
 def simulate(system: HybridSystem, z0: Array, t_final: float, dt: float, *,
              step: float | None = None, exogenous: Array | None = None,
              threshold: float = math.inf, stepwise: bool = False) -> Solution:
@@ -263,14 +279,7 @@ def simulate(system: HybridSystem, z0: Array, t_final: float, dt: float, *,
         applies: an independent check of the ``exact`` and ``linear`` paths.
     """
     z0 = np.atleast_2d(np.asarray(z0, dtype=float))
-    n_out = round(t_final / dt)
-    times = np.arange(n_out + 1) * dt
-    h = dt if step is None else step
-    ratio = round(dt / h)
-    if abs(ratio * h - dt) > 1e-9 * dt or ratio < 1:
-        raise ValueError(f"internal step {h} must divide the output step {dt}")
-    for line in system.delay_lines:
-        _delay_steps(line, h)  # a delay must be a whole number of internal steps
+    times, h, ratio = time_grid(system, t_final, dt, step)
     if system.hybrid or stepwise:
         if z0.shape[0] != 1:
             raise ValueError("the hybrid path integrates one realisation at a time")

@@ -101,9 +101,9 @@ from .engine import (
     Mode,
     Solution,
     _culprit,
-    _delay_steps,
     _snap,
     illinois,
+    time_grid,
 )
 from .f16 import atmosphere, engine, tables
 from .f16.model import RAD_TO_DEG, state_derivative_one
@@ -589,14 +589,7 @@ class NonlinearIntegrator:
                  step: float | None = None, exogenous: Array | None = None,
                  threshold: float = math.inf, stepwise: bool = False) -> Solution:
         z0 = np.atleast_2d(np.asarray(z0, dtype=float))
-        n_out = round(t_final / dt)
-        times = np.arange(n_out + 1) * dt
-        h = dt if step is None else step
-        ratio = round(dt / h)
-        if abs(ratio * h - dt) > 1e-9 * dt or ratio < 1:
-            raise ValueError(f"internal step {h} must divide the output step {dt}")
-        for line in system.delay_lines:
-            _delay_steps(line, h)
+        times, h, ratio = time_grid(system, t_final, dt, step)
         events = _snap(system.event_times, h)
         runs = []
         relinearisations = 0
