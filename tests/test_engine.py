@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -135,6 +136,20 @@ def test_divergence_stops_the_run():
     assert length == sol.z.shape[1]
     assert (length - 1) * 0.01 <= t_cross < length * 0.01 + 1e-12
     assert np.all(np.isfinite(sol.z))
+
+
+def test_only_watched_states_stop_a_run():
+    # State 1 (an unwatched integrator, say) grows past the bound, state 0 stays bounded:
+    # the run goes to the end; watching state 1 stops it where e^{2t} crosses 1e6.
+    M = np.diag([-1.0, 2.0])
+    system = linear_system(M)
+    quiet = engine.simulate(dataclasses.replace(system, watch=np.arange(1)),
+                            np.array([1.0, 1.0]), 10.0, 0.01, threshold=1e6)
+    assert int(quiet.length[0]) == 1001 and quiet.z[0, -1, 1] > 1e6
+    np.testing.assert_allclose(quiet.z[0, :, 0], np.exp(-np.arange(1001) * 0.01), rtol=1e-12)
+    loud = engine.simulate(system, np.array([1.0, 1.0]), 10.0, 0.01, threshold=1e6)
+    t_cross = math.log(1e6) / 2.0
+    assert (int(loud.length[0]) - 1) * 0.01 <= t_cross < int(loud.length[0]) * 0.01
 
 
 @pytest.mark.parametrize("step", [0.003, 0.0075])

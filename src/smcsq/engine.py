@@ -459,12 +459,18 @@ def _first_bad_of(out: Array, start: int, stop: int, watch: Array, threshold: fl
                   ) -> int | None:
     """First sample in ``out[:, start:stop]`` (batch, N, n) at which a watched state
     of any realisation is not finite or exceeds ``threshold``."""
+    with np.errstate(invalid="ignore"):
+        # The usual case: every state (watched or not) inside the bound, one contiguous
+        # pass each way (a strided pass over the watched columns costs three times more).
+        block = out[:, start:stop]
+        if block.max(initial=-math.inf) <= threshold and block.min(initial=math.inf) >= -threshold:
+            return None
     lo, hi = int(watch[0]), int(watch[-1]) + 1
     vals = (out[:, start:stop, lo:hi] if hi - lo == watch.size
             else out[:, start:stop][:, :, watch])
     with np.errstate(invalid="ignore"):
         if vals.max(initial=-math.inf) <= threshold and vals.min(initial=math.inf) >= -threshold:
-            return None  # the usual case: one pass each way, no per-sample reduction
+            return None
         ok = (vals.max(axis=(0, 2)) <= threshold) & (vals.min(axis=(0, 2)) >= -threshold)
     bad = np.flatnonzero(~ok)  # NaN compares False
     return int(bad[0]) if bad.size else None
