@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import contextlib
 import csv
+import functools
 import json
 import math
 import os
@@ -68,6 +69,15 @@ class PointResult:
     total_seconds: float = 0.0
 
 
+@functools.cache
+def _scratch() -> str | None:
+    """Where a worker renders a point before handing its bytes back: a memory file system
+    (``/dev/shm``) when there is one, else the default temporary folder. Creating and
+    removing the scratch folders on a disk cost 8 ms a point here, on tmpfs 0.15 ms."""
+    shm = "/dev/shm"
+    return shm if os.path.isdir(shm) and os.access(shm, os.W_OK | os.X_OK) else None
+
+
 def run_point(task: PointTask) -> PointResult:
     """Validate, simulate and render one point into bytes (runs in a worker)."""
     from .config import Source, scenario_from_data
@@ -81,7 +91,7 @@ def run_point(task: PointTask) -> PointResult:
         outcome = simulate_scenario(loaded.spec)
         result.compute_seconds = time.perf_counter() - start
         result.diverged = outcome.diverged
-        with tempfile.TemporaryDirectory(prefix="smcsq-point-") as tmp:
+        with tempfile.TemporaryDirectory(prefix="smcsq-point-", dir=_scratch()) as tmp:
             target = Path(tmp) / "point"
             write_run(outcome, target, resolved=loaded.resolved(), source=task.source,
                       plots=task.plots, timeseries=task.timeseries,
