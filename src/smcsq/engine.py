@@ -828,6 +828,12 @@ def _mark_diverged(out: Array, start: int, stop: int, watch: Array, threshold: f
     idx = np.flatnonzero(alive)
     if not idx.size or stop <= start:
         return
+    with np.errstate(invalid="ignore"):
+        # The usual case first: every state of every realisation inside the bound, one
+        # contiguous pass each way (see _first_bad_of).
+        block = out[:, start:stop]
+        if block.max(initial=-math.inf) <= threshold and block.min(initial=math.inf) >= -threshold:
+            return
     contiguous = watch.size and np.array_equal(watch, np.arange(watch[0], watch[-1] + 1))
     vals = (out[:, start:stop, watch[0]:watch[-1] + 1] if contiguous
             else out[:, start:stop][:, :, watch])

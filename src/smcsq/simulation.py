@@ -364,20 +364,22 @@ def score_controller(prepared: Prepared, name: str, seeds: Sequence[int],
     full = np.flatnonzero(sol.length == times.size)
     out: list[list[tuple[str, str, float]]] = [[] for _ in seeds]
     if full.size:
-        z = sol.z[full]
+        z = sol.z if full.size == sol.z.shape[0] else sol.z[full]  # no copy if all ran
         segments = np.asarray(sol.segments)
 
         # Segments follow one another in time: each is a slice of the samples.
         bounds = np.flatnonzero(np.diff(segments)) + 1
         spans = list(zip([0, *bounds], [*bounds, segments.size], strict=True))
 
-        def signal(rows_of: str, minus: str | None = None) -> Array:
+        def signal(rows_of: str, minus: str | None = None, runs: slice = slice(None)
+                   ) -> Array:
             width = loop.rows(0, None)[rows_of].shape[0]
-            values = np.empty((z.shape[0], z.shape[1], width))
+            zs = z[runs]
+            values = np.empty((zs.shape[0], zs.shape[1], width))
             for lo, hi in spans:
                 r = loop.rows(int(segments[lo]), None)
                 rows = r[rows_of] - r[minus] if minus else r[rows_of]
-                part = z[:, lo:hi]
+                part = zs[:, lo:hi]
                 values[:, lo:hi] = (part.reshape(-1, part.shape[2]) @ rows.T).reshape(
                     part.shape[0], hi - lo, width)
             return values
@@ -387,7 +389,8 @@ def score_controller(prepared: Prepared, name: str, seeds: Sequence[int],
                                     loop.rows(int(g), None)["u_applied"])
                      for g in np.unique(segments))
         u_cmd = signal("u_cmd")
-        scored = batch_rows(times, signal("y", "x_ref"), signal("x_ref")[0], u_cmd,
+        x_ref = signal("x_ref", runs=slice(0, 1))[0]  # the same in every realisation
+        scored = batch_rows(times, signal("y", "x_ref"), x_ref, u_cmd,
                             u_cmd if same_u else signal("u_applied"),
                             signal("s") if "s" in first else None, plant.state_names,
                             plant.input_names, spec.metrics)
