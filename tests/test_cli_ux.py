@@ -76,8 +76,13 @@ def test_help_has_plain_metavars(command):
 def test_shell_completion_is_available():
     help_text = runner.invoke(app, ["--help"]).output
     assert "--install-completion" in help_text and "--show-completion" in help_text
-    result = runner.invoke(app, ["--show-completion", "bash"], prog_name="smcsq")
-    assert result.exit_code == 0 and "_smcsq_completion" in result.output
+    # `--show-completion` is a flag whose shell typer detects from the process tree
+    # (shellingham), which varies with how the tests are started: ask for bash directly.
+    from typer.completion import get_completion_script
+
+    script = get_completion_script(prog_name="smcsq", complete_var="_SMCSQ_COMPLETE",
+                                   shell="bash")
+    assert "_smcsq_completion" in script and "_SMCSQ_COMPLETE=complete_bash" in script
 
 
 def test_summary_fits_80_columns_and_colours_only_on_request(tmp_path, small):
