@@ -17,31 +17,13 @@ from typer.testing import CliRunner
 from smcsq.cli import app
 from smcsq.config.sweep import load_sweep
 
-from .conftest import CONFIGS, ROOT
+from .conftest import CONFIGS, ROOT, small_yaml
 
 runner = CliRunner()
 ANSI = re.compile(r"\x1b\[[0-9;]*m")
 
-SMALL = """\
-name: small
-plant: {model: mass_spring_damper}
-controllers: [pseudo_inverse, squaring, squaring_exact]
-design:
-  Q: {track: cart1_pos, weight: 1.0e9}
-  R: [10.0, 10.0]
-  gamma: 20.0
-references:
-  cart1_pos: {type: sine}
-  cart1_vel: {type: cosine}
-simulation: {t_final: 2.0, dt: 0.01}
-"""
+SMALL = small_yaml(cart=1, t_final=2.0)
 
-
-@pytest.fixture
-def small(tmp_path):
-    path = tmp_path / "small.yaml"
-    path.write_text(SMALL)
-    return path
 
 
 def test_version_matches_the_package():
@@ -94,8 +76,13 @@ def test_help_has_plain_metavars(command):
 def test_shell_completion_is_available():
     help_text = runner.invoke(app, ["--help"]).output
     assert "--install-completion" in help_text and "--show-completion" in help_text
-    result = runner.invoke(app, ["--show-completion", "bash"], prog_name="smcsq")
-    assert result.exit_code == 0 and "_smcsq_completion" in result.output
+    # `--show-completion` is a flag whose shell typer detects from the process tree
+    # (shellingham), which varies with how the tests are started: ask for bash directly.
+    from typer.completion import get_completion_script
+
+    script = get_completion_script(prog_name="smcsq", complete_var="_SMCSQ_COMPLETE",
+                                   shell="bash")
+    assert "_smcsq_completion" in script and "_SMCSQ_COMPLETE=complete_bash" in script
 
 
 def test_summary_fits_80_columns_and_colours_only_on_request(tmp_path, small):
