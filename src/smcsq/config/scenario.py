@@ -1366,8 +1366,9 @@ def _uncertainty(model: Scenario, plant: Plant) -> Uncertainty | None:
                 worst[target][indices] = (np.minimum if target == "mass" else np.maximum)(
                     worst[target][indices], bound if target == "mass" else top)
                 try:
-                    plants.mass_spring_damper(chain.carts, chain.actuated, worst["mass"],
-                                              worst["stiffness"], worst["damping"])
+                    with np.errstate(all="ignore"):  # the refusal below says it
+                        plants.mass_spring_damper(chain.carts, chain.actuated, worst["mass"],
+                                                  worst["stiffness"], worst["damping"])
                 except InputError as exc:
                     raise InputError.single(
                         f"the draws can give the chain masses down to "
