@@ -317,3 +317,19 @@ def test_a_monte_carlo_too_large_for_memory_is_refused_before_it_runs(tmp_path):
     assert f"1,000,000 realisations of {rows} metric rows each" in result.output
     assert "field 'monte_carlo.realisations'" in result.output and "mc.yaml" in result.output
     assert not list((tmp_path / "out").rglob("*"))  # the checked --out folder, empty
+
+
+def test_a_controller_name_longer_than_a_scenario_name_is_refused(tmp_path):
+    from smcsq.config import load_scenario
+
+    from .conftest import small_yaml
+
+    text = small_yaml().replace("controllers: [pseudo_inverse, squaring, squaring_exact]",
+                                "controllers: [{law: squaring, name: " + "c" * 121 + "}]")
+    path = tmp_path / "long.yaml"
+    path.write_text(text)
+    with pytest.raises(InputError) as caught:
+        load_scenario(path)
+    assert "controllers" in str(caught.value) and "120" in str(caught.value)
+    path.write_text(text.replace("c" * 121, "c" * 120))
+    assert load_scenario(path).spec.controllers[0].name == "c" * 120

@@ -269,7 +269,7 @@ class ControllerModel(Strict):
     law: Literal["pseudo_inverse", "squaring", "squaring_exact", "lqr"] = Field(
         description="pseudo_inverse (eq. 115), squaring (thesis law, eq. 76), "
                     "squaring_exact (eq. 68) or lqr (plain tracker)")
-    name: str | None = Field(None, pattern=r"^[A-Za-z0-9_.+-]+$",
+    name: str | None = Field(None, pattern=r"^[A-Za-z0-9_.+-]+$", max_length=120,
                              description="label in tables and plots (default: the law, "
                                          "with _<reaching>, _filtered, _digital)")
     reaching: ReachingModel | None = Field(None, description="switching term added to the "
