@@ -333,3 +333,24 @@ def test_a_controller_name_longer_than_a_scenario_name_is_refused(tmp_path):
     assert "controllers" in str(caught.value) and "120" in str(caught.value)
     path.write_text(text.replace("c" * 121, "c" * 120))
     assert load_scenario(path).spec.controllers[0].name == "c" * 120
+
+
+def test_a_yaml_boolean_is_not_an_index(tmp_path):
+    # `entry: [true, 0]` was read as A[1, 0]: lax integers take booleans.
+    from .conftest import assert_rejected
+
+    text = """\
+name: flagged
+plant: {model: matrix, A: [[0.0, 1.0], [0.0, 0.0]], B: [[0.0], [1.0]]}
+controllers: [lqr]
+design: {Q: [1.0, 1.0], R: 1.0, gamma: 1.0}
+uncertainty:
+  - {parameter: A, entry: [true, 0], uniform: [0.0, 0.1]}
+monte_carlo: {realisations: 2}
+simulation: {t_final: 0.1, dt: 0.01}
+"""
+    assert_rejected(tmp_path, text, "uncertainty[0].entry", "")
+    (tmp_path / "ok.yaml").write_text(text.replace("[true, 0]", "[1, 0]"))
+    from smcsq.config import load_scenario
+
+    assert load_scenario(tmp_path / "ok.yaml").spec.uncertainty

@@ -20,6 +20,7 @@ from pydantic import (
     BeforeValidator,
     ConfigDict,
     Field,
+    StrictInt,
     field_validator,
     model_validator,
 )
@@ -522,7 +523,8 @@ class LognormalModel(Strict):
     sigma: NonNegative = Field(description="standard deviation of ln X (0: no spread)")
 
 
-EntryModel = Annotated[list[str | int], Field(min_length=2, max_length=2)]
+# StrictInt: a YAML true/false is not an index (lax int would read true as 1).
+EntryModel = Annotated[list[str | StrictInt], Field(min_length=2, max_length=2)]
 
 
 class UncertainParameterModel(Strict):
