@@ -79,7 +79,7 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_montecarlo.py
 	$(BIN)/python benchmarks/bench_sweep.py $(if $(BENCH_FULL),--memory,)
 	$(BIN)/python benchmarks/bench_f16.py
-	$(BIN)/python benchmarks/bench_tune.py $(if $(BENCH_FULL),--aircraft,)
+	$(if $(BENCH_FULL),$(BIN)/python benchmarks/bench_tune.py --aircraft,)
 	$(BIN)/python benchmarks/bench_nonlinear.py
 	$(BIN)/python benchmarks/bench_plots.py
 
