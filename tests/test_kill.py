@@ -19,14 +19,14 @@ from .conftest import ROOT
 SWEEP = """\
 name: killed
 base: {base}
-axes: [{{path: design.gamma, range: {{start: 5.0, stop: 40.0, num: 24}}}}]
+axes: [{{path: design.gamma, range: {{start: 5.0, stop: 40.0, num: 48}}}}]
 """
 
 
 def _sweep(path: Path, out: Path, *extra: str) -> subprocess.Popen:
     return subprocess.Popen(
         [sys.executable, "-m", "smcsq", "sweep", str(path), "--out", str(out), "--jobs", "2",
-         "--set", "simulation.t_final=5.0", "--batch", "1", *extra],
+         "--set", "simulation.t_final=30.0", "--batch", "1", *extra],
         cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
         start_new_session=True)
 
@@ -71,7 +71,7 @@ def test_a_killed_sweep_leaves_no_orphans_and_resumes_identically(tmp_path, how)
     proc.wait(timeout=30)
     assert _gone(children, within=10.0), "pool workers outlived their parent"
     done = _complete_points(out / "killed")
-    assert 1 <= len(done) < 24  # killed part-way
+    assert 1 <= len(done) < 48  # killed part-way
     assert _sweep(path, out, "--resume").wait(timeout=300) == 0
     assert (out / "killed" / "sweep.csv").read_bytes() == (
         reference / "killed" / "sweep.csv").read_bytes()
