@@ -306,3 +306,29 @@ def test_a_dask_scheduler_that_does_not_answer_is_bad_input(tmp_path):
                                       "dask", "--scheduler", f"tcp://127.0.0.1:{port}"])
     assert result.exit_code == 2 and "no Dask scheduler answers" in result.output
     assert not (out / "msd_tracked_state").exists()
+
+
+def test_a_run_replaces_the_committed_golden_folder_of_its_scenario(tmp_path):
+    # A clone's results/<scenario>/ holds only metrics.csv (results/.gitignore): `make
+    # run` must be able to rerun it there; a folder with anything else stays refused.
+    import shutil
+
+    from typer.testing import CliRunner
+
+    from smcsq.cli import app
+    from smcsq.results import folder_kind
+
+    golden = tmp_path / "aircraft_throttle_only"
+    golden.mkdir()
+    shutil.copy(ROOT / "results" / "aircraft_throttle_only" / "metrics.csv", golden)
+    assert folder_kind(golden) == "run"
+    config = ROOT / "configs" / "aircraft_throttle_only.yaml"
+    args = ["run", str(config), "--out", str(tmp_path), "--no-plots", "--set",
+            "simulation.t_final=0.5"]
+    result = CliRunner().invoke(app, args)
+    assert result.exit_code in (0, 1), result.output
+    assert (golden / "manifest.json").exists()
+    (tmp_path / "other").mkdir()
+    for name in ("metrics.csv", "notes.txt"):
+        (tmp_path / "other" / name).write_text("x\n")
+    assert folder_kind(tmp_path / "other") is None

@@ -217,6 +217,9 @@ def file_checksums(folder: Path, names: Sequence[str]) -> dict[str, str]:
     return {name: hashlib.sha256((folder / name).read_bytes()).hexdigest() for name in names}
 
 
+_RUN_FILES = frozenset({"metrics.csv", "timeseries.csv", "manifest.json"})
+
+
 def folder_kind(folder: Path) -> str | None:
     """What an existing results folder holds: ``run``, ``montecarlo`` (from its
     manifest), ``empty``, or None for anything else (a sweep tree, a tune study, files
@@ -229,6 +232,10 @@ def folder_kind(folder: Path) -> str | None:
         return None
     if not entries:
         return "empty"
+    if "manifest.json" not in entries and "metrics.csv" in entries and all(
+            name in _RUN_FILES or name.rsplit(".", 1)[-1] in ("png", "pdf", "svg")
+            for name in entries):
+        return "run"  # a committed golden run keeps only its metrics.csv (results/)
     if "manifest.json" not in entries or "sweep.json" in entries:
         return None
     try:
