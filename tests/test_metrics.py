@@ -235,8 +235,7 @@ def test_windows_take_the_grid_samples_within_rounding():
         == [0, 1]
 
 
-def test_reference_statistics_cache_is_keyed_on_grid_guard_and_references():
-    metrics._REFERENCES.clear()
+def test_reference_statistics_cache_is_keyed_on_grid_and_guard():
     cache = metrics.reference_cache(("sine and cosine",))
 
     def ref(t):
@@ -265,8 +264,32 @@ def test_reference_statistics_cache_is_keyed_on_grid_guard_and_references():
     for k in range(100):
         tk = np.linspace(0.0, 1.0 + k, 11)
         metrics._reference(tk, ref(tk), 0.1, cache)
-        assert len(metrics._REFERENCES) <= 64
-    metrics._REFERENCES.clear()
+        assert len(cache["stats"]) <= 64
+    # One cache per scenario: another cache of the same references computes afresh.
+    other = metrics.reference_cache(("sine and cosine",))
+    assert metrics._reference(t, ref(t), 0.1, other) is not first
+
+
+def test_a_scenario_scores_the_same_whatever_ran_before_it():
+    # Statistics shared between scenarios made aircraft_throttle_only's nrms_error differ
+    # in the 12th digit after aircraft_flight_path (same references) in one process: the
+    # reference read off another loop's exosystem. Its squaring run must score exactly as
+    # its own trajectory alone does.
+    from smcsq.runs import simulate_scenario
+
+    from .conftest import scenario
+
+    simulate_scenario(scenario("aircraft_flight_path"))
+    spec = scenario("aircraft_throttle_only")
+    out = simulate_scenario(spec)
+    tr = out.trajectories["squaring"]
+    own = metrics.run_rows(tr.t, tr.y, tr.x_ref, tr.u_cmd, tr.u_applied, tr.s,
+                           spec.plant.state_names, spec.plant.input_names, spec.metrics,
+                           tr.diverged, tr.divergence_time, tr.error)
+    want = {(v, m): x for v, m, x in own if m in ("nrms_error", "tracking_accuracy")}
+    got = {(v, m): x for _, c, v, m, x, _u in out.metrics
+           if c == "squaring" and m in ("nrms_error", "tracking_accuracy")}
+    assert want and got == want
 
 
 def test_a_zero_reference_gives_nan_ratios_without_warnings():

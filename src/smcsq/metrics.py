@@ -195,26 +195,32 @@ class ReferenceStats:
         return np.where(self.defined, total / np.maximum(self.count, 1), math.nan)
 
 
-_REFERENCES: dict[tuple, ReferenceStats] = {}
+_CACHED_GRIDS = 64  # grids a cache keeps (a diverged controller's run is a shorter grid)
 
 
 def reference_cache(references: object) -> dict:
-    """A cache of reference statistics for the reference signals ``references`` (any
-    hashable description of them, such as a scenario's tuple of signals): the same for
-    every controller and every run of the same references on the same grid."""
-    return {"key": references}
+    """A cache of reference statistics for one scenario's reference signals
+    ``references`` (a description of them, kept for the reader): shared by its
+    controllers and its Monte Carlo realisations on the same grid.
+
+    It lives as long as the caller keeps it -- never across scenarios: the reference is
+    read off each loop's exosystem states, whose step matrix differs from loop to loop
+    in the last bits, so statistics shared between scenarios (or sweep points) would
+    make a result depend on what ran before it in the process."""
+    return {"key": references, "stats": {}}
 
 
 def _reference(t: Array, x_ref: Array, guard: float, cache: dict | None) -> ReferenceStats:
     """The reference's statistics, from ``cache`` when it holds them for this grid."""
     if cache is None or x_ref.ndim != 2:
         return ReferenceStats(t, x_ref, guard)
-    key = (cache["key"], t.size, float(t[0]), float(t[-1]), guard)
-    stats = _REFERENCES.get(key)
+    kept = cache["stats"]
+    key = (t.size, float(t[0]), float(t[-1]), guard)
+    stats = kept.get(key)
     if stats is None:
-        if len(_REFERENCES) >= 64:
-            _REFERENCES.clear()
-        stats = _REFERENCES[key] = ReferenceStats(t, x_ref, guard)
+        if len(kept) >= _CACHED_GRIDS:
+            kept.clear()
+        stats = kept[key] = ReferenceStats(t, x_ref, guard)
     return stats
 
 
