@@ -14,6 +14,7 @@ from __future__ import annotations
 import math
 import os
 import sys
+from collections.abc import Callable
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -449,20 +450,19 @@ def validate(files: Annotated[list[Path], typer.Argument(
             problems.append(exc)
     loaded, scenario_problems = _load_checked(kinds["scenario"], overrides)
     problems += scenario_problems
-    sweeps = []
-    for f in kinds["sweep"]:
-        from .config.sweep import load_sweep
+    from .config.sweep import load_sweep
 
-        try:
-            sweeps.append(load_sweep(f, overrides))
-        except InputError as exc:
-            problems.append(exc)
-    tunes = []
-    for f in kinds["tune"]:
-        try:
-            tunes.append(_load_tune(f, overrides))
-        except InputError as exc:
-            problems.append(exc)
+    def each(kind: str, load: Callable[..., Any]) -> list[Any]:
+        out = []
+        for f in kinds[kind]:
+            try:
+                out.append(load(f, overrides))
+            except InputError as exc:
+                problems.append(exc)
+        return out
+
+    sweeps = each("sweep", load_sweep)
+    tunes = each("tune", _load_tune)
     if problems:
         typer.echo(f"error: {InputError.merge(problems)}".replace("\n", "\nerror: "),
                    err=True)
