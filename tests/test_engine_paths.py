@@ -244,7 +244,10 @@ def test_step_of_an_event_is_the_step_that_contains_it(h):
     (lambda t: 1.0 - 3.0 * t, 0.0, 1.0, 1.0 / 3.0),  # linear: one step
     (lambda t: math.cos(t), 1.0, 3.0, math.pi / 2),
     (lambda t: 1.0 if t < 0.7 else -1.0, 0.0, 2.0, 0.7),  # a jump: bisection steps
-], ids=["t^10", "exp", "linear", "cos", "jump"])
+    # g = 0 exactly at the midpoint (and at the secant point) of the first bracket: a
+    # zero belongs to the g >= 0 side, the point returned must have g < 0.
+    (lambda t: 0.5 - t, 0.0, 1.0, 0.5),
+], ids=["t^10", "exp", "linear", "cos", "jump", "zero_at_midpoint"])
 def test_illinois_brackets_the_crossing_within_tol(g, lo, hi, root):
     tol = 1e-12
     calls = []
@@ -255,4 +258,7 @@ def test_illinois_brackets_the_crossing_within_tol(g, lo, hi, root):
 
     x = engine.illinois(counted, lo, hi, g(lo), g(hi), tol)
     assert g(x) < 0 and root <= x <= root + 2 * tol
-    assert all(lo < t < hi for t in calls) and len(calls) <= 100
+    # Every point inside the bracket; never more than twice the evaluations bisection
+    # needs to shrink it to tol (a bracketing method that does worse is broken).
+    assert all(lo < t < hi for t in calls)
+    assert len(calls) <= 2 * math.ceil(math.log2((hi - lo) / tol)) + 2

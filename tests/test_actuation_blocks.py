@@ -1,0 +1,99 @@
+"""The actuator blocks with several inputs at once and the ideal rate limiter's modes,
+against closed-form responses (blocks/actuation.py)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.optimize import brentq
+
+from smcsq.actuators import response
+from smcsq.blocks.actuation import RateLag, Stuck
+from smcsq.blocks.core import Assembly
+from smcsq.blocks.loop import build
+from smcsq.blocks.sources import Exosystem
+from smcsq.controllers import LawDesign
+from smcsq.engine import simulate
+from smcsq.plants import matrix_plant
+from smcsq.spec import Actuator, ControllerSpec, Signal, frozen_array
+
+
+def _open_loop(actuators, commands, t_final, dt):
+    """u_cmd = the commands (fed through, no feedback) into the actuators; returns the
+    times and u_applied (samples, inputs)."""
+    m = len(actuators)
+    zero, eye = frozen_array(np.zeros((m, m))), frozen_array(np.eye(m))
+    law = LawDesign(law="open_loop", Kx=zero, Fd=eye, Fdd=zero, L=None, W=None, G=None,
+                    inverted=eye, condition_number=1.0,
+                    closed_loop_eigenvalues=np.zeros(m, dtype=complex))
+    plant = matrix_plant(np.zeros((m, m)), np.eye(m))
+    loop = build(plant, law, ControllerSpec("open_loop", "open_loop"), commands,
+                 np.zeros(m), actuators)
+    sol = simulate(loop.system, loop.z0, t_final, dt)
+    modes = sol.modes if sol.modes is not None else [None] * sol.z.shape[1]
+    app = np.array([loop.rows(int(sol.segments[k]), modes[k])["u_applied"] @ sol.z[0, k]
+                    for k in range(sol.z.shape[1])])
+    return np.arange(sol.z.shape[1]) * dt, app
+
+
+def test_a_servo_and_an_ideal_rate_limiter_side_by_side():
+    # Input 0: lag 0.1 s clipped to 2/s on a unit step (ramp to 0.8 at 0.4 s, then the
+    # lag); input 1: ideal limiter at 1/s on a step of 0.5 (ramp to it at 0.5 s, hold).
+    acts = (Actuator(time_constant=0.1, rate_limit=2.0), Actuator(rate_limit=1.0))
+    t, app = _open_loop(acts, (Signal("step", value=1.0), Signal("step", value=0.5)),
+                        1.0, 0.01)
+    servo = np.where(t <= 0.4, 2.0 * t, 1.0 - 0.2 * np.exp(-(t - 0.4) / 0.1))
+    np.testing.assert_allclose(app[:, 0], servo, atol=1e-9)
+    np.testing.assert_allclose(app[:, 1], np.minimum(t, 0.5), atol=1e-9)
+
+
+def test_surfaces_stuck_from_the_start_hold_their_positions():
+    # Two surfaces stuck at t = 0: at their positions (-0.2, 0.3), or at trim (0).
+    acts = (Actuator(stuck_onset=0.0, stuck_position=-0.2), Actuator(),
+            Actuator(stuck_onset=0.0, stuck_position=0.3), Actuator(stuck_onset=0.0))
+    cmds = tuple(Signal("sine", amplitude=1.0, frequency=1.0 + j) for j in range(4))
+    t, app = _open_loop(acts, cmds, 1.0, 0.01)
+    np.testing.assert_allclose(app[:, 0], -0.2, atol=0)
+    np.testing.assert_allclose(app[:, 1], np.sin(2.0 * t), atol=1e-12)
+    np.testing.assert_allclose(app[:, 2], 0.3, atol=0)
+    np.testing.assert_allclose(app[:, 3], 0.0, atol=0)
+
+
+def test_a_surface_stuck_later_at_a_given_position():
+    sig = Signal("sine", amplitude=1.0, frequency=3.0)
+    t, _, app = response(Actuator(stuck_onset=0.45, stuck_position=0.25), sig, 1.0, 0.01)
+    np.testing.assert_allclose(app, np.where(t < 0.45, np.sin(3 * t), 0.25), atol=1e-12)
+
+
+def test_stuck_block_defaults_and_rows():
+    acts = (Actuator(stuck_onset=0.2), Actuator(), Actuator(stuck_onset=0.0,
+                                                            stuck_position=0.7))
+    stuck = Stuck(acts)
+    assert stuck.reads == ("delta",) and stuck.writes == ("u_stuck",)
+    assert stuck.n_states == 2 and stuck.events() == (0.2,)
+    ref = Exosystem((Signal("sine", amplitude=1.0, frequency=1.0),
+                     Signal("constant", offset=2.0), Signal("constant", offset=3.0)), ())
+    asm = Assembly([ref, RateLag((Actuator(), Actuator(), Actuator()), "x_ref"), stuck])
+    z = asm.initial()
+    assert list(z[stuck.states]) == [0.0, 0.7]
+    U0 = asm.signal("u_stuck", 0, ())
+    xr = asm.signal("x_ref", 0, ())
+    np.testing.assert_array_equal(U0[:2], xr[:2])  # input 0 sticks only at 0.2
+    np.testing.assert_array_equal(U0[2], np.eye(asm.size)[stuck.offset + 1])
+    U1 = asm.signal("u_stuck", 1, ())
+    np.testing.assert_array_equal(U1[0], np.eye(asm.size)[stuck.offset])
+
+
+def test_an_ideal_limiter_ramps_to_a_moving_command_then_tracks_it_above_one():
+    # c(t) = 1.5 + 0.5 sin 2t moves at up to 1/s; a 10/s limiter ramps from 0 until
+    # 10 t = c(t), then follows c exactly (the command is far from 0: the gap tolerance
+    # is relative to it).
+    c = lambda t: 1.5 + 0.5 * np.sin(2 * t)  # noqa: E731
+    t_meet = brentq(lambda t: 10 * t - c(t), 0.0, 1.0, xtol=1e-14)
+    t, cmd, app = response(Actuator(rate_limit=10.0),
+                           Signal("sine", amplitude=0.5, frequency=2.0, offset=1.5), 2.0,
+                           0.01)
+    np.testing.assert_allclose(cmd, c(t), atol=1e-12)
+    np.testing.assert_allclose(app, np.where(t <= t_meet, 10 * t, c(t)), atol=1e-9)
+    assert 0.1 < t_meet < 0.2 and math.isclose(app[-1], c(2.0), abs_tol=1e-9)
