@@ -4,6 +4,8 @@ hand-wired assemblies and on open-loop actuator runs with closed-form answers.""
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -412,3 +414,80 @@ def test_the_actuator_chain_is_wired_limits_rate_stuck_effectiveness():
                     (Signal("zero"),) * 3, np.zeros(3), (Actuator(), Actuator()))
     assert [type(b).__name__ for b in nominal.assembly.blocks[-2:]] == ["Alias",
                                                                         "Effectiveness"]
+
+
+def test_a_reconfigured_digital_controller_samples_each_law():
+    from smcsq.blocks.loop import LawStage
+
+    rng = np.random.default_rng(17)
+    plant = matrix_plant(rng.standard_normal((3, 3)), rng.standard_normal((3, 2)))
+    first, second = _law(3, 2, rng), _law(3, 2, rng)
+    ctrl = ControllerSpec("c", "squaring", sample_time=0.02)
+    loop = build(plant, first, ctrl, (Signal("zero"),) * 3, np.zeros(3), (Actuator(),) * 2,
+                 later_laws=(LawStage(0.5, second, 2.0),))
+    digital = [b for b in loop.assembly.blocks if type(b).__name__ == "DigitalController"]
+    assert [d.writes for d in digital] == [("u_law#0",), ("u_law#1",)]
+    assert [d.reads for d in digital] == [("u_eq#0",), ("u_eq#1",)]
+    assert loop.system.event_times == (0.5,)
+
+
+def test_a_reaching_law_needs_a_sliding_variable_and_its_left_inverse():
+    from smcsq.spec import Reaching
+
+    rng = np.random.default_rng(18)
+    plant = matrix_plant(rng.standard_normal((3, 3)), rng.standard_normal((3, 2)))
+    ctrl = ControllerSpec("c", "squaring", reaching=Reaching("sign", 1.0))
+    for missing in ("W", "G"):
+        law = dataclasses.replace(_law(3, 2, rng), **{missing: None})
+        with pytest.raises(ValueError, match="has no sliding variable for a reaching law"):
+            build(plant, law, ctrl, (Signal("zero"),) * 3, np.zeros(3), (Actuator(),) * 2)
+
+
+@pytest.mark.parametrize("reaching", [None, "sat", "tanh"])
+def test_a_reconfigured_loop_switches_its_law_and_sliding_variable(reaching):
+    # Two laws with sliding variables: u_law and s are those of law 0 before 0.5 and of
+    # law 1 after; each law has its own switching term.
+    from smcsq.blocks.loop import LawStage
+    from smcsq.spec import Reaching
+
+    rng = np.random.default_rng(19)
+    plant = matrix_plant(rng.standard_normal((3, 3)), rng.standard_normal((3, 2)))
+    first, second = _law(3, 2, rng), _law(3, 2, rng)
+    ctrl = ControllerSpec("c", "squaring",
+                          reaching=None if reaching is None else Reaching(reaching, 0.4))
+    loop = build(plant, first, ctrl, (Signal("zero"),) * 3, np.zeros(3), (Actuator(),) * 2,
+                 later_laws=(LawStage(0.5, second, 2.0),))
+    switch = next(b for b in loop.assembly.blocks if isinstance(b, LawSwitch))
+    assert switch.names == ("u_law", "s")
+    asm = loop.assembly
+    z = _random_state(asm, 20)
+    for seg, k in ((0, 0), (1, 1)):
+        m = asm.mode_of(seg, z, None) if reaching == "sat" else None
+        sig = loop.rows(seg, m)
+        np.testing.assert_array_equal(sig["s"], sig[f"s#{k}"])
+        np.testing.assert_array_equal(sig["u_law"], sig[f"u_law#{k}"])
+    # A plain LQR stage has no sliding variable: only u_law is switched.
+    lqr = dataclasses.replace(second, W=None, G=None, law="lqr")
+    loop = build(plant, first, ControllerSpec("c", "squaring"), (Signal("zero"),) * 3,
+                 np.zeros(3), (Actuator(),) * 2, later_laws=(LawStage(0.5, lqr, 2.0),))
+    switch = next(b for b in loop.assembly.blocks if isinstance(b, LawSwitch))
+    assert switch.names == ("u_law",)
+    sig = loop.rows(0, None)
+    np.testing.assert_array_equal(sig["u_cmd"], sig["u_law#0"])
+
+
+@pytest.mark.xfail(strict=True, reason="bug reported to the lead: LawSwitch declares no "
+                   "event, so a later law without a sliding variable (an LQR stage) "
+                   "never takes over unless another event falls on its start")
+def test_a_later_law_without_a_sliding_variable_takes_over_at_its_start():
+    from smcsq.blocks.loop import LawStage
+
+    rng = np.random.default_rng(21)
+    plant = matrix_plant(rng.standard_normal((3, 3)), rng.standard_normal((3, 2)))
+    first = _law(3, 2, rng)
+    lqr = dataclasses.replace(_law(3, 2, rng), W=None, G=None, law="lqr")
+    loop = build(plant, first, ControllerSpec("c", "lqr"), (Signal("zero"),) * 3,
+                 np.zeros(3), (Actuator(),) * 2, later_laws=(LawStage(0.5, lqr, 2.0),))
+    assert loop.system.event_times == (0.5,)
+    sig = loop.rows(1, None)
+    np.testing.assert_array_equal(sig["u_cmd"], sig["u_law#1"])
