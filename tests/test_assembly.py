@@ -491,3 +491,24 @@ def test_a_later_law_without_a_sliding_variable_takes_over_at_its_start():
     assert loop.system.event_times == (0.5,)
     sig = loop.rows(1, None)
     np.testing.assert_array_equal(sig["u_cmd"], sig["u_law#1"])
+
+
+def test_the_built_loop_carries_its_plant_controller_and_default_gamma():
+    rng = np.random.default_rng(22)
+    plant = matrix_plant(rng.standard_normal((3, 3)), rng.standard_normal((3, 2)))
+    law, ctrl = _law(3, 2, rng), ControllerSpec("c", "squaring")
+    loop = build(plant, law, ctrl, (Signal("zero"),) * 3, np.zeros(3), (Actuator(),) * 2)
+    assert loop.plant is plant and loop.law is law and loop.controller is ctrl
+    assert loop.size == loop.assembly.size == loop.z0.size
+    sv = next(b for b in loop.assembly.blocks if isinstance(b, SlidingVariable))
+    assert sv.gamma == 1.0 and loop.stages[0].gamma == 1.0  # gamma's default
+
+
+def test_block_defaults_value_and_slope_states_per_random_channel():
+    from smcsq.blocks.control import EquivalentControl
+    from smcsq.blocks.sources import ExogenousInputs
+
+    eq = EquivalentControl(np.eye(2), np.eye(2), np.eye(2), "y")
+    assert eq.reads == ("y", "x_ref", "xdot_ref") and eq.writes == ("u_eq",)
+    exo = ExogenousInputs((True, False, True))
+    assert exo.n_states == 6 and exo.count == 3
