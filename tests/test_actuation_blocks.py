@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 from scipy.optimize import brentq
 
 from smcsq.actuators import response
@@ -97,3 +98,14 @@ def test_an_ideal_limiter_ramps_to_a_moving_command_then_tracks_it_above_one():
     np.testing.assert_allclose(cmd, c(t), atol=1e-12)
     np.testing.assert_allclose(app, np.where(t <= t_meet, 10 * t, c(t)), atol=1e-9)
     assert 0.1 < t_meet < 0.2 and math.isclose(app[-1], c(2.0), abs_tol=1e-9)
+
+
+@pytest.mark.xfail(strict=True, reason="bug reported to the lead: RateLag.mode takes a "
+                   "command that jumps past a ramping ideal limiter for 'caught up' and "
+                   "switches to tracking, so the surface jumps to the new command")
+def test_an_ideal_limiter_ramping_up_ramps_down_when_the_command_steps_below_it():
+    # Command 1 until 0.3, then 0; limit 2/s: up to 0.6 at 0.3, then down to 0 at 0.6.
+    t, _, app = response(Actuator(rate_limit=2.0),
+                         Signal("step", time=0.3, value=0.0, initial=1.0), 0.8, 0.01)
+    expected = np.where(t <= 0.3, 2.0 * t, np.maximum(0.6 - 2.0 * (t - 0.3), 0.0))
+    np.testing.assert_allclose(app, expected, atol=1e-9)

@@ -81,16 +81,18 @@ def test_digital_controller_samples_its_inputs_of_the_segment():
     ref = Exosystem((Signal("sine", amplitude=1.0, frequency=1.0),
                      Signal("constant", offset=2.0)), ())
     eff = Effectiveness(acts, "x_ref", "u_eq")
-    src = Rows(s=np.array([[0.0, 1.0, -1.0], [2.0, 0.0, 0.5]]))
+    src = Rows(s0=np.array([[0.0, 1.0, -1.0], [2.0, 0.0, 0.5]]))
+    s_eff = Effectiveness((acts[1], acts[0]), "s0", "s")  # s scaled by 0.5 from 0.3 too
     dig = DigitalController(2, 0.02, "u_eq", "s", G, 1.5, 0.4, "tanh")
-    asm = Assembly([ref, eff, src, dig])
+    asm = Assembly([ref, eff, src, s_eff, dig])
     assert dig.writes == ("u_law",)
     (sampler,) = dig.actions(asm)
     assert sampler.period == 0.02
     z = _z(asm, 1)
     for seg in (0, 1):
         u_eq = asm.signal("u_eq", seg, ()) @ z
-        s = asm.signal("s", 0, ()) @ z
+        s = asm.signal("s", seg, ()) @ z
+        assert not np.allclose(s, asm.signal("s", 1 - seg, ()) @ z)
         np.testing.assert_allclose(sampler.fn(seg, None, z),
                                    u_eq - 1.5 * G @ np.tanh(s / 0.4), rtol=1e-14)
     np.testing.assert_allclose(asm.signal("u_law", 0, ()) @ z,
@@ -163,3 +165,18 @@ def test_regions_and_interval_rows():
                                [-1.5])
     assert len(interval_rows(row, -math.inf, 2.0, 0, one)) == 1
     assert interval_rows(row, -math.inf, math.inf, 0, one) == []
+
+
+def test_modes_are_judged_on_the_signals_of_the_segment():
+    # u = u#0 before 0.5 and u#1 after (a reconfiguration); the limiter's mode follows.
+    from smcsq.blocks.actuation import PositionLimits
+
+    ref = Exosystem((Signal("step", time=0.5, value=1.0),
+                     Signal("sine", amplitude=1.0, frequency=1.0)), ())
+    src = Rows(**{"u_law#0": np.array([[0.0, 2.0, 0.0, 0.0]]),
+                  "u_law#1": np.array([[0.0, -2.0, 0.0, 0.0]])})
+    lim = PositionLimits((Actuator(lower=-1.0, upper=1.0),), "u_law")
+    asm = Assembly([ref, src, LawSwitch((0.0, 0.5), ("u_law",)), lim])
+    z = np.array([1.0, 0.8, 0.0, 0.0])  # the oscillator state read by both laws: 0.8
+    assert asm.mode_of(0, z, None) == ((1,),) and asm.mode_of(1, z, None) == ((-1,),)
+    assert asm.mode_of(1, z, ((1,),)) == ((-1,),)
