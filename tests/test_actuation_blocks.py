@@ -109,3 +109,42 @@ def test_an_ideal_limiter_ramping_up_ramps_down_when_the_command_steps_below_it(
                          Signal("step", time=0.3, value=0.0, initial=1.0), 0.8, 0.01)
     expected = np.where(t <= 0.3, 2.0 * t, np.maximum(0.6 - 2.0 * (t - 0.3), 0.0))
     np.testing.assert_allclose(app, expected, atol=1e-9)
+
+
+def test_a_tracking_ideal_limiter_ramps_down_after_a_step_down_of_its_command():
+    # Command 0.5, then -0.5 from t = 0.5; limit 2/s: up to 0.5 at 0.25 s, tracks, then
+    # ramps down from 0.5 at 0.5 s to -0.5 at 1.0 s (a jump to minus the position).
+    t, _, app = response(Actuator(rate_limit=2.0),
+                         Signal("step", time=0.5, value=-0.5, initial=0.5), 1.5, 0.01)
+    expected = np.where(t <= 0.5, np.minimum(2.0 * t, 0.5),
+                        np.maximum(0.5 - 2.0 * (t - 0.5), -0.5))
+    np.testing.assert_allclose(app, expected, atol=1e-9)
+
+
+def test_an_ideal_limiter_catching_a_slower_command_switches_once():
+    # 1.5 + 0.5 sin 2t (|rate| <= 1) from 0 at 10/s: one ramp, caught once, then it
+    # tracks: exactly one located switch (no chattering between ramp and track).
+    act = Actuator(rate_limit=10.0)
+    _, _, loop_app = response(act, Signal("sine", amplitude=0.5, frequency=2.0, offset=1.5),
+                              2.0, 0.01)
+    from smcsq.actuators import _feedthrough_law
+
+    plant = matrix_plant([[0.0]], [[1.0]])
+    loop = build(plant, _feedthrough_law(), ControllerSpec("open_loop", "open_loop"),
+                 (Signal("sine", amplitude=0.5, frequency=2.0, offset=1.5),), np.zeros(1),
+                 (act,))
+    sol = simulate(loop.system, loop.z0, 2.0, 0.01)
+    assert sol.path == "hybrid" and sol.switches == 1
+    assert loop_app[-1] == pytest.approx(1.5 + 0.5 * math.sin(4.0), abs=1e-9)
+
+
+def test_two_ideal_limiters_on_fast_commands_ramp_each_on_its_own():
+    # 2 sin t and -2 sin t move at up to 2/s; at 1/s both limiters ramp from the start
+    # (t, -t) until t = 2 sin t (test_actuators: t_meet), then track.
+    acts = (Actuator(rate_limit=1.0), Actuator(rate_limit=1.0))
+    t, app = _open_loop(acts, (Signal("sine", amplitude=2.0, frequency=1.0),
+                               Signal("sine", amplitude=-2.0, frequency=1.0)), 2.0, 0.001)
+    t_meet = 1.8954942670339809
+    single = np.where(t <= t_meet, t, 2 * np.sin(t))
+    np.testing.assert_allclose(app[:, 0], single, atol=1e-9)
+    np.testing.assert_allclose(app[:, 1], -single, atol=1e-9)
