@@ -148,3 +148,42 @@ def test_two_ideal_limiters_on_fast_commands_ramp_each_on_its_own():
     single = np.where(t <= t_meet, t, 2 * np.sin(t))
     np.testing.assert_allclose(app[:, 0], single, atol=1e-9)
     np.testing.assert_allclose(app[:, 1], -single, atol=1e-9)
+
+
+def test_two_limiters_switch_at_their_own_instants():
+    # Every input's guard is watched: ideal limiters at 1/s on 2 sin t and -1.8 sin t
+    # catch their commands at t = 2 sin t (1.895) and t = 1.8 sin t (1.765), then track
+    # (|2 cos t|, |1.8 cos t| <= 1 until 2.09 and 2.16); servos (0.1 s, 2/s) and
+    # (0.2 s, 1/s) on unit steps leave their ramps at 0.4 s and 0.8 s.
+    acts = (Actuator(rate_limit=1.0), Actuator(rate_limit=1.0))
+    t, app = _open_loop(acts, (Signal("sine", amplitude=2.0, frequency=1.0),
+                               Signal("sine", amplitude=-1.8, frequency=1.0)), 2.05, 0.001)
+    meet0 = brentq(lambda s: s - 2 * math.sin(s), 1.0, 2.5, xtol=1e-15)
+    meet1 = brentq(lambda s: s - 1.8 * math.sin(s), 1.0, 2.5, xtol=1e-15)
+    assert abs(meet0 - meet1) > 0.1
+    np.testing.assert_allclose(app[:, 0], np.where(t <= meet0, t, 2 * np.sin(t)),
+                               atol=1e-9)
+    np.testing.assert_allclose(app[:, 1], np.where(t <= meet1, -t, -1.8 * np.sin(t)),
+                               atol=1e-9)
+    servos = (Actuator(time_constant=0.1, rate_limit=2.0),
+              Actuator(time_constant=0.2, rate_limit=1.0))
+    t, app = _open_loop(servos, (Signal("step", value=1.0),) * 2, 1.5, 0.001)
+    np.testing.assert_allclose(
+        app[:, 0], np.where(t <= 0.4, 2.0 * t, 1.0 - 0.2 * np.exp(-(t - 0.4) / 0.1)),
+        atol=1e-9)
+    np.testing.assert_allclose(
+        app[:, 1], np.where(t <= 0.8, t, 1.0 - 0.2 * np.exp(-(t - 0.8) / 0.2)), atol=1e-9)
+
+
+def test_rate_lag_reads_the_limited_command_by_default():
+    lag = RateLag((Actuator(time_constant=0.1),))
+    assert lag.reads == ("u_pos", "one") and lag.writes == ("delta",)
+
+
+def test_an_effectiveness_change_that_never_comes_is_no_event():
+    act = Actuator(effectiveness=0.5, effectiveness_onset=math.inf)
+    from smcsq.blocks.actuation import Effectiveness
+
+    assert Effectiveness((act,), "u").events() == ()
+    _, cmd, app = response(act, Signal("sine", amplitude=1.0, frequency=1.0), 1.0, 0.01)
+    np.testing.assert_array_equal(app, cmd)
