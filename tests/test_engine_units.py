@@ -68,6 +68,7 @@ def test_each_realisation_is_marked_at_its_own_first_bad_sample(watch):
     out[0, 5, 3] = NAN
     out[1, 2, 2] = -INF
     out[2, 1, 3] = -5.0  # on the bound
+    out[2, 2, 2] = 5.0
     alive = np.ones(3, dtype=bool)
     lengths, culprit = np.full(3, 6), np.full(3, -1)
     engine._mark_diverged(out, 0, 6, watch, 5.0, alive, lengths, culprit)
@@ -209,22 +210,42 @@ def test_a_modal_delay_line_reads_the_mode_its_boundary_sets():
     assert list(sol.segments) == [int(v > 0.35) for v in t]
 
 
-@pytest.mark.parametrize("delay, path", [(0.05, "exact"), (0.45, "linear")])
-def test_a_delayed_loop_is_powered_or_stepped_by_its_ring_length_alike(delay, path):
-    # x' = -x - 2 x(t - delay) + c, c = 1 (no exogenous inputs): a ring of 50 samples
-    # is powered (an augmented system of 53 states); one of 450 would make the powers
-    # cost more than stepping (above 400 states), so the loop is stepped by the linear
-    # path. Either way the samples are those of the stepped (hybrid) path, up to an
-    # event at 0.2 that halves x.
-    n = 4  # [x, c, value, slope]
+def _delayed_loop(delay, exogenous=False):
+    """x' = -x - 2 x(t - delay) + c, c = 1, an event at 0.2 halving x; with exogenous
+    inputs (two more states that drive nothing) if asked."""
+    n = 6 if exogenous else 4  # [x, c, value, slope(, w, w')]
     M = np.zeros((n, n))
     M[0, 0], M[0, 1], M[0, 2], M[2, 3] = -1.0, 1.0, -2.0, 1.0
     R = np.eye(n)
     R[0, 0] = 0.5
     line = engine.DelayLine(rows=lambda s, m: np.eye(1, n), delay=delay,
                             value_index=np.array([2]), slope_index=np.array([3]))
-    system = engine.HybridSystem(n=n, event_times=(0.2,), matrix=lambda s, m: M,
-                                 reset=lambda e, m: R, actions=(line,), watch=np.arange(1))
+    exo = dict(exo_index=np.array([4]), exo_slope_index=np.array([5]),
+               exo_foh=np.array([False])) if exogenous else {}
+    return engine.HybridSystem(n=n, event_times=(0.2,), matrix=lambda s, m: M,
+                               reset=lambda e, m: R, actions=(line,), watch=np.arange(1),
+                               **exo)
+
+
+def test_a_short_ring_is_the_same_stepped_and_powered():
+    # A delay of two internal steps: the linear path's ring (slope to the next sample
+    # in the ring) against the powered augmented system (the same update as a matrix).
+    z0 = np.array([0.3, 1.0, 0.0, 0.0])
+    powered = engine.simulate(_delayed_loop(0.002), z0, 1.0, 0.01, step=0.001)
+    stepped = engine.simulate(_delayed_loop(0.002, exogenous=True), np.pad(z0, (0, 2)),
+                              1.0, 0.01, step=0.001, exogenous=np.zeros((1, 1001, 1)))
+    assert powered.path == "exact" and stepped.path == "linear"
+    np.testing.assert_allclose(stepped.z[0, :, :4], powered.z[0], rtol=1e-10, atol=1e-12)
+
+
+@pytest.mark.parametrize("delay, path", [(0.002, "exact"), (0.05, "exact"), (0.45, "linear")])
+def test_a_delayed_loop_is_powered_or_stepped_by_its_ring_length_alike(delay, path):
+    # A ring of 2 or 50 samples is powered (an augmented system of 6 or 54 states); one
+    # of 450 would make the powers cost more than stepping (above 400 states), so the
+    # loop is stepped by the linear path. Either way the samples are those of the
+    # stepped (hybrid) path.
+    n = 4
+    system = _delayed_loop(delay)
     z0 = np.array([0.3, 1.0, 0.0, 0.0])
     fast = engine.simulate(system, z0, 1.0, 0.01, step=0.001)
     slow = engine.simulate(system, z0, 1.0, 0.01, step=0.001, stepwise=True)
