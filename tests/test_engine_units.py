@@ -458,3 +458,31 @@ def test_a_chattering_relay_locates_at_most_the_cap_of_switches_per_step():
     assert sol.length[0] == 11
     assert sol.switches == engine._MAX_SWITCHES_PER_STEP * 10
     assert np.abs(sol.z[0, :, 1]).max() <= 0.005 + 1e-9
+
+
+def test_a_watch_with_a_gap_is_not_read_as_a_contiguous_slice():
+    # watch = [0, 1, 4]: spans 5 columns, 3 of them watched; column 2 (unwatched) is far
+    # beyond the bound and must not count.
+    out = np.zeros((1, 4, 5))
+    out[:, :, 2] = 1e9
+    watch = np.array([0, 1, 4])
+    assert engine._first_bad_of(out, 0, 4, watch, 1.0) is None
+    alive, lengths, culprit = np.ones(1, bool), np.full(1, 4), np.full(1, -1)
+    engine._mark_diverged(out, 0, 4, watch, 1.0, alive, lengths, culprit)
+    assert alive[0] and lengths[0] == 4
+    out[0, 3, 4] = 2.0
+    assert engine._first_bad_of(out, 0, 4, watch, 1.0) == 3
+
+
+def test_an_event_inside_the_first_output_step_of_a_delayed_loop():
+    # The first output step holds an event, so it is composed step by step (no power
+    # run starts at sample 0): sample 0 is still the initial state with its pre-history.
+    system = _delayed_loop(0.003)
+    system.event_times = (0.005,)
+    z0 = np.array([0.3, 1.0, 0.0, 0.0])
+    fast = engine.simulate(system, z0, 0.1, 0.01, step=0.001)
+    slow = engine.simulate(system, z0, 0.1, 0.01, step=0.001, stepwise=True)
+    assert fast.path == "exact"
+    np.testing.assert_array_equal(fast.z[0, 0], [0.3, 1.0, 0.3, 0.0])
+    np.testing.assert_allclose(fast.z[0, :, :3], slow.z[0, :, :3], rtol=1e-10, atol=1e-12)
+    assert list(fast.segments) == [0] + [1] * 10
