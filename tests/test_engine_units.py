@@ -486,3 +486,79 @@ def test_an_event_inside_the_first_output_step_of_a_delayed_loop():
     np.testing.assert_array_equal(fast.z[0, 0], [0.3, 1.0, 0.3, 0.0])
     np.testing.assert_allclose(fast.z[0, :, :3], slow.z[0, :, :3], rtol=1e-10, atol=1e-12)
     assert list(fast.segments) == [0] + [1] * 10
+
+
+def test_the_stepped_path_on_one_sample_and_its_segment_indices():
+    system = _relay_system()
+    z0 = np.array([1.0, 0.1037, 0.0, 0.0, 0.0, 0.0])
+    one = engine.simulate(system, z0, 0.0, 0.01, exogenous=np.zeros((1, 1, 1)))
+    assert one.path == "hybrid" and one.z.shape == (1, 1, 6) and one.modes == ["on"]
+    sol = engine.simulate(system, z0, 2.0, 0.01, exogenous=np.zeros((1, 201, 1)))
+    assert sol.segments.dtype.kind == "i" and sol.segments[-1] == 1
+
+
+def test_every_judgement_after_the_first_is_given_the_previous_mode():
+    # HybridSystem.mode_of(segment, z, previous): only the judgements at t = 0 have no
+    # previous mode; after a located switch, an event and a boundary the mode
+    # is judged knowing the last one (hysteretic elements need it). A modal delay line
+    # re-judges on the segment it samples in.
+    calls = []
+    base = _relay_system()
+
+    def mode_of(seg, z, prev):
+        calls.append((seg, prev))
+        return _relay_mode(seg, z[1], prev)
+
+    def rows(seg, mode):
+        assert mode in ("on", "off")
+        return np.eye(1, 6, 1) * (1.0 + seg)
+
+    line = engine.DelayLine(rows=rows, delay=0.01, value_index=np.array([5]), modal=True)
+    system = engine.HybridSystem(
+        n=6, event_times=base.event_times, matrix=base.matrix, reset=base.reset,
+        mode_of=mode_of, guard=base.guard, actions=(line,), watch=np.arange(2))
+    z0 = np.array([1.0, 0.1037, 0.0, 0.0, 0.0, 0.0])
+    sol = engine.simulate(system, z0, 2.0, 0.01)
+    assert sol.switches >= 3
+    # (At t = 0 the delay line's re-judgement and the first judgement have none.)
+    assert calls[:2] == [(0, None), (0, None)]
+    assert all(prev is not None for _, prev in calls[2:])
+    assert {seg for seg, _ in calls} == {0, 1}
+    x, _, segs, _ = _relay_expected(0.1037, 2.0, 0.01)
+    # d(k) = (1 + seg) x at the previous boundary (zero-order hold, one step)
+    d = (1.0 + np.array(segs[:-1])) * x[:-1]
+    np.testing.assert_allclose(sol.z[0, 1:, 5], d, atol=1e-9)
+
+
+def test_divergence_in_a_later_segment_is_found_at_its_sample():
+    # x' = x from 1 crosses 5 at ln 5 = 1.609; an (identity) event at 0.5 splits the run,
+    # so the crossing lies in the second run of powers, which starts at sample 50.
+    system = engine.HybridSystem(n=1, event_times=(0.5,), matrix=lambda s, m: np.eye(1),
+                                 reset=lambda e, m: np.eye(1), watch=np.arange(1))
+    sol = engine.simulate(system, np.ones(1), 3.0, 0.01, threshold=5.0)
+    assert sol.path == "exact" and sol.length[0] == math.floor(math.log(5) / 0.01) + 1
+    assert sol.culprit[0] == 0
+
+
+def test_the_exact_path_runs_a_batch_as_each_realisation_alone():
+    rng = np.random.default_rng(4)
+    M = rng.standard_normal((4, 4)) - 2 * np.eye(4)
+    system = engine.HybridSystem(n=4, event_times=(0.33,), matrix=lambda s, m: M,
+                                 reset=lambda e, m: np.diag([0.5, 1, 1, 1]),
+                                 watch=np.arange(4))
+    z0 = rng.standard_normal((2, 4))
+    both = engine.simulate(system, z0, 2.0, 0.01)
+    assert both.z.shape == (2, 201, 4) and list(both.length) == [201, 201]
+    for b in range(2):
+        alone = engine.simulate(system, z0[b], 2.0, 0.01)
+        np.testing.assert_allclose(both.z[b], alone.z[0], rtol=1e-12, atol=1e-14)
+
+
+def test_a_sample_time_off_the_internal_grid_by_a_little_is_refused():
+    base = _relay_system()
+    odd = engine.Sampler(np.array([3]), lambda s, m, z: z[[1]], period=0.02 + 1e-10)
+    bad = engine.HybridSystem(n=6, event_times=(), matrix=base.matrix, reset=base.reset,
+                              mode_of=base.mode_of, guard=base.guard, actions=(odd,),
+                              watch=np.arange(2))
+    with pytest.raises(ValueError, match="must be a whole multiple"):
+        engine.simulate(bad, np.array([1.0, 0.1, 0, 0, 0, 0]), 0.1, 0.01)
