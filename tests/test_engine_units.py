@@ -104,7 +104,7 @@ def test_delays_in_whole_internal_steps(delay, h, d):
 
 
 @pytest.mark.parametrize("delay, h", [(0.015, 0.01), (0.004, 0.01), (0.0, 0.01),
-                                      (0.01 + 1e-6, 0.01)])
+                                      (0.01 + 1e-6, 0.01), (0.03 + 1e-9, 0.01)])
 def test_delays_that_are_not_a_whole_number_of_steps_are_refused(delay, h):
     line = engine.DelayLine(rows=lambda s, m: np.zeros((1, 1)), delay=delay,
                             value_index=np.array([0]))
@@ -562,3 +562,13 @@ def test_a_sample_time_off_the_internal_grid_by_a_little_is_refused():
                               watch=np.arange(2))
     with pytest.raises(ValueError, match="must be a whole multiple"):
         engine.simulate(bad, np.array([1.0, 0.1, 0, 0, 0, 0]), 0.1, 0.01)
+
+
+def test_an_integer_initial_state_is_taken_as_floats():
+    # The stepped path writes held inputs into z: an integer z0 must not truncate them.
+    system = _relay_system()
+    u = np.full((1, 11, 1), 0.25)
+    ints = engine.simulate(system, [1, 0, 0, 0, 0, 0], 0.1, 0.01, exogenous=u)
+    floats = engine.simulate(system, np.array([1.0, 0, 0, 0, 0, 0]), 0.1, 0.01, exogenous=u)
+    np.testing.assert_array_equal(ints.z, floats.z)
+    assert ints.z[0, -1, 4] == 0.25
