@@ -127,10 +127,41 @@ def _pbh_uncontrollable(A: Array, B: Array) -> list[complex]:
     return bad
 
 
+# Memos of what depends only on (A, B, Q, R): a sweep's points that differ only in
+# gamma (or in anything but the design) share them. They are keyed by the exact bytes
+# of the inputs, so a hit returns what computing it alone returns, whatever ran before
+# in the process (unlike statistics shared across merely similar inputs: see
+# smcsq.metrics.reference_cache).
+_MEMO_SIZE = 256
+_CHECKED: set[bytes] = set()  # (A, B, Q, R) that passed every gamma-free check
+_LQR: dict[bytes, Array] = {}
+
+
+def _exact_key(*arrays: Array) -> bytes:
+    parts = []
+    for a in arrays:
+        a = np.asarray(a)
+        parts += [a.dtype.str.encode(), repr(a.shape).encode(), a.tobytes()]
+    return b"|".join(parts)
+
+
+def _remember(memo: dict | set, key: bytes, value: object = None) -> None:
+    if len(memo) >= _MEMO_SIZE:
+        memo.clear()
+    if isinstance(memo, set):
+        memo.add(key)
+    else:
+        memo[key] = value
+
+
 def check_design(plant: Plant, design: Design) -> None:
     """Reject designs the laws cannot be built for, naming the field at fault."""
     A, B, n, m = plant.A, plant.B, plant.n, plant.m
     Q, R, gamma = design.Q, design.R, design.gamma
+    key = _exact_key(A, B, Q, R)
+    if key in _CHECKED:  # every other check passed for these matrices: only gamma's left
+        _check_gamma(A, gamma)
+        return
     if Q.shape != (n, n):
         raise InputError.single(f"Q must be {n}x{n} (one row per state), got {Q.shape}",
                                 ("design", "Q"))
@@ -154,11 +185,7 @@ def check_design(plant: Plant, design: Design) -> None:
         raise InputError.single(
             f"B must have full column rank {m} (independent inputs); its singular values "
             f"are {np.round(sv_b, 12).tolist()}", ("plant",))
-    sv_ag = np.linalg.svd(A + gamma * np.eye(n), compute_uv=False)
-    if sv_ag[-1] <= 1e-12 * max(1.0, sv_ag[0]):
-        raise InputError.single(
-            f"A + gamma I is singular (A has an eigenvalue at -gamma = {-gamma}); choose "
-            "another gamma", ("design", "gamma"))
+    _check_gamma(A, gamma)
     bad = sorted({complex(round(b.real, 6), round(b.imag, 6)) for b in
                   _pbh_uncontrollable(A, B)}, key=lambda c: (c.real, c.imag))
     if bad:
@@ -181,6 +208,18 @@ def check_design(plant: Plant, design: Design) -> None:
                 f"the mode at {complex(round(lam.real, 6), round(lam.imag, 6))} sits on the "
                 "imaginary axis and Q does not weight it; the LQR problem is ill-posed "
                 "(put weight on that state)", ("design", "Q"))
+    _remember(_CHECKED, key)
+
+
+def _check_gamma(A: Array, gamma: float) -> None:
+    """The checks of :func:`check_design` that involve gamma."""
+    if not gamma > 0:
+        raise InputError.single(f"gamma must be > 0, got {gamma}", ("design", "gamma"))
+    sv_ag = np.linalg.svd(A + gamma * np.eye(A.shape[0]), compute_uv=False)
+    if sv_ag[-1] <= 1e-12 * max(1.0, sv_ag[0]):
+        raise InputError.single(
+            f"A + gamma I is singular (A has an eigenvalue at -gamma = {-gamma}); choose "
+            "another gamma", ("design", "gamma"))
 
 
 def _psd_sqrt(Q: Array) -> Array:
@@ -200,6 +239,9 @@ def lqr_gain(plant: Plant, design: Design) -> Array:
     from scipy.linalg import solve_continuous_are
 
     A, B, Q, R = (np.asarray(M, dtype=float) for M in (plant.A, plant.B, design.Q, design.R))
+    key = _exact_key(A, B, Q, R)
+    if key in _LQR:
+        return _LQR[key].copy()
     try:
         X = solve_continuous_are(A, B, Q, R)
         K = np.linalg.solve(R, B.T @ X)
@@ -209,6 +251,7 @@ def lqr_gain(plant: Plant, design: Design) -> Array:
     if not np.all(np.isfinite(K)):
         raise InputError.single("the LQR problem could not be solved: the Riccati solution "
                                 "is not finite", ("design",))
+    _remember(_LQR, key, K.copy())
     return K
 
 

@@ -15,11 +15,14 @@ import functools
 import json
 import math
 import os
+import re
+import shutil
 import signal
 import tempfile
 import threading
 import time
 import traceback
+import uuid
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field
@@ -78,11 +81,38 @@ def _scratch() -> str | None:
     return shm if os.path.isdir(shm) and os.access(shm, os.W_OK | os.X_OK) else None
 
 
+# glibc malloc parameters (mallopt): M_TRIM_THRESHOLD, M_MMAP_THRESHOLD.
+_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3
+
+
+@functools.cache
+def _keep_freed_memory() -> bool:
+    """Let this process reuse the memory of a point's large arrays for the next point.
+
+    A point allocates and frees a few arrays of about 10 MB (a controller's signals).
+    glibc's malloc serves blocks that large with fresh ``mmap`` calls and hands them back
+    on ``free``, so every point faulted its arrays in page by page again: about 8,000
+    page faults and 20 ms of system time a point in a pool worker, a third of its
+    work. Serving them from the heap (up to 32 MiB a block, the largest glibc allows)
+    and keeping up to 128 MiB of freed heap turns that into reused memory. Results do
+    not change (only where memory comes from); False where the C library is not glibc.
+    """
+    import ctypes
+
+    try:
+        mallopt = ctypes.CDLL(None).mallopt
+    except (OSError, AttributeError):
+        return False
+    return bool(mallopt(_M_MMAP_THRESHOLD, 32 * 2 ** 20)
+                and mallopt(_M_TRIM_THRESHOLD, 128 * 2 ** 20))
+
+
 def run_point(task: PointTask) -> PointResult:
     """Validate, simulate and render one point into bytes (runs in a worker)."""
     from .config import Source, scenario_from_data
     from .runs import simulate_scenario, write_run
 
+    _keep_freed_memory()
     start = time.perf_counter()
     result = PointResult(task.index, task.name, task.id)
     try:
@@ -191,25 +221,39 @@ EXECUTORS: dict[str, Callable[..., Iterator[PointResult]]] = {
     "serial": execute_serial, "local": execute_local, "dask": execute_dask}
 
 
-def _complete(folder: Path, point: Point) -> bool:
-    """A point directory is complete (it appears atomically) and holds this point."""
-    manifest = folder / "manifest.json"
-    if not manifest.is_file() or not (folder / "metrics.csv").is_file():
-        return False
+def _read_complete(folder: Path, point: Point) -> tuple[dict[str, Any], str] | None:
+    """A point directory's manifest and ``metrics.csv`` text if the directory is
+    complete (it appears atomically), holds this point and every file is as written
+    (a truncated or edited metrics.csv is recomputed); None otherwise. Each file is
+    read once."""
+    import hashlib
+
     try:
-        data = json.loads(manifest.read_text())
+        data = json.loads((folder / "manifest.json").read_bytes())
+        metrics = (folder / "metrics.csv").read_bytes()
     except (OSError, ValueError):
-        return False
+        return None
     if not isinstance(data, dict) or data.get("sweep_point", {}).get("id") != point.id:
-        return False
-    # Every file as written (a truncated or edited metrics.csv is recomputed).
+        return None
     sums = data.get("file_sha256")
     if not isinstance(sums, dict) or "metrics.csv" not in sums:
-        return False
+        return None
     try:
-        return file_checksums(folder, list(sums)) == sums
+        others = file_checksums(folder, [n for n in sums if n != "metrics.csv"])
     except OSError:
-        return False
+        return None
+    if others != {n: v for n, v in sums.items() if n != "metrics.csv"} or (
+            hashlib.sha256(metrics).hexdigest() != sums["metrics.csv"]):
+        return None
+    try:
+        return data, metrics.decode("utf-8")
+    except UnicodeDecodeError:
+        return None
+
+
+def _complete(folder: Path, point: Point) -> bool:
+    """A point directory is complete and holds this point (see :func:`_read_complete`)."""
+    return _read_complete(folder, point) is not None
 
 
 @dataclass
@@ -273,6 +317,7 @@ def run_sweep(sweep: LoadedSweep, out: Path, *, executor: str = "local", jobs: i
     root = out / sweep.name
     points_dir = root / POINTS_DIR
     points_dir.mkdir(parents=True, exist_ok=True)
+    _clean_leftovers(points_dir)
     plots = sweep.model.output.plots if plots is None else plots
     timeseries = sweep.model.output.timeseries if timeseries is None else timeseries
     valid = sweep.valid_points
@@ -300,9 +345,7 @@ def run_sweep(sweep: LoadedSweep, out: Path, *, executor: str = "local", jobs: i
             if result.error is not None:
                 failed.append((result.name, result.error))
             else:
-                files = result.files
-                atomic_directory(points_dir / result.name,
-                                 lambda folder, files=files: _write_files(folder, files))
+                _install_point(points_dir, result.name, result.files)
                 diverged += bool(result.diverged)
                 compute += result.compute_seconds
             bar.update(result.error is not None, bool(result.diverged))
@@ -327,11 +370,83 @@ def _write_files(folder: Path, files: dict[str, bytes]) -> None:
         (folder / name).write_bytes(content)
 
 
-def _point_rows(path: Path) -> Iterator[list[str]]:
-    with open(path, newline="", encoding="utf-8") as fh:
-        reader = csv.reader(fh)
-        next(reader, None)
-        yield from reader
+# Hidden folders a point is filled in, named as smcsq.results.atomic_directory names
+# them (".<point>.tmp-<pid>-<tag>"), so either cleans the other's leftovers.
+_LEFTOVER = re.compile(r"^\..+\.(tmp-(\d+)-[0-9a-f]+|old-.+)$")
+
+
+def _clean_leftovers(points_dir: Path) -> None:
+    """Remove the hidden folders of point writers that did not finish (a killed sweep),
+    once per sweep: one listing of the points folder rather than one a point."""
+    with contextlib.suppress(OSError):
+        for entry in os.scandir(points_dir):
+            match = _LEFTOVER.match(entry.name)
+            if match is None:
+                continue
+            pid = match.group(2)
+            if pid is None or not _alive(int(pid)):
+                shutil.rmtree(entry.path, ignore_errors=True)
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def _install_point(points_dir: Path, name: str, files: dict[str, bytes]) -> None:
+    """Write a point's directory so that it appears whole or not at all: filled under
+    a hidden name and renamed into place. A directory already there (a point rerun
+    because it changed or was incomplete) is replaced by
+    :func:`~smcsq.results.atomic_directory`; a new one needs a single rename, without
+    the scan of the points folder for leftovers that ``atomic_directory`` makes on each
+    call (done once per sweep instead: with 1,000 points that scan cost more than the
+    writing)."""
+    target = points_dir / name
+
+    def fill(folder: Path) -> None:
+        _write_files(folder, files)
+
+    if not os.path.lexists(target):
+        tmp = points_dir / f".{name}.tmp-{os.getpid()}-{uuid.uuid4().hex[:8]}"
+        os.mkdir(tmp)
+        try:
+            fill(tmp)
+            os.rename(tmp, target)  # fails if a directory with files appeared meanwhile
+            return
+        except OSError:
+            shutil.rmtree(tmp, ignore_errors=True)
+        except BaseException:
+            shutil.rmtree(tmp, ignore_errors=True)
+            raise
+    atomic_directory(target, fill)
+
+
+def _metric_lines(text: str) -> Iterator[tuple[str, list[str]]]:
+    """Each data row of a point's ``metrics.csv`` as its CSV text (the cells as
+    :func:`~smcsq.results.fmt` writes them) and its cells; a row of a point written
+    before metrics.csv had units gets an empty unit. Rows without quotes (all of
+    smcsq's own) are taken as written, the others are parsed and re-formatted."""
+    if '"' in text or "\r" in text:
+        rows = csv.reader(text.splitlines(keepends=True))
+        next(rows, None)
+        for row in rows:
+            if len(row) == 5:
+                row = [*row, ""]
+            yield ",".join(fmt(c) for c in row), row
+        return
+    for line in text.split("\n")[1:]:
+        if not line:
+            continue
+        row = line.split(",")
+        if len(row) == 5:
+            row.append("")
+            line += ","
+        yield line, row
 
 
 def assemble(sweep: LoadedSweep, root: Path, failed: list[tuple[str, str]] | None = None,
@@ -355,19 +470,19 @@ def assemble(sweep: LoadedSweep, root: Path, failed: list[tuple[str, str]] | Non
     with open(tmp, "w", encoding="utf-8", newline="") as fh:
         fh.write(",".join(header) + "\n")
         for p in sweep.points:
-            folder = points_dir / p.name
             if p.error is not None:
                 continue
-            if not _complete(folder, p):
+            found = _read_complete(points_dir / p.name, p)
+            if found is None:
                 missing.append(p.name)
                 continue
-            tracked = json.loads((folder / "manifest.json").read_text()).get("tracked_states")
+            manifest, text = found
+            tracked = manifest.get("tracked_states")
             tracked_state = tracked[0] if tracked else None
             prefix = ",".join([fmt(p.name), p.id, *(fmt(p.values[a]) for a in axes)]) + ","
-            for row in _point_rows(folder / "metrics.csv"):
-                if len(row) == 5:  # a point written before metrics.csv had units
-                    row = [*row, ""]
-                fh.write(prefix + ",".join(fmt(c) for c in row) + "\n")
+            lines = []
+            for line, row in _metric_lines(text):
+                lines.append(prefix + line + "\n")
                 _, controller, variable, metric, value, unit = row[:6]
                 if controller not in controllers:
                     controllers.append(controller)
@@ -376,6 +491,7 @@ def assemble(sweep: LoadedSweep, root: Path, failed: list[tuple[str, str]] | Non
                     if variable == key_variable:
                         cells[(p.index, controller, metric)] = float(value)
                         units.setdefault(metric, unit)
+            fh.write("".join(lines))
     os.replace(tmp, root / "sweep.csv")
     if sweep.model.tables is not None and table_axis is not None:
         files += _write_tables(sweep, root, cells, controllers, table_axis,
