@@ -8,6 +8,7 @@ number reads back exactly (``nan``, ``inf`` and ``-inf`` as such).
 from __future__ import annotations
 
 import json
+import math
 import os
 import shutil
 import uuid
@@ -29,6 +30,14 @@ MetricRow = tuple[str, str, str, str, float | int, str]
 
 def fmt(value: object) -> str:
     """A CSV cell: shortest round-trip repr for floats, text as is (quoted if needed)."""
+    # The two common cases first, without the generic checks (a sweep point's metrics
+    # are ~1,200 cells); same text as the general branches below.
+    if type(value) is str:
+        if "," in value or '"' in value or "\n" in value:
+            return '"' + value.replace('"', '""') + '"'
+        return value
+    if type(value) is float:
+        return repr(value)
     if isinstance(value, float | np.floating):
         return repr(float(value))
     if isinstance(value, int | np.integer):
@@ -88,7 +97,15 @@ def versions() -> dict[str, str]:
     return _versions()
 
 
+_JSON_LEAVES = frozenset({str, int, bool, type(None)})
+
+
 def _json_safe(value: Any) -> Any:
+    kind = type(value)  # exact types first (a manifest has ~700 values); same results
+    if kind is float:
+        return value if math.isfinite(value) else repr(value)
+    if kind in _JSON_LEAVES:
+        return value
     if isinstance(value, float) and not np.isfinite(value):
         return repr(value)
     if isinstance(value, dict):
