@@ -2,8 +2,10 @@
 
 The 1,000-point sweep of issue 11 -- the cart-3 scenario over 4 tracked states x 25 Q
 weights x 10 gammas, 3 laws, metrics only -- through ``smcsq sweep --jobs 2`` (whole
-command), with the per-point time the workers report. With ``--memory``, also the peak
-resident memory of a 10,000-point sweep. Prints each figure beside its target.
+command), with the CPU time the command and its workers spent a point (user + system:
+on a shared machine the wall time varies with the load, the CPU time much less). With
+``--memory``, also the peak resident memory of a 10,000-point sweep. Prints each figure
+beside its target.
 
 Run: ``make bench`` (``BENCH_FULL=1`` adds the memory run) or
 ``.venv/bin/python benchmarks/bench_sweep.py [--memory]``.
@@ -41,20 +43,30 @@ axes:
     return path
 
 
+def _children_cpu() -> float:
+    """User + system seconds of the finished child processes (and theirs)."""
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
+
+
 def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
         path = sweep_file(folder, 25, 10)
         out = folder / "out"
+        before = _children_cpu()
         start = time.perf_counter()
         command(["-m", "smcsq", "sweep", str(path), "--jobs", "2", "--out", str(out)])()
         wall = time.perf_counter() - start
+        cpu = _children_cpu() - before
         points = sorted((out / "bench_1000" / "points").iterdir())
         print("1,000-point sweep (cart-3: 4 tracked states x 25 Q weights x 10 gammas, "
               "3 laws, metrics only)")
         report("smcsq sweep --jobs 2 (whole command)", f"{wall:.1f} s", "<= 15 s",
                wall <= 15)
         report("  points per second", f"{len(points) / wall:.0f}", "")
+        report("  CPU a point, command and workers (user + system)",
+               f"{cpu / len(points) * 1e3:.0f} ms", "")
         if "--memory" in sys.argv:
             path = sweep_file(folder, 50, 50)
             start = time.perf_counter()

@@ -378,3 +378,173 @@ def test_point_name_joins_axes_sanitises_and_hashes_long_names():
     name = point_name(values)
     assert name == ("z-" + "a" * 60 + "__b-" + "c" * 40)[:88] + "__" + digest[:10]
     assert len(name) == 100
+
+
+# --- Speed work of issue 11: what it must not change ---------------------------------
+
+GAMMAS = """\
+name: gammas
+base: base.yaml
+axes:
+  - {path: design.Q.weight, label: w, values: [1.0e6, 1.0e9]}
+  - {path: design.gamma, values: [5, 20, 40]}
+"""
+
+
+def _fresh_memos(monkeypatch):
+    from smcsq import controllers
+
+    monkeypatch.setattr(controllers, "_LQR", {})
+    monkeypatch.setattr(controllers, "_CHECKED", set())
+
+
+def test_a_point_alone_equals_the_point_after_others(tmp_path, monkeypatch):
+    """Points share the LQR solution of their (A, B, Q, R): each point's files must be
+    what running it alone, in a fresh process state, gives -- byte for byte."""
+    path = write_sweep(tmp_path, GAMMAS)
+    sweep = load_sweep(path)
+    run(path, tmp_path / "o", executor="serial", batch=6)
+    for p in sweep.points:
+        _fresh_memos(monkeypatch)
+        task = sweeps.PointTask(index=p.index, name=p.name, id=p.id, data=p.data,
+                                base_dir=str(sweep.base_dir), source=sweep.source.file,
+                                values=p.values, plots=False, timeseries=False,
+                                provenance={"fixed": True})
+        alone = sweeps.run_point(task)
+        assert alone.error is None
+        folder = tmp_path / "o" / "gammas" / "points" / p.name
+        assert alone.files["metrics.csv"] == (folder / "metrics.csv").read_bytes()
+
+
+def test_lqr_memo_returns_the_riccati_solution_of_those_exact_matrices(monkeypatch):
+    import numpy as np
+    from scipy.linalg import solve_continuous_are
+
+    from smcsq import controllers
+    from smcsq.plants import mass_spring_damper
+    from smcsq.spec import Design
+
+    _fresh_memos(monkeypatch)
+    plant = mass_spring_damper()
+    Q = np.diag([1.0, 0, 1e9, 0, 0, 0, 0, 0])
+    R = 10.0 * np.eye(2)
+    first = controllers.lqr_gain(plant, Design(Q=Q, R=R, gamma=5.0))
+    again = controllers.lqr_gain(plant, Design(Q=Q, R=R, gamma=40.0))  # from the memo
+    X = solve_continuous_are(plant.A, plant.B, Q, R)  # independent: scipy directly
+    np.testing.assert_array_equal(first, np.linalg.solve(R, plant.B.T @ X))
+    np.testing.assert_array_equal(again, first)
+    again[0, 0] = 123.0  # a caller's copy: the memo is not changed through it
+    np.testing.assert_array_equal(controllers.lqr_gain(plant, Design(Q=Q, R=R, gamma=5.0)),
+                                  first)
+    # A Q that differs in the last bit is another problem, solved afresh.
+    Q2 = Q.copy()
+    Q2[2, 2] = np.nextafter(1e9, 2e9)
+    X2 = solve_continuous_are(plant.A, plant.B, Q2, R)
+    np.testing.assert_array_equal(controllers.lqr_gain(plant, Design(Q=Q2, R=R, gamma=5.0)),
+                                  np.linalg.solve(R, plant.B.T @ X2))
+
+
+def test_design_checks_remembered_for_q_and_r_still_check_gamma(monkeypatch):
+    import numpy as np
+
+    from smcsq import controllers
+    from smcsq.errors import InputError
+    from smcsq.spec import Design, Plant
+
+    _fresh_memos(monkeypatch)
+    # Eigenvalues -3 and -1: gamma = 3 makes A + gamma I singular, gamma = 2 does not.
+    plant = Plant("diag", np.diag([-3.0, -1.0]), np.array([[1.0], [1.0]]), ("a", "b"),
+                  ("", ""), ("u",), ("",))
+    Q, R = np.eye(2), np.eye(1)
+    controllers.check_design(plant, Design(Q=Q, R=R, gamma=2.0))
+    assert len(controllers._CHECKED) == 1  # remembered for (A, B, Q, R)
+    for gamma, text in ((3.0, "A \\+ gamma I is singular"), (-1.0, "gamma must be > 0"),
+                        (0.0, "gamma must be > 0")):
+        with pytest.raises(InputError, match=text):
+            controllers.check_design(plant, Design(Q=Q, R=R, gamma=gamma))
+    # A failing design is not remembered: it fails again, with the same message.
+    for _ in range(2):
+        with pytest.raises(InputError, match="positive semi-definite"):
+            controllers.check_design(plant, Design(Q=-Q, R=R, gamma=2.0))
+    assert len(controllers._CHECKED) == 1
+    # Without the memo, the same verdicts (the memo skips only what passed).
+    _fresh_memos(monkeypatch)
+    with pytest.raises(InputError, match="A \\+ gamma I is singular"):
+        controllers.check_design(plant, Design(Q=Q, R=R, gamma=3.0))
+
+
+def test_metric_rows_are_copied_as_the_csv_module_reads_them():
+    import csv
+    import io
+
+    from smcsq.results import METRIC_COLUMNS, fmt
+
+    rows = [("s", "squaring", "cart3_pos", "rms_error", 0.1 + 0.2, "m"),
+            ("s", "squaring", "total", "diverged", 1, ""),
+            ("s", "squaring", "total", "control_effort", float("nan"), "N^2 s")]
+    text = "".join(",".join(fmt(v) for v in r) + "\n" for r in [METRIC_COLUMNS, *rows])
+    got = list(sweeps._metric_lines(text))
+    assert [line for line, _ in got] == [",".join(fmt(v) for v in r) for r in rows]
+    assert [row for _, row in got] == [next(csv.reader([line])) for line, _ in got]
+    # A cell with a comma or a quote (quoted in the file) goes through the csv module.
+    quoted = text + 's,"a, ""b""",total,chattering,0.5,\n'
+    line, row = list(sweeps._metric_lines(quoted))[-1]
+    assert row == ["s", 'a, "b"', "total", "chattering", "0.5", ""]
+    assert line == 's,"a, ""b""",total,chattering,0.5,'
+    assert next(csv.reader(io.StringIO(line))) == row
+    # A row of a point written before metrics.csv had units gets an empty unit.
+    old = "scenario,controller,variable,metric,value\ns,lqr,total,diverged,0\n"
+    assert list(sweeps._metric_lines(old)) == [("s,lqr,total,diverged,0,",
+                                                ["s", "lqr", "total", "diverged", "0", ""])]
+
+
+def test_point_directories_appear_whole_and_leftovers_of_dead_writers_go(tmp_path):
+    import os
+    import subprocess
+    import sys
+
+    points = tmp_path / "points"
+    points.mkdir()
+    sweeps._install_point(points, "a", {"metrics.csv": b"1", "manifest.json": b"{}"})
+    assert sorted(p.name for p in points.iterdir()) == ["a"]
+    assert (points / "a" / "metrics.csv").read_bytes() == b"1"
+    # An existing point directory (a rerun point) is replaced whole.
+    (points / "a" / "stale.png").write_bytes(b"old")
+    sweeps._install_point(points, "a", {"metrics.csv": b"2"})
+    assert sorted(p.name for p in (points / "a").iterdir()) == ["metrics.csv"]
+    assert (points / "a" / "metrics.csv").read_bytes() == b"2"
+    assert sorted(p.name for p in points.iterdir()) == ["a"]
+    # Leftovers: of a dead writer (removed), of a live one (kept), an old copy (removed).
+    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"],
+                          capture_output=True, text=True, check=True).stdout.strip()
+    for name in (f".b.tmp-{dead}-0a1b2c3d", f".c.tmp-{os.getpid()}-0a1b2c3d",
+                 ".a.old-123-0a1b2c3d-0", "d"):
+        (points / name).mkdir()
+    sweeps._clean_leftovers(points)
+    assert sorted(p.name for p in points.iterdir()) == [f".c.tmp-{os.getpid()}-0a1b2c3d",
+                                                        "a", "d"]
+
+
+def test_default_batches_shrink_towards_the_end_and_keep_the_order():
+    tasks = list(range(1000))
+    guided = sweeps._batches(tasks, 16, workers=2)
+    assert [t for b in guided for t in b] == tasks
+    sizes = [len(b) for b in guided]
+    assert max(sizes) == 16 and sizes[-8:] == [1] * 8
+    assert sizes == sorted(sizes, reverse=True)
+    # Each batch is at most a quarter of what is left per worker.
+    done = 0
+    for n in sizes:
+        assert n <= max(1, (1000 - done) // 8)
+        done += n
+    fixed = sweeps._batches(list(range(10)), 3)  # --batch 3: as given
+    assert [len(b) for b in fixed] == [3, 3, 3, 1]
+
+
+def test_workers_keep_freed_memory_where_the_c_library_is_glibc():
+    import platform
+
+    if platform.libc_ver()[0] != "glibc":
+        pytest.skip("mallopt is glibc's")
+    # True only if glibc accepted both settings (32 MiB is its largest mmap threshold).
+    assert sweeps._keep_freed_memory() is True

@@ -143,8 +143,17 @@ def run_batch(tasks: list[PointTask]) -> list[PointResult]:
     return [run_point(t) for t in tasks]
 
 
-def _batches(tasks: list[PointTask], size: int) -> list[list[PointTask]]:
-    return [tasks[i:i + size] for i in range(0, len(tasks), size)]
+def _batches(tasks: list[PointTask], size: int, workers: int = 0) -> list[list[PointTask]]:
+    """Consecutive points, ``size`` a batch; with ``workers`` (the default batch size),
+    the batches shrink towards the end (to a quarter of what is left per worker), so
+    that no worker is left with a long last batch while the others idle."""
+    out = []
+    i = 0
+    while i < len(tasks):
+        n = size if not workers else max(1, min(size, (len(tasks) - i) // (4 * workers)))
+        out.append(tasks[i:i + n])
+        i += n
+    return out
 
 
 def execute_serial(tasks: list[PointTask], **_: Any) -> Iterator[PointResult]:
@@ -174,11 +183,11 @@ def _stop_workers(pool: ProcessPoolExecutor) -> None:
             proc.terminate()
 
 
-def execute_local(tasks: list[PointTask], *, jobs: int, batch: int, **_: Any
-                  ) -> Iterator[PointResult]:
+def execute_local(tasks: list[PointTask], *, jobs: int, batch: int, guided: bool = False,
+                  **_: Any) -> Iterator[PointResult]:
     """A process pool with a bounded number of batches in flight; on an interrupt the
-    workers are stopped, not waited for."""
-    batches = _batches(tasks, batch)
+    workers are stopped, not waited for. ``guided``: see :func:`_batches`."""
+    batches = _batches(tasks, batch, jobs if guided else 0)
     in_flight: set[Future] = set()
     with ProcessPoolExecutor(max_workers=jobs, initializer=_worker_init) as pool:
         pending = iter(batches)
@@ -201,8 +210,8 @@ def execute_local(tasks: list[PointTask], *, jobs: int, batch: int, **_: Any
             raise
 
 
-def execute_dask(tasks: list[PointTask], *, scheduler: str, batch: int, **_: Any
-                 ) -> Iterator[PointResult]:
+def execute_dask(tasks: list[PointTask], *, scheduler: str, batch: int, guided: bool = False,
+                 **_: Any) -> Iterator[PointResult]:
     """The same batches on a ``dask.distributed`` cluster (``pip install smcsq[dask]``)."""
     try:
         from dask.distributed import Client, as_completed
@@ -212,7 +221,9 @@ def execute_dask(tasks: list[PointTask], *, scheduler: str, batch: int, **_: Any
         raise InputError.single("the dask executor needs dask.distributed: pip install "
                                 "'smcsq[dask]'", ("executor",)) from None
     with Client(scheduler) as client:
-        futures = [client.submit(run_batch, b, pure=False) for b in _batches(tasks, batch)]
+        workers = len(client.scheduler_info().get("workers", {})) if guided else 0
+        futures = [client.submit(run_batch, b, pure=False)
+                   for b in _batches(tasks, batch, workers)]
         for future in as_completed(futures):
             yield from future.result()
 
@@ -330,6 +341,7 @@ def run_sweep(sweep: LoadedSweep, out: Path, *, executor: str = "local", jobs: i
                        base_dir=str(sweep.base_dir), source=sweep.source.file, values=p.values,
                        plots=plots, timeseries=timeseries, formats=formats, provenance=prov)
              for p in todo]
+    guided = batch is None
     if batch is None:
         workers = jobs if executor != "serial" else 1
         batch = max(1, min(16, len(tasks) // (8 * max(1, workers)) or 1))
@@ -341,7 +353,7 @@ def run_sweep(sweep: LoadedSweep, out: Path, *, executor: str = "local", jobs: i
     run = EXECUTORS[executor]
     interrupted = False
     try:
-        for result in run(tasks, jobs=jobs, batch=batch, scheduler=scheduler):
+        for result in run(tasks, jobs=jobs, batch=batch, scheduler=scheduler, guided=guided):
             if result.error is not None:
                 failed.append((result.name, result.error))
             else:
