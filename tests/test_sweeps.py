@@ -391,32 +391,59 @@ axes:
 """
 
 
-def _fresh_memos(monkeypatch):
+def _fresh_memo(monkeypatch):
     from smcsq import controllers
 
-    monkeypatch.setattr(controllers, "_LQR", {})
-    monkeypatch.setattr(controllers, "_CHECKED", set())
+    memo = controllers.DesignMemo()
+    monkeypatch.setattr(controllers, "SWEEP_MEMO", memo)
+    return memo
 
 
 def test_a_point_alone_equals_the_point_after_others(tmp_path, monkeypatch):
     """Points share the LQR solution of their (A, B, Q, R): each point's files must be
-    what running it alone, in a fresh process state, gives -- byte for byte."""
+    what running it alone, without any memo, gives -- byte for byte."""
+    memo = _fresh_memo(monkeypatch)
     path = write_sweep(tmp_path, GAMMAS)
     sweep = load_sweep(path)
+    assert len(memo.gains) == 2  # two (Q, R) for six points
     run(path, tmp_path / "o", executor="serial", batch=6)
     for p in sweep.points:
-        _fresh_memos(monkeypatch)
         task = sweeps.PointTask(index=p.index, name=p.name, id=p.id, data=p.data,
                                 base_dir=str(sweep.base_dir), source=sweep.source.file,
                                 values=p.values, plots=False, timeseries=False,
                                 provenance={"fixed": True})
-        alone = sweeps.run_point(task)
+        alone = sweeps.run_point(task)  # outside shared_designs: designed from scratch
         assert alone.error is None
         folder = tmp_path / "o" / "gammas" / "points" / p.name
         assert alone.files["metrics.csv"] == (folder / "metrics.csv").read_bytes()
 
 
-def test_lqr_memo_returns_the_riccati_solution_of_those_exact_matrices(monkeypatch):
+def test_the_design_memo_is_used_inside_shared_designs_only(monkeypatch):
+    import numpy as np
+    import scipy.linalg
+
+    from smcsq import controllers
+    from smcsq.plants import mass_spring_damper
+    from smcsq.spec import Design
+
+    plant = mass_spring_damper()
+    d = Design(Q=np.diag([1.0, 0, 1e9, 0, 0, 0, 0, 0]), R=10.0 * np.eye(2), gamma=5.0)
+    memo = controllers.DesignMemo()
+    with controllers.shared_designs(memo):
+        K = controllers.lqr_gain(plant, d)
+    assert len(memo.gains) == 1
+
+    def fails(*args):
+        raise np.linalg.LinAlgError("no convergence")
+
+    monkeypatch.setattr(scipy.linalg, "solve_continuous_are", fails)
+    with controllers.shared_designs(memo):  # remembered: the solver is not called
+        np.testing.assert_array_equal(controllers.lqr_gain(plant, d), K)
+    with pytest.raises(controllers.InputError, match="no convergence"):
+        controllers.lqr_gain(plant, d)  # outside: solved afresh (and here it fails)
+
+
+def test_lqr_memo_returns_the_riccati_solution_of_those_exact_matrices():
     import numpy as np
     from scipy.linalg import solve_continuous_are
 
@@ -424,51 +451,52 @@ def test_lqr_memo_returns_the_riccati_solution_of_those_exact_matrices(monkeypat
     from smcsq.plants import mass_spring_damper
     from smcsq.spec import Design
 
-    _fresh_memos(monkeypatch)
     plant = mass_spring_damper()
     Q = np.diag([1.0, 0, 1e9, 0, 0, 0, 0, 0])
     R = 10.0 * np.eye(2)
-    first = controllers.lqr_gain(plant, Design(Q=Q, R=R, gamma=5.0))
-    again = controllers.lqr_gain(plant, Design(Q=Q, R=R, gamma=40.0))  # from the memo
-    X = solve_continuous_are(plant.A, plant.B, Q, R)  # independent: scipy directly
-    np.testing.assert_array_equal(first, np.linalg.solve(R, plant.B.T @ X))
-    np.testing.assert_array_equal(again, first)
-    again[0, 0] = 123.0  # a caller's copy: the memo is not changed through it
-    np.testing.assert_array_equal(controllers.lqr_gain(plant, Design(Q=Q, R=R, gamma=5.0)),
-                                  first)
-    # A Q that differs in the last bit is another problem, solved afresh.
-    Q2 = Q.copy()
-    Q2[2, 2] = np.nextafter(1e9, 2e9)
-    X2 = solve_continuous_are(plant.A, plant.B, Q2, R)
-    np.testing.assert_array_equal(controllers.lqr_gain(plant, Design(Q=Q2, R=R, gamma=5.0)),
-                                  np.linalg.solve(R, plant.B.T @ X2))
+    with controllers.shared_designs(controllers.DesignMemo()):
+        first = controllers.lqr_gain(plant, Design(Q=Q, R=R, gamma=5.0))
+        again = controllers.lqr_gain(plant, Design(Q=Q, R=R, gamma=40.0))  # remembered
+        X = solve_continuous_are(plant.A, plant.B, Q, R)  # independent: scipy directly
+        np.testing.assert_array_equal(first, np.linalg.solve(R, plant.B.T @ X))
+        np.testing.assert_array_equal(again, first)
+        again[0, 0] = 123.0  # a caller's copy: the memo is not changed through it
+        np.testing.assert_array_equal(
+            controllers.lqr_gain(plant, Design(Q=Q, R=R, gamma=5.0)), first)
+        # A Q that differs in the last bit is another problem, solved afresh.
+        Q2 = Q.copy()
+        Q2[2, 2] = np.nextafter(1e9, 2e9)
+        X2 = solve_continuous_are(plant.A, plant.B, Q2, R)
+        np.testing.assert_array_equal(
+            controllers.lqr_gain(plant, Design(Q=Q2, R=R, gamma=5.0)),
+            np.linalg.solve(R, plant.B.T @ X2))
 
 
-def test_design_checks_remembered_for_q_and_r_still_check_gamma(monkeypatch):
+def test_design_checks_remembered_for_q_and_r_still_check_gamma():
     import numpy as np
 
     from smcsq import controllers
     from smcsq.errors import InputError
     from smcsq.spec import Design, Plant
 
-    _fresh_memos(monkeypatch)
     # Eigenvalues -3 and -1: gamma = 3 makes A + gamma I singular, gamma = 2 does not.
     plant = Plant("diag", np.diag([-3.0, -1.0]), np.array([[1.0], [1.0]]), ("a", "b"),
                   ("", ""), ("u",), ("",))
     Q, R = np.eye(2), np.eye(1)
-    controllers.check_design(plant, Design(Q=Q, R=R, gamma=2.0))
-    assert len(controllers._CHECKED) == 1  # remembered for (A, B, Q, R)
-    for gamma, text in ((3.0, "A \\+ gamma I is singular"), (-1.0, "gamma must be > 0"),
-                        (0.0, "gamma must be > 0")):
-        with pytest.raises(InputError, match=text):
-            controllers.check_design(plant, Design(Q=Q, R=R, gamma=gamma))
-    # A failing design is not remembered: it fails again, with the same message.
-    for _ in range(2):
-        with pytest.raises(InputError, match="positive semi-definite"):
-            controllers.check_design(plant, Design(Q=-Q, R=R, gamma=2.0))
-    assert len(controllers._CHECKED) == 1
-    # Without the memo, the same verdicts (the memo skips only what passed).
-    _fresh_memos(monkeypatch)
+    memo = controllers.DesignMemo()
+    with controllers.shared_designs(memo):
+        controllers.check_design(plant, Design(Q=Q, R=R, gamma=2.0))
+        assert len(memo.checked) == 1  # remembered for (A, B, Q, R)
+        for gamma, text in ((3.0, "A \\+ gamma I is singular"),
+                            (-1.0, "gamma must be > 0"), (0.0, "gamma must be > 0")):
+            with pytest.raises(InputError, match=text):
+                controllers.check_design(plant, Design(Q=Q, R=R, gamma=gamma))
+        # A failing design is not remembered: it fails again, with the same message.
+        for _ in range(2):
+            with pytest.raises(InputError, match="positive semi-definite"):
+                controllers.check_design(plant, Design(Q=-Q, R=R, gamma=2.0))
+        assert len(memo.checked) == 1
+    # Without the memo, the same verdict.
     with pytest.raises(InputError, match="A \\+ gamma I is singular"):
         controllers.check_design(plant, Design(Q=Q, R=R, gamma=3.0))
 

@@ -17,7 +17,8 @@ Thesis eq. 55 (surface), 68 (exact law), 74 (T), 76/122/128 (thesis law),
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+import contextlib
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 from typing import ClassVar
 
@@ -127,14 +128,52 @@ def _pbh_uncontrollable(A: Array, B: Array) -> list[complex]:
     return bad
 
 
-# Memos of what depends only on (A, B, Q, R): a sweep's points that differ only in
-# gamma (or in anything but the design) share them. They are keyed by the exact bytes
-# of the inputs, so a hit returns what computing it alone returns, whatever ran before
-# in the process (unlike statistics shared across merely similar inputs: see
-# smcsq.metrics.reference_cache).
-_MEMO_SIZE = 256
-_CHECKED: set[bytes] = set()  # (A, B, Q, R) that passed every gamma-free check
-_LQR: dict[bytes, Array] = {}
+class DesignMemo:
+    """What depends only on (A, B, Q, R), remembered across designs that share them
+    (a sweep's points that differ in gamma or in anything but the design): the LQR
+    gain and the gamma-free checks of :func:`check_design` that passed.
+
+    Keyed by the exact bytes of the matrices, so a hit returns what computing it alone
+    returns, whatever was designed before (unlike statistics shared across merely
+    similar inputs, see :func:`smcsq.metrics.reference_cache`). Only failures are not
+    remembered: they are recomputed, and raise the same error. Holds at most
+    ``size`` entries of each kind (then starts afresh)."""
+
+    def __init__(self, size: int = 256) -> None:
+        self.size = size
+        self.checked: set[bytes] = set()
+        self.gains: dict[bytes, Array] = {}
+
+    def remember_checked(self, key: bytes) -> None:
+        if len(self.checked) >= self.size:
+            self.checked.clear()
+        self.checked.add(key)
+
+    def remember_gain(self, key: bytes, K: Array) -> None:
+        if len(self.gains) >= self.size:
+            self.gains.clear()
+        self.gains[key] = K.copy()
+
+
+_memo: DesignMemo | None = None  # in force inside shared_designs() only
+# The memo the sweeps of a process share (a forked worker starts with its parent's).
+SWEEP_MEMO = DesignMemo()
+
+
+@contextlib.contextmanager
+def shared_designs(memo: DesignMemo) -> Iterator[DesignMemo]:
+    """Within the block, :func:`check_design` and :func:`lqr_gain` use ``memo``
+    (sweeps use it; everything else designs from scratch). Nested blocks keep the
+    outer memo."""
+    global _memo
+    if _memo is not None:
+        yield _memo
+        return
+    _memo = memo
+    try:
+        yield memo
+    finally:
+        _memo = None
 
 
 def _exact_key(*arrays: Array) -> bytes:
@@ -145,21 +184,13 @@ def _exact_key(*arrays: Array) -> bytes:
     return b"|".join(parts)
 
 
-def _remember(memo: dict | set, key: bytes, value: object = None) -> None:
-    if len(memo) >= _MEMO_SIZE:
-        memo.clear()
-    if isinstance(memo, set):
-        memo.add(key)
-    else:
-        memo[key] = value
-
-
 def check_design(plant: Plant, design: Design) -> None:
     """Reject designs the laws cannot be built for, naming the field at fault."""
     A, B, n, m = plant.A, plant.B, plant.n, plant.m
     Q, R, gamma = design.Q, design.R, design.gamma
-    key = _exact_key(A, B, Q, R)
-    if key in _CHECKED:  # every other check passed for these matrices: only gamma's left
+    memo = _memo
+    key = _exact_key(A, B, Q, R) if memo is not None else b""
+    if memo is not None and key in memo.checked:  # the rest passed for these matrices
         _check_gamma(A, gamma)
         return
     if Q.shape != (n, n):
@@ -208,7 +239,8 @@ def check_design(plant: Plant, design: Design) -> None:
                 f"the mode at {complex(round(lam.real, 6), round(lam.imag, 6))} sits on the "
                 "imaginary axis and Q does not weight it; the LQR problem is ill-posed "
                 "(put weight on that state)", ("design", "Q"))
-    _remember(_CHECKED, key)
+    if memo is not None:
+        memo.remember_checked(key)
 
 
 def _check_gamma(A: Array, gamma: float) -> None:
@@ -239,9 +271,10 @@ def lqr_gain(plant: Plant, design: Design) -> Array:
     from scipy.linalg import solve_continuous_are
 
     A, B, Q, R = (np.asarray(M, dtype=float) for M in (plant.A, plant.B, design.Q, design.R))
-    key = _exact_key(A, B, Q, R)
-    if key in _LQR:
-        return _LQR[key].copy()
+    memo = _memo
+    key = _exact_key(A, B, Q, R) if memo is not None else b""
+    if memo is not None and key in memo.gains:
+        return memo.gains[key].copy()
     try:
         X = solve_continuous_are(A, B, Q, R)
         K = np.linalg.solve(R, B.T @ X)
@@ -251,7 +284,8 @@ def lqr_gain(plant: Plant, design: Design) -> Array:
     if not np.all(np.isfinite(K)):
         raise InputError.single("the LQR problem could not be solved: the Riccati solution "
                                 "is not finite", ("design",))
-    _remember(_LQR, key, K.copy())
+    if memo is not None:
+        memo.remember_gain(key, K)
     return K
 
 

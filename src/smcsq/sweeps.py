@@ -139,8 +139,14 @@ def run_point(task: PointTask) -> PointResult:
 
 
 def run_batch(tasks: list[PointTask]) -> list[PointResult]:
-    """Several points per task, so each task does real work."""
-    return [run_point(t) for t in tasks]
+    """Several points per task, so each task does real work; the points share their
+    LQR solutions where their plant, Q and R are the same
+    (:func:`smcsq.controllers.shared_designs`: each result is what the point alone
+    gives)."""
+    from . import controllers
+
+    with controllers.shared_designs(controllers.SWEEP_MEMO):
+        return [run_point(t) for t in tasks]
 
 
 def _batches(tasks: list[PointTask], size: int, workers: int = 0) -> list[list[PointTask]]:
@@ -158,7 +164,7 @@ def _batches(tasks: list[PointTask], size: int, workers: int = 0) -> list[list[P
 
 def execute_serial(tasks: list[PointTask], **_: Any) -> Iterator[PointResult]:
     for task in tasks:
-        yield run_point(task)
+        yield run_batch([task])[0]
 
 
 def _watch_parent(parent: int) -> None:
@@ -183,13 +189,28 @@ def _stop_workers(pool: ProcessPoolExecutor) -> None:
             proc.terminate()
 
 
+def _start_method() -> Any:
+    """Fork the workers on Linux (Python 3.14 makes ``forkserver`` the default there):
+    a forked worker starts in milliseconds with the parent's modules already imported
+    (and the designs it validated, :mod:`smcsq.controllers`' memos), where a fresh
+    interpreter imports smcsq again (about 1.5 s a worker). smcsq starts no thread in
+    the parent before the pool. Elsewhere the platform's default."""
+    import multiprocessing
+    import sys
+
+    if sys.platform.startswith("linux") and "fork" in multiprocessing.get_all_start_methods():
+        return multiprocessing.get_context("fork")
+    return None
+
+
 def execute_local(tasks: list[PointTask], *, jobs: int, batch: int, guided: bool = False,
                   **_: Any) -> Iterator[PointResult]:
     """A process pool with a bounded number of batches in flight; on an interrupt the
     workers are stopped, not waited for. ``guided``: see :func:`_batches`."""
     batches = _batches(tasks, batch, jobs if guided else 0)
     in_flight: set[Future] = set()
-    with ProcessPoolExecutor(max_workers=jobs, initializer=_worker_init) as pool:
+    with ProcessPoolExecutor(max_workers=jobs, initializer=_worker_init,
+                             mp_context=_start_method()) as pool:
         pending = iter(batches)
         try:
             for b in pending:

@@ -249,7 +249,19 @@ MAX_POINTS = 100_000
 def load_sweep_source(source: Source, overrides: Sequence[Override] = (), *,
                       base_dir: Path | None = None) -> LoadedSweep:
     """:func:`load_sweep` of parsed data (``base_dir``: where a relative ``base`` file
-    is; default the source file's folder)."""
+    is; default the source file's folder).
+
+    Points whose plant, Q and R are the same share one LQR solution
+    (:func:`smcsq.controllers.shared_designs`; each point's verdict is what validating
+    it alone gives)."""
+    from .. import controllers
+
+    with controllers.shared_designs(controllers.SWEEP_MEMO):
+        return _load_sweep_source(source, overrides, base_dir)
+
+
+def _load_sweep_source(source: Source, overrides: Sequence[Override],
+                       base_dir: Path | None) -> LoadedSweep:
     from . import scenario_from_data, validation_error
     from .scenario import Scenario
 
