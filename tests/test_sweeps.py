@@ -392,10 +392,10 @@ axes:
 
 
 def _fresh_memo(monkeypatch):
-    from smcsq import controllers
+    from smcsq import sharing
 
-    memo = controllers.DesignMemo()
-    monkeypatch.setattr(controllers, "SWEEP_MEMO", memo)
+    memo = sharing.Memo()
+    monkeypatch.setattr(sharing, "SWEEPS", memo)
     return memo
 
 
@@ -405,39 +405,40 @@ def test_a_point_alone_equals_the_point_after_others(tmp_path, monkeypatch):
     memo = _fresh_memo(monkeypatch)
     path = write_sweep(tmp_path, GAMMAS)
     sweep = load_sweep(path)
-    assert len(memo.gains) == 2  # two (Q, R) for six points
+    assert memo.count("lqr") == 2  # two (Q, R) for six points
+    assert memo.count("checked") == 2
     run(path, tmp_path / "o", executor="serial", batch=6)
     for p in sweep.points:
         task = sweeps.PointTask(index=p.index, name=p.name, id=p.id, data=p.data,
                                 base_dir=str(sweep.base_dir), source=sweep.source.file,
                                 values=p.values, plots=False, timeseries=False,
                                 provenance={"fixed": True})
-        alone = sweeps.run_point(task)  # outside shared_designs: designed from scratch
+        alone = sweeps.run_point(task)  # outside sharing.shared: from scratch
         assert alone.error is None
         folder = tmp_path / "o" / "gammas" / "points" / p.name
         assert alone.files["metrics.csv"] == (folder / "metrics.csv").read_bytes()
 
 
-def test_the_design_memo_is_used_inside_shared_designs_only(monkeypatch):
+def test_the_memo_is_used_inside_sharing_shared_only(monkeypatch):
     import numpy as np
     import scipy.linalg
 
-    from smcsq import controllers
+    from smcsq import controllers, sharing
     from smcsq.plants import mass_spring_damper
     from smcsq.spec import Design
 
     plant = mass_spring_damper()
     d = Design(Q=np.diag([1.0, 0, 1e9, 0, 0, 0, 0, 0]), R=10.0 * np.eye(2), gamma=5.0)
-    memo = controllers.DesignMemo()
-    with controllers.shared_designs(memo):
+    memo = sharing.Memo()
+    with sharing.shared(memo):
         K = controllers.lqr_gain(plant, d)
-    assert len(memo.gains) == 1
+    assert memo.count("lqr") == 1
 
     def fails(*args):
         raise np.linalg.LinAlgError("no convergence")
 
     monkeypatch.setattr(scipy.linalg, "solve_continuous_are", fails)
-    with controllers.shared_designs(memo):  # remembered: the solver is not called
+    with sharing.shared(memo):  # remembered: the solver is not called
         np.testing.assert_array_equal(controllers.lqr_gain(plant, d), K)
     with pytest.raises(controllers.InputError, match="no convergence"):
         controllers.lqr_gain(plant, d)  # outside: solved afresh (and here it fails)
@@ -447,14 +448,14 @@ def test_lqr_memo_returns_the_riccati_solution_of_those_exact_matrices():
     import numpy as np
     from scipy.linalg import solve_continuous_are
 
-    from smcsq import controllers
+    from smcsq import controllers, sharing
     from smcsq.plants import mass_spring_damper
     from smcsq.spec import Design
 
     plant = mass_spring_damper()
     Q = np.diag([1.0, 0, 1e9, 0, 0, 0, 0, 0])
     R = 10.0 * np.eye(2)
-    with controllers.shared_designs(controllers.DesignMemo()):
+    with sharing.shared(sharing.Memo()):
         first = controllers.lqr_gain(plant, Design(Q=Q, R=R, gamma=5.0))
         again = controllers.lqr_gain(plant, Design(Q=Q, R=R, gamma=40.0))  # remembered
         X = solve_continuous_are(plant.A, plant.B, Q, R)  # independent: scipy directly
@@ -475,7 +476,7 @@ def test_lqr_memo_returns_the_riccati_solution_of_those_exact_matrices():
 def test_design_checks_remembered_for_q_and_r_still_check_gamma():
     import numpy as np
 
-    from smcsq import controllers
+    from smcsq import controllers, sharing
     from smcsq.errors import InputError
     from smcsq.spec import Design, Plant
 
@@ -483,10 +484,10 @@ def test_design_checks_remembered_for_q_and_r_still_check_gamma():
     plant = Plant("diag", np.diag([-3.0, -1.0]), np.array([[1.0], [1.0]]), ("a", "b"),
                   ("", ""), ("u",), ("",))
     Q, R = np.eye(2), np.eye(1)
-    memo = controllers.DesignMemo()
-    with controllers.shared_designs(memo):
+    memo = sharing.Memo()
+    with sharing.shared(memo):
         controllers.check_design(plant, Design(Q=Q, R=R, gamma=2.0))
-        assert len(memo.checked) == 1  # remembered for (A, B, Q, R)
+        assert memo.count("checked") == 1  # remembered for (A, B, Q, R)
         for gamma, text in ((3.0, "A \\+ gamma I is singular"),
                             (-1.0, "gamma must be > 0"), (0.0, "gamma must be > 0")):
             with pytest.raises(InputError, match=text):
@@ -495,10 +496,54 @@ def test_design_checks_remembered_for_q_and_r_still_check_gamma():
         for _ in range(2):
             with pytest.raises(InputError, match="positive semi-definite"):
                 controllers.check_design(plant, Design(Q=-Q, R=R, gamma=2.0))
-        assert len(memo.checked) == 1
+        assert memo.count("checked") == 1
     # Without the memo, the same verdict.
     with pytest.raises(InputError, match="A \\+ gamma I is singular"):
         controllers.check_design(plant, Design(Q=Q, R=R, gamma=3.0))
+
+
+def test_reference_warnings_remembered_for_the_exact_references(tmp_path):
+    import dataclasses
+
+    from smcsq import sharing
+    from smcsq.checks import reference_warnings
+    from smcsq.config import load_scenario
+    from smcsq.spec import Signal
+
+    (tmp_path / "s.yaml").write_text(BASE)
+    spec = load_scenario(tmp_path / "s.yaml").spec
+    alone = reference_warnings(spec)
+    # sin t on cart 3's position without its velocity: not a trajectory of the plant.
+    assert len(alone) == 1 and "not a trajectory this plant can follow" in alone[0]
+    memo = sharing.Memo()
+    with sharing.shared(memo):
+        assert reference_warnings(spec) == alone
+        assert reference_warnings(spec) == alone and memo.count("reference_warnings") == 1
+        # Other references: computed afresh (none at all: no warning).
+        zero = dataclasses.replace(spec, references=tuple(Signal() for _ in spec.references))
+        assert reference_warnings(zero) == [] == reference_warnings(zero)
+        assert memo.count("reference_warnings") == 2
+        # A reference that differs in the last bit of its frequency is another input.
+        i = next(k for k, r in enumerate(spec.references) if r.kind == "sine")
+        refs = list(spec.references)
+        refs[i] = dataclasses.replace(refs[i], frequency=1.0 + 2 ** -52)
+        assert reference_warnings(dataclasses.replace(spec, references=tuple(refs)))
+        assert memo.count("reference_warnings") == 3
+
+
+def test_exact_keys_tell_every_bit_apart():
+    import numpy as np
+
+    from smcsq.sharing import exact_key
+
+    a = np.eye(2)
+    assert exact_key(a, 1.0) == exact_key(a.copy(), 1.0)
+    assert exact_key(a, 0.0) != exact_key(a, -0.0)
+    assert exact_key(a, 1.0) != exact_key(a, np.nextafter(1.0, 2.0))
+    assert exact_key(a) != exact_key(a.astype(np.float32))  # dtype
+    assert exact_key(np.zeros(4)) != exact_key(np.zeros((2, 2)))  # shape
+    assert exact_key(np.arange(2.0), np.arange(1.0)) != exact_key(np.arange(1.0),
+                                                                   np.arange(2.0))
 
 
 def test_metric_rows_are_copied_as_the_csv_module_reads_them():

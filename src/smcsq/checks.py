@@ -21,6 +21,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from . import sharing
 from .spec import ScenarioSpec
 
 if TYPE_CHECKING:
@@ -56,7 +57,24 @@ def reference_residual(spec: ScenarioSpec, refs: tuple[np.ndarray, np.ndarray] |
 
 
 def reference_warnings(spec: ScenarioSpec) -> list[str]:
-    """A warning when ``xdot_d - A x_d`` leaves the range of B (see the module)."""
+    """A warning when ``xdot_d - A x_d`` leaves the range of B (see the module).
+
+    Inside :func:`smcsq.sharing.shared` (a sweep) remembered for the exact plant,
+    references and horizon: the same for every point that does not change them."""
+    memo = sharing.active()
+    if memo is None:
+        return _reference_warnings(spec)
+    plant, sim = spec.plant, spec.simulation
+    key = sharing.exact_key(plant.A, plant.B, plant.state_names, spec.references,
+                            sim.t_final, sim.n_steps)
+    known = memo.get("reference_warnings", key)
+    if known is None:
+        known = _reference_warnings(spec)
+        memo.put("reference_warnings", key, tuple(known))
+    return list(known)
+
+
+def _reference_warnings(spec: ScenarioSpec) -> list[str]:
     if all(sig.is_zero for sig in spec.references):
         return []
     plant = spec.plant

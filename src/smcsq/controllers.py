@@ -17,13 +17,13 @@ Thesis eq. 55 (surface), 68 (exact law), 74 (T), 76/122/128 (thesis law),
 
 from __future__ import annotations
 
-import contextlib
-from collections.abc import Iterable, Iterator
+from collections.abc import Iterable
 from dataclasses import dataclass
 from typing import ClassVar
 
 import numpy as np
 
+from . import sharing
 from .errors import InputError
 from .spec import Array, Design, Plant, frozen_array
 
@@ -128,69 +128,13 @@ def _pbh_uncontrollable(A: Array, B: Array) -> list[complex]:
     return bad
 
 
-class DesignMemo:
-    """What depends only on (A, B, Q, R), remembered across designs that share them
-    (a sweep's points that differ in gamma or in anything but the design): the LQR
-    gain and the gamma-free checks of :func:`check_design` that passed.
-
-    Keyed by the exact bytes of the matrices, so a hit returns what computing it alone
-    returns, whatever was designed before (unlike statistics shared across merely
-    similar inputs, see :func:`smcsq.metrics.reference_cache`). Only failures are not
-    remembered: they are recomputed, and raise the same error. Holds at most
-    ``size`` entries of each kind (then starts afresh)."""
-
-    def __init__(self, size: int = 256) -> None:
-        self.size = size
-        self.checked: set[bytes] = set()
-        self.gains: dict[bytes, Array] = {}
-
-    def remember_checked(self, key: bytes) -> None:
-        if len(self.checked) >= self.size:
-            self.checked.clear()
-        self.checked.add(key)
-
-    def remember_gain(self, key: bytes, K: Array) -> None:
-        if len(self.gains) >= self.size:
-            self.gains.clear()
-        self.gains[key] = K.copy()
-
-
-_memo: DesignMemo | None = None  # in force inside shared_designs() only
-# The memo the sweeps of a process share (a forked worker starts with its parent's).
-SWEEP_MEMO = DesignMemo()
-
-
-@contextlib.contextmanager
-def shared_designs(memo: DesignMemo) -> Iterator[DesignMemo]:
-    """Within the block, :func:`check_design` and :func:`lqr_gain` use ``memo``
-    (sweeps use it; everything else designs from scratch). Nested blocks keep the
-    outer memo."""
-    global _memo
-    if _memo is not None:
-        yield _memo
-        return
-    _memo = memo
-    try:
-        yield memo
-    finally:
-        _memo = None
-
-
-def _exact_key(*arrays: Array) -> bytes:
-    parts = []
-    for a in arrays:
-        a = np.asarray(a)
-        parts += [a.dtype.str.encode(), repr(a.shape).encode(), a.tobytes()]
-    return b"|".join(parts)
-
-
 def check_design(plant: Plant, design: Design) -> None:
     """Reject designs the laws cannot be built for, naming the field at fault."""
     A, B, n, m = plant.A, plant.B, plant.n, plant.m
     Q, R, gamma = design.Q, design.R, design.gamma
-    memo = _memo
-    key = _exact_key(A, B, Q, R) if memo is not None else b""
-    if memo is not None and key in memo.checked:  # the rest passed for these matrices
+    memo = sharing.active()  # inside a sweep: what passed for these A, B, Q, R
+    key = sharing.exact_key(A, B, Q, R) if memo is not None else b""
+    if memo is not None and memo.get("checked", key):  # only gamma's checks are left
         _check_gamma(A, gamma)
         return
     if Q.shape != (n, n):
@@ -240,7 +184,7 @@ def check_design(plant: Plant, design: Design) -> None:
                 "imaginary axis and Q does not weight it; the LQR problem is ill-posed "
                 "(put weight on that state)", ("design", "Q"))
     if memo is not None:
-        memo.remember_checked(key)
+        memo.put("checked", key, True)
 
 
 def _check_gamma(A: Array, gamma: float) -> None:
@@ -271,10 +215,11 @@ def lqr_gain(plant: Plant, design: Design) -> Array:
     from scipy.linalg import solve_continuous_are
 
     A, B, Q, R = (np.asarray(M, dtype=float) for M in (plant.A, plant.B, design.Q, design.R))
-    memo = _memo
-    key = _exact_key(A, B, Q, R) if memo is not None else b""
-    if memo is not None and key in memo.gains:
-        return memo.gains[key].copy()
+    memo = sharing.active()  # inside a sweep: points sharing A, B, Q, R share K
+    key = sharing.exact_key(A, B, Q, R) if memo is not None else b""
+    known = memo.get("lqr", key) if memo is not None else None
+    if known is not None:
+        return known.copy()
     try:
         X = solve_continuous_are(A, B, Q, R)
         K = np.linalg.solve(R, B.T @ X)
@@ -285,7 +230,7 @@ def lqr_gain(plant: Plant, design: Design) -> Array:
         raise InputError.single("the LQR problem could not be solved: the Riccati solution "
                                 "is not finite", ("design",))
     if memo is not None:
-        memo.remember_gain(key, K)
+        memo.put("lqr", key, K.copy())
     return K
 
 

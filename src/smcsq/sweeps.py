@@ -140,12 +140,12 @@ def run_point(task: PointTask) -> PointResult:
 
 def run_batch(tasks: list[PointTask]) -> list[PointResult]:
     """Several points per task, so each task does real work; the points share their
-    LQR solutions where their plant, Q and R are the same
-    (:func:`smcsq.controllers.shared_designs`: each result is what the point alone
-    gives)."""
-    from . import controllers
+    LQR solutions where their plant, Q and R are the same, and other results of the
+    inputs they have in common (:mod:`smcsq.sharing`: each result is what the point
+    alone gives)."""
+    from . import sharing
 
-    with controllers.shared_designs(controllers.SWEEP_MEMO):
+    with sharing.shared(sharing.SWEEPS):
         return [run_point(t) for t in tasks]
 
 
@@ -192,7 +192,7 @@ def _stop_workers(pool: ProcessPoolExecutor) -> None:
 def _start_method() -> Any:
     """Fork the workers on Linux (Python 3.14 makes ``forkserver`` the default there):
     a forked worker starts in milliseconds with the parent's modules already imported
-    (and the designs it validated, :mod:`smcsq.controllers`' memos), where a fresh
+    (and the designs it validated, :data:`smcsq.sharing.SWEEPS`), where a fresh
     interpreter imports smcsq again (about 1.5 s a worker). smcsq starts no thread in
     the parent before the pool. Elsewhere the platform's default."""
     import multiprocessing

@@ -252,11 +252,10 @@ def load_sweep_source(source: Source, overrides: Sequence[Override] = (), *,
     is; default the source file's folder).
 
     Points whose plant, Q and R are the same share one LQR solution
-    (:func:`smcsq.controllers.shared_designs`; each point's verdict is what validating
-    it alone gives)."""
-    from .. import controllers
+    (:mod:`smcsq.sharing`; each point's verdict is what validating it alone gives)."""
+    from .. import sharing
 
-    with controllers.shared_designs(controllers.SWEEP_MEMO):
+    with sharing.shared(sharing.SWEEPS):
         return _load_sweep_source(source, overrides, base_dir)
 
 
