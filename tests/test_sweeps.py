@@ -407,7 +407,9 @@ def test_a_point_alone_equals_the_point_after_others(tmp_path, monkeypatch):
     sweep = load_sweep(path)
     assert memo.count("lqr") == 2  # two (Q, R) for six points
     assert memo.count("checked") == 2
-    run(path, tmp_path / "o", executor="serial", batch=6)
+    assert memo.count("scenario") == 6  # what the serial executor (or a fork) takes
+    run(path, tmp_path / "o", executor="serial", batch=6)  # (validates it again)
+    assert memo.count("scenario") == 6
     for p in sweep.points:
         task = sweeps.PointTask(index=p.index, name=p.name, id=p.id, data=p.data,
                                 base_dir=str(sweep.base_dir), source=sweep.source.file,
@@ -417,6 +419,37 @@ def test_a_point_alone_equals_the_point_after_others(tmp_path, monkeypatch):
         assert alone.error is None
         folder = tmp_path / "o" / "gammas" / "points" / p.name
         assert alone.files["metrics.csv"] == (folder / "metrics.csv").read_bytes()
+
+
+def test_a_worker_takes_the_validated_point_only_for_that_exact_point(tmp_path, monkeypatch):
+    import smcsq.config
+    from smcsq.config.sweep import scenario_key
+
+    memo = _fresh_memo(monkeypatch)
+    sweep = load_sweep(write_sweep(tmp_path, GAMMAS))
+    p = sweep.points[0]
+    validations = []
+    real = smcsq.config.scenario_from_data
+    monkeypatch.setattr(smcsq.config, "scenario_from_data",
+                        lambda *a, **k: (validations.append(1), real(*a, **k))[1])
+
+    def task(data):
+        return sweeps.PointTask(index=p.index, name=p.name, id=p.id, data=data,
+                                base_dir=str(sweep.base_dir), source=sweep.source.file,
+                                values=p.values, plots=False, timeseries=False,
+                                provenance={"fixed": True})
+
+    kept = sweeps.run_batch([task(p.data)])[0]
+    assert kept.error is None and validations == []  # taken from the sweep's validation
+    changed = {**p.data, "design": {**p.data["design"], "gamma": 5.000000000000001}}
+    assert memo.get("scenario", scenario_key(changed, sweep.base_dir, sweep.source.file,
+                                             p.name)) is None
+    other = sweeps.run_batch([task(changed)])[0]
+    assert other.error is None and validations == [1]  # another point: validated afresh
+    assert other.files["metrics.csv"] != kept.files["metrics.csv"]
+    # The next sweep loaded drops the previous one's points.
+    load_sweep(write_sweep(tmp_path, GAMMAS.replace("[5, 20, 40]", "[6]"), "other.yaml"))
+    assert memo.count("scenario") == 2
 
 
 def test_the_memo_is_used_inside_sharing_shared_only(monkeypatch):

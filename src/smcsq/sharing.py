@@ -5,6 +5,8 @@ others -- the LQR gain of a plant, Q and R; the checks of a design that do not i
 gamma; the reference warnings of a plant and its references -- is the same for many
 points. Inside :func:`shared` (a sweep's validation and its workers) those functions
 remember their results in a :class:`Memo`; everywhere else they compute from scratch.
+A sweep's validation also keeps each point's validated scenario and designs, which a
+worker forked after it (or the serial executor) takes instead of redoing them.
 
 Every entry is keyed by the exact bytes of its inputs (:func:`exact_key`), so a hit
 returns what computing it alone returns, whatever ran before in the process -- unlike
@@ -37,11 +39,21 @@ class Memo:
         """The remembered value, or None."""
         return self.kinds.get(kind, {}).get(key)
 
-    def put(self, kind: str, key: bytes, value: Any) -> None:
+    def put(self, kind: str, key: bytes, value: Any, *, first: int | None = None) -> None:
+        """Remember ``value``; with ``first``, only the first ``first`` entries of the
+        kind are kept (later ones are not remembered), else a full kind starts afresh."""
         entries = self.kinds.setdefault(kind, {})
+        if first is not None:
+            if len(entries) < first:
+                entries[key] = value
+            return
         if len(entries) >= self.size:
             entries.clear()
         entries[key] = value
+
+    def drop(self, kind: str) -> None:
+        """Forget every entry of ``kind``."""
+        self.kinds.pop(kind, None)
 
     def count(self, kind: str) -> int:
         return len(self.kinds.get(kind, {}))

@@ -109,16 +109,28 @@ def _keep_freed_memory() -> bool:
 
 def run_point(task: PointTask) -> PointResult:
     """Validate, simulate and render one point into bytes (runs in a worker)."""
+    from . import sharing
     from .config import Source, scenario_from_data
+    from .config.sweep import scenario_key
     from .runs import simulate_scenario, write_run
+    from .simulation import prepare
 
     _keep_freed_memory()
     start = time.perf_counter()
     result = PointResult(task.index, task.name, task.id)
     try:
-        loaded = scenario_from_data(Source(data=task.data, file=task.source),
-                                    base_dir=Path(task.base_dir), name=task.name)
-        outcome = simulate_scenario(loaded.spec)
+        # The sweep's validation of this very point, when this process has it (a
+        # forked worker, the serial executor): the same scenario and designs.
+        memo = sharing.active()
+        known = None if memo is None else memo.get(
+            "scenario", scenario_key(task.data, task.base_dir, task.source, task.name))
+        if known is not None:
+            loaded, designs = known
+            outcome = simulate_scenario(loaded.spec, prepare(loaded.spec, designs))
+        else:
+            loaded = scenario_from_data(Source(data=task.data, file=task.source),
+                                        base_dir=Path(task.base_dir), name=task.name)
+            outcome = simulate_scenario(loaded.spec)
         result.compute_seconds = time.perf_counter() - start
         result.diverged = outcome.diverged
         with tempfile.TemporaryDirectory(prefix="smcsq-point-", dir=_scratch()) as tmp:

@@ -31,6 +31,7 @@ from pydantic import (
 )
 from pydantic_core import PydanticCustomError
 
+from .. import sharing
 from ..errors import FieldPath, InputError, Problem
 from .overrides import Override, apply_overrides, attribute
 from .paths import PATH_PATTERN, check_path, set_path
@@ -253,8 +254,7 @@ def load_sweep_source(source: Source, overrides: Sequence[Override] = (), *,
 
     Points whose plant, Q and R are the same share one LQR solution
     (:mod:`smcsq.sharing`; each point's verdict is what validating it alone gives)."""
-    from .. import sharing
-
+    sharing.SWEEPS.drop("scenario")  # only the points of the latest sweep are kept
     with sharing.shared(sharing.SWEEPS):
         return _load_sweep_source(source, overrides, base_dir)
 
@@ -330,7 +330,7 @@ def _load_sweep_source(source: Source, overrides: Sequence[Override],
             try:
                 loaded = scenario_from_data(Source(data=data, file=source.file),
                                             base_dir=scenario_dir, name=name)
-                _design(loaded.spec)
+                designs = _design(loaded.spec)
             except InputError as exc:
                 raise attribute(exc, scenario_overrides) from None
         except ValueError as exc:
@@ -355,6 +355,10 @@ def _load_sweep_source(source: Source, overrides: Sequence[Override],
             assert loaded is not None
             points.append(Point(index=index, name=name, id=point_id(loaded.identity()),
                                 data=data, values=values))
+            memo = sharing.active()
+            if memo is not None:  # for the workers forked after this (see sweeps.run_point)
+                memo.put("scenario", scenario_key(data, scenario_dir, source.file, name),
+                         (loaded, designs), first=KEPT_SCENARIOS)
     shared = _shared_problems(point_problems, len(combos))
     if clashes or shared:
         unique: dict[tuple[FieldPath, str], Problem] = {}
@@ -431,13 +435,27 @@ def _check_outputs(model: SweepModel, axis_names: list[str], source: Source) -> 
         raise InputError(problems, source.file)
 
 
-def _design(spec: Any) -> None:
+def _design(spec: Any) -> Any:
     """Design the point's laws now, so that an LQR or (TB)^-1 failure stops the sweep
-    before anything runs (as ``smcsq validate`` would)."""
+    before anything runs (as ``smcsq validate`` would); the designs
+    (:func:`smcsq.simulation.design_controllers`)."""
     from ..simulation import design_controllers, reconfiguration_stages
 
-    design_controllers(spec)
+    designs = design_controllers(spec)
     reconfiguration_stages(spec)
+    return designs
+
+
+# Validated points kept for the workers (the first ones; ~26 kB each).
+KEPT_SCENARIOS = 2048
+
+
+def scenario_key(data: dict[str, Any], base_dir: Path | str, file: str, name: str) -> bytes:
+    """The exact key of a point's validation: its data, where its relative paths are
+    resolved from, its file and its name."""
+    from .. import sharing
+
+    return sharing.exact_key(data, str(base_dir), str(file), str(name))
 
 
 def _value_path(axis: Axis, a_i: int, value: Scalar, values: list[Scalar]) -> FieldPath:
