@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import contextlib
 import pickle
+import threading
 from collections.abc import Iterator
 from typing import Any
 
@@ -59,29 +60,29 @@ class Memo:
         return len(self.kinds.get(kind, {}))
 
 
-_active: Memo | None = None
+_scope = threading.local()  # per thread: a Dask worker runs several tasks at once
 # The memo the sweeps of a process share (a forked worker starts with its parent's).
 SWEEPS = Memo()
 
 
 def active() -> Memo | None:
-    """The memo in force (inside :func:`shared`), else None."""
-    return _active
+    """The memo in force in this thread (inside :func:`shared`), else None."""
+    return getattr(_scope, "memo", None)
 
 
 @contextlib.contextmanager
 def shared(memo: Memo) -> Iterator[Memo]:
-    """Within the block, the memoising functions use ``memo``; a nested block keeps the
-    outer one's."""
-    global _active
-    if _active is not None:
-        yield _active
+    """Within the block (in this thread), the memoising functions use ``memo``; a nested
+    block keeps the outer one's."""
+    outer = active()
+    if outer is not None:
+        yield outer
         return
-    _active = memo
+    _scope.memo = memo
     try:
         yield memo
     finally:
-        _active = None
+        _scope.memo = None
 
 
 def exact_key(*parts: Any) -> bytes:
