@@ -262,6 +262,9 @@ def _tune_sqlite() -> None:
     _SQLITE_TUNED = True
 
 
+_CREATION_RACES = ("already exists", "locked", "UNIQUE constraint failed")
+
+
 def open_storage(url: str) -> optuna.storages.RDBStorage:
     import optuna
 
@@ -279,8 +282,9 @@ def open_storage(url: str) -> optuna.storages.RDBStorage:
                 return optuna.storages.RDBStorage(url, engine_kwargs=kwargs,
                                                   heartbeat_interval=30, grace_period=120)
         except Exception as exc:
-            # Processes starting together race to create the tables; the loser retries.
-            if attempt == 7 or ("already exists" not in str(exc) and "locked" not in str(exc)):
+            # Processes starting together race to create the tables (and to stamp their
+            # schema version: a UNIQUE constraint on alembic_version); the loser retries.
+            if attempt == 7 or not any(race in str(exc) for race in _CREATION_RACES):
                 first = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
                 raise InputError.single(f"--storage: cannot open the study storage "
                                         f"{redacted(url)}: {type(exc).__name__}: {first}"
