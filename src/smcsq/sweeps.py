@@ -15,9 +15,7 @@ import functools
 import json
 import math
 import os
-import signal
 import tempfile
-import threading
 import time
 import traceback
 from collections.abc import Callable, Iterable, Iterator
@@ -122,26 +120,18 @@ def execute_serial(tasks: list[PointTask], **_: Any) -> Iterator[PointResult]:
         yield run_point(task)
 
 
-def _watch_parent(parent: int) -> None:
-    while True:
-        time.sleep(1.0)
-        if os.getppid() != parent:  # the parent is gone: nobody wants our results
-            os._exit(1)
-
-
 def _worker_init() -> None:
-    """In each pool worker: Ctrl-C is the parent's to handle (a terminal sends SIGINT
-    to the whole process group; a worker printing its own KeyboardInterrupt traceback
-    is what users saw), and a worker ends when its parent does."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    threading.Thread(target=_watch_parent, args=(os.getppid(),), daemon=True).start()
+    """In each pool worker: :func:`smcsq.workers.init_worker` (Ctrl-C is the parent's,
+    a worker ends with its parent, SIGTERM never leaves half a result in the pipe)."""
+    from .workers import init_worker
+
+    init_worker()
 
 
 def _stop_workers(pool: ProcessPoolExecutor) -> None:
-    """End the workers now rather than after their current batch."""
-    for proc in list((getattr(pool, "_processes", None) or {}).values()):
-        with contextlib.suppress(OSError, AttributeError):
-            proc.terminate()
+    from .workers import stop_workers
+
+    stop_workers(pool)
 
 
 def execute_local(tasks: list[PointTask], *, jobs: int, batch: int, **_: Any

@@ -1,0 +1,73 @@
+"""Worker processes of a local pool (sweep points, Monte Carlo batches): how they
+start and how they are stopped.
+
+Ctrl-C is the parent's to handle -- a terminal sends SIGINT to the whole process
+group, and a worker printing its own ``KeyboardInterrupt`` traceback is what users saw
+-- so workers ignore it; a worker ends when its parent does. On an interrupt the parent
+stops the workers with SIGTERM rather than waiting for their current batch. A worker
+killed while it was writing a result into the pool's result pipe would leave half a
+message there, and the pool's manager thread in the parent would wait for the rest of
+it forever (``shutdown`` then hangs: seen as a sweep that never exited after Ctrl-C,
+once in a few tries on a loaded machine). So SIGTERM ends a worker at once unless it
+is sending, and right after the send otherwise.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import signal
+import sys
+import threading
+import time
+from concurrent.futures import ProcessPoolExecutor
+
+_SEND = frozenset({"_send_bytes", "send_bytes", "_send", "send"})
+
+
+def _sending(main: int) -> bool:
+    """The main thread is inside a ``multiprocessing.connection`` send."""
+    frame = sys._current_frames().get(main)
+    while frame is not None:
+        code = frame.f_code
+        if code.co_name in _SEND and code.co_filename.endswith(
+                os.path.join("multiprocessing", "connection.py")):
+            return True
+        frame = frame.f_back
+    return False
+
+
+def _on_sigterm(signum: int, frame: object) -> None:
+    main = threading.main_thread().ident
+    assert main is not None
+    if not _sending(main):
+        os._exit(1)
+
+    def after_send() -> None:  # the write loop releases the GIL, so this thread runs
+        while _sending(main):
+            time.sleep(0.002)
+        os._exit(1)
+
+    threading.Thread(target=after_send, daemon=True).start()
+
+
+def _watch_parent(parent: int) -> None:
+    while True:
+        time.sleep(1.0)
+        if os.getppid() != parent:  # the parent is gone: nobody wants our results
+            os._exit(1)
+
+
+def init_worker() -> None:
+    """In each pool worker (the pool's ``initializer``, or called by one)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, _on_sigterm)
+    threading.Thread(target=_watch_parent, args=(os.getppid(),), daemon=True).start()
+
+
+def stop_workers(pool: ProcessPoolExecutor) -> None:
+    """End the workers now rather than after their current batch (each at a point
+    where the pool's pipes stay whole, :func:`_on_sigterm`)."""
+    for proc in list((getattr(pool, "_processes", None) or {}).values()):
+        with contextlib.suppress(OSError, AttributeError):
+            proc.terminate()
