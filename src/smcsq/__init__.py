@@ -20,6 +20,10 @@ from typing import TYPE_CHECKING, Any
 for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     _os.environ.setdefault(_var, "1")
 
+from ._alloc import keep_freed_blocks as _keep_freed_blocks  # noqa: E402
+
+_keep_freed_blocks()  # freed arrays reused without page faults (smcsq._alloc)
+
 __version__ = "0.1.0"
 
 __all__ = ["DesignFacts", "InputError", "Plant", "Result", "Scenario", "__version__", "load",
