@@ -95,33 +95,81 @@ def _uniform(t: Array) -> float | None:
     return None
 
 
-def integral(t: Array, y: Array) -> Array:
-    """Trapezoidal ``int y dt`` along the time axis (a sum on the uniform output grid)."""
+# The kernels below take signals time-last, ``(..., k, N)`` (``_tl`` of the public
+# layout): every reduction over time then runs along contiguous memory when the signal
+# was read off the state samples (smcsq.trajectory lays signals out so), and sums and
+# sums of squares are dot products (BLAS) rather than ufunc reductions -- a pass each.
+
+def _tl(y: Array) -> Array:
+    """The time-last view ``(..., k, N)`` of a signal ``(..., N, k)``."""
+    return np.swapaxes(y, -1, -2)
+
+
+def _sum(yT: Array) -> Array:
+    """``sum_k y[..., k]`` along the (last) time axis, as a dot product with ones."""
+    return np.vecdot(yT, np.ones(yT.shape[-1]))
+
+
+def _integral(t: Array, yT: Array) -> Array:
     if t.size < 2:
-        return np.zeros(y.shape[:-2] + y.shape[-1:])
+        return np.zeros(yT.shape[:-1])
     dt = _uniform(t)
     if dt is not None:
-        return dt * (y.sum(axis=-2) - 0.5 * (y[..., 0, :] + y[..., -1, :]))
-    return np.trapezoid(y, t, axis=-2)
+        return dt * (_sum(yT) - 0.5 * (yT[..., 0] + yT[..., -1]))
+    return np.trapezoid(yT, t, axis=-1)
+
+
+def _time_mean(t: Array, yT: Array) -> Array:
+    T = horizon(t)
+    return _integral(t, yT) / T if T > 0 else np.asarray(yT[..., 0], dtype=float)
+
+
+def _mean_square_tl(t: Array, yT: Array) -> Array:
+    T = horizon(t)
+    if t.size < 2 or T <= 0:
+        return np.asarray(yT[..., 0] ** 2, dtype=float)
+    dt = _uniform(t)
+    if dt is None:
+        return _time_mean(t, yT * yT)
+    first, last = yT[..., 0], yT[..., -1]
+    return dt * (np.vecdot(yT, yT) - 0.5 * (first * first + last * last)) / T
+
+
+def _chattering(t: Array, uT: Array) -> Array:
+    T = horizon(t)
+    if T == 0:
+        return np.zeros(uT.shape[:-1])
+    return _sum(np.abs(np.diff(uT, axis=-1))) / T
+
+
+def _reaching_time(t: Array, sT: Array, band: float) -> Array:
+    outside = ~(np.abs(sT) <= band)
+    n = t.size
+    last = n - 1 - np.argmax(outside[..., ::-1], axis=-1)  # last sample outside
+    never_outside = ~outside.any(axis=-1)
+    after = t[np.minimum(last + 1, n - 1)]
+    return np.where(never_outside, t[0], np.where(last == n - 1, math.inf, after))
+
+
+def _steady_rms(t: Array, sT: Array, steady_from: float) -> Array:
+    start = t[0] + steady_from * horizon(t)
+    first = int(np.searchsorted(t, start - 1e-12))  # t >= start - 1e-12 (t increases)
+    return np.sqrt(_mean_square_tl(t[first:], sT[..., first:]))
+
+
+def integral(t: Array, y: Array) -> Array:
+    """Trapezoidal ``int y dt`` along the time axis (a sum on the uniform output grid)."""
+    return _integral(t, _tl(y))
 
 
 def time_mean(t: Array, y: Array) -> Array:
     """``(1/T) int y dt``; the sample value when ``T = 0``."""
-    T = horizon(t)
-    return integral(t, y) / T if T > 0 else np.asarray(y[..., 0, :], dtype=float)
+    return _time_mean(t, _tl(y))
 
 
 def _mean_square(t: Array, y: Array) -> Array:
     """``(1/T) int y^2 dt`` per column without forming ``y^2`` (one pass)."""
-    T = horizon(t)
-    if t.size < 2 or T <= 0:
-        return np.asarray(y[..., 0, :] ** 2, dtype=float)
-    dt = _uniform(t)
-    if dt is None:
-        return time_mean(t, y * y)
-    first, last = y[..., 0, :], y[..., -1, :]
-    total = np.einsum("...ij,...ij->...j", y, y) - 0.5 * (first * first + last * last)
-    return dt * total / T
+    return _mean_square_tl(t, _tl(y))
 
 
 def rms(t: Array, y: Array) -> Array:
@@ -150,48 +198,47 @@ def chattering(t: Array, u: Array) -> Array:
     """Chattering index per input: ``sum_k |u_j(t_k+1) - u_j(t_k)| / T`` (total variation
     per unit time). Zero for a constant input; ``2 A * 2 f`` for a square wave of
     amplitude A and frequency f (it jumps by 2A, 2f times a second)."""
-    T = horizon(t)
-    if T == 0:
-        return np.zeros(u.shape[:-2] + u.shape[-1:])
-    return np.sum(np.abs(np.diff(u, axis=-2)), axis=-2) / T
+    return _chattering(t, _tl(u))
 
 
 def reaching_time(t: Array, s: Array, band: float) -> Array:
     """First time after which ``|s_i|`` stays within ``band`` until the end; ``inf`` if
     it is outside the band at the last sample."""
-    outside = ~(np.abs(s) <= band)
-    n = t.size
-    last = n - 1 - np.argmax(outside[..., ::-1, :], axis=-2)  # last sample outside
-    never_outside = ~outside.any(axis=-2)
-    after = t[np.minimum(last + 1, n - 1)]
-    return np.where(never_outside, t[0], np.where(last == n - 1, math.inf, after))
+    return _reaching_time(t, _tl(s), band)
 
 
 def steady_rms(t: Array, s: Array, steady_from: float) -> Array:
     """RMS of each column over the last part of the run, ``t >= t0 + steady_from * T``."""
-    start = t[0] + steady_from * horizon(t)
-    keep = t >= start - 1e-12
-    return rms(t[keep], s[..., keep, :])
+    return _steady_rms(t, _tl(s), steady_from)
 
 
 class ReferenceStats:
     """What the metrics need of a reference over a time grid -- its RMS, and the weights
     ``1/|x_d|`` on the samples where eq. 125 is defined (0 elsewhere) -- computed once
-    for every controller of a scenario (they share the reference)."""
+    for every controller of a scenario (they share the reference).
+
+    ``weights`` is time-last, ``(..., n, N)``."""
 
     def __init__(self, t: Array, x_ref: Array, guard: float):
-        mag = np.abs(x_ref)
-        peak = mag.max(axis=-2)
-        keep = (mag >= guard * peak[..., None, :]) & (peak > 0)[..., None, :]
-        self.rms = np.sqrt(_mean_square(t, x_ref))
-        self.weights = np.zeros(mag.shape)
-        np.divide(1.0, mag, out=self.weights, where=keep)
-        self.count = keep.sum(axis=-2)
+        refT = _tl(x_ref)
+        mag = np.abs(refT)
+        peak = mag.max(axis=-1)
+        # Kept: |x_d| >= guard max|x_d|, none of an identically zero reference (an
+        # infinite threshold); 1 / max(|x_d|, threshold) is finite wherever the guard
+        # is positive, and zero off the kept samples (no np.where: a pass of its own).
+        threshold = np.where(peak > 0, guard * peak, math.inf)[..., None]
+        keep = mag >= threshold
+        self.rms = np.sqrt(_mean_square_tl(t, refT))
+        self.weights = keep / np.maximum(mag, threshold)
+        self.count = np.count_nonzero(keep, axis=-1)
         self.defined = peak > 0
 
     def tracking_accuracy(self, abs_e: Array) -> Array:
-        total = np.einsum("...ij,...ij->...j", abs_e, np.broadcast_to(
-            self.weights, abs_e.shape))
+        """From ``|e|`` ``(..., N, n)``."""
+        return self._accuracy(_tl(abs_e))
+
+    def _accuracy(self, abs_eT: Array) -> Array:
+        total = np.vecdot(abs_eT, self.weights)
         return np.where(self.defined, total / np.maximum(self.count, 1), math.nan)
 
 
@@ -227,26 +274,30 @@ def _reference(t: Array, x_ref: Array, guard: float, cache: dict | None) -> Refe
 def _values(t: Array, e: Array, x_ref: Array, u_cmd: Array, u_applied: Array,
             s: Array | None, settings: MetricSettings, cache: dict | None = None
             ) -> dict[str, Array]:
-    """Every metric's values (leading batch axes kept), keyed by metric name."""
+    """Every metric's values (leading batch axes kept), keyed by metric name: each
+    signal is read once for its absolute value, and every sum is a dot product along
+    the time axis (the time-last kernels above)."""
     ref = _reference(t, x_ref, settings.tracking_guard, cache)
-    rms_e = np.sqrt(_mean_square(t, e))
-    abs_e = np.abs(e)
+    eT = _tl(e)
+    rms_e = np.sqrt(_mean_square_tl(t, eT))
+    abs_e = np.abs(eT)
     with np.errstate(divide="ignore", invalid="ignore"):
         nrms = np.where(ref.rms > 0, rms_e / ref.rms, math.nan)
-    abs_cmd = np.abs(u_cmd)
-    effort = time_mean(t, abs_cmd)
-    out = {"rms_error": rms_e, "iae": integral(t, abs_e), "max_abs_error": abs_e.max(axis=-2),
+    abs_cmd = np.abs(_tl(u_cmd))
+    effort = _time_mean(t, abs_cmd)
+    out = {"rms_error": rms_e, "iae": _integral(t, abs_e), "max_abs_error": abs_e.max(axis=-1),
            "nrms_error": nrms * np.ones_like(rms_e),
-           "tracking_accuracy": ref.tracking_accuracy(abs_e) * np.ones_like(rms_e),
+           "tracking_accuracy": ref._accuracy(abs_e) * np.ones_like(rms_e),
            "control_effort": effort,
            # The same signal when no actuator element acts (the read-out shares it).
            "applied_control_effort": effort if u_applied is u_cmd
-           else control_effort(t, u_applied),
-           "chattering": chattering(t, u_cmd), "peak_input": abs_cmd.max(axis=-2)}
+           else _time_mean(t, np.abs(_tl(u_applied))),
+           "chattering": _chattering(t, _tl(u_cmd)), "peak_input": abs_cmd.max(axis=-1)}
     if s is not None:
-        out["reaching_time"] = reaching_time(t, s, settings.sliding_band)
-        out["steady_rms_s"] = steady_rms(t, s, settings.steady_from)
-        out["rms_s"] = np.sqrt(_mean_square(t, s))
+        sT = _tl(s)
+        out["reaching_time"] = _reaching_time(t, sT, settings.sliding_band)
+        out["steady_rms_s"] = _steady_rms(t, sT, settings.steady_from)
+        out["rms_s"] = np.sqrt(_mean_square_tl(t, sT))
     return out
 
 
@@ -290,7 +341,7 @@ def _emit(v: dict[str, Array], b: tuple[int, ...], state_names: tuple[str, ...],
     return rows
 
 
-def controller_rows(t: Array, y: Array, x_ref: Array, u_cmd: Array, u_applied: Array,
+def controller_rows(t: Array, y: Array | None, x_ref: Array, u_cmd: Array, u_applied: Array,
                     s: Array | None, state_names: tuple[str, ...],
                     input_names: tuple[str, ...], settings: MetricSettings, diverged: bool,
                     divergence_time: float | None, error: Array | None = None,
@@ -299,9 +350,18 @@ def controller_rows(t: Array, y: Array, x_ref: Array, u_cmd: Array, u_applied: A
 
     ``error`` is ``y - x_ref`` when the caller has it already; ``cache`` keeps the
     reference's statistics for the next controller of the scenario."""
-    e = y - x_ref if error is None else error
+    e = _error(y, x_ref, error)
     v = _values(t, e, x_ref, u_cmd, u_applied, s, settings, cache)
     return _emit(v, (), state_names, input_names, horizon(t), diverged, divergence_time)
+
+
+def _error(y: Array | None, x_ref: Array, error: Array | None) -> Array:
+    """``y - x_ref``, or ``error`` when the caller has it already (then ``y`` may be
+    None)."""
+    if error is not None:
+        return error
+    assert y is not None
+    return y - x_ref
 
 
 def _in_window(t: Array, window: tuple[float, float]) -> Array:
@@ -357,7 +417,7 @@ def _windowed(over, settings: MetricSettings, batch: int) -> list[list[Row]]:
             for rows, full in zip(out, whole, strict=True)]
 
 
-def run_rows(t: Array, y: Array, x_ref: Array, u_cmd: Array, u_applied: Array,
+def run_rows(t: Array, y: Array | None, x_ref: Array, u_cmd: Array, u_applied: Array,
              s: Array | None, state_names: tuple[str, ...], input_names: tuple[str, ...],
              settings: MetricSettings, diverged: bool, divergence_time: float | None,
              error: Array | None = None, cache: dict | None = None) -> list[Row]:
@@ -369,7 +429,7 @@ def run_rows(t: Array, y: Array, x_ref: Array, u_cmd: Array, u_applied: Array,
     (``diverged``, ``simulated_time``, ``divergence_time``) always cover the run. A
     window that a diverged run does not reach gives no rows.
     """
-    e = y - x_ref if error is None else error
+    e = _error(y, x_ref, error)
 
     def over(window: tuple[float, float] | None, drop_run: bool) -> list[list[Row]]:
         if window is None:
@@ -380,7 +440,7 @@ def run_rows(t: Array, y: Array, x_ref: Array, u_cmd: Array, u_applied: Array,
         if k.size < 2:
             return [[]]
         u = u_cmd[k]
-        rows = controller_rows(t[k], y[k], x_ref[k], u, u if u_applied is u_cmd
+        rows = controller_rows(t[k], None, x_ref[k], u, u if u_applied is u_cmd
                                else u_applied[k], None if s is None else s[k], state_names,
                                input_names, settings, diverged, divergence_time, e[k],
                                cache)

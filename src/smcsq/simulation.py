@@ -326,7 +326,8 @@ def trajectory_rows(spec: ScenarioSpec, tr: Trajectory, cache: object | None = N
     from .metrics import run_rows
 
     plant = spec.plant
-    rows = run_rows(tr.t, tr.y, tr.x_ref, tr.u_cmd, tr.u_applied, tr.s, plant.state_names,
+    tr.prefetch(("error", "x_ref", "u_cmd", "u_applied", "s"))
+    rows = run_rows(tr.t, None, tr.x_ref, tr.u_cmd, tr.u_applied, tr.s, plant.state_names,
                     plant.input_names, spec.metrics, tr.diverged, tr.divergence_time,
                     tr.error, cache)
     if tr.divergence_reason is not None:
@@ -371,29 +372,36 @@ def score_controller(prepared: Prepared, name: str, seeds: Sequence[int],
         bounds = np.flatnonzero(np.diff(segments)) + 1
         spans = list(zip([0, *bounds], [*bounds, segments.size], strict=True))
 
-        def signal(rows_of: str, minus: str | None = None, runs: slice = slice(None)
-                   ) -> Array:
-            width = loop.rows(0, None)[rows_of].shape[0]
-            zs = z[runs]
-            values = np.empty((zs.shape[0], zs.shape[1], width))
-            for lo, hi in spans:
-                r = loop.rows(int(segments[lo]), None)
-                rows = r[rows_of] - r[minus] if minus else r[rows_of]
-                part = zs[:, lo:hi]
-                values[:, lo:hi] = (part.reshape(-1, part.shape[2]) @ rows.T).reshape(
-                    part.shape[0], hi - lo, width)
-            return values
-
         first = loop.rows(0, None)
         same_u = all(np.array_equal(loop.rows(int(g), None)["u_cmd"],
                                     loop.rows(int(g), None)["u_applied"])
                      for g in np.unique(segments))
-        u_cmd = signal("u_cmd")
-        x_ref = signal("x_ref", runs=slice(0, 1))[0]  # the same in every realisation
-        scored = batch_rows(times, signal("y", "x_ref"), x_ref, u_cmd,
-                            u_cmd if same_u else signal("u_applied"),
-                            signal("s") if "s" in first else None, plant.state_names,
-                            plant.input_names, spec.metrics)
+        # One product per segment for every signal the metrics read, laid out time-last
+        # (run, component, time) so that the reductions over time run along contiguous
+        # memory; the reference is the same in every realisation (read off the first).
+        wanted = [("y", "x_ref"), ("u_cmd", None)]
+        if not same_u:
+            wanted.append(("u_applied", None))
+        if "s" in first:
+            wanted.append(("s", None))
+        widths = [first[name].shape[0] for name, _ in wanted]
+        values = np.empty((z.shape[0], sum(widths), z.shape[1]))
+        for lo, hi in spans:
+            r = loop.rows(int(segments[lo]), None)
+            stacked = np.vstack([r[name] - r[minus] if minus else r[name]
+                                 for name, minus in wanted])
+            values[:, :, lo:hi] = stacked @ np.swapaxes(z[:, lo:hi], 1, 2)
+        edges = np.cumsum([0, *widths])
+        signals = {name: np.swapaxes(values[:, a:b], 1, 2)
+                   for (name, _), a, b in zip(wanted, edges[:-1], edges[1:], strict=True)}
+        x_ref = np.empty((first["x_ref"].shape[0], z.shape[1]))
+        for lo, hi in spans:
+            x_ref[:, lo:hi] = loop.rows(int(segments[lo]), None)["x_ref"] @ z[0, lo:hi].T
+        x_ref = x_ref.T
+        u_cmd = signals["u_cmd"]
+        scored = batch_rows(times, signals["y"], x_ref, u_cmd, signals.get("u_applied", u_cmd),
+                            signals.get("s"), plant.state_names, plant.input_names,
+                            spec.metrics)
         for b, rows in zip(full, scored, strict=True):
             out[b] = rows
     events = prepared.events.get(name, ())

@@ -13,6 +13,7 @@ signals it does not need.
 from __future__ import annotations
 
 from collections.abc import Callable, Hashable
+from typing import ClassVar
 
 import numpy as np
 
@@ -51,33 +52,67 @@ class Readout:
             rows = [a - b for a, b in zip(rows, other, strict=True)]
         return self.evaluate(rows)
 
-    def evaluate(self, rows: list[Array]) -> Array:
+    def _known(self, rows: list[Array]) -> Array | None:
         for known, values in self._done:
             if len(known) == len(rows) and all(
                     a.shape == b.shape and np.array_equal(a, b)
                     for a, b in zip(known, rows, strict=True)):
                 return values
-        values = self._compute(rows)
-        self._done.append((rows, values))
+        return None
+
+    def evaluate(self, rows: list[Array]) -> Array:
+        values = self._known(rows)
+        if values is None:
+            values = self._compute(rows)
+            self._done.append((rows, values))
         return values
 
-    def _compute(self, rows: list[Array]) -> Array:
+    def prefetch(self, wanted: list[tuple[str, str | None]]) -> None:
+        """Compute the signals ``wanted`` (``(name, minus)`` pairs, as :meth:`signal`
+        takes them) that are not known yet with one product per group: their rows are
+        stacked, and each signal is a column block of the result (time-major, so
+        reductions over time still run along contiguous memory)."""
+        todo: list[list[Array]] = []
+        for name, minus in wanted:
+            rows = self._rows_of(name)
+            if rows is None:
+                continue
+            if minus is not None:
+                other = self._rows_of(minus)
+                assert other is not None
+                rows = [a - b for a, b in zip(rows, other, strict=True)]
+            if rows[0].shape[0] and self._known(rows) is None and not any(
+                    len(r) == len(rows) and all(np.array_equal(a, b) for a, b in
+                                                zip(r, rows, strict=True)) for r in todo):
+                todo.append(rows)
+        if len(todo) < 2:
+            return
+        stacked = [np.vstack([rows[g] for rows in todo]) for g in range(len(self.groups))]
+        values = self._compute(stacked, gather=False)
+        start = 0
+        for rows in todo:
+            k = rows[0].shape[0]
+            self._done.append((rows, values[:, start:start + k]))
+            start += k
+
+    def _compute(self, rows: list[Array], gather: bool = True) -> Array:
         z = self.z
         k = rows[0].shape[0]
         if len(rows) == 1:
-            return _apply(rows[0], z)
-        out = np.empty((z.shape[0], k))
+            return _apply(rows[0], z, gather)
+        out = np.empty((k, z.shape[0])).T
         for (_, idx), r in zip(self.groups, rows, strict=True):
-            out[idx] = _apply(r, z[idx])
+            out[idx] = _apply(r, z[idx], gather)
         return out
 
 
-def _apply(rows: Array, z: Array) -> Array:
-    """``z @ rows.T``: a column gather when every row picks one state with weight 1,
-    else one product laid out time-major per signal row (reductions over time then run
-    along contiguous memory)."""
+def _apply(rows: Array, z: Array, gather: bool = True) -> Array:
+    """``z @ rows.T``: a column gather when every row picks one state with weight 1
+    (and ``gather``), else one product laid out time-major per signal row (reductions
+    over time then run along contiguous memory)."""
     nonzero = rows != 0
-    if rows.shape[0] and np.all(nonzero.sum(axis=1) == 1) and np.all(rows[nonzero] == 1.0):
+    if gather and rows.shape[0] and np.all(nonzero.sum(axis=1) == 1) and np.all(
+            rows[nonzero] == 1.0):
         return z[:, np.argmax(nonzero, axis=1)]
     return (rows @ z.T).T
 
@@ -152,8 +187,21 @@ class Trajectory:
         return all(x.shape == y.shape and np.array_equal(x, y) for x, y in zip(ra, rb,
                                                                               strict=True))
 
+    _PAIRS: ClassVar[dict[str, tuple[str, str]]] = {"error": ("y", "x_ref")}
+
+    def prefetch(self, names: tuple[str, ...]) -> None:
+        """Compute the signals ``names`` (properties of this class: ``x``, ``error``,
+        ...) together, with one product per (segment, mode) group instead of one per
+        signal (:meth:`Readout.prefetch`)."""
+        pairs = [self._PAIRS.get(n, (n, None)) for n in names]
+        self.readout.prefetch([p for p in pairs if self._key(*p) not in self._cache])
+
+    @staticmethod
+    def _key(name: str, minus: str | None) -> str:
+        return name if minus is None else f"{name}-{minus}"
+
     def _get(self, name: str, minus: str | None = None) -> Array | None:
-        key = name if minus is None else f"{name}-{minus}"
+        key = self._key(name, minus)
         if key not in self._cache:
             self._cache[key] = self.readout.signal(name, minus)
         return self._cache[key]  # type: ignore[return-value]
