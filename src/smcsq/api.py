@@ -447,7 +447,8 @@ class Result:
 
 
 def monte_carlo(scenario: Scenario | str | Path | Mapping[str, Any], count: int, *,
-                seed: int | None = None, summary: bool = False) -> pd.DataFrame:
+                seed: int | None = None, summary: bool = False, jobs: int = 1
+                ) -> pd.DataFrame:
     """Simulate ``count`` disturbance realisations (``smcsq run --monte-carlo``).
 
     Parameters
@@ -462,6 +463,10 @@ def monte_carlo(scenario: Scenario | str | Path | Mapping[str, Any], count: int,
     summary
         Return count, mean, std, p05, p50, p95 per controller, variable and metric
         instead of the rows of every realisation.
+    jobs
+        Worker processes sharing out the batches of realisations (the results do not
+        depend on it; more than 1 needs the ``if __name__ == "__main__":`` guard of
+        :mod:`multiprocessing` in scripts on platforms that spawn processes).
 
     Returns
     -------
@@ -480,7 +485,7 @@ def monte_carlo(scenario: Scenario | str | Path | Mapping[str, Any], count: int,
     if count < 1:
         raise ValueError(f"count must be >= 1, got {count}")
     spec, _ = with_seed(sc.spec, {}, seed)
-    mc = run_monte_carlo(spec, int(count))
+    mc = run_monte_carlo(spec, int(count), jobs=jobs)
     return mc.summary() if summary else mc.frame()
 
 

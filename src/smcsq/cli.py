@@ -294,6 +294,9 @@ def run(files: ScenarioFiles,
             "seeds and, with 'uncertainty', drawn plants, spawned from the scenario seed) "
             "and write OUT/<scenario>_montecarlo/ (default: the scenario's "
             "monte_carlo.realisations).")] = None,
+        jobs: Annotated[int | None, typer.Option(
+            min=1, metavar="N", help="Processes sharing out a Monte Carlo's batches "
+            "(default: one per CPU; the results do not depend on it).")] = None,
         strict: Annotated[bool, typer.Option("--strict",
                                              help="Exit 1 if any controller diverged.")
                           ] = False,
@@ -329,7 +332,8 @@ def run(files: ScenarioFiles,
     _check_targets([(out / item.spec.name, "run") for item, _ in single]
                    + [(out / f"{item.spec.name}_montecarlo", "montecarlo")
                       for (item, _), _n in many])
-    any_diverged = _monte_carlo(many, out, seed, plots, formats, overrides) if many else False
+    any_diverged = _monte_carlo(many, out, seed, plots, formats, overrides,
+                                jobs) if many else False
     done = 0
     try:
         for item, prepared in single:
@@ -374,7 +378,8 @@ def _provenance(item: Any, resolved: dict, overrides: dict) -> dict:
 
 
 def _monte_carlo(items: list, out: Path, seed: int | None, plots: bool,
-                 formats: tuple[str, ...] = ("png",), overrides: dict | None = None) -> bool:
+                 formats: tuple[str, ...] = ("png",), overrides: dict | None = None,
+                 jobs: int | None = None) -> bool:
     """Run and write each ``((loaded, prepared), count)``; True if anything diverged."""
     from .montecarlo import run_monte_carlo
     from .progress import Progress
@@ -385,7 +390,7 @@ def _monte_carlo(items: list, out: Path, seed: int | None, plots: bool,
         spec, resolved = with_seed(item.spec, item.resolved(), seed)
         bar = Progress(count, unit="runs", failures=False)
         try:
-            mc = run_monte_carlo(spec, count, progress=lambda n, d, bar=bar: bar.update(
+            mc = run_monte_carlo(spec, count, jobs=jobs, progress=lambda n, d, bar=bar: bar.update(
                 diverged=d, count=n))
         except KeyboardInterrupt:
             bar.close()

@@ -10,8 +10,9 @@ the nominal plant. Only metrics are kept, so memory does not grow with ``N``.
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -55,17 +56,30 @@ class MonteCarlo:
     seeds: list[int]
     rows: list[tuple]
     draws: list[tuple] | None = None  # DRAW_COLUMNS, for an uncertain plant
+    _tables: dict = field(default_factory=dict, repr=False, compare=False)
 
     def frame(self) -> pd.DataFrame:
-        import pandas as pd  # only when tables are built: pandas costs 0.5 s to import
+        """The rows as a table (built once: the summary, distributions, plots and the
+        command's report all read it)."""
+        if self._tables.get("rows") != len(self.rows):  # rows appended since: rebuild
+            import pandas as pd  # only when tables are built: pandas costs 0.5 s to import
 
-        return pd.DataFrame(self.rows, columns=list(MC_COLUMNS))
+            self._tables = {"rows": len(self.rows),
+                            "frame": pd.DataFrame(self.rows, columns=list(MC_COLUMNS))}
+        return self._tables["frame"]
+
+    def _table(self, name: str, build: Callable[[pd.DataFrame], pd.DataFrame]
+               ) -> pd.DataFrame:
+        frame = self.frame()
+        if name not in self._tables:
+            self._tables[name] = build(frame)
+        return self._tables[name]
 
     def summary(self) -> pd.DataFrame:
-        return summarise(self.frame())
+        return self._table("summary", summarise)
 
     def distributions(self) -> pd.DataFrame:
-        return distributions(self.frame())
+        return self._table("distributions", distributions)
 
     def diverged_counts(self) -> dict[str, int]:
         f = self.frame()
@@ -186,16 +200,98 @@ def _check_rows(done: int, rows: int, count: int) -> None:
             "realisations of this scenario fit", ("monte_carlo", "realisations"))
 
 
+def _uncertain(spec: ScenarioSpec) -> bool:
+    return spec.uncertainty is not None and bool(spec.uncertainty.parameters)
+
+
+def _run_batch(spec: ScenarioSpec, designs: tuple, prepared: Prepared, start: int,
+               chunk: list[int]) -> tuple[list[tuple], list[tuple] | None, int]:
+    """Rows (``MC_COLUMNS``), draws (``DRAW_COLUMNS``, uncertain plants) and the number
+    of realisations with a diverged controller, of realisations ``start, start + 1, ...``
+    with seeds ``chunk``."""
+    rows: list[tuple] = []
+    diverged = 0
+    if _uncertain(spec):
+        labels = spec.uncertainty.labels
+        draws: list[tuple] = []
+        for i, seed in enumerate(chunk, start):
+            metric_rows, numbers, values = realisation(spec, designs, seed)
+            rows.extend((i, seed, *row) for row in metric_rows)
+            draws.extend((i, seed, label, float(d), float(v))
+                         for label, d, v in zip(labels, numbers, values, strict=True))
+            diverged += any(r[2] == "total" and r[3] == "diverged" and r[4] == 1.0
+                            for r in metric_rows)
+        return rows, draws, diverged
+    exo = exogenous_inputs(prepared, chunk)
+    per_controller = {c.name: score_controller(prepared, c.name, chunk, exo)
+                      for c in spec.controllers}
+    for b, seed in enumerate(chunk):
+        hit = False
+        for name, scored in per_controller.items():
+            for row in unit_rows(spec, name, scored[b], _sliding_count(prepared, name)):
+                rows.append((start + b, seed, spec.name, name, *row))
+                hit |= row[0] == "total" and row[1] == "diverged" and row[2] == 1.0
+        diverged += hit
+    return rows, None, diverged
+
+
+# A pool worker's scenario: designed once per worker (deterministic, so every worker's
+# laws equal the parent's bit for bit) -- the loops hold closures and are not pickled.
+_WORKER: tuple[ScenarioSpec, tuple, Prepared] | None = None
+
+
+def _worker_init(spec: ScenarioSpec) -> None:
+    from .workers import init_worker
+
+    global _WORKER
+    init_worker()
+    designs = design_controllers(spec)
+    _WORKER = (spec, designs, prepare(spec, designs=designs))
+
+
+def _worker_batch(start: int, chunk: list[int]) -> tuple[list[tuple], list[tuple] | None, int]:
+    assert _WORKER is not None
+    return _run_batch(*_WORKER, start, chunk)
+
+
+def _pooled(spec: ScenarioSpec, batches: list[tuple[int, list[int]]], jobs: int
+            ) -> Iterator[tuple[list[tuple], list[tuple] | None, int]]:
+    """Each batch's result, in order, from ``jobs`` worker processes; on an interrupt
+    the workers are stopped, not waited for."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    from .workers import stop_workers
+
+    with ProcessPoolExecutor(max_workers=jobs, initializer=_worker_init,
+                             initargs=(spec,)) as pool:
+        futures = [pool.submit(_worker_batch, start, chunk) for start, chunk in batches]
+        try:
+            for future in futures:
+                yield future.result()
+        except BaseException:
+            for future in futures:
+                future.cancel()
+            stop_workers(pool)
+            pool.shutdown(wait=True, cancel_futures=True)
+            raise
+
+
 def run_monte_carlo(spec: ScenarioSpec, count: int, *, batch: int = BATCH,
+                    jobs: int | None = None,
                     progress: Callable[[int, int], None] | None = None) -> MonteCarlo:
     """Simulate ``count`` realisations of ``spec`` (base seed ``spec.seed``);
     ``progress(realisations, diverged)`` is called after each batch (diverged: how
-    many of the batch's realisations had a diverged controller)."""
+    many of the batch's realisations had a diverged controller).
+
+    Batches of ``batch`` realisations run in ``jobs`` worker processes (default: one
+    per CPU; 1 runs them here). The result does not depend on ``jobs``: realisation
+    ``i`` is simulated from its own seed with the same laws wherever it runs, and the
+    rows are kept in realisation order."""
     designs = design_controllers(spec)
     prepared = prepare(spec, designs=designs)
     if count > batch:  # one probe realisation (seed s_0, which spawn(1) and spawn(N) share)
         first = realisation_seeds(spec.seed, 1)
-        if spec.uncertainty is not None and spec.uncertainty.parameters:
+        if _uncertain(spec):
             probe = len(realisation(spec, designs, first[0])[0])
         else:
             exo = exogenous_inputs(prepared, first)
@@ -205,34 +301,19 @@ def run_monte_carlo(spec: ScenarioSpec, count: int, *, batch: int = BATCH,
                         for c in spec.controllers)
         _check_rows(1, probe, count)
     seeds = realisation_seeds(spec.seed, count)
+    batches = list(_batches(seeds, batch))
+    workers = min(jobs or os.cpu_count() or 1, len(batches))
+    results = (_pooled(spec, batches, workers) if workers > 1 else
+               (_run_batch(spec, designs, prepared, start, chunk) for start, chunk in batches))
     rows: list[tuple] = []
-    if spec.uncertainty is not None and spec.uncertainty.parameters:
-        labels = spec.uncertainty.labels
-        draws: list[tuple] = []
-        for i, seed in enumerate(seeds):
-            metric_rows, numbers, values = realisation(spec, designs, seed)
-            rows.extend((i, seed, *row) for row in metric_rows)
-            draws.extend((i, seed, label, float(d), float(v))
-                         for label, d, v in zip(labels, numbers, values, strict=True))
-            if progress is not None:
-                progress(1, int(any(r[2] == "total" and r[3] == "diverged" and r[4] == 1.0
-                                    for r in metric_rows)))
-        return MonteCarlo(spec=spec, prepared=prepared, seeds=seeds, rows=rows, draws=draws)
-    for start, chunk in _batches(seeds, batch):
-        exo = exogenous_inputs(prepared, chunk)
-        per_controller = {c.name: score_controller(prepared, c.name, chunk, exo)
-                          for c in spec.controllers}
-        diverged = 0
-        for b, seed in enumerate(chunk):
-            hit = False
-            for name, scored in per_controller.items():
-                for row in unit_rows(spec, name, scored[b], _sliding_count(prepared, name)):
-                    rows.append((start + b, seed, spec.name, name, *row))
-                    hit |= row[0] == "total" and row[1] == "diverged" and row[2] == 1.0
-            diverged += hit
+    draws: list[tuple] | None = [] if _uncertain(spec) else None
+    for (_, chunk), (batch_rows, batch_draws, diverged) in zip(batches, results, strict=True):
+        rows.extend(batch_rows)
+        if draws is not None and batch_draws is not None:
+            draws.extend(batch_draws)
         if progress is not None:
             progress(len(chunk), diverged)
-    return MonteCarlo(spec=spec, prepared=prepared, seeds=seeds, rows=rows)
+    return MonteCarlo(spec=spec, prepared=prepared, seeds=seeds, rows=rows, draws=draws)
 
 
 def tracked_metric_values(frame: pd.DataFrame, spec: ScenarioSpec) -> dict[str, np.ndarray]:

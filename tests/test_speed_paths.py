@@ -1,0 +1,108 @@
+"""The fast paths of issue 11 give what the plain paths give: Monte Carlo batches in
+worker processes, signals read off the state samples together, and the allocator
+setting of smcsq's processes."""
+
+from __future__ import annotations
+
+import platform
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from smcsq import metrics, simulation
+from smcsq.montecarlo import run_monte_carlo
+from smcsq.uncertainty import draw, plant_generator
+
+from .conftest import scenario, shortened, small_yaml
+
+
+@pytest.mark.parametrize("uncertain", [False, True])
+def test_monte_carlo_rows_do_not_depend_on_the_worker_count(uncertain, tmp_path):
+    # Realisation i is simulated from its own seed with laws designed alike in every
+    # worker: two processes give the rows (and draws) of one, in realisation order,
+    # whatever batch ran where.
+    spec = shortened(scenario("aircraft_gust"), 1.0)
+    if uncertain:
+        from smcsq.config import load_scenario
+
+        path = tmp_path / "uncertain.yaml"
+        path.write_text(small_yaml(cart=3, t_final=1.0, dt=0.001)
+                        + "uncertainty:\n  - {parameter: mass, relative: 0.2}\n")
+        spec = load_scenario(path).spec
+    one = run_monte_carlo(spec, 7, batch=2, jobs=1)
+    two = run_monte_carlo(spec, 7, batch=2, jobs=2)
+    assert one.seeds == two.seeds
+    assert [r[:6] for r in one.rows] == [r[:6] for r in two.rows]
+    assert [r[6] for r in one.rows] == [r[6] for r in two.rows]  # bit for bit
+    assert sorted({r[0] for r in two.rows}) == list(range(7))
+    assert one.draws == two.draws
+    if uncertain:
+        # Each realisation's plant is drawn from its own seed alone.
+        want = draw(spec.uncertainty, plant_generator(two.seeds[5]))
+        assert [d[3] for d in two.draws if d[0] == 5] == want.tolist()
+
+
+def test_signals_read_together_equal_signals_read_alone():
+    # Trajectory.prefetch stacks the rows of several signals into one product per
+    # (segment, mode) group; each must equal its own product, and y - x_ref the
+    # difference of the two signals. A reconfigured loop has several segments.
+    spec = scenario("aircraft_elevator_failure")
+    prepared = simulation.prepare(spec)
+    for c in spec.controllers:
+        alone = simulation.run_controller(prepared, c.name)[0]
+        together = simulation.run_controller(prepared, c.name)[0]
+        together.prefetch(("error", "x_ref", "u_cmd", "u_applied", "s"))
+        z = alone.readout.z
+        for name in ("x_ref", "u_cmd", "u_applied", "s", "error"):
+            a, b = getattr(alone, name), getattr(together, name)
+            if a is None:
+                assert b is None
+                continue
+            np.testing.assert_allclose(b, a, rtol=1e-13, atol=1e-13 * np.abs(z).max())
+        np.testing.assert_allclose(together.error, alone.y - alone.x_ref, rtol=1e-12,
+                                   atol=1e-12 * np.abs(alone.y).max())
+        # The time-last layout: reductions over time read contiguous memory.
+        assert together.error.flags.f_contiguous
+
+
+def test_time_last_kernels_on_any_memory_layout():
+    # The metric kernels read signals time-last; C-ordered, F-ordered and batched
+    # arrays must give the same numbers as scipy's trapezoid on the same data.
+    from scipy.integrate import trapezoid
+
+    rng = np.random.default_rng(2)
+    t = np.linspace(0.0, 2.0, 401)
+    y = rng.standard_normal((3, t.size, 4))
+    for arr in (y, np.asfortranarray(y), np.swapaxes(np.swapaxes(y, 1, 2).copy(), 1, 2)):
+        np.testing.assert_allclose(metrics.integral(t, arr), trapezoid(y, t, axis=1),
+                                   rtol=1e-12)
+        np.testing.assert_allclose(metrics.rms(t, arr),
+                                   np.sqrt(trapezoid(y * y, t, axis=1) / 2.0), rtol=1e-12)
+        np.testing.assert_allclose(metrics.chattering(t, arr),
+                                   np.abs(np.diff(y, axis=1)).sum(axis=1) / 2.0, rtol=1e-12)
+    # The weights of eq. 125: 1/|x_d| on the kept samples, 0 elsewhere; none at all
+    # for an identically zero reference.
+    ref = np.column_stack([np.sin(3 * t), np.zeros_like(t)])
+    stats = metrics.ReferenceStats(t, ref, 0.25)
+    keep = np.abs(ref[:, 0]) >= 0.25 * np.abs(ref[:, 0]).max()
+    np.testing.assert_allclose(stats.weights[0][keep], 1.0 / np.abs(ref[keep, 0]),
+                               rtol=1e-15)
+    assert np.all(stats.weights[0][~keep] == 0.0) and np.all(stats.weights[1] == 0.0)
+    assert stats.count.tolist() == [int(keep.sum()), 0]
+    assert stats.defined.tolist() == [True, False]
+
+
+def test_the_allocator_setting_is_applied_once_and_can_be_switched_off():
+    code = ("import smcsq._alloc as a, smcsq, sys; "
+            "print(a._done, a.keep_freed_blocks())")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout.split()
+    glibc = sys.platform.startswith("linux") and platform.libc_ver()[0] == "glibc"
+    # Importing smcsq applied it (on Linux); a second call does nothing.
+    assert out == (["True", "False"] if glibc else ["False", "False"])
+    env = {"SMCSQ_MALLOC_DEFAULTS": "1", "PATH": "/usr/bin:/bin"}
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True, env=env).stdout.split()
+    assert out == ["False", "False"]
