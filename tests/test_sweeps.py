@@ -645,12 +645,3 @@ def test_default_batches_shrink_towards_the_end_and_keep_the_order():
         done += n
     fixed = sweeps._batches(list(range(10)), 3)  # --batch 3: as given
     assert [len(b) for b in fixed] == [3, 3, 3, 1]
-
-
-def test_workers_keep_freed_memory_where_the_c_library_is_glibc():
-    import platform
-
-    if platform.libc_ver()[0] != "glibc":
-        pytest.skip("mallopt is glibc's")
-    # True only if glibc accepted both settings (32 MiB is its largest mmap threshold).
-    assert sweeps._keep_freed_memory() is True

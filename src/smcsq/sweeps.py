@@ -17,9 +17,7 @@ import math
 import os
 import re
 import shutil
-import signal
 import tempfile
-import threading
 import time
 import traceback
 import uuid
@@ -81,32 +79,6 @@ def _scratch() -> str | None:
     return shm if os.path.isdir(shm) and os.access(shm, os.W_OK | os.X_OK) else None
 
 
-# glibc malloc parameters (mallopt): M_TRIM_THRESHOLD, M_MMAP_THRESHOLD.
-_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3
-
-
-@functools.cache
-def _keep_freed_memory() -> bool:
-    """Let this process reuse the memory of a point's large arrays for the next point.
-
-    A point allocates and frees a few arrays of about 10 MB (a controller's signals).
-    glibc's malloc serves blocks that large with fresh ``mmap`` calls and hands them back
-    on ``free``, so every point faulted its arrays in page by page again: about 8,000
-    page faults and 20 ms of system time a point in a pool worker, a third of its
-    work. Serving them from the heap (up to 32 MiB a block, the largest glibc allows)
-    and keeping up to 128 MiB of freed heap turns that into reused memory. Results do
-    not change (only where memory comes from); False where the C library is not glibc.
-    """
-    import ctypes
-
-    try:
-        mallopt = ctypes.CDLL(None).mallopt
-    except (OSError, AttributeError):
-        return False
-    return bool(mallopt(_M_MMAP_THRESHOLD, 32 * 2 ** 20)
-                and mallopt(_M_TRIM_THRESHOLD, 128 * 2 ** 20))
-
-
 def run_point(task: PointTask) -> PointResult:
     """Validate, simulate and render one point into bytes (runs in a worker)."""
     from . import sharing
@@ -115,7 +87,6 @@ def run_point(task: PointTask) -> PointResult:
     from .runs import simulate_scenario, write_run
     from .simulation import prepare
 
-    _keep_freed_memory()
     start = time.perf_counter()
     result = PointResult(task.index, task.name, task.id)
     try:
@@ -179,26 +150,18 @@ def execute_serial(tasks: list[PointTask], **_: Any) -> Iterator[PointResult]:
         yield run_batch([task])[0]
 
 
-def _watch_parent(parent: int) -> None:
-    while True:
-        time.sleep(1.0)
-        if os.getppid() != parent:  # the parent is gone: nobody wants our results
-            os._exit(1)
-
-
 def _worker_init() -> None:
-    """In each pool worker: Ctrl-C is the parent's to handle (a terminal sends SIGINT
-    to the whole process group; a worker printing its own KeyboardInterrupt traceback
-    is what users saw), and a worker ends when its parent does."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    threading.Thread(target=_watch_parent, args=(os.getppid(),), daemon=True).start()
+    """In each pool worker: :func:`smcsq.workers.init_worker` (Ctrl-C is the parent's,
+    a worker ends with its parent, SIGTERM never leaves half a result in the pipe)."""
+    from .workers import init_worker
+
+    init_worker()
 
 
 def _stop_workers(pool: ProcessPoolExecutor) -> None:
-    """End the workers now rather than after their current batch."""
-    for proc in list((getattr(pool, "_processes", None) or {}).values()):
-        with contextlib.suppress(OSError, AttributeError):
-            proc.terminate()
+    from .workers import stop_workers
+
+    stop_workers(pool)
 
 
 def _start_method() -> Any:
