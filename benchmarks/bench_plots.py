@@ -13,6 +13,7 @@ baseline measured in the same rounds (the targets were set where the baseline to
 CPU time of each figure of the run (first call, as a fresh run pays it).
 
 Wall and CPU time (user + system of the process and its children) are both shown.
+smcsq's bytecode is compiled first (``common.compile_sources``), as after any first run.
 ``--old-src DIR`` adds a fourth command: the same run with another source tree on
 ``PYTHONPATH`` (``git archive main src | tar -x -C DIR``), for before/after figures.
 Prints figures only; asserts nothing.
@@ -80,6 +81,13 @@ def main() -> None:
     parser.add_argument("--old-src", type=Path, default=None,
                         help="another smcsq source tree (its src/) to time alongside")
     args = parser.parse_args()
+    from common import compile_sources
+
+    compile_sources()  # as after a first run (see common.compile_sources)
+    if args.old_src is not None:
+        import compileall
+
+        compileall.compile_dir(args.old_src / "src", quiet=1)
     py = sys.executable
     with tempfile.TemporaryDirectory() as tmp:
         commands = {

@@ -21,7 +21,7 @@ import sys
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from common import BASELINE_IMPORT, ROOT, command, paired, report
+from common import BASELINE_IMPORT, ROOT, command, compile_sources, paired, report
 from smcsq import plants, simulation
 from smcsq.config import load_scenario
 from smcsq.results import scenario_metrics
@@ -56,10 +56,15 @@ def radau(spec, law, t_eval):
 
 
 def startup() -> None:
-    print("start-up (medians of 5 paired runs)")
-    base, run = paired([command(BASELINE_IMPORT),
-                        command(["-m", "smcsq", "run", "configs/msd_track_cart3.yaml",
-                                 "--no-plots", "--out", "/tmp/smcsq-bench"])])
+    print("start-up (medians of 9 paired runs; smcsq's bytecode compiled first, as "
+          "after any first run)")
+    compile_sources()
+    fns = [command(BASELINE_IMPORT),
+           command(["-m", "smcsq", "run", "configs/msd_track_cart3.yaml", "--no-plots",
+                    "--out", "/tmp/smcsq-bench"])]
+    for fn in fns:  # warm the file cache
+        fn()
+    base, run = paired(fns, repeat=9)
     report("python -c 'import numpy, scipy.linalg, yaml, pydantic, typer'",
            f"{base:.2f} s", "(baseline)")
     report("smcsq run msd_track_cart3 --no-plots (whole process)",

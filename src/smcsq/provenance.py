@@ -18,7 +18,7 @@ import shlex
 import subprocess
 import sys
 from collections.abc import Iterable, Mapping
-from importlib.metadata import PackageNotFoundError, version
+from importlib.metadata import PackageNotFoundError, distribution
 from pathlib import Path
 from typing import Any
 
@@ -43,10 +43,26 @@ def _versions(optional: tuple[str, ...]) -> tuple[tuple[str, str], ...]:
     out = {"smcsq": __version__, "python": platform.python_version()}
     for dist in (*CORE, *optional):
         try:
-            out[dist.lower()] = version(dist)
+            out[dist.lower()] = _version(dist)
         except PackageNotFoundError:
             out[dist.lower()] = "not installed"
     return tuple(out.items())
+
+
+def _version(name: str) -> str:
+    """``importlib.metadata.version(name)``, read off the ``Version:`` line of the
+    metadata's header (the same string): ``version`` parses the whole file (numpy's or
+    pandas' carries its README) with the e-mail parser, about 20 ms of a plain run's
+    start-up for the ten distributions recorded here, against 3 ms."""
+    dist = distribution(name)
+    text = dist.read_text("METADATA") or dist.read_text("PKG-INFO") or ""
+    for line in text.splitlines():
+        if not line.strip():
+            break  # the end of the header
+        key, sep, value = line.partition(":")
+        if sep and key.strip().lower() == "version":
+            return value.strip()
+    return dist.version
 
 
 def platform_facts() -> dict[str, str]:

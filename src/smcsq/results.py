@@ -174,35 +174,111 @@ def timeseries_columns(plant: Plant, trajectories: dict[str, Trajectory]) -> lis
     return cols
 
 
+# orjson writes the same shortest round-trip digits as ``repr`` (Ryu) and in the same
+# notation, except for non-finite values (``null``) and nonzero magnitudes below 1e-4
+# (``0.00001`` where ``repr`` writes ``1e-05``). This finite value stands in for those
+# while orjson writes the rest: with one digit before the point, sixteen after it and a
+# three-digit exponent, its text is part of no other number's but its negative's (data
+# holding either goes to ``repr`` whole).
+_SENTINEL = 7.777777777777777e+277
+_SENTINEL_TEXT = "7.777777777777777e+277"
+
+
+def _array_text(data: np.ndarray) -> str | None:
+    """orjson's ``[[a,b],[c,d]]`` of a C-contiguous 2-D float64 array with ``repr``'s
+    text in every cell, or None where orjson cannot be used (see :func:`format_rows`)."""
+    try:
+        import orjson
+    except ImportError:  # pragma: no cover - orjson is a core dependency
+        return None
+    magnitude = np.abs(data)
+    if (magnitude == _SENTINEL).any():
+        return None
+    with np.errstate(invalid="ignore"):
+        other = ~(np.isfinite(data) & ((magnitude >= 1e-4) | (data == 0.0)))
+    if not other.any():
+        return orjson.dumps(data, option=orjson.OPT_SERIALIZE_NUMPY).decode()
+    # Each distinct bit pattern once (-0.0 and 0.0 apart, every NaN its own).
+    keys, inverse = np.unique(data[other].view(np.uint64), return_inverse=True)
+    reprs = np.array(list(map(repr, keys.view(np.float64).tolist())), dtype=object)
+    data = data.copy()
+    data[other] = _SENTINEL
+    pieces = orjson.dumps(data, option=orjson.OPT_SERIALIZE_NUMPY).decode().split(
+        _SENTINEL_TEXT)
+    merged = [""] * (2 * len(pieces) - 1)
+    merged[0::2] = pieces
+    merged[1::2] = reprs[inverse.ravel()].tolist()
+    return "".join(merged)
+
+
+def _checked(data: np.ndarray) -> np.ndarray | None:
+    data = np.asarray(data)
+    if data.ndim != 2:
+        raise ValueError(f"takes a 2-D array, not {data.ndim}-D")
+    if data.dtype != np.float64 or data.size == 0:
+        return None
+    return np.ascontiguousarray(data)
+
+
+def format_rows(data: np.ndarray) -> list[str]:
+    """The rows of a 2-D float array as CSV text: byte for byte
+    ``",".join(map(repr, row))`` for each row of ``data.tolist()`` (shortest round-trip
+    repr, ``nan``/``inf``/``-inf``, ``-0.0`` kept).
+
+    ``repr`` costs about a microsecond a number and dominated writing a time series.
+    orjson writes the values whose text is the same as ``repr``'s, twenty times
+    faster; the others (``_SENTINEL``'s comment) go to ``repr`` (each distinct one
+    once) and are put in the sentinel's places. ``tests/test_results_format.py``
+    compares the two on millions of values, every exponent and the edge cases. Without
+    orjson, or with the sentinel in the data, every value goes to ``repr``.
+    """
+    checked = _checked(data)
+    text = None if checked is None else _array_text(checked)
+    if text is None:
+        return [",".join(map(repr, row)) for row in np.asarray(data).tolist()]
+    return text[2:-2].split("],[")
+
+
+def format_block(data: np.ndarray, prefix: str) -> str:
+    """``"".join(prefix + row + "\\n" for row in format_rows(data))``, without the
+    list of rows."""
+    checked = _checked(data)
+    text = None if checked is None else _array_text(checked)
+    if text is None:
+        return "".join(prefix + row + "\n" for row in format_rows(data))
+    return prefix + text[2:-2].replace("],[", "\n" + prefix) + "\n"
+
+
 def write_timeseries(path: Path, plant: Plant, trajectories: dict[str, Trajectory],
                      stride: int = 1) -> None:
     """One block of rows per controller; the last sample is always included."""
     n_s = max((0 if t.s is None else t.s.shape[1]) for t in trajectories.values())
     filtered = any(not t.same_signal("u_law", "u_cmd") for t in trajectories.values())
     has_output = any(not t.same_signal("y", "x") for t in trajectories.values())
+    header = ",".join(fmt(c) for c in timeseries_columns(plant, trajectories)) + "\n"
+    tables = []
+    for tr in trajectories.values():
+        idx = np.arange(0, tr.t.size, stride)
+        if idx.size and idx[-1] != tr.t.size - 1:
+            idx = np.append(idx, tr.t.size - 1)
+        sub = tr.at(idx)  # signals read off the written samples only
+        blocks = [sub.t[:, None], sub.x]
+        if has_output:
+            blocks.append(sub.y)
+        blocks.append(sub.x_ref)
+        if filtered:
+            blocks.append(sub.u_law)
+        blocks += [sub.u_cmd, sub.u_applied]
+        s = np.full((idx.size, n_s), np.nan)
+        if sub.s is not None:
+            s[:, : sub.s.shape[1]] = sub.s
+        blocks.append(s)
+        blocks += [ch[:, None] for ch in sub.channels.values()]
+        tables.append(np.hstack(blocks))
     with open(path, "w", encoding="utf-8", newline="") as fh:
-        fh.write(",".join(fmt(c) for c in timeseries_columns(plant, trajectories)) + "\n")
-        for name, tr in trajectories.items():
-            idx = np.arange(0, tr.t.size, stride)
-            if idx.size and idx[-1] != tr.t.size - 1:
-                idx = np.append(idx, tr.t.size - 1)
-            sub = tr.at(idx)  # signals read off the written samples only
-            blocks = [sub.t[:, None], sub.x]
-            if has_output:
-                blocks.append(sub.y)
-            blocks.append(sub.x_ref)
-            if filtered:
-                blocks.append(sub.u_law)
-            blocks += [sub.u_cmd, sub.u_applied]
-            s = np.full((idx.size, n_s), np.nan)
-            if sub.s is not None:
-                s[:, : sub.s.shape[1]] = sub.s
-            blocks.append(s)
-            blocks += [ch[:, None] for ch in sub.channels.values()]
-            data = np.hstack(blocks).tolist()
-            prefix = fmt(name) + ","
-            fh.write("\n".join(prefix + ",".join(map(repr, row)) for row in data))
-            fh.write("\n")
+        fh.write(header)
+        for name, table in zip(trajectories, tables, strict=True):
+            fh.write(format_block(table, fmt(name) + ",") if table.shape[0] else "\n")
 
 
 def write_json(path: Path, data: dict[str, Any]) -> None:
