@@ -59,16 +59,21 @@ def startup() -> None:
     print("start-up (medians of 9 paired runs; smcsq's bytecode compiled first, as "
           "after any first run)")
     compile_sources()
-    fns = [command(BASELINE_IMPORT),
-           command(["-m", "smcsq", "run", "configs/msd_track_cart3.yaml", "--no-plots",
-                    "--out", "/tmp/smcsq-bench"])]
+    run = ["-m", "smcsq", "run", "configs/msd_track_cart3.yaml", "--no-plots"]
+    fns = [command(BASELINE_IMPORT), command([*run, "--out", "/tmp/smcsq-bench"]),
+           command([*run, "--no-timeseries", "--out", "/tmp/smcsq-bench-nots"]),
+           command(["-m", "smcsq", "validate", "configs/msd_track_cart3.yaml"])]
     for fn in fns:  # warm the file cache
         fn()
-    base, run = paired(fns, repeat=9)
+    base, full, no_ts, validate = paired(fns, repeat=9)
     report("python -c 'import numpy, scipy.linalg, yaml, pydantic, typer'",
            f"{base:.2f} s", "(baseline)")
     report("smcsq run msd_track_cart3 --no-plots (whole process)",
-           f"{run:.2f} s = {run / base:.2f}x", "<= 2x the baseline", run <= 2 * base)
+           f"{full:.2f} s = {full / base:.2f}x", "<= 2x the baseline", full <= 2 * base)
+    report("  of which: smcsq validate (imports, validation, design)",
+           f"{validate:.2f} s = {validate / base:.2f}x", "")
+    report("  the run with --no-timeseries", f"{no_ts:.2f} s = {no_ts / base:.2f}x", "")
+    report("  so timeseries.csv (4.5 MB) adds", f"{full - no_ts:+.2f} s", "")
 
 
 def one_controller() -> None:
