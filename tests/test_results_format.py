@@ -87,9 +87,35 @@ def test_sentinel_in_the_data_and_odd_inputs_fall_back_to_repr():
 
 def test_without_orjson_the_same_text(monkeypatch):
     data = np.array(EDGES * 2).reshape(2, -1)
+    assert results._orjson() is not None  # the fast path is the one tested above
     fast = results.format_rows(data)
+    results._orjson.cache_clear()
     monkeypatch.setitem(sys.modules, "orjson", None)  # import orjson -> ImportError
-    assert results.format_rows(data) == fast == plain(data)
+    try:
+        assert results._orjson() is None
+        assert results.format_rows(data) == fast == plain(data)
+    finally:
+        results._orjson.cache_clear()
+
+
+def test_an_orjson_that_writes_a_probe_differently_is_not_used(monkeypatch):
+    import orjson
+
+    class Other:  # writes 1e16 as 1e16, as some JSON writers do
+        OPT_SERIALIZE_NUMPY = orjson.OPT_SERIALIZE_NUMPY
+
+        @staticmethod
+        def dumps(value, option=0):
+            return orjson.dumps(value, option=option).replace(b"1e+16", b"1e16")
+
+    results._orjson.cache_clear()
+    monkeypatch.setitem(sys.modules, "orjson", Other)
+    try:
+        assert results._orjson() is None
+        data = np.array([[1e16, 0.5]])
+        assert results.format_rows(data) == ["1e+16,0.5"]
+    finally:
+        results._orjson.cache_clear()
 
 
 def test_timeseries_file_is_the_plain_format(tmp_path):

@@ -7,6 +7,7 @@ number reads back exactly (``nan``, ``inf`` and ``-inf`` as such).
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 import shutil
@@ -184,12 +185,28 @@ _SENTINEL = 7.777777777777777e+277
 _SENTINEL_TEXT = "7.777777777777777e+277"
 
 
-def _array_text(data: np.ndarray) -> str | None:
-    """orjson's ``[[a,b],[c,d]]`` of a C-contiguous 2-D float64 array with ``repr``'s
-    text in every cell, or None where orjson cannot be used (see :func:`format_rows`)."""
+# Values whose text in each notation a different orjson could write differently: it is
+# used only if it writes these exactly as ``repr`` does (checked once a process).
+_PROBE = (0.0, -0.0, 1.0, -2.0, 0.1, 1 / 3, 1e-4, 0.00012, 123456.789, 1e15, 1e16, 1e17,
+          1.2345678901234567e16, 2.0 ** 53, 2.0 ** 53 + 2, 1e22, 1e100, 1.5e300,
+          1.7976931348623157e308, -1.7976931348623157e308, 9007199254740993.0, _SENTINEL)
+
+
+@functools.cache
+def _orjson() -> Any:
     try:
         import orjson
     except ImportError:  # pragma: no cover - orjson is a core dependency
+        return None
+    text = orjson.dumps(np.array(_PROBE), option=orjson.OPT_SERIALIZE_NUMPY).decode()
+    return orjson if text == "[" + ",".join(map(repr, _PROBE)) + "]" else None
+
+
+def _array_text(data: np.ndarray) -> str | None:
+    """orjson's ``[[a,b],[c,d]]`` of a C-contiguous 2-D float64 array with ``repr``'s
+    text in every cell, or None where orjson cannot be used (see :func:`format_rows`)."""
+    orjson = _orjson()
+    if orjson is None:
         return None
     magnitude = np.abs(data)
     if (magnitude == _SENTINEL).any():
@@ -229,8 +246,9 @@ def format_rows(data: np.ndarray) -> list[str]:
     orjson writes the values whose text is the same as ``repr``'s, twenty times
     faster; the others (``_SENTINEL``'s comment) go to ``repr`` (each distinct one
     once) and are put in the sentinel's places. ``tests/test_results_format.py``
-    compares the two on millions of values, every exponent and the edge cases. Without
-    orjson, or with the sentinel in the data, every value goes to ``repr``.
+    compares the two on random bit patterns, every exponent and the edge cases. Without
+    orjson, with one that writes ``_PROBE`` differently, or with the sentinel in the
+    data, every value goes to ``repr``.
     """
     checked = _checked(data)
     text = None if checked is None else _array_text(checked)
