@@ -80,8 +80,9 @@ def main() -> None:
     print("nonlinear F-16, 30 s runs of one controller (target: <= 2 s; medians)")
     print(f"  baseline: python -c 'import numpy' {baseline:.3f} s (median of 5); one state "
           f"derivative {unit * 1e6:.1f} us")
-    cases = [("aircraft_nonlinear_flight_path_small", "pseudo_inverse", 7),
-             ("aircraft_nonlinear_flight_path_small", "squaring", 7),
+    # Five runs each (a median, and `make bench` within its 3 minutes).
+    cases = [("aircraft_nonlinear_flight_path_small", "pseudo_inverse", 5),
+             ("aircraft_nonlinear_flight_path_small", "squaring", 5),
              ("aircraft_nonlinear_gust_small", "squaring", 3)]
     for config, controller, repeat in cases:
         median, times, facts = timed_runs(config, controller, repeat)

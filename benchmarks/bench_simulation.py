@@ -140,10 +140,14 @@ def large_plants() -> None:
             def forced(sys_cl=sys_cl, t=t, U=U, x0=spec.x0):
                 return control.forced_response(sys_cl, T=t, U=U, X0=x0)
 
-            secs, fr = paired([run, forced], repeat=3)
+            # forced_response takes tens of seconds here: one run of it against the
+            # median of smcsq's five -- its spread cannot flip a verdict at >= 1x, and
+            # `make bench` stays within its 3 minutes.
+            (secs,) = paired([run])
+            (fr,) = paired([forced], repeat=1)
             report(f"N = {N} ({2 * N} states): smcsq", f"{secs:.2f} s", "")
-            report("  vs control.forced_response", f"{fr / secs:.2f}x as fast", ">= 1x",
-                   fr >= secs)
+            report("  vs control.forced_response (one run of it)", f"{fr / secs:.2f}x as fast",
+                   ">= 1x", fr >= secs)
         else:
             (secs,) = paired([run], repeat=3)
             report(f"N = {N} ({2 * N} states): smcsq", f"{1e3 * secs:.0f} ms", "")
