@@ -32,6 +32,9 @@ help:
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --disable-pip-version-check -e '.[dev,dask]'
+	@# Bytecode now: with PYTHONDONTWRITEBYTECODE set (as in some sandboxes and CI images)
+	@# every run would otherwise compile smcsq's modules again (0.1-0.3 s of its start).
+	$(BIN)/python -m compileall -q src
 	@touch $(STAMP)
 
 install: $(STAMP)
