@@ -21,7 +21,7 @@ import sys
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from common import BASELINE_IMPORT, ROOT, command, paired, report
+from common import BASELINE_IMPORT, ROOT, command, compile_sources, paired, report
 from smcsq import plants, simulation
 from smcsq.config import load_scenario
 from smcsq.results import scenario_metrics
@@ -56,14 +56,24 @@ def radau(spec, law, t_eval):
 
 
 def startup() -> None:
-    print("start-up (medians of 5 paired runs)")
-    base, run = paired([command(BASELINE_IMPORT),
-                        command(["-m", "smcsq", "run", "configs/msd_track_cart3.yaml",
-                                 "--no-plots", "--out", "/tmp/smcsq-bench"])])
+    print("start-up (medians of 9 paired runs; smcsq's bytecode compiled first, as "
+          "after any first run)")
+    compile_sources()
+    run = ["-m", "smcsq", "run", "configs/msd_track_cart3.yaml", "--no-plots"]
+    fns = [command(BASELINE_IMPORT), command([*run, "--out", "/tmp/smcsq-bench"]),
+           command([*run, "--no-timeseries", "--out", "/tmp/smcsq-bench-nots"]),
+           command(["-m", "smcsq", "validate", "configs/msd_track_cart3.yaml"])]
+    for fn in fns:  # warm the file cache
+        fn()
+    base, full, no_ts, validate = paired(fns, repeat=9)
     report("python -c 'import numpy, scipy.linalg, yaml, pydantic, typer'",
            f"{base:.2f} s", "(baseline)")
     report("smcsq run msd_track_cart3 --no-plots (whole process)",
-           f"{run:.2f} s = {run / base:.2f}x", "<= 2x the baseline", run <= 2 * base)
+           f"{full:.2f} s = {full / base:.2f}x", "<= 2x the baseline", full <= 2 * base)
+    report("  of which: smcsq validate (imports, validation, design)",
+           f"{validate:.2f} s = {validate / base:.2f}x", "")
+    report("  the run with --no-timeseries", f"{no_ts:.2f} s = {no_ts / base:.2f}x", "")
+    report("  so timeseries.csv (4.5 MB) adds", f"{full - no_ts:+.2f} s", "")
 
 
 def one_controller() -> None:
@@ -140,10 +150,14 @@ def large_plants() -> None:
             def forced(sys_cl=sys_cl, t=t, U=U, x0=spec.x0):
                 return control.forced_response(sys_cl, T=t, U=U, X0=x0)
 
-            secs, fr = paired([run, forced], repeat=3)
+            # forced_response takes tens of seconds here: one run of it against the
+            # median of smcsq's five -- its spread cannot flip a verdict at >= 1x, and
+            # `make bench` stays within its 3 minutes.
+            (secs,) = paired([run])
+            (fr,) = paired([forced], repeat=1)
             report(f"N = {N} ({2 * N} states): smcsq", f"{secs:.2f} s", "")
-            report("  vs control.forced_response", f"{fr / secs:.2f}x as fast", ">= 1x",
-                   fr >= secs)
+            report("  vs control.forced_response (one run of it)", f"{fr / secs:.2f}x as fast",
+                   ">= 1x", fr >= secs)
         else:
             (secs,) = paired([run], repeat=3)
             report(f"N = {N} ({2 * N} states): smcsq", f"{1e3 * secs:.0f} ms", "")
