@@ -126,7 +126,11 @@ class RateLag(Block):
                 # Start, or a jump of the command (a step, a failure): ramp towards it.
                 state = 0 if abs(v - p) <= gap_tol else (1 if v > p else -1)
             elif (state == 1 and v - p < 0) or (state == -1 and v - p > 0):
-                state = 0  # caught up with the command
+                # Past the command: caught up with it where the two crossed (a located
+                # guard, so the gap is round-off), or the command jumped past the
+                # ramping surface (a step at an event): then ramp towards it.
+                catch_tol = 1e-6 * (1.0 + abs(v))
+                state = 0 if abs(v - p) <= catch_tol else (1 if v > p else -1)
             out.append(state)
         return tuple(out)
 

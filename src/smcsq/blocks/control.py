@@ -203,6 +203,12 @@ class LawSwitch(Block):
     def active(self, ctx: Context) -> int:
         return sum(1 for t in self.times[1:] if t <= ctx.seg_start)
 
+    def events(self) -> tuple[float, ...]:
+        """A segment starts where each later law takes over -- also when no other block
+        has an event then (a later law without a sliding variable, an LQR stage, brings
+        no SlidingVariable whose start would make one)."""
+        return tuple(t for t in self.times[1:] if t > 0)
+
     def outputs(self, ctx: Context) -> dict[str, Array]:
         k = self.active(ctx)
         out = {}
