@@ -645,3 +645,29 @@ def test_default_batches_shrink_towards_the_end_and_keep_the_order():
         done += n
     fixed = sweeps._batches(list(range(10)), 3)  # --batch 3: as given
     assert [len(b) for b in fixed] == [3, 3, 3, 1]
+
+
+def test_a_committed_sweep_folder_is_replaced_by_make_sweep(tmp_path):
+    # A fresh clone holds only results/sweeps/<name>/sweep.csv and tables/ (no
+    # sweep.json, no points/): `make sweep` must rerun into it, not refuse it, and
+    # reproduce the committed tables; anything else in such a folder is still refused.
+    import shutil
+
+    from .conftest import ROOT
+
+    committed = ROOT / "results" / "sweeps" / "msd_tracked_state"
+    out = tmp_path / "results"
+    shutil.copytree(committed, out / "msd_tracked_state")
+    result = runner.invoke(app, ["sweep", str(CONFIGS / "sweeps" / "msd_tracked_state.yaml"),
+                                 "--out", str(out), "--jobs", "1"])
+    assert result.exit_code == 0, result.output
+    for table in sorted((committed / "tables").iterdir()):
+        got = pd.read_csv(out / "msd_tracked_state" / "tables" / table.name)
+        pd.testing.assert_frame_equal(got, pd.read_csv(table), rtol=1e-9)
+    other = tmp_path / "other"
+    shutil.copytree(committed, other / "msd_tracked_state")
+    (other / "msd_tracked_state" / "notes.txt").write_text("mine")
+    result = runner.invoke(app, ["sweep", str(CONFIGS / "sweeps" / "msd_tracked_state.yaml"),
+                                 "--out", str(other), "--jobs", "1"])
+    assert result.exit_code == 2 and "does not hold a sweep" in result.output
+    assert (other / "msd_tracked_state" / "notes.txt").read_text() == "mine"

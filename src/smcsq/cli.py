@@ -273,6 +273,18 @@ def _one_name(name: str | None, files: list[Path]) -> None:
 
 # --- Commands --------------------------------------------------------------------------
 
+def _golden_sweep(root: Path) -> bool:
+    """``root`` holds what results/ commits of a sweep: ``sweep.csv`` and ``tables/``
+    of CSV files, nothing else (a fresh clone's ``make sweep`` replaces it)."""
+    try:
+        entries = {p.name for p in root.iterdir()}
+        tables = list((root / "tables").iterdir()) if "tables" in entries else []
+    except OSError:
+        return False
+    return bool(entries) and entries <= {"sweep.csv", "tables"} and all(
+        t.is_file() and t.suffix == ".csv" for t in tables)
+
+
 @command()
 def run(files: ScenarioFiles,
         out: Annotated[Path, typer.Option("--out", "-o", file_okay=False,
@@ -676,7 +688,7 @@ def sweep(file: Annotated[Path, typer.Argument(exists=True, dir_okay=False, meta
     _output_root(out)
     root = out / loaded.name
     if root.exists() and not ((root / "sweep.json").is_file() or (root / "points").is_dir()
-                              or not any(root.iterdir())):
+                              or not any(root.iterdir()) or _golden_sweep(root)):
         raise _fail(InputError.single(
             f"{root} exists and does not hold a sweep; writing the sweep there would mix it "
             "with other results: choose another --out or --name", file=str(root)))
