@@ -260,6 +260,17 @@ def test_resume_recomputes_a_point_whose_files_changed(tmp_path):
     assert result.exit_code == 0, result.output
     assert "ran 1, skipped 1" in result.output
     assert (out / "s" / "sweep.csv").read_bytes() == first
+    # A manifest edited into another shape (its sweep_point not a mapping) is a point
+    # to recompute, not a crash of --resume.
+    import json
+
+    manifest = out / "s" / "points" / "gamma-20" / "manifest.json"
+    data = json.loads(manifest.read_text())
+    manifest.write_text(json.dumps({**data, "sweep_point": ["gamma", 20]}))
+    result = CliRunner().invoke(app, [*args, "--resume"])
+    assert result.exit_code == 0, result.output
+    assert "ran 1, skipped 1" in result.output
+    assert (out / "s" / "sweep.csv").read_bytes() == first
 
 
 def test_one_command_never_deletes_another_commands_results(tmp_path):

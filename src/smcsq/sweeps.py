@@ -240,8 +240,9 @@ def _read_complete(folder: Path, point: Point) -> tuple[dict[str, Any], str] | N
         metrics = (folder / "metrics.csv").read_bytes()
     except (OSError, ValueError):
         return None
-    if not isinstance(data, dict) or data.get("sweep_point", {}).get("id") != point.id:
-        return None
+    entry = data.get("sweep_point") if isinstance(data, dict) else None
+    if not isinstance(entry, dict) or entry.get("id") != point.id:
+        return None  # not this point's, or an edited manifest: recomputed
     sums = data.get("file_sha256")
     if not isinstance(sums, dict) or "metrics.csv" not in sums:
         return None
