@@ -378,3 +378,296 @@ def test_point_name_joins_axes_sanitises_and_hashes_long_names():
     name = point_name(values)
     assert name == ("z-" + "a" * 60 + "__b-" + "c" * 40)[:88] + "__" + digest[:10]
     assert len(name) == 100
+
+
+# --- Speed work of issue 11: what it must not change ---------------------------------
+
+GAMMAS = """\
+name: gammas
+base: base.yaml
+axes:
+  - {path: design.Q.weight, label: w, values: [1.0e6, 1.0e9]}
+  - {path: design.gamma, values: [5, 20, 40]}
+"""
+
+
+def _fresh_memo(monkeypatch):
+    from smcsq import sharing
+
+    memo = sharing.Memo()
+    monkeypatch.setattr(sharing, "SWEEPS", memo)
+    return memo
+
+
+def test_a_point_alone_equals_the_point_after_others(tmp_path, monkeypatch):
+    """Points share the LQR solution of their (A, B, Q, R): each point's files must be
+    what running it alone, without any memo, gives -- byte for byte."""
+    memo = _fresh_memo(monkeypatch)
+    path = write_sweep(tmp_path, GAMMAS)
+    sweep = load_sweep(path)
+    assert memo.count("lqr") == 2  # two (Q, R) for six points
+    assert memo.count("checked") == 2
+    assert memo.count("scenario") == 6  # what the serial executor (or a fork) takes
+    run(path, tmp_path / "o", executor="serial", batch=6)  # (validates it again)
+    assert memo.count("scenario") == 6
+    for p in sweep.points:
+        task = sweeps.PointTask(index=p.index, name=p.name, id=p.id, data=p.data,
+                                base_dir=str(sweep.base_dir), source=sweep.source.file,
+                                values=p.values, plots=False, timeseries=False,
+                                provenance={"fixed": True})
+        alone = sweeps.run_point(task)  # outside sharing.shared: from scratch
+        assert alone.error is None
+        folder = tmp_path / "o" / "gammas" / "points" / p.name
+        assert alone.files["metrics.csv"] == (folder / "metrics.csv").read_bytes()
+
+
+def test_a_worker_takes_the_validated_point_only_for_that_exact_point(tmp_path, monkeypatch):
+    import smcsq.config
+    from smcsq.config.sweep import scenario_key
+
+    memo = _fresh_memo(monkeypatch)
+    sweep = load_sweep(write_sweep(tmp_path, GAMMAS))
+    p = sweep.points[0]
+    validations = []
+    real = smcsq.config.scenario_from_data
+    monkeypatch.setattr(smcsq.config, "scenario_from_data",
+                        lambda *a, **k: (validations.append(1), real(*a, **k))[1])
+
+    def task(data):
+        return sweeps.PointTask(index=p.index, name=p.name, id=p.id, data=data,
+                                base_dir=str(sweep.base_dir), source=sweep.source.file,
+                                values=p.values, plots=False, timeseries=False,
+                                provenance={"fixed": True})
+
+    kept = sweeps.run_batch([task(p.data)])[0]
+    assert kept.error is None and validations == []  # taken from the sweep's validation
+    changed = {**p.data, "design": {**p.data["design"], "gamma": 5.000000000000001}}
+    assert memo.get("scenario", scenario_key(changed, sweep.base_dir, sweep.source.file,
+                                             p.name)) is None
+    other = sweeps.run_batch([task(changed)])[0]
+    assert other.error is None and validations == [1]  # another point: validated afresh
+    assert other.files["metrics.csv"] != kept.files["metrics.csv"]
+    # The next sweep loaded drops the previous one's points.
+    load_sweep(write_sweep(tmp_path, GAMMAS.replace("[5, 20, 40]", "[6]"), "other.yaml"))
+    assert memo.count("scenario") == 2
+
+
+def test_the_memo_is_used_inside_sharing_shared_only(monkeypatch):
+    import numpy as np
+    import scipy.linalg
+
+    from smcsq import controllers, sharing
+    from smcsq.plants import mass_spring_damper
+    from smcsq.spec import Design
+
+    plant = mass_spring_damper()
+    d = Design(Q=np.diag([1.0, 0, 1e9, 0, 0, 0, 0, 0]), R=10.0 * np.eye(2), gamma=5.0)
+    memo = sharing.Memo()
+    with sharing.shared(memo):
+        K = controllers.lqr_gain(plant, d)
+    assert memo.count("lqr") == 1
+
+    def fails(*args):
+        raise np.linalg.LinAlgError("no convergence")
+
+    monkeypatch.setattr(scipy.linalg, "solve_continuous_are", fails)
+    with sharing.shared(memo):  # remembered: the solver is not called
+        np.testing.assert_array_equal(controllers.lqr_gain(plant, d), K)
+    with pytest.raises(controllers.InputError, match="no convergence"):
+        controllers.lqr_gain(plant, d)  # outside: solved afresh (and here it fails)
+
+
+def test_lqr_memo_returns_the_riccati_solution_of_those_exact_matrices():
+    import numpy as np
+    from scipy.linalg import solve_continuous_are
+
+    from smcsq import controllers, sharing
+    from smcsq.plants import mass_spring_damper
+    from smcsq.spec import Design
+
+    plant = mass_spring_damper()
+    Q = np.diag([1.0, 0, 1e9, 0, 0, 0, 0, 0])
+    R = 10.0 * np.eye(2)
+    with sharing.shared(sharing.Memo()):
+        first = controllers.lqr_gain(plant, Design(Q=Q, R=R, gamma=5.0))
+        again = controllers.lqr_gain(plant, Design(Q=Q, R=R, gamma=40.0))  # remembered
+        X = solve_continuous_are(plant.A, plant.B, Q, R)  # independent: scipy directly
+        np.testing.assert_array_equal(first, np.linalg.solve(R, plant.B.T @ X))
+        np.testing.assert_array_equal(again, first)
+        again[0, 0] = 123.0  # a caller's copy: the memo is not changed through it
+        np.testing.assert_array_equal(
+            controllers.lqr_gain(plant, Design(Q=Q, R=R, gamma=5.0)), first)
+        # A Q that differs in the last bit is another problem, solved afresh.
+        Q2 = Q.copy()
+        Q2[2, 2] = np.nextafter(1e9, 2e9)
+        X2 = solve_continuous_are(plant.A, plant.B, Q2, R)
+        np.testing.assert_array_equal(
+            controllers.lqr_gain(plant, Design(Q=Q2, R=R, gamma=5.0)),
+            np.linalg.solve(R, plant.B.T @ X2))
+
+
+def test_design_checks_remembered_for_q_and_r_still_check_gamma():
+    import numpy as np
+
+    from smcsq import controllers, sharing
+    from smcsq.errors import InputError
+    from smcsq.spec import Design, Plant
+
+    # Eigenvalues -3 and -1: gamma = 3 makes A + gamma I singular, gamma = 2 does not.
+    plant = Plant("diag", np.diag([-3.0, -1.0]), np.array([[1.0], [1.0]]), ("a", "b"),
+                  ("", ""), ("u",), ("",))
+    Q, R = np.eye(2), np.eye(1)
+    memo = sharing.Memo()
+    with sharing.shared(memo):
+        controllers.check_design(plant, Design(Q=Q, R=R, gamma=2.0))
+        assert memo.count("checked") == 1  # remembered for (A, B, Q, R)
+        for gamma, text in ((3.0, "A \\+ gamma I is singular"),
+                            (-1.0, "gamma must be > 0"), (0.0, "gamma must be > 0")):
+            with pytest.raises(InputError, match=text):
+                controllers.check_design(plant, Design(Q=Q, R=R, gamma=gamma))
+        # A failing design is not remembered: it fails again, with the same message.
+        for _ in range(2):
+            with pytest.raises(InputError, match="positive semi-definite"):
+                controllers.check_design(plant, Design(Q=-Q, R=R, gamma=2.0))
+        assert memo.count("checked") == 1
+    # Without the memo, the same verdict.
+    with pytest.raises(InputError, match="A \\+ gamma I is singular"):
+        controllers.check_design(plant, Design(Q=Q, R=R, gamma=3.0))
+
+
+def test_reference_warnings_remembered_for_the_exact_references(tmp_path):
+    import dataclasses
+
+    from smcsq import sharing
+    from smcsq.checks import reference_warnings
+    from smcsq.config import load_scenario
+    from smcsq.spec import Signal
+
+    (tmp_path / "s.yaml").write_text(BASE)
+    spec = load_scenario(tmp_path / "s.yaml").spec
+    alone = reference_warnings(spec)
+    # sin t on cart 3's position without its velocity: not a trajectory of the plant.
+    assert len(alone) == 1 and "not a trajectory this plant can follow" in alone[0]
+    memo = sharing.Memo()
+    with sharing.shared(memo):
+        assert reference_warnings(spec) == alone
+        assert reference_warnings(spec) == alone and memo.count("reference_warnings") == 1
+        # Other references: computed afresh (none at all: no warning).
+        zero = dataclasses.replace(spec, references=tuple(Signal() for _ in spec.references))
+        assert reference_warnings(zero) == [] == reference_warnings(zero)
+        assert memo.count("reference_warnings") == 2
+        # A reference that differs in the last bit of its frequency is another input.
+        i = next(k for k, r in enumerate(spec.references) if r.kind == "sine")
+        refs = list(spec.references)
+        refs[i] = dataclasses.replace(refs[i], frequency=1.0 + 2 ** -52)
+        assert reference_warnings(dataclasses.replace(spec, references=tuple(refs)))
+        assert memo.count("reference_warnings") == 3
+
+
+def test_exact_keys_tell_every_bit_apart():
+    import numpy as np
+
+    from smcsq.sharing import exact_key
+
+    a = np.eye(2)
+    assert exact_key(a, 1.0) == exact_key(a.copy(), 1.0)
+    assert exact_key(a, 0.0) != exact_key(a, -0.0)
+    assert exact_key(a, 1.0) != exact_key(a, np.nextafter(1.0, 2.0))
+    assert exact_key(a) != exact_key(a.astype(np.float32))  # dtype
+    assert exact_key(np.zeros(4)) != exact_key(np.zeros((2, 2)))  # shape
+    assert exact_key(np.arange(2.0), np.arange(1.0)) != exact_key(np.arange(1.0),
+                                                                   np.arange(2.0))
+
+
+def test_metric_rows_are_copied_as_the_csv_module_reads_them():
+    import csv
+    import io
+
+    from smcsq.results import METRIC_COLUMNS, fmt
+
+    rows = [("s", "squaring", "cart3_pos", "rms_error", 0.1 + 0.2, "m"),
+            ("s", "squaring", "total", "diverged", 1, ""),
+            ("s", "squaring", "total", "control_effort", float("nan"), "N^2 s")]
+    text = "".join(",".join(fmt(v) for v in r) + "\n" for r in [METRIC_COLUMNS, *rows])
+    got = list(sweeps._metric_lines(text))
+    assert [line for line, _ in got] == [",".join(fmt(v) for v in r) for r in rows]
+    assert [row for _, row in got] == [next(csv.reader([line])) for line, _ in got]
+    # A cell with a comma or a quote (quoted in the file) goes through the csv module.
+    quoted = text + 's,"a, ""b""",total,chattering,0.5,\n'
+    line, row = list(sweeps._metric_lines(quoted))[-1]
+    assert row == ["s", 'a, "b"', "total", "chattering", "0.5", ""]
+    assert line == 's,"a, ""b""",total,chattering,0.5,'
+    assert next(csv.reader(io.StringIO(line))) == row
+    # A row of a point written before metrics.csv had units gets an empty unit.
+    old = "scenario,controller,variable,metric,value\ns,lqr,total,diverged,0\n"
+    assert list(sweeps._metric_lines(old)) == [("s,lqr,total,diverged,0,",
+                                                ["s", "lqr", "total", "diverged", "0", ""])]
+
+
+def test_point_directories_appear_whole_and_leftovers_of_dead_writers_go(tmp_path):
+    import os
+    import subprocess
+    import sys
+
+    points = tmp_path / "points"
+    points.mkdir()
+    sweeps._install_point(points, "a", {"metrics.csv": b"1", "manifest.json": b"{}"})
+    assert sorted(p.name for p in points.iterdir()) == ["a"]
+    assert (points / "a" / "metrics.csv").read_bytes() == b"1"
+    # An existing point directory (a rerun point) is replaced whole.
+    (points / "a" / "stale.png").write_bytes(b"old")
+    sweeps._install_point(points, "a", {"metrics.csv": b"2"})
+    assert sorted(p.name for p in (points / "a").iterdir()) == ["metrics.csv"]
+    assert (points / "a" / "metrics.csv").read_bytes() == b"2"
+    assert sorted(p.name for p in points.iterdir()) == ["a"]
+    # Leftovers: of a dead writer (removed), of a live one (kept), an old copy (removed).
+    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"],
+                          capture_output=True, text=True, check=True).stdout.strip()
+    for name in (f".b.tmp-{dead}-0a1b2c3d", f".c.tmp-{os.getpid()}-0a1b2c3d",
+                 ".a.old-123-0a1b2c3d-0", "d"):
+        (points / name).mkdir()
+    sweeps._clean_leftovers(points)
+    assert sorted(p.name for p in points.iterdir()) == [f".c.tmp-{os.getpid()}-0a1b2c3d",
+                                                        "a", "d"]
+
+
+def test_default_batches_shrink_towards_the_end_and_keep_the_order():
+    tasks = list(range(1000))
+    guided = sweeps._batches(tasks, 16, workers=2)
+    assert [t for b in guided for t in b] == tasks
+    sizes = [len(b) for b in guided]
+    assert max(sizes) == 16 and sizes[-8:] == [1] * 8
+    assert sizes == sorted(sizes, reverse=True)
+    # Each batch is at most a quarter of what is left per worker.
+    done = 0
+    for n in sizes:
+        assert n <= max(1, (1000 - done) // 8)
+        done += n
+    fixed = sweeps._batches(list(range(10)), 3)  # --batch 3: as given
+    assert [len(b) for b in fixed] == [3, 3, 3, 1]
+
+
+def test_a_committed_sweep_folder_is_replaced_by_make_sweep(tmp_path):
+    # A fresh clone holds only results/sweeps/<name>/sweep.csv and tables/ (no
+    # sweep.json, no points/): `make sweep` must rerun into it, not refuse it, and
+    # reproduce the committed tables; anything else in such a folder is still refused.
+    import shutil
+
+    from .conftest import ROOT
+
+    committed = ROOT / "results" / "sweeps" / "msd_tracked_state"
+    out = tmp_path / "results"
+    shutil.copytree(committed, out / "msd_tracked_state")
+    result = runner.invoke(app, ["sweep", str(CONFIGS / "sweeps" / "msd_tracked_state.yaml"),
+                                 "--out", str(out), "--jobs", "1"])
+    assert result.exit_code == 0, result.output
+    for table in sorted((committed / "tables").iterdir()):
+        got = pd.read_csv(out / "msd_tracked_state" / "tables" / table.name)
+        pd.testing.assert_frame_equal(got, pd.read_csv(table), rtol=1e-9)
+    other = tmp_path / "other"
+    shutil.copytree(committed, other / "msd_tracked_state")
+    (other / "msd_tracked_state" / "notes.txt").write_text("mine")
+    result = runner.invoke(app, ["sweep", str(CONFIGS / "sweeps" / "msd_tracked_state.yaml"),
+                                 "--out", str(other), "--jobs", "1"])
+    assert result.exit_code == 2 and "does not hold a sweep" in result.output
+    assert (other / "msd_tracked_state" / "notes.txt").read_text() == "mine"

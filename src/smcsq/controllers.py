@@ -23,6 +23,7 @@ from typing import ClassVar
 
 import numpy as np
 
+from . import sharing
 from .errors import InputError
 from .spec import Array, Design, Plant, frozen_array
 
@@ -131,6 +132,11 @@ def check_design(plant: Plant, design: Design) -> None:
     """Reject designs the laws cannot be built for, naming the field at fault."""
     A, B, n, m = plant.A, plant.B, plant.n, plant.m
     Q, R, gamma = design.Q, design.R, design.gamma
+    memo = sharing.active()  # inside a sweep: what passed for these A, B, Q, R
+    key = sharing.exact_key(A, B, Q, R) if memo is not None else b""
+    if memo is not None and memo.get("checked", key):  # only gamma's checks are left
+        _check_gamma(A, gamma)
+        return
     if Q.shape != (n, n):
         raise InputError.single(f"Q must be {n}x{n} (one row per state), got {Q.shape}",
                                 ("design", "Q"))
@@ -154,11 +160,7 @@ def check_design(plant: Plant, design: Design) -> None:
         raise InputError.single(
             f"B must have full column rank {m} (independent inputs); its singular values "
             f"are {np.round(sv_b, 12).tolist()}", ("plant",))
-    sv_ag = np.linalg.svd(A + gamma * np.eye(n), compute_uv=False)
-    if sv_ag[-1] <= 1e-12 * max(1.0, sv_ag[0]):
-        raise InputError.single(
-            f"A + gamma I is singular (A has an eigenvalue at -gamma = {-gamma}); choose "
-            "another gamma", ("design", "gamma"))
+    _check_gamma(A, gamma)
     bad = sorted({complex(round(b.real, 6), round(b.imag, 6)) for b in
                   _pbh_uncontrollable(A, B)}, key=lambda c: (c.real, c.imag))
     if bad:
@@ -181,6 +183,19 @@ def check_design(plant: Plant, design: Design) -> None:
                 f"the mode at {complex(round(lam.real, 6), round(lam.imag, 6))} sits on the "
                 "imaginary axis and Q does not weight it; the LQR problem is ill-posed "
                 "(put weight on that state)", ("design", "Q"))
+    if memo is not None:
+        memo.put("checked", key, True)
+
+
+def _check_gamma(A: Array, gamma: float) -> None:
+    """The checks of :func:`check_design` that involve gamma."""
+    if not gamma > 0:
+        raise InputError.single(f"gamma must be > 0, got {gamma}", ("design", "gamma"))
+    sv_ag = np.linalg.svd(A + gamma * np.eye(A.shape[0]), compute_uv=False)
+    if sv_ag[-1] <= 1e-12 * max(1.0, sv_ag[0]):
+        raise InputError.single(
+            f"A + gamma I is singular (A has an eigenvalue at -gamma = {-gamma}); choose "
+            "another gamma", ("design", "gamma"))
 
 
 def _psd_sqrt(Q: Array) -> Array:
@@ -200,6 +215,11 @@ def lqr_gain(plant: Plant, design: Design) -> Array:
     from scipy.linalg import solve_continuous_are
 
     A, B, Q, R = (np.asarray(M, dtype=float) for M in (plant.A, plant.B, design.Q, design.R))
+    memo = sharing.active()  # inside a sweep: points sharing A, B, Q, R share K
+    key = sharing.exact_key(A, B, Q, R) if memo is not None else b""
+    known = memo.get("lqr", key) if memo is not None else None
+    if known is not None:
+        return known.copy()
     try:
         X = solve_continuous_are(A, B, Q, R)
         K = np.linalg.solve(R, B.T @ X)
@@ -209,6 +229,8 @@ def lqr_gain(plant: Plant, design: Design) -> Array:
     if not np.all(np.isfinite(K)):
         raise InputError.single("the LQR problem could not be solved: the Riccati solution "
                                 "is not finite", ("design",))
+    if memo is not None:
+        memo.put("lqr", key, K.copy())
     return K
 
 

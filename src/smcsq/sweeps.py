@@ -15,11 +15,12 @@ import functools
 import json
 import math
 import os
-import signal
+import re
+import shutil
 import tempfile
-import threading
 import time
 import traceback
+import uuid
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field
@@ -80,15 +81,27 @@ def _scratch() -> str | None:
 
 def run_point(task: PointTask) -> PointResult:
     """Validate, simulate and render one point into bytes (runs in a worker)."""
+    from . import sharing
     from .config import Source, scenario_from_data
+    from .config.sweep import scenario_key
     from .runs import simulate_scenario, write_run
+    from .simulation import prepare
 
     start = time.perf_counter()
     result = PointResult(task.index, task.name, task.id)
     try:
-        loaded = scenario_from_data(Source(data=task.data, file=task.source),
-                                    base_dir=Path(task.base_dir), name=task.name)
-        outcome = simulate_scenario(loaded.spec)
+        # The sweep's validation of this very point, when this process has it (a
+        # forked worker, the serial executor): the same scenario and designs.
+        memo = sharing.active()
+        known = None if memo is None else memo.get(
+            "scenario", scenario_key(task.data, task.base_dir, task.source, task.name))
+        if known is not None:
+            loaded, designs = known
+            outcome = simulate_scenario(loaded.spec, prepare(loaded.spec, designs))
+        else:
+            loaded = scenario_from_data(Source(data=task.data, file=task.source),
+                                        base_dir=Path(task.base_dir), name=task.name)
+            outcome = simulate_scenario(loaded.spec)
         result.compute_seconds = time.perf_counter() - start
         result.diverged = outcome.diverged
         with tempfile.TemporaryDirectory(prefix="smcsq-point-", dir=_scratch()) as tmp:
@@ -109,48 +122,70 @@ def run_point(task: PointTask) -> PointResult:
 
 
 def run_batch(tasks: list[PointTask]) -> list[PointResult]:
-    """Several points per task, so each task does real work."""
-    return [run_point(t) for t in tasks]
+    """Several points per task, so each task does real work; the points share their
+    LQR solutions where their plant, Q and R are the same, and other results of the
+    inputs they have in common (:mod:`smcsq.sharing`: each result is what the point
+    alone gives)."""
+    from . import sharing
+
+    with sharing.shared(sharing.SWEEPS):
+        return [run_point(t) for t in tasks]
 
 
-def _batches(tasks: list[PointTask], size: int) -> list[list[PointTask]]:
-    return [tasks[i:i + size] for i in range(0, len(tasks), size)]
+def _batches(tasks: list[PointTask], size: int, workers: int = 0) -> list[list[PointTask]]:
+    """Consecutive points, ``size`` a batch; with ``workers`` (the default batch size),
+    the batches shrink towards the end (to a quarter of what is left per worker), so
+    that no worker is left with a long last batch while the others idle."""
+    out = []
+    i = 0
+    while i < len(tasks):
+        n = size if not workers else max(1, min(size, (len(tasks) - i) // (4 * workers)))
+        out.append(tasks[i:i + n])
+        i += n
+    return out
 
 
 def execute_serial(tasks: list[PointTask], **_: Any) -> Iterator[PointResult]:
     for task in tasks:
-        yield run_point(task)
-
-
-def _watch_parent(parent: int) -> None:
-    while True:
-        time.sleep(1.0)
-        if os.getppid() != parent:  # the parent is gone: nobody wants our results
-            os._exit(1)
+        yield run_batch([task])[0]
 
 
 def _worker_init() -> None:
-    """In each pool worker: Ctrl-C is the parent's to handle (a terminal sends SIGINT
-    to the whole process group; a worker printing its own KeyboardInterrupt traceback
-    is what users saw), and a worker ends when its parent does."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    threading.Thread(target=_watch_parent, args=(os.getppid(),), daemon=True).start()
+    """In each pool worker: :func:`smcsq.workers.init_worker` (Ctrl-C is the parent's,
+    a worker ends with its parent, SIGTERM never leaves half a result in the pipe)."""
+    from .workers import init_worker
+
+    init_worker()
 
 
 def _stop_workers(pool: ProcessPoolExecutor) -> None:
-    """End the workers now rather than after their current batch."""
-    for proc in list((getattr(pool, "_processes", None) or {}).values()):
-        with contextlib.suppress(OSError, AttributeError):
-            proc.terminate()
+    from .workers import stop_workers
+
+    stop_workers(pool)
 
 
-def execute_local(tasks: list[PointTask], *, jobs: int, batch: int, **_: Any
-                  ) -> Iterator[PointResult]:
+def _start_method() -> Any:
+    """Fork the workers on Linux (Python 3.14 makes ``forkserver`` the default there):
+    a forked worker starts in milliseconds with the parent's modules already imported
+    (and the designs it validated, :data:`smcsq.sharing.SWEEPS`), where a fresh
+    interpreter imports smcsq again (about 1.5 s a worker). smcsq starts no thread in
+    the parent before the pool. Elsewhere the platform's default."""
+    import multiprocessing
+    import sys
+
+    if sys.platform.startswith("linux") and "fork" in multiprocessing.get_all_start_methods():
+        return multiprocessing.get_context("fork")
+    return None
+
+
+def execute_local(tasks: list[PointTask], *, jobs: int, batch: int, guided: bool = False,
+                  **_: Any) -> Iterator[PointResult]:
     """A process pool with a bounded number of batches in flight; on an interrupt the
-    workers are stopped, not waited for."""
-    batches = _batches(tasks, batch)
+    workers are stopped, not waited for. ``guided``: see :func:`_batches`."""
+    batches = _batches(tasks, batch, jobs if guided else 0)
     in_flight: set[Future] = set()
-    with ProcessPoolExecutor(max_workers=jobs, initializer=_worker_init) as pool:
+    with ProcessPoolExecutor(max_workers=jobs, initializer=_worker_init,
+                             mp_context=_start_method()) as pool:
         pending = iter(batches)
         try:
             for b in pending:
@@ -171,8 +206,8 @@ def execute_local(tasks: list[PointTask], *, jobs: int, batch: int, **_: Any
             raise
 
 
-def execute_dask(tasks: list[PointTask], *, scheduler: str, batch: int, **_: Any
-                 ) -> Iterator[PointResult]:
+def execute_dask(tasks: list[PointTask], *, scheduler: str, batch: int, guided: bool = False,
+                 **_: Any) -> Iterator[PointResult]:
     """The same batches on a ``dask.distributed`` cluster (``pip install smcsq[dask]``)."""
     try:
         from dask.distributed import Client, as_completed
@@ -182,7 +217,9 @@ def execute_dask(tasks: list[PointTask], *, scheduler: str, batch: int, **_: Any
         raise InputError.single("the dask executor needs dask.distributed: pip install "
                                 "'smcsq[dask]'", ("executor",)) from None
     with Client(scheduler) as client:
-        futures = [client.submit(run_batch, b, pure=False) for b in _batches(tasks, batch)]
+        workers = len(client.scheduler_info().get("workers", {})) if guided else 0
+        futures = [client.submit(run_batch, b, pure=False)
+                   for b in _batches(tasks, batch, workers)]
         for future in as_completed(futures):
             yield from future.result()
 
@@ -191,25 +228,40 @@ EXECUTORS: dict[str, Callable[..., Iterator[PointResult]]] = {
     "serial": execute_serial, "local": execute_local, "dask": execute_dask}
 
 
-def _complete(folder: Path, point: Point) -> bool:
-    """A point directory is complete (it appears atomically) and holds this point."""
-    manifest = folder / "manifest.json"
-    if not manifest.is_file() or not (folder / "metrics.csv").is_file():
-        return False
+def _read_complete(folder: Path, point: Point) -> tuple[dict[str, Any], str] | None:
+    """A point directory's manifest and ``metrics.csv`` text if the directory is
+    complete (it appears atomically), holds this point and every file is as written
+    (a truncated or edited metrics.csv is recomputed); None otherwise. Each file is
+    read once."""
+    import hashlib
+
     try:
-        data = json.loads(manifest.read_text())
+        data = json.loads((folder / "manifest.json").read_bytes())
+        metrics = (folder / "metrics.csv").read_bytes()
     except (OSError, ValueError):
-        return False
-    if not isinstance(data, dict) or data.get("sweep_point", {}).get("id") != point.id:
-        return False
-    # Every file as written (a truncated or edited metrics.csv is recomputed).
+        return None
+    entry = data.get("sweep_point") if isinstance(data, dict) else None
+    if not isinstance(entry, dict) or entry.get("id") != point.id:
+        return None  # not this point's, or an edited manifest: recomputed
     sums = data.get("file_sha256")
     if not isinstance(sums, dict) or "metrics.csv" not in sums:
-        return False
+        return None
     try:
-        return file_checksums(folder, list(sums)) == sums
+        others = file_checksums(folder, [n for n in sums if n != "metrics.csv"])
     except OSError:
-        return False
+        return None
+    if others != {n: v for n, v in sums.items() if n != "metrics.csv"} or (
+            hashlib.sha256(metrics).hexdigest() != sums["metrics.csv"]):
+        return None
+    try:
+        return data, metrics.decode("utf-8")
+    except UnicodeDecodeError:
+        return None
+
+
+def _complete(folder: Path, point: Point) -> bool:
+    """A point directory is complete and holds this point (see :func:`_read_complete`)."""
+    return _read_complete(folder, point) is not None
 
 
 @dataclass
@@ -273,6 +325,7 @@ def run_sweep(sweep: LoadedSweep, out: Path, *, executor: str = "local", jobs: i
     root = out / sweep.name
     points_dir = root / POINTS_DIR
     points_dir.mkdir(parents=True, exist_ok=True)
+    _clean_leftovers(points_dir)
     plots = sweep.model.output.plots if plots is None else plots
     timeseries = sweep.model.output.timeseries if timeseries is None else timeseries
     valid = sweep.valid_points
@@ -285,6 +338,7 @@ def run_sweep(sweep: LoadedSweep, out: Path, *, executor: str = "local", jobs: i
                        base_dir=str(sweep.base_dir), source=sweep.source.file, values=p.values,
                        plots=plots, timeseries=timeseries, formats=formats, provenance=prov)
              for p in todo]
+    guided = batch is None
     if batch is None:
         workers = jobs if executor != "serial" else 1
         batch = max(1, min(16, len(tasks) // (8 * max(1, workers)) or 1))
@@ -296,13 +350,11 @@ def run_sweep(sweep: LoadedSweep, out: Path, *, executor: str = "local", jobs: i
     run = EXECUTORS[executor]
     interrupted = False
     try:
-        for result in run(tasks, jobs=jobs, batch=batch, scheduler=scheduler):
+        for result in run(tasks, jobs=jobs, batch=batch, scheduler=scheduler, guided=guided):
             if result.error is not None:
                 failed.append((result.name, result.error))
             else:
-                files = result.files
-                atomic_directory(points_dir / result.name,
-                                 lambda folder, files=files: _write_files(folder, files))
+                _install_point(points_dir, result.name, result.files)
                 diverged += bool(result.diverged)
                 compute += result.compute_seconds
             bar.update(result.error is not None, bool(result.diverged))
@@ -327,11 +379,83 @@ def _write_files(folder: Path, files: dict[str, bytes]) -> None:
         (folder / name).write_bytes(content)
 
 
-def _point_rows(path: Path) -> Iterator[list[str]]:
-    with open(path, newline="", encoding="utf-8") as fh:
-        reader = csv.reader(fh)
-        next(reader, None)
-        yield from reader
+# Hidden folders a point is filled in, named as smcsq.results.atomic_directory names
+# them (".<point>.tmp-<pid>-<tag>"), so either cleans the other's leftovers.
+_LEFTOVER = re.compile(r"^\..+\.(tmp-(\d+)-[0-9a-f]+|old-.+)$")
+
+
+def _clean_leftovers(points_dir: Path) -> None:
+    """Remove the hidden folders of point writers that did not finish (a killed sweep),
+    once per sweep: one listing of the points folder rather than one a point."""
+    with contextlib.suppress(OSError):
+        for entry in os.scandir(points_dir):
+            match = _LEFTOVER.match(entry.name)
+            if match is None:
+                continue
+            pid = match.group(2)
+            if pid is None or not _alive(int(pid)):
+                shutil.rmtree(entry.path, ignore_errors=True)
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def _install_point(points_dir: Path, name: str, files: dict[str, bytes]) -> None:
+    """Write a point's directory so that it appears whole or not at all: filled under
+    a hidden name and renamed into place. A directory already there (a point rerun
+    because it changed or was incomplete) is replaced by
+    :func:`~smcsq.results.atomic_directory`; a new one needs a single rename, without
+    the scan of the points folder for leftovers that ``atomic_directory`` makes on each
+    call (done once per sweep instead: with 1,000 points that scan cost more than the
+    writing)."""
+    target = points_dir / name
+
+    def fill(folder: Path) -> None:
+        _write_files(folder, files)
+
+    if not os.path.lexists(target):
+        tmp = points_dir / f".{name}.tmp-{os.getpid()}-{uuid.uuid4().hex[:8]}"
+        os.mkdir(tmp)
+        try:
+            fill(tmp)
+            os.rename(tmp, target)  # fails if a directory with files appeared meanwhile
+            return
+        except OSError:
+            shutil.rmtree(tmp, ignore_errors=True)
+        except BaseException:
+            shutil.rmtree(tmp, ignore_errors=True)
+            raise
+    atomic_directory(target, fill)
+
+
+def _metric_lines(text: str) -> Iterator[tuple[str, list[str]]]:
+    """Each data row of a point's ``metrics.csv`` as its CSV text (the cells as
+    :func:`~smcsq.results.fmt` writes them) and its cells; a row of a point written
+    before metrics.csv had units gets an empty unit. Rows without quotes (all of
+    smcsq's own) are taken as written, the others are parsed and re-formatted."""
+    if '"' in text or "\r" in text:
+        rows = csv.reader(text.splitlines(keepends=True))
+        next(rows, None)
+        for row in rows:
+            if len(row) == 5:
+                row = [*row, ""]
+            yield ",".join(fmt(c) for c in row), row
+        return
+    for line in text.split("\n")[1:]:
+        if not line:
+            continue
+        row = line.split(",")
+        if len(row) == 5:
+            row.append("")
+            line += ","
+        yield line, row
 
 
 def assemble(sweep: LoadedSweep, root: Path, failed: list[tuple[str, str]] | None = None,
@@ -355,19 +479,19 @@ def assemble(sweep: LoadedSweep, root: Path, failed: list[tuple[str, str]] | Non
     with open(tmp, "w", encoding="utf-8", newline="") as fh:
         fh.write(",".join(header) + "\n")
         for p in sweep.points:
-            folder = points_dir / p.name
             if p.error is not None:
                 continue
-            if not _complete(folder, p):
+            found = _read_complete(points_dir / p.name, p)
+            if found is None:
                 missing.append(p.name)
                 continue
-            tracked = json.loads((folder / "manifest.json").read_text()).get("tracked_states")
+            manifest, text = found
+            tracked = manifest.get("tracked_states")
             tracked_state = tracked[0] if tracked else None
             prefix = ",".join([fmt(p.name), p.id, *(fmt(p.values[a]) for a in axes)]) + ","
-            for row in _point_rows(folder / "metrics.csv"):
-                if len(row) == 5:  # a point written before metrics.csv had units
-                    row = [*row, ""]
-                fh.write(prefix + ",".join(fmt(c) for c in row) + "\n")
+            lines = []
+            for line, row in _metric_lines(text):
+                lines.append(prefix + line + "\n")
                 _, controller, variable, metric, value, unit = row[:6]
                 if controller not in controllers:
                     controllers.append(controller)
@@ -376,6 +500,7 @@ def assemble(sweep: LoadedSweep, root: Path, failed: list[tuple[str, str]] | Non
                     if variable == key_variable:
                         cells[(p.index, controller, metric)] = float(value)
                         units.setdefault(metric, unit)
+            fh.write("".join(lines))
     os.replace(tmp, root / "sweep.csv")
     if sweep.model.tables is not None and table_axis is not None:
         files += _write_tables(sweep, root, cells, controllers, table_axis,
