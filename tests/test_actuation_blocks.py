@@ -100,9 +100,6 @@ def test_an_ideal_limiter_ramps_to_a_moving_command_then_tracks_it_above_one():
     assert 0.1 < t_meet < 0.2 and math.isclose(app[-1], c(2.0), abs_tol=1e-9)
 
 
-@pytest.mark.xfail(strict=True, reason="bug reported to the lead: RateLag.mode takes a "
-                   "command that jumps past a ramping ideal limiter for 'caught up' and "
-                   "switches to tracking, so the surface jumps to the new command")
 def test_an_ideal_limiter_ramping_up_ramps_down_when_the_command_steps_below_it():
     # Command 1 until 0.3, then 0; limit 2/s: up to 0.6 at 0.3, then down to 0 at 0.6.
     t, _, app = response(Actuator(rate_limit=2.0),

@@ -476,9 +476,6 @@ def test_a_reconfigured_loop_switches_its_law_and_sliding_variable(reaching):
     np.testing.assert_array_equal(sig["u_cmd"], sig["u_law#0"])
 
 
-@pytest.mark.xfail(strict=True, reason="bug reported to the lead: LawSwitch declares no "
-                   "event, so a later law without a sliding variable (an LQR stage) "
-                   "never takes over unless another event falls on its start")
 def test_a_later_law_without_a_sliding_variable_takes_over_at_its_start():
     from smcsq.blocks.loop import LawStage
 
