@@ -340,3 +340,28 @@ def test_psd_square_root_clips_rounding_negative_eigenvalues():
     v = np.array([1.0, 1.0, 1.0])
     Q = np.outer(v, v)
     np.testing.assert_allclose(controllers._psd_sqrt(Q), Q / np.linalg.norm(v), atol=1e-12)
+
+
+def test_lqr_gains_shared_inside_a_sweep_are_those_of_each_problem_alone():
+    # Inside sharing.shared (a sweep), lqr_gain remembers K by the exact bytes of A, B,
+    # Q and R: problems that differ in any one of them get their own gain, a repeated
+    # problem gets its gain back (a copy: changing it changes nothing remembered).
+    from smcsq import sharing
+
+    rng = np.random.default_rng(31)
+    base = random_plant(rng, 3, 2)
+    other = random_plant(rng, 3, 2)
+    Q, R = np.diag([1.0, 2.0, 3.0]), np.diag([1.0, 4.0])
+    problems = [(base, Q, R), (plants.matrix_plant(other.A, base.B), Q, R),
+                (plants.matrix_plant(base.A, other.B), Q, R), (base, 2 * Q, R),
+                (base, Q, 3 * R)]
+    alone = [controllers.lqr_gain(p, Design(Q=q, R=r, gamma=1.0)) for p, q, r in problems]
+    with sharing.shared(sharing.Memo()) as memo:
+        for _ in range(2):
+            for (p, q, r), K in zip(problems, alone, strict=True):
+                got = controllers.lqr_gain(p, Design(Q=q, R=r, gamma=1.0))
+                np.testing.assert_array_equal(got, K)
+                got[:] = 0.0
+        assert memo.count("lqr") == len(problems)
+    # Outside a sweep nothing is remembered.
+    assert sharing.active() is None
