@@ -116,6 +116,15 @@ def test_a_tracking_ideal_limiter_ramps_down_after_a_step_down_of_its_command():
     expected = np.where(t <= 0.5, np.minimum(2.0 * t, 0.5),
                         np.maximum(0.5 - 2.0 * (t - 0.5), -0.5))
     np.testing.assert_allclose(app, expected, atol=1e-9)
+    # Two located switches (caught up at 0.25 s and at 1.0 s); the step at 0.5 s is an
+    # event, after which the limiter ramps down at once (no ramp the wrong way first).
+    from smcsq.actuators import _feedthrough_law
+
+    loop = build(matrix_plant([[0.0]], [[1.0]]), _feedthrough_law(),
+                 ControllerSpec("open_loop", "open_loop"),
+                 (Signal("step", time=0.5, value=-0.5, initial=0.5),), np.zeros(1),
+                 (Actuator(rate_limit=2.0),))
+    assert simulate(loop.system, loop.z0, 1.5, 0.01).switches == 2
 
 
 def test_an_ideal_limiter_catching_a_slower_command_switches_once():
