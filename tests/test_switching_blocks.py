@@ -180,3 +180,17 @@ def test_modes_are_judged_on_the_signals_of_the_segment():
     z = np.array([1.0, 0.8, 0.0, 0.0])  # the oscillator state read by both laws: 0.8
     assert asm.mode_of(0, z, None) == ((1,),) and asm.mode_of(1, z, None) == ((-1,),)
     assert asm.mode_of(1, z, ((1,),)) == ((-1,),)
+
+
+def test_a_ramp_just_past_its_command_is_judged_caught_up_from_its_previous_mode():
+    # An ideal rate limiter on x_ref = 1: its state 5e-7 above the command. Ramping up
+    # before (previous mode 1) it has caught up (a located crossing leaves round-off);
+    # judged afresh (no previous mode) the gap is a jump, to be ramped down.
+    from smcsq.blocks.actuation import RateLag
+
+    ref = Exosystem((Signal("constant", offset=1.0),), ())
+    lag = RateLag((Actuator(rate_limit=2.0),), "x_ref")
+    asm = Assembly([ref, lag])
+    z = np.array([1.0, 1.0 + 5e-7])
+    assert asm.mode_of(0, z, ((1,),)) == ((0,),)
+    assert asm.mode_of(0, z, None) == ((-1,),)
