@@ -193,3 +193,23 @@ def test_an_effectiveness_change_that_never_comes_is_no_event():
     assert Effectiveness((act,), "u").events() == ()
     _, cmd, app = response(act, Signal("sine", amplitude=1.0, frequency=1.0), 1.0, 0.01)
     np.testing.assert_array_equal(app, cmd)
+
+
+@pytest.mark.parametrize("previous, offset, mode", [
+    (None, 0.0, 0),  # judged afresh at the command: tracking
+    (None, 5e-7, -1),  # judged afresh above the command (a jump): ramp down
+    ((1,), 5e-7, 0),  # ramping up, just past the command (round-off): caught up
+    ((-1,), -5e-7, 0),  # ramping down, just past it: caught up
+    ((1,), -5e-7, 1),  # ramping up, still (just) below the command: ramping on
+    ((-1,), 5e-7, -1),  # ramping down, still (just) above it: ramping on
+    ((1,), 0.5, -1),  # ramping up, the command stepped far below: ramp down
+    ((0,), 5e-7, -1),  # tracking, the command jumped below: ramp down
+    ((0,), 5e-10, 0),  # tracking within round-off of it: tracking on
+])
+def test_an_ideal_limiter_judges_its_mode_from_the_previous_one(previous, offset, mode):
+    # The state of an ideal rate limiter on the command x_ref = 1 sits `offset` above it.
+    ref = Exosystem((Signal("constant", offset=1.0),), ())
+    lag = RateLag((Actuator(rate_limit=2.0),), "x_ref")
+    asm = Assembly([ref, lag])
+    z = np.array([1.0, 1.0 + offset])
+    assert asm.mode_of(0, z, None if previous is None else (previous,)) == ((mode,),)
