@@ -203,6 +203,7 @@ def test_an_effectiveness_change_that_never_comes_is_no_event():
     ((1,), -5e-7, 1),  # ramping up, still (just) below the command: ramping on
     ((-1,), 5e-7, -1),  # ramping down, still (just) above it: ramping on
     ((1,), 0.5, -1),  # ramping up, the command stepped far below: ramp down
+    ((-1,), -0.5, 1),  # ramping down, the command stepped far above: ramp up
     ((0,), 5e-7, -1),  # tracking, the command jumped below: ramp down
     ((0,), 5e-10, 0),  # tracking within round-off of it: tracking on
 ])
