@@ -364,3 +364,29 @@ def test_tracking_accuracy_with_one_defined_sample():
     x_ref = np.array([[0.01], [2.0], [0.0]])
     x = np.array([[0.0], [1.5], [0.3]])
     assert metrics.tracking_accuracy(x_ref, x, 0.5)[0] == pytest.approx(0.25, rel=1e-15)
+
+
+def test_batched_metrics_are_those_of_each_realisation_alone():
+    # A batch of realisations (leading axis) against one reference, and each realisation
+    # against its own reference: every metric per realisation, as computed alone.
+    from smcsq import metrics as m
+    from smcsq.spec import MetricSettings
+
+    rng = np.random.default_rng(8)
+    t = np.linspace(0.0, 2.0, 201)
+    x_ref = np.stack([np.sin(3 * t), 0.5 + np.cos(t)], axis=-1)  # (N, 2)
+    e = rng.standard_normal((3, 201, 2)) * 0.1
+    u = rng.standard_normal((3, 201, 2))
+    settings = MetricSettings()
+    batch = m._values(t, e, x_ref, u, u, None, settings)
+    for b in range(3):
+        alone = m._values(t, e[b], x_ref, u[b], u[b], None, settings)
+        for name, value in alone.items():
+            assert batch[name].shape == (3, *np.shape(value)), name
+            np.testing.assert_allclose(batch[name][b], value, rtol=1e-12, err_msg=name)
+    refs = x_ref[None] * np.array([1.0, 2.0, -0.5])[:, None, None]  # (3, N, 2)
+    x = refs + e
+    acc = m.tracking_accuracy(refs, x, 0.1)
+    for b in range(3):
+        np.testing.assert_allclose(acc[b], m.tracking_accuracy(refs[b], x[b], 0.1),
+                                   rtol=1e-12)
