@@ -54,6 +54,12 @@ def test_gust_series_filters_one_draw_of_three_rows_and_starts_stationary(batch)
         u2, w2 = u2[0], w2[0]
     np.testing.assert_array_equal(u, u2)
     np.testing.assert_array_equal(w, w2)
+    # ... and the generator is advanced by exactly that draw.
+    rng = np.random.default_rng(9)
+    gust_series(p, n, h, rng, batch=batch)
+    ref = np.random.default_rng(9)
+    ref.standard_normal((3, batch or 1, n + 1))
+    assert rng.standard_normal() == ref.standard_normal()
     # Stationary by default: the record does not start at rest.
     assert np.all(np.abs(np.atleast_2d(u)[:, 0]) > 0)
     u0, w0 = gust_series(p, n, h, np.random.default_rng(9), batch=batch, stationary=False)
