@@ -12,6 +12,9 @@ from __future__ import annotations
 
 import time
 
+import smcsq  # noqa: F401  (first: its one-thread BLAS default, before numpy loads)
+
+# isort: split
 import numpy as np
 
 from smcsq.f16.linearise import linearise

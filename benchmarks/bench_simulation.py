@@ -18,10 +18,15 @@ import dataclasses
 import math
 import sys
 
+# First, before numpy loads: common imports smcsq, whose one-thread BLAS default the
+# command line runs with (numpy first left OpenBLAS on two threads, which made every
+# dot product of the metrics 40 ms on a busy machine, and forced_response slower too).
+from common import BASELINE_IMPORT, ROOT, command, compile_sources, paired, report
+
+# isort: split
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from common import BASELINE_IMPORT, ROOT, command, compile_sources, paired, report
 from smcsq import plants, simulation
 from smcsq.config import load_scenario
 from smcsq.results import scenario_metrics
