@@ -221,17 +221,28 @@ class ReferenceStats:
 
     def __init__(self, t: Array, x_ref: Array, guard: float):
         refT = _tl(x_ref)
-        mag = np.abs(refT)
-        peak = mag.max(axis=-1)
-        # Kept: |x_d| >= guard max|x_d|, none of an identically zero reference (an
-        # infinite threshold); 1 / max(|x_d|, threshold) is finite wherever the guard
-        # is positive, and zero off the kept samples (no np.where: a pass of its own).
-        threshold = np.where(peak > 0, guard * peak, math.inf)[..., None]
-        keep = mag >= threshold
-        self.rms = np.sqrt(_mean_square_tl(t, refT))
-        self.weights = keep / np.maximum(mag, threshold)
-        self.count = np.count_nonzero(keep, axis=-1)
+        # max |x_d| without writing |x_d|: most states of a scenario have no reference,
+        # and their rows are done with here (weights and count zero, not defined).
+        peak = np.maximum(refT.max(axis=-1), -refT.min(axis=-1))
         self.defined = peak > 0
+        self.rms = np.sqrt(_mean_square_tl(t, refT))
+        # Every row (no copies), or the rows of the references that are not zero.
+        every = bool(self.defined.all())
+        rows = slice(None) if every else np.nonzero(self.defined)
+        # Kept: |x_d| >= guard max|x_d|; 1 / max(|x_d|, threshold) is finite (the guard
+        # is positive) and zero off the kept samples (no np.where: a pass of its own).
+        mag = np.abs(refT[rows])
+        threshold = guard * peak[rows][..., None]
+        keep = mag >= threshold
+        bound = np.maximum(mag, threshold, out=mag)
+        weights = np.divide(keep, bound, out=bound)
+        count = np.count_nonzero(keep, axis=-1)
+        if every:
+            self.weights, self.count = weights, count
+        else:
+            self.weights = np.zeros(refT.shape)
+            self.count = np.zeros(peak.shape, dtype=np.intp)
+            self.weights[rows], self.count[rows] = weights, count
 
     def tracking_accuracy(self, abs_e: Array) -> Array:
         """From ``|e|`` ``(..., N, n)``."""
