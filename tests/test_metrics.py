@@ -390,3 +390,21 @@ def test_batched_metrics_are_those_of_each_realisation_alone():
     for b in range(3):
         np.testing.assert_allclose(acc[b], m.tracking_accuracy(refs[b], x[b], 0.1),
                                    rtol=1e-12)
+
+
+def test_reference_statistics_of_a_negative_reference_mirror_the_positive_one():
+    # max |x_d| is read as max(max x_d, -min x_d): a reference below zero throughout
+    # (a descent) has the statistics of its mirror image, and one of zero rows among
+    # others is left undefined without disturbing them.
+    t = np.linspace(0.0, 2.0, 201)
+    up = np.column_stack([1.5 + np.sin(3 * t), np.zeros_like(t), 2.0 + t])
+    pos, neg = metrics.ReferenceStats(t, up, 0.3), metrics.ReferenceStats(t, -up, 0.3)
+    np.testing.assert_array_equal(neg.weights, pos.weights)
+    np.testing.assert_array_equal(neg.count, pos.count)
+    np.testing.assert_array_equal(neg.rms, pos.rms)
+    assert neg.defined.tolist() == [True, False, True]
+    # Column by column, the same as each reference alone (the every-row path).
+    for k in (0, 2):
+        alone = metrics.ReferenceStats(t, -up[:, k:k + 1], 0.3)
+        np.testing.assert_array_equal(alone.weights[0], neg.weights[k])
+        assert alone.count[0] == neg.count[k]

@@ -106,3 +106,4 @@ def test_the_allocator_setting_is_applied_once_and_can_be_switched_off():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True, env=env).stdout.split()
     assert out == ["False", "False"]
+
