@@ -15,13 +15,16 @@ import pytest
 
 from .conftest import small_yaml
 
-BASE = small_yaml(cart=3, t_final=0.5, dt=0.001, name=None,
+# Long enough that the interrupt finds it running: with this round's faster points a
+# 12-point sweep of 0.5 s runs finished (at 177 points a second) before the signal came.
+BASE = small_yaml(cart=3, t_final=5.0, dt=0.001, name=None,
                   controllers=("pseudo_inverse", "squaring"), velocity_reference=False)
-SWEEP = """\
+POINTS = 40
+SWEEP = f"""\
 name: long
 base: base.yaml
 axes:
-  - {path: design.gamma, range: {start: 5, stop: 40, num: 12}}
+  - {{path: design.gamma, range: {{start: 5, stop: 40, num: {POINTS}}}}}
 """
 
 
@@ -74,8 +77,8 @@ def test_ctrl_c_stops_a_sweep_cleanly_and_resume_finishes_it(tmp_path):
     assert "Traceback" not in stderr + stdout and "KeyboardInterrupt" not in stderr
     line = next(li for li in stderr.splitlines() if li.startswith("interrupted:"))
     done, total = (int(x) for x in line.split()[1:4:2])
-    assert line.endswith("points done; rerun with --resume") and total == 12
-    assert 1 <= done < 12
+    assert line.endswith("points done; rerun with --resume") and total == POINTS
+    assert 1 <= done < POINTS
     assert _group_gone(proc.pid), "a worker outlived the interrupted sweep"
     points = tmp_path / "out" / "long" / "points"
     assert len([p for p in points.iterdir() if not p.name.startswith(".")]) == done
@@ -83,7 +86,7 @@ def test_ctrl_c_stops_a_sweep_cleanly_and_resume_finishes_it(tmp_path):
     import json
 
     info = json.loads((tmp_path / "out" / "long" / "sweep.json").read_text())
-    assert len(info["incomplete_points"]) == 12 - done
+    assert len(info["incomplete_points"]) == POINTS - done
     from typer.testing import CliRunner
 
     from smcsq.cli import app
@@ -92,7 +95,7 @@ def test_ctrl_c_stops_a_sweep_cleanly_and_resume_finishes_it(tmp_path):
                                        str(tmp_path / "out"), "--jobs", "1", "--resume"])
     assert resumed.exit_code == 0, resumed.output
     assert f"skipped {done} (resume)" in resumed.output
-    assert len(list(points.iterdir())) == 12
+    assert len(list(points.iterdir())) == POINTS
 
 
 @pytest.mark.slow
