@@ -16,9 +16,11 @@ import pytest
 from .conftest import small_yaml
 
 # Long enough that the interrupt finds it running: with this round's faster points a
-# 12-point sweep of 0.5 s runs finished (at 177 points a second) before the signal came.
-BASE = small_yaml(cart=3, t_final=5.0, dt=0.001, name=None,
-                  controllers=("pseudo_inverse", "squaring"), velocity_reference=False)
+# sweep on the exact path finished (at 160-177 points a second) before the signal came.
+# Input limits put every point on the stepped (hybrid) path: tens of ms a point.
+BASE = small_yaml(cart=3, t_final=1.0, dt=0.001, name=None,
+                  controllers=("pseudo_inverse", "squaring"), velocity_reference=False) + (
+    "actuators: {u1: {limits: [-1.0e6, 1.0e6]}, u2: {limits: [-1.0e6, 1.0e6]}}\n")
 POINTS = 40
 SWEEP = f"""\
 name: long
