@@ -30,10 +30,17 @@ axes:
 """
 
 
+def _default_sigint() -> None:
+    # An ignored SIGINT is inherited across exec: in the full suite (fresh-clone make
+    # test) the command ran to the end as if it never got the signal, though alone the
+    # test passes -- something earlier leaves SIGINT ignored in the test process.
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _start(args, cwd):
     proc = subprocess.Popen([sys.executable, "-m", "smcsq", *args], cwd=cwd,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            start_new_session=True)
+                            start_new_session=True, preexec_fn=_default_sigint)
     lines: list[str] = []
     reader = threading.Thread(target=lambda: lines.extend(iter(proc.stderr.readline, "")),
                               daemon=True)
