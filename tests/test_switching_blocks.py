@@ -17,27 +17,14 @@ from smcsq.blocks.control import (
     OutputFilter,
     SatSwitching,
 )
-from smcsq.blocks.core import Assembly, Block, Context, interval_rows, region
+from smcsq.blocks.core import Assembly, Block, interval_rows, region
 from smcsq.blocks.sources import Exosystem
 from smcsq.spec import Actuator, Signal
 
 G = np.array([[2.0, -1.0], [0.5, 1.5]])
 
 
-class Rows(Block):
-    """A test block writing fixed rows (as given, padded to the loop's size)."""
-
-    def __init__(self, **signals: np.ndarray):
-        self.signals = signals
-        self.writes = tuple(signals)
-
-    def outputs(self, ctx: Context) -> dict[str, np.ndarray]:
-        out = {}
-        for name, rows in self.signals.items():
-            full = np.zeros((rows.shape[0], ctx.size))
-            full[:, :rows.shape[1]] = rows
-            out[name] = full
-        return out
+from .test_assembly import Rows  # noqa: E402  (the fixed-rows test block)
 
 
 def _switched(*extra: Block) -> Assembly:

@@ -398,13 +398,9 @@ def _clean_leftovers(points_dir: Path) -> None:
 
 
 def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
+    from .results import _alive as alive  # one liveness check for every leftover scan
+
+    return alive(pid)
 
 
 def _install_point(points_dir: Path, name: str, files: dict[str, bytes]) -> None:
