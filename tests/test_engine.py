@@ -138,6 +138,36 @@ def test_divergence_stops_the_run():
     assert np.all(np.isfinite(sol.z))
 
 
+@pytest.mark.parametrize("case", ["between block starts", "at a block start"])
+def test_early_stop_of_a_diverging_run_changes_nothing(monkeypatch, case):
+    # The run stops at the first sample whose watched state leaves the bound; only the
+    # blocks up to the first bad block start are filled. A growing oscillation, x0 =
+    # (1, 0): x(t) = e^{a t} (cos w t, -sin w t), crosses between two block starts; a
+    # pure growth e^t is made to cross exactly at a block start (20 blocks in). Same
+    # stop and the same samples as filling the whole run; the stop is the analytic
+    # first crossing.
+    dt, count = 0.001, 30000
+    t = np.arange(count + 1) * dt
+    if case == "between block starts":
+        M = np.array([[0.5, 7.0], [-7.0, 0.5]])
+        bound = 50.0
+        watched = np.exp(0.5 * t) * np.abs(np.cos(7.0 * t))
+    else:
+        M = np.array([[1.0, 0.0], [0.0, -1.0]])
+        k = 20 * engine._block_size(2, count + 1)
+        bound = math.exp((k - 0.5) * dt)
+        watched = np.exp(t)
+    system = dataclasses.replace(linear_system(M), watch=np.arange(1))
+    sol = engine.simulate(system, np.array([1.0, 0.0]), count * dt, dt, threshold=bound)
+    assert int(sol.length[0]) == int(np.argmax(watched > bound)) < count // 3
+    if case == "at a block start":
+        assert int(sol.length[0]) == k
+    monkeypatch.setattr(engine, "_first_bad_start", lambda *args: None)
+    full = engine.simulate(system, np.array([1.0, 0.0]), count * dt, dt, threshold=bound)
+    assert int(full.length[0]) == int(sol.length[0])
+    np.testing.assert_array_equal(full.z, sol.z)
+
+
 def test_only_watched_states_stop_a_run():
     # State 1 (an unwatched integrator, say) grows past the bound, state 0 stays bounded:
     # the run goes to the end; watching state 1 stops it where e^{2t} crosses 1e6.

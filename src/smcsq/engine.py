@@ -441,6 +441,16 @@ def _powers(out: Array, F: Array, z: Array, start: int, stop: int, watch: Array,
         for i in range(n_blocks):
             starts[i] = zk.T
             zk = Fb @ zk
+        if watch.size:
+            # A run that diverges: its first bad sample is at or before the first bad
+            # block start, so only the blocks up to that one are filled (a loop that
+            # diverges a second into 30 s fills 1/30 of the samples; the samples filled
+            # are the same products).
+            first = _first_bad_start(starts, watch, threshold)
+            if first is not None:
+                n_blocks = first + 1
+                count = min(count, first * b + 1)
+                starts = starts[:n_blocks]
         S2, P2 = starts.reshape(n_blocks * batch, size), PT.reshape(size, b * n_out)
         if batch == 1 and start + n_blocks * b <= out.shape[1]:
             # Straight into the (padded) output: its rows are the samples in order.
@@ -449,10 +459,19 @@ def _powers(out: Array, F: Array, z: Array, start: int, stop: int, watch: Array,
             allv = (S2 @ P2).reshape(n_blocks, batch, b, n_out).transpose(1, 0, 2, 3)
             out[:, start:stop] = allv.reshape(batch, n_blocks * b, n_out)[:, :count]
     if watch.size:
-        bad = _first_bad_of(out, start, stop, watch, threshold)
+        bad = _first_bad_of(out, start, start + count, watch, threshold)
         if bad is not None:
             return start + bad
     return None
+
+
+def _first_bad_start(starts: Array, watch: Array, threshold: float) -> int | None:
+    """The first block whose start ``starts[i]`` (blocks, batch, size) has a watched
+    state of some realisation that is not finite or exceeds ``threshold``."""
+    with np.errstate(invalid="ignore"):
+        ok = np.abs(starts[:, :, watch]) <= threshold  # NaN compares False
+    bad = np.flatnonzero(~ok.all(axis=(1, 2)))
+    return int(bad[0]) if bad.size else None
 
 
 def _first_bad_of(out: Array, start: int, stop: int, watch: Array, threshold: float
@@ -471,7 +490,9 @@ def _first_bad_of(out: Array, start: int, stop: int, watch: Array, threshold: fl
     with np.errstate(invalid="ignore"):
         if vals.max(initial=-math.inf) <= threshold and vals.min(initial=math.inf) >= -threshold:
             return None
-        ok = (vals.max(axis=(0, 2)) <= threshold) & (vals.min(axis=(0, 2)) >= -threshold)
+        # One elementwise pass (reductions over the batch and state axes of a
+        # diverging run cost ten times more).
+        ok = (np.abs(vals) <= threshold).all(axis=(0, 2))
     bad = np.flatnonzero(~ok)  # NaN compares False
     return int(bad[0]) if bad.size else None
 
