@@ -1,6 +1,7 @@
 """The fast time-series formatter writes exactly ``repr`` of every float (the output
-contract: shortest round-trip text, so that every number reads back exactly), and a
-plain run loads none of the heavy modules it does not use."""
+contract: shortest round-trip text, so that every number reads back exactly), the fast
+JSON writer exactly ``json.dumps(indent=2)``'s text, and a plain run loads none of the
+heavy modules it does not use."""
 
 from __future__ import annotations
 
@@ -116,6 +117,70 @@ def test_an_orjson_that_writes_a_probe_differently_is_not_used(monkeypatch):
         assert results.format_rows(data) == ["1e+16,0.5"]
     finally:
         results._orjson.cache_clear()
+
+
+def reference_json(data):
+    """The manifest contract, literally: json.dumps(indent=2, allow_nan=False)."""
+    return json.dumps(data, indent=2, allow_nan=False)
+
+
+JSON_LEAVES = (st.none() | st.booleans() | st.integers(-2 ** 70, 2 ** 70)
+               | st.floats(allow_nan=False, allow_infinity=False)
+               | st.sampled_from([x for x in EDGES if np.isfinite(x)])
+               | st.text(max_size=6) | st.text("ab,\n\t\"\\/", max_size=6))
+JSON_VALUES = st.recursive(JSON_LEAVES, lambda inner: (
+    st.lists(inner, max_size=4) | st.tuples(inner, inner)
+    | st.dictionaries(st.text(max_size=4), inner, max_size=4)), max_leaves=20)
+
+
+@settings(max_examples=300, deadline=None)
+@given(JSON_VALUES)
+def test_json_is_json_dumps_text(data):
+    assert results.dumps_json(data) == reference_json(data)
+
+
+def test_json_edge_cases_and_refusals():
+    assert results._orjson_json() is not None  # the fast path is the one tested
+    data = {"small": [1e-5, -1.5e-07, 9.999999999999999e-05, 5e-324, 1e-4, 0.0, -0.0],
+            "big": [1e16, 1.7976931348623157e308, 2 ** 63, -2 ** 63, 2 ** 64 - 1],
+            "empty": [{}, [], ""], "text": "a\nb\tc\"d\\e/f", "tuple": (1, 2.5)}
+    assert results.dumps_json(data) == reference_json(data)
+    assert '"small": [\n    1e-05,\n    -1.5e-07,' in results.dumps_json(data)
+    # What orjson would write differently or refuses goes through json: non-ASCII and
+    # control text, non-string keys, integers beyond 64 bits, NumPy scalars.
+    for other in ({"a": "\u00e9"}, {"a\x7f": 1}, {"a": "\x01"}, {1: 2.5, None: 1},
+                  {"a": 2 ** 64}, {"a": np.float64(0.1)}):
+        assert results.dumps_json(other) == reference_json(other)
+    with pytest.raises(TypeError, match="not JSON serializable"):
+        results.dumps_json([np.int64(3)])
+    # And json's refusal stands: no NaN or infinity in a manifest.
+    for bad in (float("nan"), float("inf"), -float("inf")):
+        with pytest.raises(ValueError, match="not JSON compliant"):
+            results.dumps_json({"x": [1.0, bad]})
+
+
+def test_an_orjson_that_writes_json_differently_is_not_used(monkeypatch):
+    import orjson
+
+    class Other:  # indents with four spaces whatever the option says
+        OPT_SERIALIZE_NUMPY = orjson.OPT_SERIALIZE_NUMPY
+        OPT_INDENT_2 = orjson.OPT_INDENT_2
+        Fragment = orjson.Fragment
+
+        @staticmethod
+        def dumps(value, option=0):
+            return orjson.dumps(value, option=option).replace(b"\n  ", b"\n    ")
+
+    results._orjson.cache_clear()
+    results._orjson_json.cache_clear()
+    monkeypatch.setitem(sys.modules, "orjson", Other)
+    try:
+        assert results._orjson() is Other  # its numbers are right
+        assert results._orjson_json() is None  # its layout is not
+        assert results.dumps_json({"a": [1]}) == reference_json({"a": [1]})
+    finally:
+        results._orjson.cache_clear()
+        results._orjson_json.cache_clear()
 
 
 def test_timeseries_file_is_the_plain_format(tmp_path):

@@ -11,6 +11,7 @@ import functools
 import json
 import math
 import os
+import re
 import shutil
 import uuid
 from collections.abc import Callable, Iterable, Sequence
@@ -317,7 +318,82 @@ def write_timeseries(path: Path, plant: Plant, trajectories: dict[str, Trajector
 
 
 def write_json(path: Path, data: dict[str, Any]) -> None:
-    path.write_text(json.dumps(data, indent=2, allow_nan=False) + "\n", encoding="utf-8")
+    path.write_text(dumps_json(data) + "\n", encoding="utf-8")
+
+
+class _NotPlainError(Exception):
+    """A value :func:`dumps_json` leaves to the json module."""
+
+
+# Text orjson writes as json.dumps(ensure_ascii=True) does: printable ASCII, newlines
+# and tabs (both escape those two alike; checked by the probe).
+_PLAIN_TEXT = re.compile(r"[\x20-\x7e\n\t]*")
+
+
+def _plain(value: Any, fragment: Any) -> Any:
+    """``value`` for orjson to write as ``json.dumps`` would: tuples as lists, nonzero
+    floats below 1e-4 as their ``repr`` (orjson writes ``0.00001`` and ``1e-7`` where
+    json writes ``1e-05`` and ``1e-07``); :class:`_NotPlainError` for anything json writes
+    in a way of its own (non-ASCII or control text, non-string keys, subclasses such as
+    NumPy scalars, non-finite floats, which json refuses)."""
+    kind = type(value)
+    if kind is float:
+        if value != 0.0 and abs(value) < 1e-4:
+            return fragment(repr(value).encode())
+        if not math.isfinite(value):
+            raise _NotPlainError
+        return value
+    if kind is str:
+        if _PLAIN_TEXT.fullmatch(value) is None:
+            raise _NotPlainError
+        return value
+    if kind is int or kind is bool or value is None:
+        return value
+    if kind is dict:
+        out = {}
+        for key, item in value.items():
+            if type(key) is not str or _PLAIN_TEXT.fullmatch(key) is None:
+                raise _NotPlainError
+            out[key] = _plain(item, fragment)
+        return out
+    if kind is list or kind is tuple:
+        return [_plain(item, fragment) for item in value]
+    raise _NotPlainError
+
+
+_JSON_PROBE = {"a": {}, "b": [], "c": [1, -2, 2 ** 63, True, False, None, "x\ny\t\"\\/"],
+               "d": {"e": [[], {}], "f": list(_PROBE)}, "g": (0.5, 1e-05, -1.5e-07, 1e-300),
+               "h": [{"i": 0.0001}]}
+
+
+@functools.cache
+def _orjson_json() -> Any:
+    """orjson, if it writes the probe exactly as ``json.dumps(indent=2)`` does (checked
+    once a process), else None."""
+    orjson = _orjson()
+    if orjson is None or not hasattr(orjson, "Fragment"):
+        return None
+    try:
+        text = orjson.dumps(_plain(_JSON_PROBE, orjson.Fragment),
+                            option=orjson.OPT_INDENT_2).decode()
+    except (TypeError, _NotPlainError):
+        return None
+    return orjson if text == json.dumps(_JSON_PROBE, indent=2, allow_nan=False) else None
+
+
+def dumps_json(data: Any) -> str:
+    """``json.dumps(data, indent=2, allow_nan=False)``, byte for byte: through orjson
+    where it writes the same text (a point's manifest: 1.1 ms -> 0.05 ms), else (or if
+    orjson refuses the data, an integer beyond 64 bits say) through json, which also
+    raises for what JSON cannot hold."""
+    orjson = _orjson_json()
+    if orjson is not None:
+        try:
+            return orjson.dumps(_plain(data, orjson.Fragment),
+                                option=orjson.OPT_INDENT_2).decode()
+        except (_NotPlainError, TypeError):  # orjson.JSONEncodeError is a TypeError
+            pass
+    return json.dumps(data, indent=2, allow_nan=False)
 
 
 def file_checksums(folder: Path, names: Sequence[str]) -> dict[str, str]:

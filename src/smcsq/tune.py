@@ -22,7 +22,6 @@ parameters, but which parameters get proposed depends on timing.
 
 from __future__ import annotations
 
-import json
 import math
 import os
 import signal
@@ -40,7 +39,7 @@ import numpy as np
 from .config.tune import LoadedTune, SpaceDim, Target, dump_scenario
 from .errors import InputError
 from .montecarlo import aggregate, metric_index, realisation
-from .results import atomic_directory, fmt, versions, write_csv
+from .results import atomic_directory, dumps_json, fmt, versions, write_csv
 from .simulation import design_controllers, realisation_seeds
 from .spec import ScenarioSpec
 from .uncertainty import SEED_DERIVATION
@@ -678,8 +677,7 @@ def write_outputs(tune: LoadedTune, outcome: TuneOutcome, *, plots: bool,
     outcome.chosen = chosen
     outcome.files = files
     manifest = _manifest(tune, outcome, trials, chosen, front, seed, files)
-    _replace_text(directory / "manifest.json",
-                  json.dumps(manifest, indent=2, allow_nan=False) + "\n")
+    _replace_text(directory / "manifest.json", dumps_json(manifest) + "\n")
     return files
 
 
