@@ -572,3 +572,35 @@ def test_an_integer_initial_state_is_taken_as_floats():
     floats = engine.simulate(system, np.array([1.0, 0, 0, 0, 0, 0]), 0.1, 0.01, exogenous=u)
     np.testing.assert_array_equal(ints.z, floats.z)
     assert ints.z[0, -1, 4] == 0.25
+
+
+@pytest.mark.parametrize(("size", "count", "batch"), [(13, 30001, 1), (13, 1150, 1),
+                                                      (4, 5003, 3), (60, 2001, 1)])
+def test_block_starts_in_levels_equal_the_step_by_step_orbit(size, count, batch):
+    # The plan blocks the starts of a long run again (two or three levels of powers);
+    # every sample must still be F^k z, here against stepping z -> F z one step at a
+    # time (1e-12 of the orbit's scale; a stable F, so the scale is that of z).
+    rng = np.random.default_rng(size + count)
+    A = rng.standard_normal((size, size))
+    A -= (np.abs(np.linalg.eigvals(A).real).max() + 0.5) * np.eye(size)
+    F = expm(A * 1e-3)
+    z = rng.standard_normal((size, batch))
+    orbit = engine._orbit(F, z, count, flush=False)
+    stepped = np.empty_like(orbit)
+    zk = z.copy()
+    for k in range(count):
+        stepped[k] = zk.T
+        zk = F @ zk
+    assert orbit.shape == (count, batch, size)
+    np.testing.assert_allclose(orbit, stepped, rtol=0, atol=1e-12 * np.abs(z).max())
+    # And the long runs are blocked at more than one level.
+    b = engine._plan(size, count, size)[1]
+    if count > 5000:
+        assert b > 1 and engine._plan(size, -(-count // b), size)[1] > 1
+
+
+def test_a_plan_costs_less_than_stepping_and_ends():
+    for size, count in [(13, 30001), (2, 30001), (400, 30001), (60, 10), (13, 1)]:
+        cost, b = engine._plan(size, count, size)
+        stepping = count * (engine._GEMV * 2 * size * size + engine._OVERHEAD_FLOPS)
+        assert cost <= stepping and 1 <= b <= 256 and (b == 1 or b < count)

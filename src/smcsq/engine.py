@@ -46,6 +46,7 @@ delay updated before a digital controller's sample is seen by it.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable, Hashable
 from dataclasses import dataclass, field
@@ -386,17 +387,44 @@ def _exact(system: HybridSystem, events: tuple[float, ...], z0: Array, times: Ar
 # below _FLUSH_FROM states the products are too small for that to matter.
 _FLUSH = 1e-150
 _FLUSH_FROM = 48
-# The Python overhead of one small matrix product, in floating-point operations.
-_OVERHEAD_FLOPS = 2e4
+# The Python overhead of one small matrix product, in floating-point operations, and
+# of one level of blocks (its powers, products and copies).
+_OVERHEAD_FLOPS = 7e4
+_LEVEL_FLOPS = 8e5
+# A matrix-vector product (one pass over the matrix a step) costs this many times the
+# operations of a matrix product.
+_GEMV = 3.5
+
+
+# Block sizes a plan considers (the output array has room for 256 samples past the end).
+_BLOCKS = (2, 3, 4, 6, 8, 12, 16, 24, 32, 48, 64, 96, 128, 192, 256)
+
+
+@functools.cache
+def _plan(size: int, count: int, n_out: int) -> tuple[float, int]:
+    """The cheapest way to form ``(F^k z)[:n_out]`` for ``k < count``, as (cost in
+    floating-point operations, samples per block; 1 = step sequentially). A block of
+    ``b`` samples costs ``b`` products of ``n_out x size`` by ``size x size`` for the
+    stacked powers, and its ``count / b`` starts are the same problem again with
+    ``F^b`` (planned the same way, so the starts of a long run are themselves
+    blocked); every call carries ``_OVERHEAD_FLOPS``. Filling the samples costs the
+    same whatever ``b``."""
+    c = _OVERHEAD_FLOPS
+    best = (count * (_GEMV * 2 * size * n_out + c), 1)
+    for b in _BLOCKS:
+        if b >= count:
+            break
+        m = -(-count // b)
+        cost = (b * (2 * n_out * size * size + c) + math.log2(b) * (2 * size ** 3 + c)
+                + _plan(size, m, size)[0] + 2 * m * b * n_out * size + _LEVEL_FLOPS)
+        if cost < best[0]:
+            best = (cost, b)
+    return best
 
 
 def _block_size(size: int, count: int) -> int:
-    """Samples per block: forming the stacked powers costs ``b size^3``, the sequential
-    block starts ``count / b`` products of ``size^2`` (each with its call overhead);
-    the product that fills every sample, ``count size^2``, does not depend on ``b``."""
-    c = _OVERHEAD_FLOPS
-    b = int(math.sqrt(count * (size ** 2 + c) / (size ** 3 + c)))
-    return max(1, min(256, b, count))
+    """Samples per block of the first level of :func:`_plan` (all states recorded)."""
+    return _plan(size, count, size)[1]
 
 
 def _flush(P: Array) -> Array:
@@ -406,14 +434,53 @@ def _flush(P: Array) -> Array:
     return P
 
 
+def _orbit(F: Array, z: Array, count: int, flush: bool) -> Array:
+    """``F^k z`` for ``k < count``, (count, batch, size): stepped, or in blocks whose
+    starts come from :func:`_orbit` of ``F^b`` (:func:`_plan`)."""
+    size, batch = z.shape
+    b = _plan(size, count, size)[1]
+    if b == 1:
+        out = np.empty((count, batch, size))
+        zk = z
+        for i in range(count):
+            out[i] = zk.T
+            if i + 1 < count:
+                zk = F @ zk
+        return out
+    PT, Fb = _stacked_powers(F, b, size, flush)
+    m = -(-count // b)
+    starts = _orbit(Fb, z, m, flush)
+    allv = (starts.reshape(m * batch, size) @ PT.reshape(size, b * size)).reshape(
+        m, batch, b, size).transpose(0, 2, 1, 3)
+    return allv.reshape(m * b, batch, size)[:count]
+
+
+def _stacked_powers(F: Array, b: int, n_out: int, flush: bool) -> tuple[Array, Array]:
+    """The leading ``n_out`` rows of ``[I, F, .., F^(b-1)]`` laid out (size, b, n_out)
+    (``R_j = R_(j-1) F``), and ``F^b``."""
+    size = F.shape[0]
+    PT = np.empty((size, b, n_out))
+    top = np.eye(n_out, size)
+    PT[:, 0] = top.T
+    for j in range(1, b):
+        top = top @ F
+        if flush:
+            _flush(top)
+        PT[:, j] = top.T
+    Fb = np.linalg.matrix_power(F, b)
+    if flush:
+        _flush(Fb)
+    return PT, Fb
+
+
 def _powers(out: Array, F: Array, z: Array, start: int, stop: int, watch: Array,
             threshold: float, flush: bool = True) -> int | None:
     """Fill ``out[:, start:stop] = (F^(k-start) z)[:n]`` for the ``n = out.shape[2]``
     recorded leading states; return the divergence index if any.
 
-    The block starts ``F^(j b) z`` are computed sequentially, then every sample of every
-    block in one product with the stacked leading rows of ``[I, F, .., F^(b-1)]``
-    (``R_j = R_(j-1) F``), laid out so that the result is already time-major.
+    The block starts ``F^(j b) z`` come first (:func:`_orbit`), then every sample of
+    every block in one product with the stacked leading rows of ``[I, F, .., F^(b-1)]``,
+    laid out so that the result is already time-major.
     """
     batch, _, n_out = out.shape
     size = F.shape[0]
@@ -421,26 +488,12 @@ def _powers(out: Array, F: Array, z: Array, start: int, stop: int, watch: Array,
     if flush:
         F = _flush(F.copy())
     count = stop - start
-    b = _block_size(size, count)
+    b = max(1, _plan(size, count, n_out)[1])
     n_blocks = -(-count // b)
-    PT = np.empty((size, b, n_out))
-    starts = np.empty((n_blocks, batch, size))
     # A strongly unstable loop overflows here; the divergence check below catches it.
     with np.errstate(over="ignore", invalid="ignore", under="ignore"):
-        top = np.eye(n_out, size)
-        PT[:, 0] = top.T
-        for j in range(1, b):
-            top = top @ F
-            if flush:
-                _flush(top)
-            PT[:, j] = top.T
-        Fb = np.linalg.matrix_power(F, b)
-        if flush:
-            _flush(Fb)
-        zk = z
-        for i in range(n_blocks):
-            starts[i] = zk.T
-            zk = Fb @ zk
+        PT, Fb = _stacked_powers(F, b, n_out, flush)
+        starts = _orbit(Fb, z, n_blocks, flush)
         if watch.size:
             # A run that diverges: its first bad sample is at or before the first bad
             # block start, so only the blocks up to that one are filled (a loop that
@@ -457,7 +510,7 @@ def _powers(out: Array, F: Array, z: Array, start: int, stop: int, watch: Array,
             np.matmul(S2, P2, out=out[0, start:start + n_blocks * b].reshape(n_blocks, -1))
         else:
             allv = (S2 @ P2).reshape(n_blocks, batch, b, n_out).transpose(1, 0, 2, 3)
-            out[:, start:stop] = allv.reshape(batch, n_blocks * b, n_out)[:, :count]
+            out[:, start:start + count] = allv.reshape(batch, n_blocks * b, n_out)[:, :count]
     if watch.size:
         bad = _first_bad_of(out, start, start + count, watch, threshold)
         if bad is not None:
