@@ -283,9 +283,9 @@ def test_a_scenario_scores_the_same_whatever_ran_before_it():
     spec = scenario("aircraft_throttle_only")
     out = simulate_scenario(spec)
     tr = out.trajectories["squaring"]
-    own = metrics.run_rows(tr.t, tr.y, tr.x_ref, tr.u_cmd, tr.u_applied, tr.s,
-                           spec.plant.state_names, spec.plant.input_names, spec.metrics,
-                           tr.diverged, tr.divergence_time, tr.error)
+    from smcsq.simulation import trajectory_rows
+
+    own = trajectory_rows(spec, tr)  # its own reference, no statistics shared
     want = {(v, m): x for v, m, x in own if m in ("nrms_error", "tracking_accuracy")}
     got = {(v, m): x for _, c, v, m, x, _u in out.metrics
            if c == "squaring" and m in ("nrms_error", "tracking_accuracy")}
@@ -408,3 +408,95 @@ def test_reference_statistics_of_a_negative_reference_mirror_the_positive_one():
         alone = metrics.ReferenceStats(t, -up[:, k:k + 1], 0.3)
         np.testing.assert_array_equal(alone.weights[0], neg.weights[k])
         assert alone.count[0] == neg.count[k]
+
+
+def _read_out(t):
+    """The signals of test_controller_rows_against_direct_formulas as linear maps of a
+    state: z = [y, x_ref, u_cmd, u_applied, s] mixed by an orthogonal matrix Q, each
+    signal's rows R Q (so R Q (Q^T z) is the signal)."""
+    ref = np.column_stack([np.sin(3 * t), np.zeros_like(t), 2 + np.cos(t)])
+    y = ref + np.column_stack([0.1 * t, 0.05 * np.sin(t), -0.2 * np.ones_like(t)])
+    u_cmd = np.column_stack([np.sin(5 * t), t**2 - 1.0])
+    u_app = 0.5 * u_cmd
+    s = np.column_stack([np.exp(-3 * (t - 0.5)), 0.3 * np.ones_like(t)])
+    z = np.column_stack([y, ref, u_cmd, u_app, s])
+    Q = np.linalg.qr(np.random.default_rng(5).standard_normal((12, 12)))[0]
+    pick = np.eye(12)
+    rows = {"error": (pick[0:3] - pick[3:6]) @ Q, "u_cmd": pick[6:8] @ Q,
+            "u_applied": pick[8:10] @ Q, "s": pick[10:12] @ Q}
+    return z @ Q, rows, (y, ref, u_cmd, u_app, s)
+
+
+@pytest.mark.parametrize("chunk", [7, 64, 10_000])
+@pytest.mark.parametrize("variant", ["all", "no s", "applied is the command"])
+def test_streamed_rows_are_the_rows_of_the_signals(monkeypatch, chunk, variant):
+    # Metrics read off the state samples chunk by chunk (chunks of 7 samples: every
+    # boundary matters, the steady part and the last sample outside the band start
+    # inside a chunk) equal controller_rows of the formed signals, which the test above
+    # checks against the definitions.
+    monkeypatch.setattr(metrics, "_CHUNK", chunk)
+    t = np.linspace(0.5, 2.5, 201)
+    z, rows, (y, ref, u_cmd, u_app, s) = _read_out(t)
+    if variant == "no s":
+        rows["s"], s = None, None
+    if variant == "applied is the command":
+        rows["u_applied"], u_app = None, u_cmd
+    settings = MetricSettings(tracking_guard=0.2, sliding_band=0.05, steady_from=0.25)
+    asked = []
+    got = metrics.streamed_rows(t, z, rows, lambda: asked.append(1) or ref, ("a", "b", "c"),
+                                ("u", "v"), settings, True, 2.6, None)
+    want = metrics.controller_rows(t, y, ref, u_cmd, u_app, s, ("a", "b", "c"), ("u", "v"),
+                                   settings, diverged=True, divergence_time=2.6)
+    assert got is not None and asked == [1]
+    assert [r[:2] for r in got] == [r[:2] for r in want]
+    for g, w in zip(got, want, strict=True):
+        assert g[2] == pytest.approx(w[2], rel=1e-12, abs=1e-14), g[:2]
+    # With the reference's statistics cached for this grid, the reference is not read.
+    cache = metrics.reference_cache("ref")
+    metrics._reference(t, ref, settings.tracking_guard, cache)
+    again = metrics.streamed_rows(t, z, rows, lambda: pytest.fail("read the reference"),
+                                  ("a", "b", "c"), ("u", "v"), settings, True, 2.6, cache)
+    assert again == got
+
+
+def test_streamed_rows_leave_windows_and_uneven_grids_to_the_signals():
+    t = np.linspace(0.5, 2.5, 201)
+    z, rows, _ = _read_out(t)
+    names = (("a", "b", "c"), ("u", "v"))
+    for settings in (MetricSettings(window=(1.0, 2.0)),
+                     MetricSettings(windows=(("late", (1.0, 2.5)),)),
+                     MetricSettings(metric_windows=(("iae", (1.0, 2.0)),))):
+        assert metrics.streamed_rows(t, z, rows, lambda: None, *names, settings, False,
+                                     None, None) is None
+    uneven = t ** 2
+    assert metrics.streamed_rows(uneven, z, rows, lambda: None, *names, MetricSettings(),
+                                 False, None, None) is None
+    assert metrics.streamed_rows(t[:1], z[:1], rows, lambda: None, *names,
+                                 MetricSettings(), False, None, None) is None
+
+
+@pytest.mark.parametrize("name", ["msd_track_cart1", "msd_input_delay", "aircraft_gust"])
+def test_a_runs_metrics_off_its_states_are_those_of_its_signals(monkeypatch, name):
+    # The scenario path (simulation.trajectory_rows): metrics read off the states
+    # chunk by chunk, against run_rows of the formed signals. Diverged runs, an applied
+    # input that is not the command (a delayed input), a law without s, a gust.
+    from smcsq import simulation
+
+    from .conftest import scenario, shortened
+
+    spec = shortened(scenario(name), 12.0)
+    prepared = simulation.prepare(spec)
+    streamed = []
+    original = metrics.streamed_values
+    monkeypatch.setattr(metrics, "streamed_values",
+                        lambda *a: streamed.append(1) or original(*a))
+    for c in spec.controllers:
+        tr = simulation.run_controller(prepared, c.name)[0]
+        got = simulation.trajectory_rows(spec, tr)
+        want = metrics.run_rows(tr.t, tr.y, tr.x_ref, tr.u_cmd, tr.u_applied, tr.s,
+                                spec.plant.state_names, spec.plant.input_names,
+                                spec.metrics, tr.diverged, tr.divergence_time)
+        assert [r[:2] for r in got] == [r[:2] for r in want]
+        for g, w in zip(got, want, strict=True):
+            assert g[2] == pytest.approx(w[2], rel=1e-12, abs=1e-13), (c.name, g[:2])
+    assert len(streamed) == len(spec.controllers)

@@ -12,6 +12,7 @@ realisations of a Monte Carlo set are scored together, :func:`batch_rows`).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -268,12 +269,21 @@ def reference_cache(references: object) -> dict:
     return {"key": references, "stats": {}}
 
 
+def _grid_key(t: Array, guard: float) -> tuple:
+    return (t.size, float(t[0]), float(t[-1]), guard)
+
+
+def _cached_reference(t: Array, guard: float, cache: dict | None) -> ReferenceStats | None:
+    """The statistics ``cache`` holds for this grid, if any."""
+    return None if cache is None else cache["stats"].get(_grid_key(t, guard))
+
+
 def _reference(t: Array, x_ref: Array, guard: float, cache: dict | None) -> ReferenceStats:
     """The reference's statistics, from ``cache`` when it holds them for this grid."""
     if cache is None or x_ref.ndim != 2:
         return ReferenceStats(t, x_ref, guard)
     kept = cache["stats"]
-    key = (t.size, float(t[0]), float(t[-1]), guard)
+    key = _grid_key(t, guard)
     stats = kept.get(key)
     if stats is None:
         if len(kept) >= _CACHED_GRIDS:
@@ -310,6 +320,135 @@ def _values(t: Array, e: Array, x_ref: Array, u_cmd: Array, u_applied: Array,
         out["steady_rms_s"] = _steady_rms(t, sT, settings.steady_from)
         out["rms_s"] = np.sqrt(_mean_square_tl(t, sT))
     return out
+
+
+# Samples per chunk of :func:`streamed_values`: a cart-3 chunk's state samples and
+# signals (~0.8 and ~1.3 MB) stay in a core's cache between the product and the sums.
+_CHUNK = 8192
+
+
+def streamed_values(t: Array, z: Array, rows: dict[str, Array | None], ref: ReferenceStats,
+                    settings: MetricSettings) -> dict[str, Array] | None:
+    """:func:`_values` of one run read off its state samples ``z`` (N, Z) through the
+    read-out rows (``error``, ``u_cmd``, ``u_applied`` -- None when it is ``u_cmd`` --
+    and ``s``, None for a law without one), chunk by chunk: the signals are never
+    formed whole, each chunk's product and sums run in cache. The same formulas as
+    :func:`_values`, with the sums over time added up chunk by chunk (the values agree
+    to rounding). ``ref``: the reference's statistics on this grid. None where the
+    shortcut does not apply (a non-uniform grid, a run shorter than two samples or of
+    zero length in time)."""
+    n = t.size
+    T = horizon(t)
+    dt = _uniform(t) if n >= 2 else None
+    if dt is None or T <= 0:
+        return None
+    s_rows = rows["s"]
+    first_steady = 0
+    dt_steady = None
+    if s_rows is not None:
+        start = t[0] + settings.steady_from * T
+        first_steady = int(np.searchsorted(t, start - 1e-12))
+        if n - first_steady >= 2:
+            dt_steady = _uniform(t[first_steady:])
+            if dt_steady is None or horizon(t[first_steady:]) <= 0:
+                return None
+    blocks = [rows["error"], rows["u_cmd"]] + [r for r in (rows["u_applied"], s_rows)
+                                               if r is not None]
+    R = np.vstack(blocks)
+    ne, nu = rows["error"].shape[0], rows["u_cmd"].shape[0]
+    na = 0 if rows["u_applied"] is None else nu
+    ns = 0 if s_rows is None else s_rows.shape[0]
+    ke, ku, ka = ne, ne + nu, ne + nu + na
+    sq_e, abs_e_sum, max_e, acc = (np.zeros(ne) for _ in range(4))
+    abs_u_sum, max_u, tv_u, abs_a_sum = (np.zeros(nu) for _ in range(4))
+    sq_s, sq_steady, s_steady_first = np.zeros(ns), np.zeros(ns), np.zeros(ns)
+    last_out = np.full(ns, -1)
+    weights = ref.weights
+    prev_u = None
+    band = settings.sliding_band
+    for a in range(0, n, _CHUNK):
+        b = min(n, a + _CHUNK)
+        sig = R @ z[a:b].T  # (K, chunk), time-last and contiguous
+        e, u = sig[:ke], sig[ke:ku]
+        sq_e += np.vecdot(e, e)
+        ae = np.abs(e)
+        abs_e_sum += _sum(ae)
+        np.maximum(max_e, ae.max(axis=-1), out=max_e)
+        acc += np.vecdot(ae, weights[..., a:b])
+        au = np.abs(u)
+        abs_u_sum += _sum(au)
+        np.maximum(max_u, au.max(axis=-1), out=max_u)
+        tv_u += _sum(np.abs(np.diff(u, axis=-1)))
+        if prev_u is not None:
+            tv_u += np.abs(u[:, 0] - prev_u)
+        prev_u = u[:, -1].copy()
+        if na:
+            abs_a_sum += _sum(np.abs(sig[ku:ka]))
+        if s_rows is not None:
+            sv = sig[ka:]
+            sq_s += np.vecdot(sv, sv)
+            if b > first_steady:
+                tail = sv[:, max(0, first_steady - a):]
+                sq_steady += np.vecdot(tail, tail)
+                if a <= first_steady:
+                    s_steady_first = tail[:, 0].copy()
+            outside = ~(np.abs(sv) <= band)
+            hit = outside.any(axis=-1)
+            if hit.any():
+                last = a + (b - a) - 1 - np.argmax(outside[:, ::-1], axis=-1)
+                last_out = np.where(hit, last, last_out)
+        if a == 0:
+            sig_first = sig[:, 0].copy()
+        if b == n:
+            sig_last = sig[:, -1].copy()
+    e0, e1 = sig_first[:ke], sig_last[:ke]
+    u0, u1 = np.abs(sig_first[ke:ku]), np.abs(sig_last[ke:ku])
+    rms_e = np.sqrt(dt * (sq_e - 0.5 * (e0 * e0 + e1 * e1)) / T)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        nrms = np.where(ref.rms > 0, rms_e / ref.rms, math.nan)
+    effort = dt * (abs_u_sum - 0.5 * (u0 + u1)) / T
+    if na:
+        a0, a1 = np.abs(sig_first[ku:ka]), np.abs(sig_last[ku:ka])
+        applied = dt * (abs_a_sum - 0.5 * (a0 + a1)) / T
+    else:
+        applied = effort
+    out = {"rms_error": rms_e, "iae": dt * (abs_e_sum - 0.5 * (np.abs(e0) + np.abs(e1))),
+           "max_abs_error": max_e, "nrms_error": nrms * np.ones_like(rms_e),
+           "tracking_accuracy": np.where(ref.defined, acc / np.maximum(ref.count, 1),
+                                         math.nan) * np.ones_like(rms_e),
+           "control_effort": effort, "applied_control_effort": applied,
+           "chattering": tv_u / T, "peak_input": max_u}
+    if s_rows is not None:
+        s0, s1 = sig_first[ka:], sig_last[ka:]
+        out["reaching_time"] = np.where(last_out < 0, t[0], np.where(
+            last_out == n - 1, math.inf, t[np.minimum(last_out + 1, n - 1)]))
+        if dt_steady is None:  # the steady part is one sample
+            out["steady_rms_s"] = np.sqrt(s1 * s1)
+        else:
+            out["steady_rms_s"] = np.sqrt(dt_steady * (sq_steady - 0.5 * (
+                s_steady_first * s_steady_first + s1 * s1)) / horizon(t[first_steady:]))
+        out["rms_s"] = np.sqrt(dt * (sq_s - 0.5 * (s0 * s0 + s1 * s1)) / T)
+    return out
+
+
+def streamed_rows(t: Array, z: Array, rows: dict[str, Array | None],
+                  x_ref: Callable[[], Array], state_names: tuple[str, ...],
+                  input_names: tuple[str, ...], settings: MetricSettings, diverged: bool,
+                  divergence_time: float | None, cache: dict | None) -> list[Row] | None:
+    """:func:`run_rows` of one run through :func:`streamed_values`, or None where that
+    does not apply (also with metric windows). ``x_ref()`` gives the reference signal,
+    asked for only when ``cache`` lacks its statistics on this grid."""
+    if settings.window is not None or settings.windows or settings.metric_windows:
+        return None
+    if t.size < 2 or _uniform(t) is None or horizon(t) <= 0:
+        return None
+    stats = _cached_reference(t, settings.tracking_guard, cache)
+    if stats is None:
+        stats = _reference(t, x_ref(), settings.tracking_guard, cache)
+    v = streamed_values(t, z, rows, stats, settings)
+    if v is None:
+        return None
+    return _emit(v, (), state_names, input_names, horizon(t), diverged, divergence_time)
 
 
 _PER_STATE = ("rms_error", "iae", "max_abs_error", "nrms_error", "tracking_accuracy")

@@ -323,13 +323,28 @@ def trajectory_rows(spec: ScenarioSpec, tr: Trajectory, cache: object | None = N
     nonlinear plant stopped the run at the edge of its data range. ``cache``: the
     references' statistics (:func:`smcsq.metrics.reference_cache`), shared between
     controllers."""
-    from .metrics import run_rows
+    from .metrics import run_rows, streamed_rows
 
     plant = spec.plant
-    tr.prefetch(("error", "x_ref", "u_cmd", "u_applied", "s"))
-    rows = run_rows(tr.t, None, tr.x_ref, tr.u_cmd, tr.u_applied, tr.s, plant.state_names,
-                    plant.input_names, spec.metrics, tr.diverged, tr.divergence_time,
-                    tr.error, cache)
+    readout = tr.readout
+    rows = None
+    if len(readout.groups) == 1:
+        # One read-out map for the whole run: the metrics straight off the state
+        # samples, chunk by chunk (metrics.streamed_values), whatever signals the run
+        # has formed already, so that the numbers never depend on the outputs asked for.
+        maps = readout.rows(*readout.groups[0][0])
+        u_cmd, u_applied = maps["u_cmd"], maps["u_applied"]
+        same = u_applied.shape == u_cmd.shape and np.array_equal(u_applied, u_cmd)
+        rows = streamed_rows(
+            tr.t, readout.z, {"error": maps["y"] - maps["x_ref"], "u_cmd": u_cmd,
+                              "u_applied": None if same else u_applied, "s": maps.get("s")},
+            lambda: tr.x_ref, plant.state_names, plant.input_names, spec.metrics,
+            tr.diverged, tr.divergence_time, cache)
+    if rows is None:
+        tr.prefetch(("error", "x_ref", "u_cmd", "u_applied", "s"))
+        rows = run_rows(tr.t, None, tr.x_ref, tr.u_cmd, tr.u_applied, tr.s,
+                        plant.state_names, plant.input_names, spec.metrics, tr.diverged,
+                        tr.divergence_time, tr.error, cache)
     if tr.divergence_reason is not None:
         rows.append(("total", "left_data_range", 1.0))
     return rows
