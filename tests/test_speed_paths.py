@@ -67,6 +67,22 @@ def test_signals_read_together_equal_signals_read_alone():
         assert together.error.flags.f_contiguous
 
 
+def test_a_signals_width_is_known_without_forming_it():
+    # The metric rows need s's component count: asked of the read-out rows, not of the
+    # signal (forming s cost a product over the run for each controller).
+    spec = shortened(scenario("msd_input_delay"), 2.0)
+    prepared = simulation.prepare(spec)
+    for c in spec.controllers:
+        tr = simulation.run_controller(prepared, c.name)[0]
+        widths = {n: tr.width(n) for n in ("s", "u_cmd", "u_applied", "x", "channels")}
+        assert tr.readout._done == []  # nothing formed
+        for name, width in widths.items():
+            signal = getattr(tr, name) if name != "channels" else tr.readout.signal(name)
+            assert width == (None if signal is None else signal.shape[1]), (c.name, name)
+    assert any(simulation.run_controller(prepared, c.name)[0].width("s") is None
+               for c in spec.controllers)  # the LQR law has no s
+
+
 def test_time_last_kernels_on_any_memory_layout():
     # The metric kernels read signals time-last; C-ordered, F-ordered and batched
     # arrays must give the same numbers as scipy's trapezoid on the same data.

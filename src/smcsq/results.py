@@ -87,7 +87,7 @@ def scenario_metrics(spec: ScenarioSpec, trajectories: dict[str, Trajectory]
     for name, tr in trajectories.items():
         rows = trajectory_rows(spec, tr, cache)
         out += [(spec.name, name, *row)
-                for row in unit_rows(spec, name, rows, None if tr.s is None else tr.s.shape[1])]
+                for row in unit_rows(spec, name, rows, tr.width("s"))]
     return out
 
 
@@ -170,7 +170,7 @@ def _label(name: str, unit: str) -> str:
 
 
 def timeseries_columns(plant: Plant, trajectories: dict[str, Trajectory]) -> list[str]:
-    n_s = max((0 if t.s is None else t.s.shape[1]) for t in trajectories.values())
+    n_s = max(t.width("s") or 0 for t in trajectories.values())
     first = next(iter(trajectories.values()))
     filtered = any(not t.same_signal("u_law", "u_cmd") for t in trajectories.values())
     has_output = any(not t.same_signal("y", "x") for t in trajectories.values())

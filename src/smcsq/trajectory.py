@@ -179,6 +179,12 @@ class Trajectory:
                          alpha_airspeed=self.alpha_airspeed)
         return sub
 
+    def width(self, name: str) -> int | None:
+        """The number of columns of signal ``name`` (None if the run has none), without
+        forming it."""
+        rows = self.readout._rows_of(name)
+        return None if rows is None else int(rows[0].shape[0])
+
     def same_signal(self, a: str, b: str) -> bool:
         """Signals ``a`` and ``b`` are the same map of the state (no product needed)."""
         ra, rb = self.readout._rows_of(a), self.readout._rows_of(b)
