@@ -604,3 +604,33 @@ def test_a_plan_costs_less_than_stepping_and_ends():
         cost, b = engine._plan(size, count, size)
         stepping = count * (engine._GEMV * 2 * size * size + engine._OVERHEAD_FLOPS)
         assert cost <= stepping and 1 <= b <= 256 and (b == 1 or b < count)
+
+
+@pytest.mark.parametrize(("bound", "stop"), [(0.9999, 156), (2.0, None)])
+def test_samples_between_block_starts_are_searched_unless_bounded(bound, stop):
+    # A rotation, x_k = sin(0.01 k): sin > 0.9999 first at k = 156, where no block
+    # start is (the starts around it stay below the bound), so the samples are searched.
+    # With a bound of 2, the stacked powers' row sums (<= sqrt 2) times the largest start
+    # (1) prove every sample inside: no search, the run goes to the end.
+    M = np.array([[0.0, 10.0], [-10.0, 0.0]])
+    system = engine.HybridSystem(n=2, event_times=(), matrix=lambda seg, mode: M,
+                                 reset=lambda ev, mode: np.eye(2), watch=np.arange(1))
+    b = engine._block_size(2, 3001)
+    assert b > 1 and 156 % b and np.sin(0.01 * b * (156 // b + 1)) <= 0.9999
+    sol = engine.simulate(system, np.array([0.0, 1.0]), 3.0, 0.001, threshold=bound)
+    length = int(sol.length[0])
+    assert length == (3001 if stop is None else stop)
+    np.testing.assert_allclose(sol.z[0, :, 0], np.sin(0.01 * np.arange(length)), atol=1e-12)
+
+
+def test_the_bound_of_the_samples_holds_only_when_proven():
+    PT = np.zeros((2, 3, 2))
+    PT[:, :, 0] = [[1.0, 0.5, 0.25], [-1.0, 0.5, 0.0]]  # row sums 2, 1, 0.25
+    PT[:, :, 1] = 100.0  # not watched
+    starts = np.array([[[0.5, -0.25]], [[0.1, 0.4]]])  # largest magnitude 0.5
+    watch = np.array([0])
+    assert engine._within_bound(PT, starts, watch, 1.0 + 1e-3)
+    assert not engine._within_bound(PT, starts, watch, 0.999)
+    assert not engine._within_bound(PT, starts, np.array([0, 1]), 1.5)
+    starts[1, 0, 1] = np.nan
+    assert not engine._within_bound(PT, starts, watch, 1e300)

@@ -494,6 +494,7 @@ def _powers(out: Array, F: Array, z: Array, start: int, stop: int, watch: Array,
     with np.errstate(over="ignore", invalid="ignore", under="ignore"):
         PT, Fb = _stacked_powers(F, b, n_out, flush)
         starts = _orbit(Fb, z, n_blocks, flush)
+        bounded = False
         if watch.size:
             # A run that diverges: its first bad sample is at or before the first bad
             # block start, so only the blocks up to that one are filled (a loop that
@@ -504,6 +505,8 @@ def _powers(out: Array, F: Array, z: Array, start: int, stop: int, watch: Array,
                 n_blocks = first + 1
                 count = min(count, first * b + 1)
                 starts = starts[:n_blocks]
+            else:
+                bounded = _within_bound(PT, starts, watch, threshold)
         S2, P2 = starts.reshape(n_blocks * batch, size), PT.reshape(size, b * n_out)
         if batch == 1 and start + n_blocks * b <= out.shape[1]:
             # Straight into the (padded) output: its rows are the samples in order.
@@ -511,11 +514,22 @@ def _powers(out: Array, F: Array, z: Array, start: int, stop: int, watch: Array,
         else:
             allv = (S2 @ P2).reshape(n_blocks, batch, b, n_out).transpose(1, 0, 2, 3)
             out[:, start:start + count] = allv.reshape(batch, n_blocks * b, n_out)[:, :count]
-    if watch.size:
+    if watch.size and not bounded:
         bad = _first_bad_of(out, start, start + count, watch, threshold)
         if bad is not None:
             return start + bad
     return None
+
+
+def _within_bound(PT: Array, starts: Array, watch: Array, threshold: float) -> bool:
+    """No sample ``R_j s_i`` of a watched state can leave ``threshold``: a watched
+    row of the stacked powers sums (in absolute value) to at most ``g``, every start is
+    at most ``m`` in magnitude, and ``g m`` (with room for the rounding of the products)
+    is inside the bound -- then the samples need no search. False when unsure (a
+    non-finite start or power)."""
+    gain = float(np.abs(PT[:, :, watch]).sum(axis=0).max(initial=0.0))
+    peak = float(np.abs(starts).max(initial=0.0))
+    return gain * peak * (1.0 + 1e-6) <= threshold  # NaN compares False
 
 
 def _first_bad_start(starts: Array, watch: Array, threshold: float) -> int | None:
