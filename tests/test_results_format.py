@@ -183,6 +183,22 @@ def test_an_orjson_that_writes_json_differently_is_not_used(monkeypatch):
         results._orjson_json.cache_clear()
 
 
+CELLS = (st.text(max_size=5) | st.sampled_from(["a,b", 'q"t', "x\ny", "m", "m"])
+         | st.floats(allow_nan=True, allow_infinity=True) | st.integers()
+         | st.booleans() | st.none())
+
+
+@settings(max_examples=80, deadline=None)
+@given(st.lists(st.lists(CELLS, min_size=1, max_size=6), max_size=8))
+def test_csv_rows_are_fmt_of_each_cell(tmp_path_factory, rows):
+    path = tmp_path_factory.mktemp("csv") / "t.csv"
+    results.write_csv(path, ("a", "b,c"), rows)
+    want = "".join(",".join(results.fmt(v) for v in row) + "\n"
+                   for row in [("a", "b,c"), *rows])
+    with open(path, encoding="utf-8", newline="") as fh:
+        assert fh.read() == want
+
+
 def test_timeseries_file_is_the_plain_format(tmp_path):
     """write_timeseries against a writer that formats every cell with repr (the
     contract), on a scenario with NaN-padded sliding variables and tiny values."""

@@ -51,10 +51,27 @@ def fmt(value: object) -> str:
 
 
 def write_csv(path: Path, header: Sequence[str], rows: Iterable[Sequence[object]]) -> None:
+    """Rows of :func:`fmt` cells; each distinct text is formatted once (a metrics table
+    repeats its scenario, controller, variable, metric and unit names on every row)."""
+    texts: dict[str, str] = {}
+    lines = [",".join(fmt(h) for h in header)]
+    for row in rows:
+        cells = []
+        for value in row:
+            kind = type(value)
+            if kind is str:
+                cell = texts.get(value)  # type: ignore[call-overload]
+                if cell is None:
+                    cell = texts[value] = fmt(value)  # type: ignore[index]
+            elif kind is float:
+                cell = repr(value)  # fmt's own text for a float
+            else:
+                cell = fmt(value)
+            cells.append(cell)
+        lines.append(",".join(cells))
+    lines.append("")
     with open(path, "w", encoding="utf-8", newline="") as fh:
-        fh.write(",".join(fmt(h) for h in header) + "\n")
-        for row in rows:
-            fh.write(",".join(fmt(v) for v in row) + "\n")
+        fh.write("\n".join(lines))
 
 
 _FLAGS = ("diverged", "left_data_range")  # 0/1 facts, written as integers
