@@ -671,3 +671,26 @@ def test_a_committed_sweep_folder_is_replaced_by_make_sweep(tmp_path):
                                  "--out", str(other), "--jobs", "1"])
     assert result.exit_code == 2 and "does not hold a sweep" in result.output
     assert (other / "msd_tracked_state" / "notes.txt").read_text() == "mine"
+
+
+def test_a_local_worker_installs_its_point_itself(tmp_path):
+    # The local and serial executors' workers write the point directory (the same
+    # bytes the parent would write from a Dask worker's files): nothing comes back.
+    sweep = load_sweep(write_sweep(tmp_path, GAMMAS))
+    p = sweep.points[0]
+
+    def task(points_dir):
+        return sweeps.PointTask(index=p.index, name=p.name, id=p.id, data=p.data,
+                                base_dir=str(sweep.base_dir), source=sweep.source.file,
+                                values=p.values, plots=False, timeseries=False,
+                                provenance={"fixed": True}, points_dir=points_dir)
+
+    returned = sweeps.run_point(task(None))
+    points = tmp_path / "points"
+    points.mkdir()
+    installed = sweeps.run_point(task(str(points)))
+    assert returned.error is None and installed.error is None
+    assert not returned.installed and installed.installed and installed.files == {}
+    folder = points / p.name
+    assert {f.name: f.read_bytes() for f in folder.iterdir()} == returned.files
+    assert sorted(x.name for x in points.iterdir()) == [p.name]  # no hidden leftovers

@@ -1,8 +1,10 @@
 """Running sweeps: executors (serial, local process pool, Dask), resume, progress,
 and the combined outputs (``sweep.csv``, thesis-layout tables, heat maps).
 
-Workers return each point's files as bytes and the parent writes them, so a local
-pool and a remote Dask cluster produce identical trees. Point directories are the
+A local worker installs each point's directory itself (its files never travel
+through the pool's pipe); a Dask worker, which may run elsewhere, returns the files as
+bytes and the parent writes them: the same function writes both, so the trees are
+identical. Point directories are the
 source of truth: ``sweep.csv`` and the tables are assembled from them, streaming, at
 the end (also after ``--resume``), so nothing holds all points' data in memory.
 """
@@ -56,6 +58,10 @@ class PointTask:
     timeseries: bool
     formats: tuple[str, ...] = ("png",)
     provenance: dict[str, Any] | None = None  # the sweep's, computed once in the parent
+    # Where a worker on this machine installs the point itself (the local and serial
+    # executors): its files then never travel back to the parent. None: the files come
+    # back as bytes and the parent installs them (a Dask worker may be elsewhere).
+    points_dir: str | None = None
 
 
 @dataclass
@@ -68,6 +74,7 @@ class PointResult:
     error: str | None = None
     compute_seconds: float = 0.0
     total_seconds: float = 0.0
+    installed: bool = False  # the worker wrote the point directory (PointTask.points_dir)
 
 
 @functools.cache
@@ -114,7 +121,12 @@ def run_point(task: PointTask) -> PointResult:
                                       **({"provenance": task.provenance}
                                          if task.provenance is not None else {})},
                       margins=False)  # ~20 ms a law: `smcsq design` reports them
-            result.files = {p.name: p.read_bytes() for p in sorted(target.iterdir())}
+            files = {p.name: p.read_bytes() for p in sorted(target.iterdir())}
+        if task.points_dir is None:
+            result.files = files
+        else:
+            _install_point(Path(task.points_dir), task.name, files)
+            result.installed = True
     except Exception:  # one failing point must not stop the sweep; its error is recorded
         result.error = traceback.format_exc(limit=8)
     result.total_seconds = time.perf_counter() - start
@@ -336,7 +348,8 @@ def run_sweep(sweep: LoadedSweep, out: Path, *, executor: str = "local", jobs: i
                                     "resume": resume, "format": list(formats)})
     tasks = [PointTask(index=p.index, name=p.name, id=p.id, data=p.data,
                        base_dir=str(sweep.base_dir), source=sweep.source.file, values=p.values,
-                       plots=plots, timeseries=timeseries, formats=formats, provenance=prov)
+                       plots=plots, timeseries=timeseries, formats=formats, provenance=prov,
+                       points_dir=None if executor == "dask" else str(points_dir))
              for p in todo]
     guided = batch is None
     if batch is None:
@@ -354,7 +367,8 @@ def run_sweep(sweep: LoadedSweep, out: Path, *, executor: str = "local", jobs: i
             if result.error is not None:
                 failed.append((result.name, result.error))
             else:
-                _install_point(points_dir, result.name, result.files)
+                if not result.installed:
+                    _install_point(points_dir, result.name, result.files)
                 diverged += bool(result.diverged)
                 compute += result.compute_seconds
             bar.update(result.error is not None, bool(result.diverged))
