@@ -64,3 +64,24 @@ def test_committed_golden_metrics_carry_units():
     assert rows and all(r["unit"] for r in rows)
     assert {r["unit"] for r in rows if r["metric"] == "rms_error"} == {"m", "m/s"}
     assert not [r for r in rows if r["variable"] == "total" and r["metric"] == "iae"]
+
+
+def test_units_looked_up_once_are_those_of_each_plant():
+    # unit_rows keeps the units it looked up per plant (names and units) and sliding
+    # units: two plants with the same names but other units get their own.
+    import dataclasses
+
+    from smcsq.results import unit_rows
+
+    spec = shortened(scenario("msd_track_cart3"), 1.0)
+    rows = [("cart1_pos", "iae", 1.0), ("u1", "chattering", 2.0), ("total", "iae", 3.0),
+            ("s1", "rms_s", 4.0)]
+    metres = unit_rows(spec, "squaring", rows, 2)
+    feet = dataclasses.replace(spec.plant, state_units=tuple(
+        u.replace("m", "ft") for u in spec.plant.state_units))
+    other = unit_rows(dataclasses.replace(spec, plant=feet), "squaring", rows, 2)
+    for (v, m, _, unit), (_, _, _, unit_ft) in zip(metres, other, strict=True):
+        assert unit == metric_unit(m, v, spec.plant, ["mixed", "mixed"])
+        assert unit_ft == metric_unit(m, v, feet, ["mixed", "mixed"])
+    assert dict((r[:2], r[3]) for r in metres)[("cart1_pos", "iae")] == "m*s"
+    assert dict((r[:2], r[3]) for r in other)[("cart1_pos", "iae")] == "ft*s"

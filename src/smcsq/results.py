@@ -77,6 +77,24 @@ def write_csv(path: Path, header: Sequence[str], rows: Iterable[Sequence[object]
 _FLAGS = ("diverged", "left_data_range")  # 0/1 facts, written as integers
 
 
+_UNIT_TABLES: dict[tuple, dict[tuple[str, str], str | None]] = {}
+
+
+def _unit_table(plant: Plant, sliding: Sequence[str] | None
+                ) -> dict[tuple[str, str], str | None]:
+    """The units already looked up (:func:`~smcsq.units.metric_unit`) for a plant's
+    names and units and these sliding units, by (metric, variable): what the unit
+    depends on, so every controller of every sweep point shares one table."""
+    key = (plant.state_names, plant.state_units, plant.input_names, plant.input_units,
+           None if sliding is None else tuple(sliding))
+    table = _UNIT_TABLES.get(key)
+    if table is None:
+        if len(_UNIT_TABLES) >= 64:
+            _UNIT_TABLES.clear()
+        table = _UNIT_TABLES[key] = {}
+    return table
+
+
 def unit_rows(spec: ScenarioSpec, controller: str,
               rows: Iterable[tuple[str, str, float]], sliding_count: int | None
               ) -> list[tuple[str, str, float | int, str]]:
@@ -88,8 +106,13 @@ def unit_rows(spec: ScenarioSpec, controller: str,
     law = next((c.law for c in spec.controllers if c.name == controller), None)
     sliding = None if sliding_count is None else sliding_units(plant, law, sliding_count)
     out: list[tuple[str, str, float | int, str]] = []
+    units = _unit_table(plant, sliding)
     for variable, metric, value in rows:
-        unit = metric_unit(metric, variable, plant, sliding)
+        key = (metric, variable)
+        if key in units:
+            unit = units[key]
+        else:
+            unit = units[key] = metric_unit(metric, variable, plant, sliding)
         if unit is not None:
             out.append((variable, metric, int(value) if metric in _FLAGS else value, unit))
     return out
