@@ -139,3 +139,32 @@ def test_ctrl_c_during_monte_carlo(tmp_path):
     assert "Traceback" not in stderr + stdout
     assert "realisations of aircraft_gust done; nothing written for it" in stderr
     assert not (tmp_path / "out" / "aircraft_gust_montecarlo").exists()
+
+
+@pytest.mark.skipif(not os.path.exists(f"/proc/{os.getpid()}/task/{os.getpid()}/children"),
+                    reason="Linux /proc children")
+def test_ctrl_c_while_a_large_sweep_validates_in_forked_processes(tmp_path):
+    # 3,000 points are validated in forked processes before anything runs: Ctrl-C
+    # there ends them all, says so, writes nothing, no traceback.
+    (tmp_path / "base.yaml").write_text(BASE)
+    (tmp_path / "big.yaml").write_text(
+        SWEEP.replace("name: long", "name: big").replace(f"num: {POINTS}", "num: 3000"))
+    proc, lines, reader = _start(["sweep", "big.yaml", "--out", "out", "--jobs", "2"],
+                                 tmp_path)
+    children = f"/proc/{proc.pid}/task/{proc.pid}/children"
+    deadline = time.monotonic() + 120
+    while True:  # the validators are forked
+        assert proc.poll() is None, "".join(lines)
+        assert time.monotonic() < deadline, "no validators"
+        with open(children) as fh:
+            if fh.read().split():
+                break
+        time.sleep(0.02)
+    time.sleep(0.3)
+    os.killpg(proc.pid, signal.SIGINT)
+    proc, stdout, stderr = _finish(proc, lines, reader)
+    assert proc.returncode == 130, stderr
+    assert "interrupted while validating the points; nothing written" in stderr
+    assert "Traceback" not in stderr + stdout, stderr
+    assert not (tmp_path / "out").exists()
+    assert _group_gone(proc.pid)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import os
 import textwrap
 
 import pandas as pd
@@ -694,3 +695,63 @@ def test_a_local_worker_installs_its_point_itself(tmp_path):
     folder = points / p.name
     assert {f.name: f.read_bytes() for f in folder.iterdir()} == returned.files
     assert sorted(x.name for x in points.iterdir()) == [p.name]  # no hidden leftovers
+
+
+MIXED = """\
+name: mixed
+base: base.yaml
+axes:
+  - {path: design.R, label: R, values: [10.0, 1.0e-300, 1.0]}
+  - {path: design.gamma, values: [5, 20, 40]}
+"""
+
+
+def test_points_validated_in_forked_processes_equal_those_validated_here(tmp_path,
+                                                                       monkeypatch):
+    # A large sweep's points are validated in forked processes, chunk by chunk; the
+    # points (names, IDs, data, errors), the validated scenarios kept for the workers
+    # and a problem every point has must be those of validating here.
+    from smcsq import sharing
+    from smcsq.config import sweep as sweep_config
+    from smcsq.errors import InputError
+
+    path = write_sweep(tmp_path, MIXED)
+    monkeypatch.setattr(sweep_config, "PARALLEL_VALIDATION_FROM", 10 ** 9)
+    here = load_sweep(path)
+    kept_here = dict(sharing.SWEEPS.kinds["scenario"])
+    pids = tmp_path / "pids"
+    real = sweep_config._validate_point
+
+    def validate(*args):
+        with open(pids, "a") as fh:
+            fh.write(f"{os.getpid()}\n")
+        return real(*args)
+
+    monkeypatch.setattr(sweep_config, "_validate_point", validate)
+    monkeypatch.setattr(sweep_config, "PARALLEL_VALIDATION_FROM", 2)
+    monkeypatch.setattr(sweep_config, "_CHUNK_POINTS", 2)
+    monkeypatch.setattr(sweep_config, "_validators", lambda: 2)
+    there = load_sweep(path)
+    who = pids.read_text().split()
+    assert len(who) == 9 and str(os.getpid()) not in who  # all in forked validators
+    assert there.points == here.points and len(there.invalid_points) == 3
+    kept = sharing.SWEEPS.kinds["scenario"]
+    assert kept.keys() == kept_here.keys() and len(kept) == 6
+    for key, (loaded, (designs, warnings)) in kept.items():  # the same, bit for bit
+        other, (other_designs, other_warnings) = kept_here[key]
+        assert loaded.identity() == other.identity() and warnings == other_warnings
+        assert designs.keys() == other_designs.keys()
+        for name, design in designs.items():
+            for field in ("Kx", "Fd", "Fdd", "L", "W", "G", "inverted"):
+                a, b = getattr(design, field), getattr(other_designs[name], field)
+                assert (a is None and b is None) or (a.tobytes() == b.tobytes()), field
+    # A problem every point has stops the sweep, as validated here.
+    bad = write_sweep(tmp_path, MIXED.replace("[10.0, 1.0e-300, 1.0]", "[-1.0, -2.0]"),
+                      name="bad.yaml")
+    with pytest.raises(InputError) as forked_error:
+        load_sweep(bad)
+    monkeypatch.setattr(sweep_config, "PARALLEL_VALIDATION_FROM", 10 ** 9)
+    with pytest.raises(InputError) as here_error:
+        load_sweep(bad)
+    assert str(forked_error.value) == str(here_error.value)
+    assert "every point: design.R" in str(here_error.value)

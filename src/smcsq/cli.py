@@ -679,6 +679,9 @@ def sweep(file: Annotated[Path, typer.Argument(exists=True, dir_okay=False, meta
         loaded = load_sweep(file, _overrides(sets, name))
     except InputError as exc:
         raise _fail(exc) from None
+    except KeyboardInterrupt:
+        raise _interrupted("interrupted while validating the points; nothing written"
+                           ) from None
     invalid = loaded.invalid_points
     if dry_run:
         _dry_run(loaded)

@@ -260,7 +260,7 @@ def _pooled(spec: ScenarioSpec, batches: list[tuple[int, list[int]]], jobs: int
     the workers are stopped, not waited for."""
     from concurrent.futures import ProcessPoolExecutor
 
-    from .workers import stop_workers
+    from .workers import abandon
 
     with ProcessPoolExecutor(max_workers=jobs, initializer=_worker_init,
                              initargs=(spec,)) as pool:
@@ -269,10 +269,7 @@ def _pooled(spec: ScenarioSpec, batches: list[tuple[int, list[int]]], jobs: int
             for future in futures:
                 yield future.result()
         except BaseException:
-            for future in futures:
-                future.cancel()
-            stop_workers(pool)
-            pool.shutdown(wait=True, cancel_futures=True)
+            abandon(pool)
             raise
 
 

@@ -170,10 +170,10 @@ def _worker_init() -> None:
     init_worker()
 
 
-def _stop_workers(pool: ProcessPoolExecutor) -> None:
-    from .workers import stop_workers
+def _abandon(pool: ProcessPoolExecutor) -> None:
+    from .workers import abandon
 
-    stop_workers(pool)
+    abandon(pool)
 
 
 def _start_method() -> Any:
@@ -211,10 +211,7 @@ def execute_local(tasks: list[PointTask], *, jobs: int, batch: int, guided: bool
                 for f in done:
                     yield from f.result()
         except BaseException:
-            for f in in_flight:
-                f.cancel()
-            _stop_workers(pool)
-            pool.shutdown(wait=True, cancel_futures=True)
+            _abandon(pool)
             raise
 
 
@@ -360,10 +357,11 @@ def run_sweep(sweep: LoadedSweep, out: Path, *, executor: str = "local", jobs: i
     failed: list[tuple[str, str]] = []
     diverged = 0
     compute = 0.0
-    run = EXECUTORS[executor]
+    results = EXECUTORS[executor](tasks, jobs=jobs, batch=batch, scheduler=scheduler,
+                                  guided=guided)
     interrupted = False
     try:
-        for result in run(tasks, jobs=jobs, batch=batch, scheduler=scheduler, guided=guided):
+        for result in results:
             if result.error is not None:
                 failed.append((result.name, result.error))
             else:
@@ -374,14 +372,20 @@ def run_sweep(sweep: LoadedSweep, out: Path, *, executor: str = "local", jobs: i
             bar.update(result.error is not None, bool(result.diverged))
     except KeyboardInterrupt:
         interrupted = True
+        # An interrupt outside the executor (writing a result, the progress line) leaves
+        # it suspended with its workers running: stop them before counting the points.
+        with contextlib.suppress(KeyboardInterrupt):
+            results.close()
     finally:
         bar.close()
     if interrupted:
         # The tables of what is finished (sweep.json lists the rest as incomplete).
         with contextlib.suppress(KeyboardInterrupt):
             assemble(sweep, root, failed, formats=formats)
-        raise Interrupted(skipped + bar.done - len(failed), len(valid), "points",
-                          "rerun with --resume")
+        # Counted on disk: the workers install their points, some after the parent
+        # stopped reading their results.
+        complete = sum(_complete(points_dir / p.name, p) for p in valid)
+        raise Interrupted(complete, len(valid), "points", "rerun with --resume")
     assemble(sweep, root, failed, formats=formats)
     return SweepOutcome(directory=root, ran=len(tasks), skipped=skipped, failed=failed,
                         diverged_points=diverged, seconds=time.perf_counter() - start,

@@ -261,7 +261,7 @@ def load_sweep_source(source: Source, overrides: Sequence[Override] = (), *,
 
 def _load_sweep_source(source: Source, overrides: Sequence[Override],
                        base_dir: Path | None) -> LoadedSweep:
-    from . import scenario_from_data, validation_error
+    from . import validation_error
     from .scenario import Scenario
 
     if not isinstance(source.data, dict):
@@ -315,50 +315,21 @@ def _load_sweep_source(source: Source, overrides: Sequence[Override],
     points: list[Point] = []
     seen: dict[str, int] = {}
     clashes: list[Problem] = []
-    for index, combo in enumerate(combos):
-        data = copy.deepcopy(base)
-        values = dict(zip(names, combo, strict=True))
-        name = point_name(values)
-        blame: FieldPath = ("axes",)
-        problems: list[Problem] = []
-        loaded = None
-        try:
-            for a_i, (axis, value) in enumerate(zip(axes, combo, strict=True)):
-                blame = _value_path(axis, a_i, value, value_lists[a_i])
-                set_path(data, axis.path, value)
-            data["name"] = name
-            try:
-                loaded = scenario_from_data(Source(data=data, file=source.file),
-                                            base_dir=scenario_dir, name=name)
-                designs = _design(loaded.spec)
-            except InputError as exc:
-                raise attribute(exc, scenario_overrides) from None
-        except ValueError as exc:
-            problems.append(Problem(str(exc), blame, None))
-        except InputError as exc:
-            for p in exc.problems:
-                where = ".".join(str(x) for x in p.path) or "scenario"
-                if p.file is not None and p.file.startswith(("--set", "--name")):
-                    problems.append(Problem(f"{where}: {p.message}", (), None, p.file))
-                else:
-                    problems.append(Problem(f"{where}: {p.message}", _point_blame(
-                        p.path, axes, combo, value_lists, ("base",)), None))
+    context = _PointContext(base, names, axes, value_lists, source, scenario_dir,
+                            scenario_overrides)
+    memo = sharing.active()
+    for index, (point, problems, validated) in enumerate(_validate_points(context, combos)):
+        name = point.name
         if name in seen:
             clashes.append(Problem(f"points {seen[name]} and {index} have the same name "
                                    f"{name!r}; values must differ per axis", ("axes",), None))
         seen[name] = index
+        points.append(point)
         if problems:
             point_problems[index] = problems
-            points.append(Point(index=index, name=name, id=point_id(data), data=data,
-                                values=values, error="; ".join(p.message for p in problems)))
-        else:
-            assert loaded is not None
-            points.append(Point(index=index, name=name, id=point_id(loaded.identity()),
-                                data=data, values=values))
-            memo = sharing.active()
-            if memo is not None:  # for the workers forked after this (see sweeps.run_point)
-                memo.put("scenario", scenario_key(data, scenario_dir, source.file, name),
-                         (loaded, designs), first=KEPT_SCENARIOS)
+        elif memo is not None:  # for the workers forked after this (see sweeps.run_point)
+            memo.put("scenario", scenario_key(point.data, scenario_dir, source.file, name),
+                     validated, first=KEPT_SCENARIOS)
     shared = _shared_problems(point_problems, len(combos))
     if clashes or shared:
         unique: dict[tuple[FieldPath, str], Problem] = {}
@@ -370,6 +341,126 @@ def _load_sweep_source(source: Source, overrides: Sequence[Override],
     return LoadedSweep(model=model, source=source, name=sweep_name, base_dir=scenario_dir,
                        points=tuple(points), axis_names=tuple(names),
                        overrides=tuple(overrides))
+
+
+@dataclass(frozen=True)
+class _PointContext:
+    """What validating one point of a sweep needs besides its axis values."""
+
+    base: dict[str, Any]
+    names: list[str]
+    axes: list[Axis]
+    value_lists: list[list[Scalar]]
+    source: Source
+    scenario_dir: Path
+    overrides: list[Override]
+
+
+def _validate_point(ctx: _PointContext, index: int, combo: tuple
+                    ) -> tuple[Point, list[Problem], Any]:
+    """One point: its :class:`Point`, its problems (blamed on the axis values, the base
+    or an override) and, when it has none, its validated scenario and designs."""
+    from . import scenario_from_data
+
+    data = copy.deepcopy(ctx.base)
+    values = dict(zip(ctx.names, combo, strict=True))
+    name = point_name(values)
+    blame: FieldPath = ("axes",)
+    problems: list[Problem] = []
+    loaded = designs = None
+    try:
+        for a_i, (axis, value) in enumerate(zip(ctx.axes, combo, strict=True)):
+            blame = _value_path(axis, a_i, value, ctx.value_lists[a_i])
+            set_path(data, axis.path, value)
+        data["name"] = name
+        try:
+            loaded = scenario_from_data(Source(data=data, file=ctx.source.file),
+                                        base_dir=ctx.scenario_dir, name=name)
+            designs = _design(loaded.spec)
+        except InputError as exc:
+            raise attribute(exc, ctx.overrides) from None
+    except ValueError as exc:
+        problems.append(Problem(str(exc), blame, None))
+    except InputError as exc:
+        for p in exc.problems:
+            where = ".".join(str(x) for x in p.path) or "scenario"
+            if p.file is not None and p.file.startswith(("--set", "--name")):
+                problems.append(Problem(f"{where}: {p.message}", (), None, p.file))
+            else:
+                problems.append(Problem(f"{where}: {p.message}", _point_blame(
+                    p.path, ctx.axes, combo, ctx.value_lists, ("base",)), None))
+    if problems:
+        return (Point(index=index, name=name, id=point_id(data), data=data, values=values,
+                      error="; ".join(p.message for p in problems)), problems, None)
+    assert loaded is not None
+    return (Point(index=index, name=name, id=point_id(loaded.identity()), data=data,
+                  values=values), problems, (loaded, designs))
+
+
+# From this many points on, a sweep's points are validated in forked processes (one per
+# CPU), each taking a run of consecutive points: 1.5-2 ms a cart-3 point, 1.5-2 s of a
+# 1,000-point sweep's start otherwise spent on one core while the other idles.
+PARALLEL_VALIDATION_FROM = 256
+_CHUNK_POINTS = 32
+_CONTEXT: tuple[_PointContext, list[tuple]] | None = None  # what forked validators read
+
+
+def _validate_chunk(start: int, stop: int) -> list[tuple[Point, list[Problem], Any]]:
+    """Points ``start..stop-1`` of the sweep being loaded (in a forked validator)."""
+    assert _CONTEXT is not None
+    ctx, combos = _CONTEXT
+    with sharing.shared(sharing.SWEEPS):
+        return [_validate_point(ctx, i, combos[i]) for i in range(start, stop)]
+
+
+def _validators() -> int:
+    """How many forked validators to use: one per CPU where fork is safe (Linux, this
+    the only thread), else 0 (validate here)."""
+    import multiprocessing
+    import os
+    import sys
+    import threading
+
+    if not sys.platform.startswith("linux") or threading.active_count() != 1 or (
+            "fork" not in multiprocessing.get_all_start_methods()):
+        return 0
+    try:
+        cpus = len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        cpus = os.cpu_count() or 1
+    return cpus if cpus > 1 else 0
+
+
+def _validate_points(ctx: _PointContext, combos: list[tuple]
+                     ) -> list[tuple[Point, list[Problem], Any]]:
+    """Every point, in order (:func:`_validate_point`), in forked validators for a large
+    sweep: each result is the same as validating the point here (it depends on the
+    point's inputs only, :mod:`smcsq.sharing`)."""
+    workers = _validators() if len(combos) >= PARALLEL_VALIDATION_FROM else 0
+    if not workers:
+        return [_validate_point(ctx, i, combo) for i, combo in enumerate(combos)]
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    from ..workers import abandon, init_worker
+
+    global _CONTEXT
+    _CONTEXT = (ctx, combos)
+    out: list[tuple[Point, list[Problem], Any]] = []
+    try:
+        with ProcessPoolExecutor(max_workers=workers, initializer=init_worker,
+                                 mp_context=multiprocessing.get_context("fork")) as pool:
+            try:
+                futures = [pool.submit(_validate_chunk, a, min(len(combos), a + _CHUNK_POINTS))
+                           for a in range(0, len(combos), _CHUNK_POINTS)]
+                for future in futures:
+                    out += future.result()
+            except BaseException:
+                abandon(pool)
+                raise
+    finally:
+        _CONTEXT = None
+    return out
 
 
 def _shared_problems(point_problems: dict[int, list[Problem]], count: int) -> list[Problem]:
