@@ -139,6 +139,20 @@ def test_json_is_json_dumps_text(data):
     assert results.dumps_json(data) == reference_json(data)
 
 
+MANIFEST_VALUES = st.recursive(
+    JSON_LEAVES | st.floats(allow_nan=True, allow_infinity=True), lambda inner: (
+        st.lists(inner, max_size=4) | st.tuples(inner, inner)
+        | st.dictionaries(st.text(max_size=4), inner, max_size=4)), max_leaves=20)
+
+
+@settings(max_examples=200, deadline=None)
+@given(MANIFEST_VALUES)
+def test_manifest_json_is_json_dumps_of_the_converted_data(data):
+    # A manifest is converted (non-finite floats as text) and written in one pass.
+    want = reference_json(results._json_safe(data))
+    assert results.dumps_json(data, nonfinite_as_text=True) == want
+
+
 def test_json_edge_cases_and_refusals():
     assert results._orjson_json() is not None  # the fast path is the one tested
     data = {"small": [1e-5, -1.5e-07, 9.999999999999999e-05, 5e-324, 1e-4, 0.0, -0.0],

@@ -159,7 +159,8 @@ def _json_safe(value: Any) -> Any:
 
 def manifest(prepared: Prepared, trajectories: dict[str, Trajectory], resolved: dict[str, Any],
              source: str | None, files: Sequence[str], extra: dict[str, Any] | None = None,
-             margins: bool = True, warnings: Sequence[str] | None = None) -> dict[str, Any]:
+             margins: bool = True, warnings: Sequence[str] | None = None,
+             json_safe: bool = True) -> dict[str, Any]:
     """Everything needed to reproduce and interpret a run (no timestamps: identical
     inputs give identical files); ``warnings`` default to the design's."""
     spec = prepared.spec
@@ -202,7 +203,8 @@ def manifest(prepared: Prepared, trajectories: dict[str, Trajectory], resolved: 
 
         out["provenance"] = provenance({"scenario": source,
                                         "plant": plant_file(resolved, source)})
-    return _json_safe(out)
+    # Unconverted for write_json(nonfinite_as_text=True), which converts as it writes.
+    return _json_safe(out) if json_safe else out
 
 
 def _label(name: str, unit: str) -> str:
@@ -357,8 +359,12 @@ def write_timeseries(path: Path, plant: Plant, trajectories: dict[str, Trajector
             fh.write(format_block(table, fmt(name) + ",") if table.shape[0] else "\n")
 
 
-def write_json(path: Path, data: dict[str, Any]) -> None:
-    path.write_text(dumps_json(data) + "\n", encoding="utf-8")
+def write_json(path: Path, data: dict[str, Any], *, nonfinite_as_text: bool = False) -> None:
+    """``data`` as :func:`dumps_json` writes it; ``nonfinite_as_text``: converted as
+    a manifest is (non-finite floats as their text, tuples as lists: the text of
+    ``dumps_json(_json_safe(data))``) in the same pass."""
+    text = dumps_json(data, nonfinite_as_text=nonfinite_as_text)
+    path.write_text(text + "\n", encoding="utf-8")
 
 
 class _NotPlainError(Exception):
@@ -370,7 +376,7 @@ class _NotPlainError(Exception):
 _PLAIN_TEXT = re.compile(r"[\x20-\x7e\n\t]*")
 
 
-def _plain(value: Any, fragment: Any) -> Any:
+def _plain(value: Any, fragment: Any, text: bool = False) -> Any:
     """``value`` for orjson to write as ``json.dumps`` would: tuples as lists, nonzero
     floats below 1e-4 as their ``repr`` (orjson writes ``0.00001`` and ``1e-7`` where
     json writes ``1e-05`` and ``1e-07``); :class:`_NotPlainError` for anything json writes
@@ -381,6 +387,8 @@ def _plain(value: Any, fragment: Any) -> Any:
         if value != 0.0 and abs(value) < 1e-4:
             return fragment(repr(value).encode())
         if not math.isfinite(value):
+            if text:  # as _json_safe writes it
+                return repr(value)
             raise _NotPlainError
         return value
     if kind is str:
@@ -394,10 +402,10 @@ def _plain(value: Any, fragment: Any) -> Any:
         for key, item in value.items():
             if type(key) is not str or _PLAIN_TEXT.fullmatch(key) is None:
                 raise _NotPlainError
-            out[key] = _plain(item, fragment)
+            out[key] = _plain(item, fragment, text)
         return out
     if kind is list or kind is tuple:
-        return [_plain(item, fragment) for item in value]
+        return [_plain(item, fragment, text) for item in value]
     raise _NotPlainError
 
 
@@ -421,18 +429,21 @@ def _orjson_json() -> Any:
     return orjson if text == json.dumps(_JSON_PROBE, indent=2, allow_nan=False) else None
 
 
-def dumps_json(data: Any) -> str:
+def dumps_json(data: Any, *, nonfinite_as_text: bool = False) -> str:
     """``json.dumps(data, indent=2, allow_nan=False)``, byte for byte: through orjson
-    where it writes the same text (a point's manifest: 1.1 ms -> 0.05 ms), else (or if
+    where it writes the same text (a point's manifest: 1.1 ms -> 0.3 ms), else (or if
     orjson refuses the data, an integer beyond 64 bits say) through json, which also
-    raises for what JSON cannot hold."""
+    raises for what JSON cannot hold. ``nonfinite_as_text``: the text of
+    ``dumps_json(_json_safe(data))`` (a manifest's conversion), in one pass."""
     orjson = _orjson_json()
     if orjson is not None:
         try:
-            return orjson.dumps(_plain(data, orjson.Fragment),
+            return orjson.dumps(_plain(data, orjson.Fragment, nonfinite_as_text),
                                 option=orjson.OPT_INDENT_2).decode()
         except (_NotPlainError, TypeError):  # orjson.JSONEncodeError is a TypeError
             pass
+    if nonfinite_as_text:
+        data = _json_safe(data)
     return json.dumps(data, indent=2, allow_nan=False)
 
 

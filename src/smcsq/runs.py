@@ -97,7 +97,8 @@ def write_run(outcome: RunOutcome, target: Path, *, resolved: dict[str, Any],
         files.append("manifest.json")
         write_json(folder / "manifest.json",
                    manifest(outcome.prepared, outcome.trajectories, resolved, source, files,
-                            extra, margins, warnings=outcome.warnings))
+                            extra, margins, warnings=outcome.warnings, json_safe=False),
+                   nonfinite_as_text=True)
         outcome.files = files
 
     atomic_directory(target, fill, kind="run")
@@ -157,7 +158,8 @@ def write_monte_carlo(mc: MonteCarlo, target: Path, *, resolved: dict[str, Any],
             extra["monte_carlo"]["uncertain_parameters"] = list(mc.spec.uncertainty.labels)
             extra["monte_carlo"]["designed_on"] = mc.spec.nominal_plant.name
         write_json(folder / "manifest.json",
-                   manifest(mc.prepared, {}, resolved, source, files, extra))
+                   manifest(mc.prepared, {}, resolved, source, files, extra, json_safe=False),
+                   nonfinite_as_text=True)
 
     atomic_directory(target, fill, kind="montecarlo")
     return files
