@@ -427,7 +427,7 @@ def _read_out(t):
     return z @ Q, rows, (y, ref, u_cmd, u_app, s)
 
 
-@pytest.mark.parametrize("chunk", [7, 64, 10_000])
+@pytest.mark.parametrize("chunk", [7, 50, 64, 10_000])  # 50: a last chunk of one sample
 @pytest.mark.parametrize("variant", ["all", "no s", "applied is the command"])
 def test_streamed_rows_are_the_rows_of_the_signals(monkeypatch, chunk, variant):
     # Metrics read off the state samples chunk by chunk (chunks of 7 samples: every

@@ -366,24 +366,26 @@ def streamed_values(t: Array, z: Array, rows: dict[str, Array | None], ref: Refe
     weights = ref.weights
     prev_u = None
     band = settings.sliding_band
+    ones = np.ones(min(n, _CHUNK))
     for a in range(0, n, _CHUNK):
         b = min(n, a + _CHUNK)
+        m = b - a
         sig = R @ z[a:b].T  # (K, chunk), time-last and contiguous
         e, u = sig[:ke], sig[ke:ku]
         sq_e += np.vecdot(e, e)
         ae = np.abs(e)
-        abs_e_sum += _sum(ae)
+        abs_e_sum += np.vecdot(ae, ones[:m])  # _sum, with one vector of ones
         np.maximum(max_e, ae.max(axis=-1), out=max_e)
         acc += np.vecdot(ae, weights[..., a:b])
         au = np.abs(u)
-        abs_u_sum += _sum(au)
+        abs_u_sum += np.vecdot(au, ones[:m])
         np.maximum(max_u, au.max(axis=-1), out=max_u)
-        tv_u += _sum(np.abs(np.diff(u, axis=-1)))
+        tv_u += np.vecdot(np.abs(np.diff(u, axis=-1)), ones[:m - 1])
         if prev_u is not None:
             tv_u += np.abs(u[:, 0] - prev_u)
         prev_u = u[:, -1].copy()
         if na:
-            abs_a_sum += _sum(np.abs(sig[ku:ka]))
+            abs_a_sum += np.vecdot(np.abs(sig[ku:ka]), ones[:m])
         if s_rows is not None:
             sv = sig[ka:]
             sq_s += np.vecdot(sv, sv)
