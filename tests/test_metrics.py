@@ -500,3 +500,38 @@ def test_a_runs_metrics_off_its_states_are_those_of_its_signals(monkeypatch, nam
         for g, w in zip(got, want, strict=True):
             assert g[2] == pytest.approx(w[2], rel=1e-12, abs=1e-13), (c.name, g[:2])
     assert len(streamed) == len(spec.controllers)
+
+
+@pytest.mark.parametrize("chunk", [1, 3, 10_000])
+@pytest.mark.parametrize("steady_from", [0.5, 1.0])
+def test_streamed_rows_at_the_edges(monkeypatch, chunk, steady_from):
+    # The edges of each metric, off the states and from the formed signals alike: s1
+    # never leaves the band (reaching time t0), s2 only at the first sample (t1), s3 at
+    # the last (inf); a reference defined at one sample only (a mean over one); a steady
+    # part of one sample (steady_from = 1); chunks of one sample.
+    monkeypatch.setattr(metrics, "_CHUNK", chunk)
+    t = np.linspace(2.0, 3.0, 11)
+    ref = np.column_stack([np.where(np.arange(11) == 4, 2.0, 0.0), np.cos(t)])
+    y = ref + np.column_stack([0.1 * t, -0.2 + 0.0 * t])
+    u = np.column_stack([np.sin(7 * t), -t])
+    s = np.column_stack([0.001 * t, np.where(np.arange(11) == 0, 1.0, 0.0),
+                         np.where(np.arange(11) == 10, -1.0, 0.0)])
+    z = np.column_stack([y, ref, u, s])
+    pick = np.eye(z.shape[1])
+    rows = {"error": pick[0:2] - pick[2:4], "u_cmd": pick[4:6], "u_applied": None,
+            "s": pick[6:9]}
+    settings = MetricSettings(tracking_guard=0.5, sliding_band=0.01, steady_from=steady_from)
+    got = metrics.streamed_rows(t, z, rows, lambda: ref, ("a", "b"), ("u", "v"), settings,
+                                False, None, None)
+    want = metrics.controller_rows(t, y, ref, u, u, s, ("a", "b"), ("u", "v"), settings,
+                                   diverged=False, divergence_time=None)
+    assert got is not None and [r[:2] for r in got] == [r[:2] for r in want]
+    for g, w in zip(got, want, strict=True):
+        assert g[2] == pytest.approx(w[2], rel=1e-12, abs=1e-14), g[:2]
+    values = {r[:2]: r[2] for r in got}
+    assert values[("s1", "reaching_time")] == 2.0
+    assert values[("s2", "reaching_time")] == pytest.approx(2.1)
+    assert values[("s3", "reaching_time")] == math.inf
+    assert values[("a", "tracking_accuracy")] == pytest.approx(abs(0.1 * t[4]) / 2.0)
+    if steady_from == 1.0:
+        assert values[("s3", "steady_rms_s")] == 1.0  # the last sample alone
