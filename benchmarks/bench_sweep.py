@@ -19,7 +19,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from common import ROOT, command, report
+from common import ROOT, command, load_probe, report, report_load
 
 
 def sweep_file(folder: Path, weights: int, gammas: int, tracked: int = 4) -> Path:
@@ -54,11 +54,13 @@ def main() -> None:
         folder = Path(tmp)
         path = sweep_file(folder, 25, 10)
         out = folder / "out"
+        probe = load_probe()
         before = _children_cpu()
         start = time.perf_counter()
         command(["-m", "smcsq", "sweep", str(path), "--jobs", "2", "--out", str(out)])()
         wall = time.perf_counter() - start
         cpu = _children_cpu() - before
+        probe = max(probe, load_probe())  # the busier of before and after
         points = sorted((out / "bench_1000" / "points").iterdir())
         print("1,000-point sweep (cart-3: 4 tracked states x 25 Q weights x 10 gammas, "
               "3 laws, metrics only)")
@@ -67,6 +69,7 @@ def main() -> None:
         report("  points per second", f"{len(points) / wall:.0f}", "")
         report("  CPU a point, command and workers (user + system)",
                f"{cpu / len(points) * 1e3:.0f} ms", "")
+        report_load(probe)
         if "--memory" in sys.argv:
             path = sweep_file(folder, 50, 50)
             start = time.perf_counter()

@@ -53,6 +53,27 @@ def compile_sources() -> None:
     compileall.compile_dir(ROOT / "src" / "smcsq", quiet=1)
 
 
+# CPU seconds of load_probe()'s loop on the idle development machine: the same loop of
+# 20 million additions took 1.79 s there on 2026-12-15 (and up to 3.6 s when the shared
+# machine was busy); this one is a quarter of it.
+IDLE_PROBE = 0.45
+_PROBE = compile("total = 0\nfor i in range(5_000_000):\n    total += i\n", "probe", "exec")
+
+
+def load_probe() -> float:
+    """CPU seconds of a fixed pure-Python loop (5 million additions at module level):
+    how busy the shared machine is right now, next to :data:`IDLE_PROBE` -- a wall-clock
+    target measured while this reads twice the idle figure says little about the code."""
+    start = time.process_time()
+    exec(_PROBE, {})  # a fixed loop of our own
+    return time.process_time() - start
+
+
+def report_load(probe: float) -> None:
+    report("machine load: reference loop (idle machine: "
+           f"{IDLE_PROBE:.2f} s)", f"{probe:.2f} s = {probe / IDLE_PROBE:.1f}x idle", "")
+
+
 def report(what: str, figure: str, target: str, ok: bool | None = None) -> None:
     mark = "" if ok is None else ("  [meets target]" if ok else "  [MISSES target]")
     print(f"  {what:58s} {figure:>22s}   target {target}{mark}")
