@@ -69,41 +69,52 @@ def write_run(outcome: RunOutcome, target: Path, *, resolved: dict[str, Any],
     """Write ``target`` atomically: metrics, manifest, optionally time series and
     figures (in each of ``formats``; ``parallel_plots``: see
     :func:`smcsq.plots.write_plots`)."""
-    spec = outcome.spec
 
     def fill(folder: Path) -> None:
-        files = ["metrics.csv"]
-        write_csv(folder / "metrics.csv", METRIC_COLUMNS, outcome.metrics)
-        forked = None
-        if plots and parallel_plots:
-            from .plots.run import start_forked  # a child draws while we write
-
-            forked = start_forked(spec, outcome.trajectories, folder, formats)
-        try:
-            if timeseries:
-                write_timeseries(folder / "timeseries.csv", spec.plant, outcome.trajectories,
-                                 stride)
-                files.append("timeseries.csv")
-        except BaseException:
-            if forked is not None:
-                forked.cancel()
-            raise
-        if plots:
-            from .plots import write_plots  # matplotlib only when plots are wanted
-
-            files += write_plots(spec, outcome.trajectories, folder, formats, forked=forked)
-        extra = {"kind": "run", **(extra_manifest or {}),
-                 "file_sha256": file_checksums(folder, files)}
-        files.append("manifest.json")
-        write_json(folder / "manifest.json",
-                   manifest(outcome.prepared, outcome.trajectories, resolved, source, files,
-                            extra, margins, warnings=outcome.warnings, json_safe=False),
-                   nonfinite_as_text=True)
-        outcome.files = files
+        fill_run(outcome, folder, resolved=resolved, source=source, plots=plots,
+                 timeseries=timeseries, stride=stride, extra_manifest=extra_manifest,
+                 margins=margins, formats=formats, parallel_plots=parallel_plots)
 
     atomic_directory(target, fill, kind="run")
     outcome.directory = target
     return outcome
+
+
+def fill_run(outcome: RunOutcome, folder: Path, *, resolved: dict[str, Any],
+             source: str | None, plots: bool, timeseries: bool, stride: int,
+             extra_manifest: dict[str, Any] | None = None, margins: bool = True,
+             formats: tuple[str, ...] = ("png",), parallel_plots: bool = False) -> None:
+    """The files of a run, written into the (new, empty) ``folder``: what
+    :func:`write_run` puts in its target, and a sweep worker in a point's folder."""
+    spec = outcome.spec
+    files = ["metrics.csv"]
+    write_csv(folder / "metrics.csv", METRIC_COLUMNS, outcome.metrics)
+    forked = None
+    if plots and parallel_plots:
+        from .plots.run import start_forked  # a child draws while we write
+
+        forked = start_forked(spec, outcome.trajectories, folder, formats)
+    try:
+        if timeseries:
+            write_timeseries(folder / "timeseries.csv", spec.plant, outcome.trajectories,
+                             stride)
+            files.append("timeseries.csv")
+    except BaseException:
+        if forked is not None:
+            forked.cancel()
+        raise
+    if plots:
+        from .plots import write_plots  # matplotlib only when plots are wanted
+
+        files += write_plots(spec, outcome.trajectories, folder, formats, forked=forked)
+    extra = {"kind": "run", **(extra_manifest or {}),
+             "file_sha256": file_checksums(folder, files)}
+    files.append("manifest.json")
+    write_json(folder / "manifest.json",
+               manifest(outcome.prepared, outcome.trajectories, resolved, source, files,
+                        extra, margins, warnings=outcome.warnings, json_safe=False),
+               nonfinite_as_text=True)
+    outcome.files = files
 
 
 def write_monte_carlo(mc: MonteCarlo, target: Path, *, resolved: dict[str, Any],

@@ -91,7 +91,7 @@ def run_point(task: PointTask) -> PointResult:
     from . import sharing
     from .config import Source, scenario_from_data
     from .config.sweep import scenario_key
-    from .runs import simulate_scenario, write_run
+    from .runs import fill_run, simulate_scenario, write_run
     from .simulation import prepare
 
     start = time.perf_counter()
@@ -111,22 +111,23 @@ def run_point(task: PointTask) -> PointResult:
             outcome = simulate_scenario(loaded.spec)
         result.compute_seconds = time.perf_counter() - start
         result.diverged = outcome.diverged
-        with tempfile.TemporaryDirectory(prefix="smcsq-point-", dir=_scratch()) as tmp:
-            target = Path(tmp) / "point"
-            write_run(outcome, target, resolved=loaded.resolved(), source=task.source,
-                      plots=task.plots, timeseries=task.timeseries,
-                      stride=loaded.output.timeseries_stride, formats=task.formats,
-                      extra_manifest={"sweep_point": {"id": task.id, "index": task.index,
+        options = {"resolved": loaded.resolved(), "source": task.source, "plots": task.plots,
+                   "timeseries": task.timeseries, "stride": loaded.output.timeseries_stride,
+                   "formats": task.formats,
+                   "extra_manifest": {"sweep_point": {"id": task.id, "index": task.index,
                                                       "values": task.values},
                                       **({"provenance": task.provenance}
                                          if task.provenance is not None else {})},
-                      margins=False)  # ~20 ms a law: `smcsq design` reports them
-            files = {p.name: p.read_bytes() for p in sorted(target.iterdir())}
-        if task.points_dir is None:
-            result.files = files
-        else:
-            _install_point(Path(task.points_dir), task.name, files)
+                   "margins": False}  # ~20 ms a law: `smcsq design` reports them
+        if task.points_dir is not None:  # straight into the point's folder
+            _install_point(Path(task.points_dir), task.name,
+                           lambda folder: fill_run(outcome, folder, **options))
             result.installed = True
+        else:
+            with tempfile.TemporaryDirectory(prefix="smcsq-point-", dir=_scratch()) as tmp:
+                target = Path(tmp) / "point"
+                write_run(outcome, target, **options)
+                result.files = {p.name: p.read_bytes() for p in sorted(target.iterdir())}
     except Exception:  # one failing point must not stop the sweep; its error is recorded
         result.error = traceback.format_exc(limit=8)
     result.total_seconds = time.perf_counter() - start
@@ -432,7 +433,8 @@ def _alive(pid: int) -> bool:
     return alive(pid)
 
 
-def _install_point(points_dir: Path, name: str, files: dict[str, bytes]) -> None:
+def _install_point(points_dir: Path, name: str,
+                   files: dict[str, bytes] | Callable[[Path], None]) -> None:
     """Write a point's directory so that it appears whole or not at all: filled under
     a hidden name and renamed into place. A directory already there (a point rerun
     because it changed or was incomplete) is replaced by
@@ -443,7 +445,10 @@ def _install_point(points_dir: Path, name: str, files: dict[str, bytes]) -> None
     target = points_dir / name
 
     def fill(folder: Path) -> None:
-        _write_files(folder, files)
+        if callable(files):  # writes the files itself (a local worker)
+            files(folder)
+        else:
+            _write_files(folder, files)
 
     if not os.path.lexists(target):
         tmp = points_dir / f".{name}.tmp-{os.getpid()}-{uuid.uuid4().hex[:8]}"
