@@ -407,8 +407,9 @@ def _plan(size: int, count: int, n_out: int) -> tuple[float, int]:
     ``b`` samples costs ``b`` products of ``n_out x size`` by ``size x size`` for the
     stacked powers, and its ``count / b`` starts are the same problem again with
     ``F^b`` (planned the same way, so the starts of a long run are themselves
-    blocked); every call carries ``_OVERHEAD_FLOPS``. Filling the samples costs the
-    same whatever ``b``."""
+    blocked), filling them one product of ``2 count n_out size`` operations; every
+    call carries ``_OVERHEAD_FLOPS``, every level ``_LEVEL_FLOPS``; stepping costs a
+    matrix-vector pass (``_GEMV`` times its operations) a sample."""
     c = _OVERHEAD_FLOPS
     best = (count * (_GEMV * 2 * size * n_out + c), 1)
     for b in _BLOCKS:
@@ -488,7 +489,7 @@ def _powers(out: Array, F: Array, z: Array, start: int, stop: int, watch: Array,
     if flush:
         F = _flush(F.copy())
     count = stop - start
-    b = max(1, _plan(size, count, n_out)[1])
+    b = _plan(size, count, n_out)[1]
     n_blocks = -(-count // b)
     # A strongly unstable loop overflows here; the divergence check below catches it.
     with np.errstate(over="ignore", invalid="ignore", under="ignore"):

@@ -67,30 +67,17 @@ def init_worker() -> None:
 
 def abandon(pool: ProcessPoolExecutor) -> None:
     """Stop ``pool`` now (an interrupt, an error): its pending tasks are cancelled by
-    the pool itself, the workers ended (:func:`stop_workers`), the pool shut down.
+    the pool itself, the workers ended at once (SIGTERM, :func:`_on_sigterm`), the
+    pool shut down.
     Cancelling pending futures from outside instead leaves them among the pool's work
     items, and once the workers are gone Python 3.11's manager thread fails on them
     with ``InvalidStateError`` (a traceback on stderr). ``shutdown`` forgets the
     worker processes at once, so they are taken first."""
-    workers = _processes(pool)
+    workers = list((getattr(pool, "_processes", None) or {}).values())
     manager = getattr(pool, "_executor_manager_thread", None)
     pool.shutdown(wait=False, cancel_futures=True)
-    _terminate(workers)
-    if manager is not None:
-        manager.join()
-
-
-def _processes(pool: ProcessPoolExecutor) -> list:
-    return list((getattr(pool, "_processes", None) or {}).values())
-
-
-def _terminate(workers: list) -> None:
     for proc in workers:
         with contextlib.suppress(OSError, AttributeError):
             proc.terminate()
-
-
-def stop_workers(pool: ProcessPoolExecutor) -> None:
-    """End the workers now rather than after their current batch (each at a point
-    where the pool's pipes stay whole, :func:`_on_sigterm`)."""
-    _terminate(_processes(pool))
+    if manager is not None:
+        manager.join()
