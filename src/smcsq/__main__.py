@@ -1,5 +1,24 @@
-"""``python -m smcsq``: the command line."""
+"""``python -m smcsq`` and the ``smcsq`` console script: the command line.
 
-from .cli import main
+Before the command line's modules load, a ``run`` that will draw figures forks the
+process that draws them (:mod:`smcsq.painter`), so that its matplotlib import overlaps
+everything the command does first.
+"""
 
-main()
+import sys
+
+
+def main() -> None:
+    from . import painter
+
+    painter.start_early(sys.argv[1:])
+    try:
+        from .cli import main as cli_main
+
+        cli_main()
+    finally:
+        painter.stop_early()
+
+
+if __name__ == "__main__":
+    main()

@@ -316,17 +316,31 @@ def run(files: ScenarioFiles,
             "--format", metavar="FORMATS", help="Figure formats, comma-separated: png, "
             "pdf, svg (vector figures for papers).")] = "png") -> None:
     """Simulate scenarios and write metrics, manifest, time series and plots."""
-    from .console import summary
-    from .runs import simulate_scenario, with_seed, write_run
-
     if seed is not None and seed >= 2 ** 63:
         raise typer.BadParameter(f"{seed} is not below 2^63 (the seeds of scenario files "
                                  "are 63-bit)", param_hint="--seed")
     formats = _formats(figure_format)
+    _one_name(name, files)
+    from .painter import claim  # a process importing matplotlib while we simulate
+
+    painter = claim(plots and monte_carlo is None)
+    try:
+        _run(files, out, sets, name, plots, timeseries, seed, monte_carlo, jobs, strict,
+             formats, painter)
+    finally:
+        if painter is not None:
+            painter.stop()
+
+
+def _run(files: list[Path], out: Path, sets: list[str] | None, name: str | None,
+         plots: bool, timeseries: bool, seed: int | None, monte_carlo: int | None,
+         jobs: int | None, strict: bool, formats: tuple[str, ...], painter: Any) -> None:
+    from .console import summary
+    from .runs import simulate_scenario, with_seed, write_run
+
     overrides = {"seed": seed, "plots": plots, "timeseries": timeseries,
                  "monte_carlo": monte_carlo, "format": list(formats), "set": list(sets or []),
                  "name": name}
-    _one_name(name, files)
     loaded = _load_all(files, _overrides(sets, name))
     if monte_carlo is not None:
         deterministic = [item for item, _ in loaded if not item.spec.uncertain]
@@ -362,7 +376,7 @@ def run(files: ScenarioFiles,
             write_run(outcome, target, resolved=resolved, source=item.source.file,
                       plots=write_plots, timeseries=timeseries and item.output.timeseries,
                       stride=item.output.timeseries_stride, formats=formats,
-                      parallel_plots=True,
+                      parallel_plots=True, painter=painter,
                       extra_manifest={"overrides": item.override_texts(),
                                       "provenance": _provenance(item, resolved, overrides)})
             done += 1

@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from .montecarlo import DRAW_COLUMNS, MC_COLUMNS, MonteCarlo, metric_values, plot_panels
+from .painter import Painter
 from .results import (
     METRIC_COLUMNS,
     MetricRow,
@@ -64,16 +65,17 @@ def simulate_scenario(spec: ScenarioSpec, prepared: Prepared | None = None) -> R
 def write_run(outcome: RunOutcome, target: Path, *, resolved: dict[str, Any],
               source: str | None, plots: bool, timeseries: bool, stride: int,
               extra_manifest: dict[str, Any] | None = None, margins: bool = True,
-              formats: tuple[str, ...] = ("png",), parallel_plots: bool = False
-              ) -> RunOutcome:
+              formats: tuple[str, ...] = ("png",), parallel_plots: bool = False,
+              painter: Painter | None = None) -> RunOutcome:
     """Write ``target`` atomically: metrics, manifest, optionally time series and
     figures (in each of ``formats``; ``parallel_plots``: see
-    :func:`smcsq.plots.write_plots`)."""
+    :func:`smcsq.plots.write_plots`; ``painter``: drawn there, :mod:`smcsq.painter`)."""
 
     def fill(folder: Path) -> None:
         fill_run(outcome, folder, resolved=resolved, source=source, plots=plots,
                  timeseries=timeseries, stride=stride, extra_manifest=extra_manifest,
-                 margins=margins, formats=formats, parallel_plots=parallel_plots)
+                 margins=margins, formats=formats, parallel_plots=parallel_plots,
+                 painter=painter)
 
     atomic_directory(target, fill, kind="run")
     outcome.directory = target
@@ -83,30 +85,39 @@ def write_run(outcome: RunOutcome, target: Path, *, resolved: dict[str, Any],
 def fill_run(outcome: RunOutcome, folder: Path, *, resolved: dict[str, Any],
              source: str | None, plots: bool, timeseries: bool, stride: int,
              extra_manifest: dict[str, Any] | None = None, margins: bool = True,
-             formats: tuple[str, ...] = ("png",), parallel_plots: bool = False) -> None:
+             formats: tuple[str, ...] = ("png",), parallel_plots: bool = False,
+             painter: Painter | None = None) -> None:
     """The files of a run, written into the (new, empty) ``folder``: what
     :func:`write_run` puts in its target, and a sweep worker in a point's folder."""
     spec = outcome.spec
     files = ["metrics.csv"]
     write_csv(folder / "metrics.csv", METRIC_COLUMNS, outcome.metrics)
     forked = None
-    if plots and parallel_plots:
+    painted = plots and painter is not None and painter.submit(spec, outcome.trajectories,
+                                                               folder, formats)
+    if plots and parallel_plots and not painted:
         from .plots.run import start_forked  # a child draws while we write
 
         forked = start_forked(spec, outcome.trajectories, folder, formats)
+    drawn = None
     try:
         if timeseries:
             write_timeseries(folder / "timeseries.csv", spec.plant, outcome.trajectories,
                              stride)
             files.append("timeseries.csv")
-    except BaseException:
+        if painted:
+            drawn = painter.collect()  # type: ignore[union-attr]
+    except BaseException:  # stop whoever draws into the folder before it is removed
         if forked is not None:
             forked.cancel()
+        if painted:
+            painter.stop()  # type: ignore[union-attr]
         raise
-    if plots:
+    if plots and drawn is None:
         from .plots import write_plots  # matplotlib only when plots are wanted
 
-        files += write_plots(spec, outcome.trajectories, folder, formats, forked=forked)
+        drawn = write_plots(spec, outcome.trajectories, folder, formats, forked=forked)
+    files += drawn or []
     extra = {"kind": "run", **(extra_manifest or {}),
              "file_sha256": file_checksums(folder, files)}
     files.append("manifest.json")

@@ -280,6 +280,7 @@ def _trajectory(loop: ClosedLoop, name: str, sol: Solution, b: int, times: Array
                           if diverged and sol.culprit is not None and sol.culprit[b] >= 0
                           else None),
         channel_names=tuple(c.name for c in loop.channels),
+        channel_units=tuple(c.unit for c in loop.channels),
         alpha_airspeed=None if spec.gust is None else spec.gust.parameters.airspeed,
         divergence_reason=None if stop is None else stop.reason)
 

@@ -32,6 +32,14 @@ class Readout:
         self.rows = rows
         self._done: list[tuple[list[Array], Array]] = []  # rows per group -> values
 
+    def __getstate__(self) -> dict[str, object]:
+        """Pickled with its read-out maps as a table (``rows`` is a closure over the
+        loop's assembly) and the signals computed so far: a stacked product
+        (:meth:`prefetch`) and a single one may differ in the last bit, and a copy must
+        read the same numbers (smcsq.painter draws from one)."""
+        table = {key: self.rows(*key) for key, _ in self.groups}
+        return {**vars(self), "rows": _Table(table)}
+
     def _rows_of(self, name: str) -> list[Array] | None:
         out = []
         for key, _ in self.groups:
@@ -106,6 +114,16 @@ class Readout:
         return out
 
 
+class _Table:
+    """Read-out maps by (segment, mode), as :class:`Readout` looks them up (picklable)."""
+
+    def __init__(self, table: dict[tuple[int, Hashable], dict[str, Array]]) -> None:
+        self.table = table
+
+    def __call__(self, segment: int, mode: Hashable) -> dict[str, Array]:
+        return self.table[(segment, mode)]
+
+
 def _apply(rows: Array, z: Array, gather: bool = True) -> Array:
     """``z @ rows.T``: a column gather when every row picks one state with weight 1
     (and ``gather``), else one product laid out time-major per signal row (reductions
@@ -136,7 +154,7 @@ class Trajectory:
                  divergence_state: str | None = None,
                  events: tuple[tuple[float, str], ...] = (),
                  channel_names: tuple[str, ...] = (), alpha_airspeed: float | None = None,
-                 divergence_reason: str | None = None):
+                 divergence_reason: str | None = None, channel_units: tuple[str, ...] = ()):
         self.controller = controller
         self.t = t
         self.readout = readout
@@ -149,6 +167,7 @@ class Trajectory:
         # Instants worth marking in figures: (time [s], label), e.g. an actuator failure.
         self.events = events
         self.channel_names = channel_names
+        self.channel_units = channel_units  # one per name (figures' axis labels)
         self.alpha_airspeed = alpha_airspeed
         # Why the run stopped, when not by the divergence threshold (a nonlinear plant
         # leaving its data range, smcsq.nonlinear: "left the data range at t = 0.815 s:
@@ -175,7 +194,7 @@ class Trajectory:
                          diverged=self.diverged, divergence_time=self.divergence_time,
                          path=self.path, step=self.step, switches=self.switches,
                          divergence_state=self.divergence_state, events=self.events,
-                         channel_names=self.channel_names,
+                         channel_names=self.channel_names, channel_units=self.channel_units,
                          alpha_airspeed=self.alpha_airspeed)
         return sub
 

@@ -16,8 +16,8 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from ..simulation import Trajectory, disturbance_channels
 from ..spec import Array, ScenarioSpec
+from ..trajectory import Trajectory
 from .style import (
     BAND_COLOUR,
     LABEL_FONT,
@@ -35,6 +35,7 @@ from .style import (
     merged_events,
     off_scale_note,
     robust_limits,
+    save_figure,
 )
 
 Trajectories = dict[str, Trajectory]
@@ -246,7 +247,7 @@ def disturbance_figure(spec: ScenarioSpec, trajectories: Trajectories, canvas: C
     longest = max(trajectories.values(), key=lambda tr: tr.t.size)
     if not longest.channels:
         return None
-    units = {c.name: c.unit for c in disturbance_channels(spec)}
+    units = dict(zip(longest.channel_names, longest.channel_units, strict=False))
     units.setdefault("alpha_g", "rad")
     names = list(longest.channels)
     fig, axes = canvas.panels(len(names), title=f"{spec.name}: disturbances")
@@ -306,8 +307,11 @@ def run_figures(spec: ScenarioSpec, trajectories: Trajectories, canvas: Canvas
 
 
 _CANVASES: dict[tuple[str, ...], Canvas] = {}
-# The two 8-panel state figures cost about as much as the other figures together.
-_FORKED = ("tracking", "tracking_error")
+# What the forked child draws: about half the work, in both processes' warm state
+# (after warm_up; CPU per figure for cart-3: the two state figures 0.18 s each, the
+# inputs and the effort 0.07 s, the sliding variables 0.05 s; for a gust scenario the
+# state figures 0.10 s and the disturbances 0.06 s).
+_FORKED = ("tracking", "inputs", "disturbances")
 
 
 def _render(spec: ScenarioSpec, trajectories: Trajectories, canvas: Canvas, folder: Path,
@@ -355,11 +359,30 @@ class Forked:
         import os
 
         _, status = os.waitpid(self.pid, 0)
-        names = [f"{stem}.{fmt}" for stem in self.stems for fmt in self.canvas.formats]
-        if status != 0 or not all((self.folder / n).is_file() for n in names):
-            names = _render(self.spec, self.trajectories, self.canvas, self.folder,
-                            self.stems)
-        return names
+        if status != 0:  # it exits 0 only once every figure it had is written
+            return _render(self.spec, self.trajectories, self.canvas, self.folder,
+                           self.stems)
+        # (a figure a run does not have, such as the disturbances of a run without
+        # any, is no file)
+        return [f"{stem}.{fmt}" for stem in self.stems for fmt in self.canvas.formats
+                if (self.folder / f"{stem}.{fmt}").is_file()]
+
+
+def warm_up(formats: tuple[str, ...], panels: int = 8) -> None:
+    """Draw and encode a throw-away figure of ``panels`` panels on this process's canvas
+    for ``formats``: the Axes (recycled by every later figure), the fonts, the text
+    and path caches and the encoder are then ready (:mod:`smcsq.painter` does it
+    while the command is still simulating; it halves the first figure's cost)."""
+    import io
+
+    canvas = _canvas(formats)
+    fig, axes = canvas.panels(panels, title="warm-up", legend=[("warm-up", REFERENCE)])
+    for ax in axes:
+        ax.plot([0.0, 1.0], [0.0, 1.0], **REFERENCE)
+        ax.set_ylabel("warm-up [1]", fontsize=LABEL_FONT)
+    canvas.finish()
+    for fmt in canvas.formats:
+        save_figure(fig, io.BytesIO(), fmt)  # type: ignore[arg-type]
 
 
 def _canvas(formats: tuple[str, ...]) -> Canvas:
