@@ -77,7 +77,7 @@ mutation: $(MUTATION_STAMP)
 	$(BIN)/python mutation/run.py
 
 bench: $(STAMP)
-	$(BIN)/python benchmarks/bench_simulation.py
+	$(BIN)/python benchmarks/bench_simulation.py $(if $(BENCH_FULL),startup one large,)
 	$(BIN)/python benchmarks/bench_delay.py
 	$(BIN)/python benchmarks/bench_montecarlo.py
 	$(BIN)/python benchmarks/bench_sweep.py $(if $(BENCH_FULL),--memory,)

@@ -1,7 +1,8 @@
 """Start-up and plotting cost of ``smcsq run`` (issue 11: "the same with plots").
 
-Paired rounds, in one process: each round times, as separate processes and in a
-shuffled order,
+This is where ``make bench`` measures both start-up targets (``bench_simulation.py
+startup`` adds a breakdown). Paired rounds, in one process: each round times, as
+separate processes and in a shuffled order,
 
 * the baseline ``python -c "import numpy, scipy.linalg, yaml, pydantic, typer"``,
 * ``smcsq run configs/msd_track_cart3.yaml --no-plots``,
@@ -10,7 +11,9 @@ shuffled order,
 and the medians are printed beside the targets, as absolute times and as ratios to the
 baseline measured in the same rounds (the targets were set where the baseline took
 0.31 s: no plots <= 2x, with plots <= 1.2 s, i.e. 3.87x). Then, in this process, the
-CPU time of each figure of the run (first call, as a fresh run pays it).
+CPU time of the matplotlib import, of the warm-up figure and of each figure of the run
+after it: the work of ``smcsq run``'s painter process (smcsq.painter), which imports and
+warms up while the command validates and simulates.
 
 Wall and CPU time (user + system of the process and its children) are both shown.
 smcsq's bytecode is compiled first (``common.compile_sources``), as after any first run.
@@ -52,19 +55,21 @@ def wall(cmd: list[str], env: dict[str, str] | None = None) -> tuple[float, floa
 
 
 def figure_costs() -> list[tuple[str, float]]:
-    """CPU seconds of each figure of the cart-3 run in a fresh canvas (the first
-    figure pays for the Axes and the fonts), plus the matplotlib import."""
+    """CPU seconds of each figure of the cart-3 run as the painter process draws them
+    (smcsq.painter: after the import and a warm-up figure), plus those two."""
     from smcsq.config import load_scenario
     from smcsq.runs import simulate_scenario
 
     loaded = load_scenario(CONFIG)
     outcome = simulate_scenario(loaded.spec)
     start = time.process_time()
-    from smcsq.plots.run import run_figures
-    from smcsq.plots.style import Canvas
+    from smcsq.plots.run import _canvas, run_figures, warm_up
 
     out = [("import smcsq.plots (matplotlib)", time.process_time() - start)]
-    canvas = Canvas(("png",))
+    start = time.process_time()
+    warm_up(("png",))
+    out.append(("warm-up figure", time.process_time() - start))
+    canvas = _canvas(("png",))
     with tempfile.TemporaryDirectory() as tmp:
         start = time.process_time()
         for stem, fig in run_figures(loaded.spec, outcome.trajectories, canvas):
@@ -126,17 +131,22 @@ def main() -> None:
                "run with plots": f"<= {TARGET_PLOTS / TARGET_BASELINE:.2f}x ({TARGET_PLOTS} s at "
                                  f"a {TARGET_BASELINE} s baseline)",
                "run with plots (old src)": "(before)"}
+    limits = {"run --no-plots": 2.0, "run with plots": TARGET_PLOTS / TARGET_BASELINE}
     for key, values in times.items():
         med = statistics.median(values)
         c = statistics.median(cpu[key])
+        verdict = "" if key not in limits else (
+            "  [meets target]" if med / base <= limits[key] else "  [MISSES target]")
         print(f"  {key:28s} {med:10.3f} {med / base:10.2f}x {c:8.3f} {c / cpu_base:5.2f}x   "
-              f"{targets[key]}")
+              f"{targets[key]}{verdict}")
     plots = statistics.median(times["run with plots"])
     noplots = statistics.median(times["run --no-plots"])
     print(f"  plots add {plots - noplots:.3f} s (median difference of the runs)")
     print("  (wall is what the targets are about; CPU counts the work of all processes, "
           "forked ones included, and is less sensitive to a busy machine)")
-    print("\nCPU time per figure, one fresh canvas, in this process:")
+    print("\nCPU time per figure as the painter draws them (in this process; the painter "
+          "imports and warms up while the command simulates, then shares the figures with "
+          "a forked child):")
     for name, secs in figure_costs():
         print(f"  {name:34s} {secs:7.3f} s")
 

@@ -1,15 +1,20 @@
-"""Simulation speed and accuracy (issue 11): start-up, one controller against
-python-control, and large plants. Prints each figure beside its target; asserts nothing.
+"""Simulation speed and accuracy (issue 11): one controller against python-control,
+large plants and (on request) start-up. Prints each figure beside its target; asserts
+nothing.
 
-* ``smcsq run configs/msd_track_cart3.yaml --no-plots``, whole process, against
-  ``python -c "import numpy, scipy.linalg, yaml, pydantic, typer"``;
+* ``startup`` (not by default: ``make bench`` measures start-up in ``bench_plots.py``'s
+  paired rounds; ``BENCH_FULL=1`` adds this breakdown): ``smcsq run
+  configs/msd_track_cart3.yaml --no-plots``, whole process, against ``python -c "import
+  numpy, scipy.linalg, yaml, pydantic, typer"``, with ``smcsq validate`` alone and the
+  run without its time series;
 * one controller's simulation + signals + metrics on the cart-3 scenario (30 s at 1 ms)
   against ``control.forced_response`` and ``control.input_output_response`` on the same
   closed loop, each checked against a tight Radau solution;
 * N carts up to 200 (400 states): smcsq's simulation against ``forced_response``, and
   the growth exponent of smcsq's time from 32 to 400 states.
 
-Run: ``make bench`` or ``.venv/bin/python benchmarks/bench_simulation.py``.
+Run: ``make bench`` or ``.venv/bin/python benchmarks/bench_simulation.py [startup] [one]
+[large]`` (default: ``one large``).
 """
 
 from __future__ import annotations
@@ -176,7 +181,7 @@ def large_plants() -> None:
 
 
 def main() -> None:
-    which = set(sys.argv[1:]) or {"startup", "one", "large"}
+    which = set(sys.argv[1:]) or {"one", "large"}
     if "startup" in which:
         startup()
     if "one" in which:
