@@ -62,10 +62,13 @@ class Painter:
         job_r, job_w = os.pipe()
         reply_r, reply_w = os.pipe()
         pid = os.fork()
-        if pid == 0:
-            os.close(job_w)
-            os.close(reply_r)
-            _serve(job_r, reply_w)  # never returns
+        if pid == 0:  # never returns into the command's code
+            try:
+                os.close(job_w)
+                os.close(reply_r)
+                _serve(job_r, reply_w)
+            finally:
+                os._exit(1)
         os.close(job_r)
         os.close(reply_w)
         with contextlib.suppress(OSError):  # also done by the child; whichever is first
@@ -98,7 +101,7 @@ class Painter:
         painter failed (it is then stopped)."""
         try:
             names = pickle.load(self._replies)
-        except (OSError, EOFError, pickle.UnpicklingError):
+        except Exception:  # a painter that died mid-answer: whatever the stream holds
             names = None
         if names is None:
             self.stop()
@@ -118,12 +121,6 @@ class Painter:
             os.kill(self.pid, signal.SIGKILL)
         with contextlib.suppress(ChildProcessError):
             os.waitpid(self.pid, 0)
-
-    def __enter__(self) -> Painter:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.stop()
 
 
 _EARLY: Painter | None = None

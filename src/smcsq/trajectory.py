@@ -124,14 +124,22 @@ class _Table:
         return self.table[(segment, mode)]
 
 
+# Up to this many loop states a product is faster than numpy's column gather, even for
+# rows that only pick states (measured, 30,001 samples: 8 of 13 states 0.18 against
+# 0.68 ms, 8 of 48 0.69 against 1.65 ms; at 128 states the gather wins, 1.2 against
+# 2.9 ms). Picking by product is exact: every other term is +0.0 (the samples are finite).
+_GATHER_FROM = 64
+
+
 def _apply(rows: Array, z: Array, gather: bool = True) -> Array:
     """``z @ rows.T``: a column gather when every row picks one state with weight 1
-    (and ``gather``), else one product laid out time-major per signal row (reductions
-    over time then run along contiguous memory)."""
-    nonzero = rows != 0
-    if gather and rows.shape[0] and np.all(nonzero.sum(axis=1) == 1) and np.all(
-            rows[nonzero] == 1.0):
-        return z[:, np.argmax(nonzero, axis=1)]
+    (and ``gather``, and the loop has at least ``_GATHER_FROM`` states), else one product
+    laid out time-major per signal row (reductions over time then run along contiguous
+    memory)."""
+    if gather and z.shape[1] >= _GATHER_FROM and rows.shape[0]:
+        nonzero = rows != 0
+        if np.all(nonzero.sum(axis=1) == 1) and np.all(rows[nonzero] == 1.0):
+            return z[:, np.argmax(nonzero, axis=1)]
     return (rows @ z.T).T
 
 
