@@ -67,6 +67,27 @@ def test_signals_read_together_equal_signals_read_alone():
         assert together.error.flags.f_contiguous
 
 
+@pytest.mark.parametrize("states", [13, 63, 64, 130])
+def test_picking_states_by_product_or_by_gather_is_exact(states):
+    # Below trajectory._GATHER_FROM (64) loop states a signal that picks states is read
+    # by product (faster there), from it on by numpy's gather: both give the samples
+    # themselves, bit for bit, over the whole range of magnitudes (a -0.0 sample reads
+    # as +0.0 by product, which compares equal).
+    from smcsq.trajectory import _apply
+
+    rng = np.random.default_rng(states)
+    z = rng.standard_normal((3001, states)) * 10.0 ** rng.integers(-300, 300, states)
+    z[5, 0] = 0.0
+    pick = np.sort(rng.choice(states, 8, replace=False))
+    pick[0] = 0
+    rows = np.zeros((8, states))
+    rows[np.arange(8), pick] = 1.0
+    z[7, 0] = -0.0
+    out = _apply(rows, z)
+    assert np.array_equal(out, z[:, pick]) and out.shape == (3001, 8)
+    assert np.array_equal(_apply(rows, z, gather=False), z[:, pick])
+
+
 def test_a_signals_width_is_known_without_forming_it():
     # The metric rows need s's component count: asked of the read-out rows, not of the
     # signal (forming s cost a product over the run for each controller).
