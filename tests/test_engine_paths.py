@@ -239,26 +239,29 @@ def test_step_of_an_event_is_the_step_that_contains_it(h):
 
 
 @pytest.mark.parametrize("g, lo, hi, root", [
-    (lambda t: 0.5 - t**10, 0.0, 1.0, 0.5 ** 0.1),  # plain regula falsi stalls at hi
+    (lambda t: 0.5 - t**10, 0.0, 1.0, 0.5 ** 0.1),
     (lambda t: 2.0 - math.exp(t), 0.0, 5.0, math.log(2.0)),
-    (lambda t: 1.0 - 3.0 * t, 0.0, 1.0, 1.0 / 3.0),  # linear: one step
+    (lambda t: 1.0 - 3.0 * t, 0.0, 1.0, 1.0 / 3.0),
     (lambda t: math.cos(t), 1.0, 3.0, math.pi / 2),
-    (lambda t: 1.0 if t < 0.7 else -1.0, 0.0, 2.0, 0.7),  # a jump: bisection steps
-    # g = 0 exactly at the midpoint (and at the secant point) of the first bracket: a
-    # zero belongs to the g >= 0 side, the point returned must have g < 0.
+    (lambda t: 1.0 if t < 0.7 else -1.0, 0.0, 2.0, 0.7),  # a jump
+    # g = 0 exactly at the midpoint of the first bracket: a zero belongs to the g >= 0
+    # side, the point returned must have g < 0.
     (lambda t: 0.5 - t, 0.0, 1.0, 0.5),
-], ids=["t^10", "exp", "linear", "cos", "jump", "zero_at_midpoint"])
-def test_illinois_brackets_the_crossing_within_tol(g, lo, hi, root):
-    tol = 1e-12
+    # The far end of a nonlinear step whose map overflowed (-1e219, or -inf): the
+    # crossing is still located (the corrected secant method stalled here).
+    (lambda t: 0.23 * (1.0 - t / 2.3e-4) if t < 5e-4 else -1.2e219, 0.0, 5.48e-4, 2.3e-4),
+    (lambda t: 0.23 * (1.0 - t / 2.3e-4) if t < 5e-4 else -math.inf, 0.0, 5.48e-4, 2.3e-4),
+], ids=["t^10", "exp", "linear", "cos", "jump", "zero_at_midpoint", "overflow", "inf"])
+def test_bisect_crossing_brackets_the_crossing_within_tol(g, lo, hi, root):
+    tol = 1e-12 * max(1.0, hi)
     calls = []
 
     def counted(t):
         calls.append(t)
         return g(t)
 
-    x = engine.illinois(counted, lo, hi, g(lo), g(hi), tol)
+    x = engine.bisect_crossing(counted, lo, hi, tol)
     assert g(x) < 0 and root <= x <= root + 2 * tol
-    # Every point inside the bracket; never more than twice the evaluations bisection
-    # needs to shrink it to tol (a bracketing method that does worse is broken).
+    # Every point inside the bracket, one evaluation per halving down to tol.
     assert all(lo < t < hi for t in calls)
-    assert len(calls) <= 2 * math.ceil(math.log2((hi - lo) / tol)) + 2
+    assert len(calls) == math.ceil(math.log2((hi - lo) / tol))

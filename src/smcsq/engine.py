@@ -937,29 +937,25 @@ def _mark_diverged(out: Array, start: int, stop: int, watch: Array, threshold: f
             alive[b] = False
 
 
-def illinois(g: Callable[[float], float], lo: float, hi: float, g_lo: float, g_hi: float,
-              tol: float) -> float:
-    """Smallest-bracket root of ``g`` on ``[lo, hi]`` with ``g(lo) >= 0 > g(hi)``;
-    returns a point on the ``g < 0`` side within ``tol`` of the crossing."""
-    side = 0
+def bisect_crossing(g: Callable[[float], float], lo: float, hi: float, tol: float) -> float:
+    """The crossing of ``g`` on ``[lo, hi]``, ``g(lo) >= 0 > g(hi)``, by bisection: a
+    point on the ``g < 0`` side within ``tol`` of it (at most 100 halvings).
+
+    This was an Illinois (regula falsi) iteration whose secant point had the wrong
+    sign, so it always fell back to bisection. With the sign corrected the crossings
+    took 4-6 evaluations instead of 25, but no run got measurably faster (a switch is
+    rare against the steps around it), the nonlinear runs' results moved within their
+    kink tolerance (up to 1e-3 in a sliding law's chattering), and a bracket whose far
+    end overflowed (``g(hi)`` of -1e219, the nonlinear path) stalled the secant at
+    ``lo`` until the crossing went unlocated. Bisection needs no safeguard for that."""
     for _ in range(100):
         if hi - lo <= tol:
             break
-        denom = g_lo - g_hi
-        mid = hi - g_hi * (hi - lo) / denom if denom > 0 else 0.5 * (lo + hi)
-        if not lo < mid < hi:
-            mid = 0.5 * (lo + hi)
-        g_mid = g(mid)
-        if g_mid >= 0:
-            lo, g_lo = mid, g_mid
-            if side == -1:
-                g_hi *= 0.5
-            side = -1
+        mid = 0.5 * (lo + hi)
+        if g(mid) >= 0:
+            lo = mid
         else:
-            hi, g_hi = mid, g_mid
-            if side == 1:
-                g_lo *= 0.5
-            side = 1
+            hi = mid
     return hi
 
 
@@ -1063,13 +1059,13 @@ def _hybrid(system: HybridSystem, events: tuple[float, ...], z0: Array, times: A
                 g_end = guard(seg, mode, z_new)
                 if g_end < 0:
                     M = cache.matrix(seg, mode)
-                    z_start, g_start = z, max(guard(seg, mode, z), 0.0)
+                    z_start = z
 
                     def g_at(s: float, M: Array = M, z_start: Array = z_start,
                              mode: Mode = mode, seg: int = seg) -> float:
                         return guard(seg, mode, expm(M * s) @ z_start)
 
-                    s_star = illinois(g_at, 0.0, tau, g_start, g_end, tol_t)
+                    s_star = bisect_crossing(g_at, 0.0, tau, tol_t)
                     z = expm(M * s_star) @ z_start if s_star < tau else z_new
                     t += s_star
                     mode = mode_of(seg, z, mode)

@@ -102,7 +102,7 @@ from .engine import (
     Solution,
     _culprit,
     _snap,
-    illinois,
+    bisect_crossing,
     time_grid,
 )
 from .f16 import atmosphere, engine, tables
@@ -713,10 +713,9 @@ class NonlinearIntegrator:
                                d: _ModeData = d, cells: tuple[int, ...] = cells) -> float:
                         return _cell_distance(cells, (d.V @ (expm(Mf * s) @ z_start)).tolist())
 
-                    g0 = max(g_cell(0.0), 0.0)
                     g1 = g_cell(tau)
                     if g1 < 0:
-                        s_c = illinois(g_cell, 0.0, tau, g0, g1, 1e-5 * h)
+                        s_c = bisect_crossing(g_cell, 0.0, tau, 1e-5 * h)
                         if s_c < tau:
                             z_new = expm(Mf * s_c) @ z_start
                             tau, t_stop, kinked = s_c, t + s_c, True
@@ -730,7 +729,7 @@ class NonlinearIntegrator:
                         g_end = -math.inf  # the step map overflowed: the mode is left
                     if N is None:
                         N = self._residual(d, z, f)
-                    z_start, g_start = z, max(guard(seg, mode, z), 0.0)
+                    z_start = z
                     Mf = self._forced(d, N)
 
                     def g_at(s: float, Mf: Array = Mf, z_start: Array = z_start,
@@ -739,7 +738,7 @@ class NonlinearIntegrator:
                             g = guard(seg, mode, expm(Mf * s) @ z_start)
                         return g if math.isfinite(g) else -math.inf
 
-                    s_star = illinois(g_at, 0.0, tau, g_start, g_end, tol_t)
+                    s_star = bisect_crossing(g_at, 0.0, tau, tol_t)
                     z = expm(Mf * s_star) @ z_start if s_star < tau else z_new
                     t += s_star
                     mode = mode_of(seg, z, mode)
