@@ -431,7 +431,8 @@ def _block_size(size: int, count: int) -> int:
 def _flush(P: Array) -> Array:
     """``P`` with the entries below ``_FLUSH`` times its largest set to zero."""
     if P.size:
-        P[np.abs(P) < _FLUSH * np.abs(P).max()] = 0.0
+        mag = np.abs(P)
+        P[mag < _FLUSH * mag.max()] = 0.0
     return P
 
 
