@@ -15,6 +15,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import psutil
 import pytest
 
 from smcsq import painter as painting
@@ -33,13 +34,19 @@ ENTRY = textwrap.dedent("""\
     import json, sys
     import smcsq.painter as P
     record, args = sys.argv[1], sys.argv[2:]
-    original = P.Painter.collect
+    original, start = P.Painter.collect, P.Painter.start.__func__
     def collect(self):
         names = original(self)
         with open(record, "a") as f:
             f.write(json.dumps({"painted": names}) + "\\n")
         return names
+    def started(cls):
+        painter = start(cls)
+        with open(record, "a") as f:
+            f.write(json.dumps({"started": painter is not None}) + "\\n")
+        return painter
     P.Painter.collect = collect
+    P.Painter.start = classmethod(started)
     sys.argv = ["smcsq", *args]
     from smcsq.__main__ import main
     try:
@@ -121,12 +128,15 @@ def test_a_pickled_trajectory_reads_the_same_signals(name):
 # --- the command line, end to end ---------------------------------------------------------
 
 def test_the_painter_draws_every_figure_with_the_same_bytes(tmp_path):
+    # PNG, the default: the format of the painter's warmed-up canvas.
     files = [str(CONFIGS / "msd_track_cart3.yaml"), str(CONFIGS / "aircraft_gust.yaml")]
-    common = [*files, "--set", "simulation.t_final=4.0", "--format", "png,svg"]
+    common = [*files, "--set", "simulation.t_final=4.0"]
     proc, record = _entry(tmp_path, "run", *common, "--out", str(tmp_path / "painted"))
     assert proc.returncode == 0, proc.stderr
     painted = [r["painted"] for r in record if "painted" in r]
-    # One job per scenario, both answered, and the command never imported matplotlib.
+    # One painter, one job per scenario, both answered, and the command never imported
+    # matplotlib.
+    assert record.count({"started": True}) == 1
     assert len(painted) == 2 and all(painted), record
     assert {"matplotlib": False} in record
     alone = subprocess.run([sys.executable, "-m", "smcsq", "run", *common, "--out",
@@ -137,7 +147,7 @@ def test_the_painter_draws_every_figure_with_the_same_bytes(tmp_path):
     for name, names in zip(("msd_track_cart3", "aircraft_gust"), painted, strict=True):
         ours, theirs = _files(tmp_path / "painted" / name), _files(tmp_path / "alone" / name)
         assert ours == theirs, name
-        figures = {n for n in ours if n.endswith((".png", ".svg"))}
+        figures = {n for n in ours if n.endswith(".png")}
         assert set(names) == figures
         manifest = json.loads((tmp_path / "painted" / name / "manifest.json").read_text())
         assert set(names) <= set(manifest["files"])
@@ -160,8 +170,13 @@ def test_a_scenario_without_figures_and_no_plots_use_no_painter(tmp_path):
     proc, record = _entry(tmp_path, "run", str(off), "--out", str(tmp_path / "out"),
                           "--set", "simulation.t_final=2.0")
     assert proc.returncode == 0, proc.stderr
+    assert {"started": True} in record  # the command line asked for figures
     assert not any("painted" in r for r in record)
     assert not list((tmp_path / "out").glob("*/*.png"))
+    proc, record = _entry(tmp_path, "run", str(off), "--out", str(tmp_path / "out"),
+                          "--set", "simulation.t_final=2.0", "--no-plots")
+    assert proc.returncode == 0, proc.stderr
+    assert not any("started" in r or "painted" in r for r in record)
 
 
 @pytest.mark.skipif(not hasattr(os, "killpg"), reason="POSIX process groups")
@@ -176,10 +191,12 @@ def test_ctrl_c_while_the_painter_draws(tmp_path):
     while not list(out.glob(".msd_track_cart3.tmp-*/*.png")) and proc.poll() is None:
         assert time.monotonic() < deadline
         time.sleep(0.005)
+    painters = [c for c in psutil.Process(proc.pid).children() if c.status() != "zombie"]
     os.killpg(proc.pid, signal.SIGINT)  # as a terminal does (the painter has its own group)
     stdout, stderr = proc.communicate(timeout=120)
     assert "Traceback" not in stdout + stderr, stderr
     if proc.returncode == 130:  # (the run may have finished first on a fast machine)
+        assert painters, "no painter was drawing"
         assert "interrupted" in stderr
         assert not out.joinpath("msd_track_cart3").exists()
     else:
@@ -197,8 +214,9 @@ FALLBACK = textwrap.dedent("""\
     from smcsq.config import load_scenario
     from smcsq.runs import simulate_scenario, write_run
     out = Path(sys.argv[1])
-    killed, other = P.Painter.start(), P.Painter.start()  # before matplotlib is imported
-    assert killed is not None and other is not None
+    # All before matplotlib is imported.
+    killed, other, midjob, failing = (P.Painter.start() for _ in range(4))
+    assert None not in (killed, other, midjob, failing)
     loaded = load_scenario(sys.argv[2])
     outcome = simulate_scenario(loaded.spec)
     state = {}
@@ -215,6 +233,24 @@ FALLBACK = textwrap.dedent("""\
     assert other.submit(None, outcome.trajectories, out, ("png",))  # a job it cannot draw
     assert other.collect() is None and not other.alive  # answered None, then stopped
     run("failing", other)
+    submit = P.Painter.submit
+    def submit_then_die(self, *args):  # it dies while drawing: no answer
+        sent = submit(self, *args)
+        os.killpg(self.pid, signal.SIGKILL)
+        return sent
+    P.Painter.submit = submit_then_die
+    run("midjob", midjob)
+    P.Painter.submit = submit
+    import smcsq.runs as R
+    def broken(*args, **kwargs):  # the command fails while the painter draws
+        raise OSError(28, "No space left on device")
+    R.write_timeseries = broken
+    try:
+        write_run(outcome, out / "error", resolved={}, source=None, plots=True,
+                  timeseries=True, stride=1, painter=failing)
+    except OSError:
+        state["error"] = failing.alive
+    state["leftovers"] = sorted(p.name for p in out.iterdir() if ".tmp-" in p.name)
     state["matplotlib"] = "matplotlib" in sys.modules
     print(json.dumps(state))
 """)
@@ -226,7 +262,9 @@ def test_a_painter_that_cannot_draw_leaves_the_figures_to_the_command(tmp_path):
     proc = _alone_in_session([sys.executable, "-c", FALLBACK, str(tmp_path), str(small)])
     assert proc.returncode == 0, proc.stderr
     state = json.loads(proc.stdout.splitlines()[-1])
-    assert state == {"killed": False, "large": True, "failing": False, "matplotlib": True}
+    assert state == {"killed": False, "large": True, "failing": False, "midjob": False,
+                     "error": False, "leftovers": [], "matplotlib": True}
+    assert not (tmp_path / "error").exists()
     reference = tmp_path / "reference"
     reference.mkdir()
     from smcsq.config import load_scenario
@@ -234,7 +272,7 @@ def test_a_painter_that_cannot_draw_leaves_the_figures_to_the_command(tmp_path):
 
     loaded = load_scenario(small)
     names = write_plots(loaded.spec, simulate_scenario(loaded.spec).trajectories, reference)
-    for how in ("killed", "large", "failing"):
+    for how in ("killed", "large", "failing", "midjob"):
         assert sorted(p.name for p in (tmp_path / how).glob("*.png")) == sorted(names)
         for n in names:
             assert (tmp_path / how / n).read_bytes() == (reference / n).read_bytes(), n

@@ -71,21 +71,24 @@ def test_signals_read_together_equal_signals_read_alone():
 def test_picking_states_by_product_or_by_gather_is_exact(states):
     # Below trajectory._GATHER_FROM (64) loop states a signal that picks states is read
     # by product (faster there), from it on by numpy's gather: both give the samples
-    # themselves, bit for bit, over the whole range of magnitudes (a -0.0 sample reads
-    # as +0.0 by product, which compares equal).
+    # themselves, bit for bit, over the whole range of magnitudes, subnormals included
+    # (a -0.0 sample reads as +0.0 by product).
     from smcsq.trajectory import _apply
 
     rng = np.random.default_rng(states)
     z = rng.standard_normal((3001, states)) * 10.0 ** rng.integers(-300, 300, states)
     z[5, 0] = 0.0
+    z[6, 0] = 5e-324  # subnormal
     pick = np.sort(rng.choice(states, 8, replace=False))
     pick[0] = 0
     rows = np.zeros((8, states))
     rows[np.arange(8), pick] = 1.0
-    z[7, 0] = -0.0
-    out = _apply(rows, z)
-    assert np.array_equal(out, z[:, pick]) and out.shape == (3001, 8)
-    assert np.array_equal(_apply(rows, z, gather=False), z[:, pick])
+    for out in (_apply(rows, z), _apply(rows, z, gather=False)):
+        assert out.shape == (3001, 8)
+        assert np.array_equal(out.view(np.int64), z[:, pick].view(np.int64))  # bitwise
+    z[7, 0] = -0.0  # the one exception of the product: -0.0 reads as +0.0
+    by_product = _apply(rows, z, gather=False)
+    assert by_product[7, 0] == 0.0 and not np.signbit(by_product[7, 0])
 
 
 def test_a_signals_width_is_known_without_forming_it():

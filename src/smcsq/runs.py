@@ -93,14 +93,15 @@ def fill_run(outcome: RunOutcome, folder: Path, *, resolved: dict[str, Any],
     files = ["metrics.csv"]
     write_csv(folder / "metrics.csv", METRIC_COLUMNS, outcome.metrics)
     forked = None
-    painted = plots and painter is not None and painter.submit(spec, outcome.trajectories,
-                                                               folder, formats)
-    if plots and parallel_plots and not painted:
-        from .plots.run import start_forked  # a child draws while we write
-
-        forked = start_forked(spec, outcome.trajectories, folder, formats)
     drawn = None
+    painted = False
     try:
+        painted = plots and painter is not None and painter.submit(
+            spec, outcome.trajectories, folder, formats)
+        if plots and parallel_plots and not painted:
+            from .plots.run import start_forked  # a child draws while we write
+
+            forked = start_forked(spec, outcome.trajectories, folder, formats)
         if timeseries:
             write_timeseries(folder / "timeseries.csv", spec.plant, outcome.trajectories,
                              stride)
@@ -110,8 +111,8 @@ def fill_run(outcome: RunOutcome, folder: Path, *, resolved: dict[str, Any],
     except BaseException:  # stop whoever draws into the folder before it is removed
         if forked is not None:
             forked.cancel()
-        if painted:
-            painter.stop()  # type: ignore[union-attr]
+        if plots and painter is not None:  # (also when the interrupt came inside submit)
+            painter.stop()
         raise
     if plots and drawn is None:
         from .plots import write_plots  # matplotlib only when plots are wanted

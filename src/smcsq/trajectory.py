@@ -127,7 +127,11 @@ class _Table:
 # Up to this many loop states a product is faster than numpy's column gather, even for
 # rows that only pick states (measured, 30,001 samples: 8 of 13 states 0.18 against
 # 0.68 ms, 8 of 48 0.69 against 1.65 ms; at 128 states the gather wins, 1.2 against
-# 2.9 ms). Picking by product is exact: every other term is +0.0 (the samples are finite).
+# 2.9 ms). Picking by product gives the picked samples bit for bit, but for a -0.0,
+# which reads as +0.0: every other term is a signed zero, the samples being finite (a
+# run ends before its first non-finite watched sample; a state that is not watched and
+# overflows a sample earlier reaches the plant at the next one, and turns every other
+# read-out -- y - x_ref, u, s, all products -- into NaN at that sample anyway).
 _GATHER_FROM = 64
 
 
