@@ -265,3 +265,38 @@ def test_bisect_crossing_brackets_the_crossing_within_tol(g, lo, hi, root):
     # Every point inside the bracket, one evaluation per halving down to tol.
     assert all(lo < t < hi for t in calls)
     assert len(calls) == math.ceil(math.log2((hi - lo) / tol))
+
+
+@pytest.mark.parametrize("g, lo, hi, root, smooth", [
+    (lambda t: 0.5 - t**10, 0.0, 1.0, 0.5 ** 0.1, True),  # plain regula falsi stalls at hi
+    (lambda t: 2.0 - math.exp(t), 0.0, 5.0, math.log(2.0), True),
+    (lambda t: 1.0 - 3.0 * t, 0.0, 1.0, 1.0 / 3.0, True),
+    (lambda t: math.cos(t), 1.0, 3.0, math.pi / 2, True),
+    (lambda t: math.expm1(-40.0 * t) + 0.5, 0.0, 1.0, math.log(2.0) / 40.0, True),
+    (lambda t: 0.5 - t, 0.0, 1.0, 0.5, True),  # g = 0 at the secant point
+    (lambda t: 1.0 if t < 0.7 else -1.0, 0.0, 2.0, 0.7, False),  # a jump
+    (lambda t: abs(t - 0.3) - 0.1 if t < 0.3 else 0.2 - t, 0.0, 1.0, 0.2, False),  # kinks
+    # An end that overflowed: its secant points sit at lo (the safeguard bisects).
+    (lambda t: 0.23 * (1.0 - t / 2.3e-4) if t < 5e-4 else -1.2e219, 0.0, 5.48e-4, 2.3e-4,
+     False),
+], ids=["t^10", "exp", "linear", "cos", "fast_decay", "zero_at_secant", "jump", "kinks",
+        "overflow"])
+def test_secant_crossing_converges_fast_on_smooth_crossings_and_always(g, lo, hi, root,
+                                                                       smooth):
+    tol = 1e-12 * max(1.0, hi)
+    calls = []
+
+    def counted(t):
+        calls.append(t)
+        return g(t)
+
+    x = engine.secant_crossing(counted, lo, hi, g(lo), g(hi), tol)
+    assert g(x) < 0 and root <= x <= root + 2 * tol
+    assert all(lo < t < hi for t in calls)
+    bisection = math.ceil(math.log2((hi - lo) / tol))
+    # Whatever g does, the bracket halves at least every four evaluations; a smooth
+    # crossing takes well under half of bisection's (the wrong-signed secant of the old
+    # illinois fell back to bisection every step: 40 of 40).
+    assert len(calls) <= 4 * bisection
+    if smooth:
+        assert len(calls) <= bisection // 2, (len(calls), bisection)

@@ -942,13 +942,13 @@ def bisect_crossing(g: Callable[[float], float], lo: float, hi: float, tol: floa
     """The crossing of ``g`` on ``[lo, hi]``, ``g(lo) >= 0 > g(hi)``, by bisection: a
     point on the ``g < 0`` side within ``tol`` of it (at most 100 halvings).
 
-    This was an Illinois (regula falsi) iteration whose secant point had the wrong
-    sign, so it always fell back to bisection. With the sign corrected the crossings
-    took 4-6 evaluations instead of 25, but no run got measurably faster (a switch is
-    rare against the steps around it), the nonlinear runs' results moved within their
+    For the switches and table kinks of the integrators. This was an Illinois (regula
+    falsi) iteration whose secant point had the wrong sign, so it always bisected; with
+    the sign corrected (:func:`secant_crossing`) no run got measurably faster (a switch
+    is rare against the steps around it), the nonlinear runs' results moved within their
     kink tolerance (up to 1e-3 in a sliding law's chattering), and a bracket whose far
-    end overflowed (``g(hi)`` of -1e219, the nonlinear path) stalled the secant at
-    ``lo`` until the crossing went unlocated. Bisection needs no safeguard for that."""
+    end overflowed (``g(hi)`` of -1e219, the nonlinear path) needs the safeguard that
+    bisection does not."""
     for _ in range(100):
         if hi - lo <= tol:
             break
@@ -957,6 +957,47 @@ def bisect_crossing(g: Callable[[float], float], lo: float, hi: float, tol: floa
             lo = mid
         else:
             hi = mid
+    return hi
+
+
+def secant_crossing(g: Callable[[float], float], lo: float, hi: float, g_lo: float,
+                    g_hi: float, tol: float) -> float:
+    """:func:`bisect_crossing` for a ``g`` that is costly and mostly smooth (the delay
+    margin's crossover, an eigenvalue problem per evaluation): the Illinois variant of
+    regula falsi -- the secant point of the bracket, the value kept at an end that
+    survives twice halved, the point kept ``tol / 2`` inside the bracket -- with a
+    bisection after three steps that left the bracket more than half as wide as at its
+    last halving, so that any ``g`` (a kink, a jump, an end that overflowed) still
+    converges. ``g_lo >= 0 > g_hi`` are ``g`` at the ends."""
+    side = 0
+    halved_at, steps = hi - lo, 0  # the width when it last halved; steps since then
+    for _ in range(200):
+        width = hi - lo
+        if width <= tol:
+            break
+        denom = g_lo - g_hi
+        if steps >= 3 or not denom > 0 or not math.isfinite(denom):
+            mid = 0.5 * (lo + hi)
+        else:
+            # The secant through (lo, g_lo) and (hi, g_hi) crosses zero at
+            # hi + g_hi (hi - lo) / (g_lo - g_hi): g_hi < 0 moves it left of hi.
+            mid = min(max(hi + g_hi * width / denom, lo + 0.5 * tol), hi - 0.5 * tol)
+            if not lo < mid < hi:
+                mid = 0.5 * (lo + hi)
+        g_mid = g(mid)
+        if g_mid >= 0:
+            lo, g_lo = mid, g_mid
+            if side == -1:
+                g_hi *= 0.5
+            side = -1
+        else:
+            hi, g_hi = mid, g_mid
+            if side == 1:
+                g_lo *= 0.5
+            side = 1
+        steps += 1
+        if hi - lo <= 0.5 * halved_at:
+            halved_at, steps = hi - lo, 0
     return hi
 
 

@@ -29,7 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .engine import bisect_crossing
+from .engine import secant_crossing
 from .spec import Array
 
 _GRID = 600
@@ -132,9 +132,10 @@ def delay_margin(A: Array, B: Array, Kx: Array, *, effectiveness: Array | None =
     for i in range(m):
         f = values[:, i]
         for k in np.flatnonzero(np.sign(f[:-1]) * np.sign(f[1:]) < 0):
-            sign = 1.0 if f[k] > 0 else -1.0  # bisect_crossing wants g(lo) >= 0 > g(hi)
-            w = bisect_crossing(lambda v, i=i, sign=sign: sign * (mags(v)[i] - 1.0),
-                                grid[k], grid[k + 1], 1e-13 * grid[k])
+            sign = 1.0 if f[k] > 0 else -1.0  # secant_crossing wants g(lo) >= 0 > g(hi)
+            w = secant_crossing(lambda v, i=i, sign=sign: sign * (mags(v)[i] - 1.0),
+                                grid[k], grid[k + 1], sign * f[k], sign * f[k + 1],
+                                1e-13 * grid[k])
             lam = np.linalg.eigvals(loop_gain(A, B, Kx, e, poles, w))
             lam = lam[np.argmin(np.abs(np.abs(lam) - 1.0))]
             tau = ((np.angle(lam) - math.pi) % (2 * math.pi)) / w
