@@ -173,6 +173,29 @@ def _pade_loop_abscissa(A, B, Kx, tau, order=8):
     return np.linalg.eigvals(M).real.max()
 
 
+@pytest.mark.parametrize("name", ["msd_track_cart3", "aircraft_gust",
+                                  "aircraft_elevator_failure", "msd_input_delay"])
+def test_the_secant_crossovers_equal_bisected_ones(monkeypatch, name):
+    # margins finds each crossover |lambda_i(L(jw))| = 1 by engine.secant_crossing (4-8
+    # eigenvalue problems); bisection to the same tolerance (38) must give the same
+    # margins, to the tolerance's order.
+    from smcsq import margins
+
+    spec = scenario(name)
+    prepared = simulation.prepare(spec)
+    laws = [prepared.designs[c.name] for c in spec.controllers]
+    e = np.array([a.effectiveness for a in spec.actuators])
+    fast = [delay_margin(spec.plant.A, spec.plant.B, law.Kx, effectiveness=e) for law in laws]
+    monkeypatch.setattr(margins, "secant_crossing",
+                        lambda g, lo, hi, g_lo, g_hi, tol: engine.bisect_crossing(g, lo, hi, tol))
+    slow = [delay_margin(spec.plant.A, spec.plant.B, law.Kx, effectiveness=e) for law in laws]
+    assert any(math.isfinite(m.delay) and m.delay > 0 for m in fast)
+    for a, b in zip(fast, slow, strict=True):
+        assert a.note == b.note
+        for x, y in ((a.delay, b.delay), (a.frequency, b.frequency)):
+            assert (math.isnan(x) and math.isnan(y)) or x == y or abs(x - y) <= 1e-12 * abs(y)
+
+
 def test_delay_margin_agrees_with_a_pade_model_of_the_delay():
     spec = scenario("msd_track_cart3")
     law = simulation.prepare(spec).designs["squaring"]
