@@ -47,18 +47,26 @@ DRAW_TIMEOUT = 600.0
 _READY = b"R"
 
 
-def possible() -> bool:
-    """A painter can be forked here and would save time: Linux (forking a process that
-    has loaded numpy's BLAS is not safe everywhere), two usable cores, no other thread,
-    matplotlib not imported yet, ``SMCSQ_PLOT_PROCESSES`` not 1."""
-    if not sys.platform.startswith("linux") or not hasattr(os, "fork"):
+def can_fork() -> bool:
+    """Drawing in a forked process is possible and worth it: ``fork``, two usable cores,
+    no other thread, ``SMCSQ_PLOT_PROCESSES`` not 1 (shared with the command's own
+    forked child, :func:`smcsq.plots.run.start_forked`)."""
+    if not hasattr(os, "fork"):
         return False
     try:
         cores = len(os.sched_getaffinity(0))
     except (AttributeError, OSError):
         cores = os.cpu_count() or 1
-    return (cores > 1 and threading.active_count() == 1 and "matplotlib" not in sys.modules
+    return (cores > 1 and threading.active_count() == 1
             and os.environ.get("SMCSQ_PLOT_PROCESSES", "2") != "1")
+
+
+def possible() -> bool:
+    """A painter can be forked here and would save time: :func:`can_fork`, on Linux
+    (forking a process that has loaded numpy's BLAS and lives on is not safe everywhere),
+    and matplotlib not imported yet."""
+    return sys.platform.startswith("linux") and "matplotlib" not in sys.modules and (
+        can_fork())
 
 
 def _readable(f: Any, timeout: float) -> bool:

@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
+from ..painter import can_fork
 from ..spec import Array, ScenarioSpec
 from ..trajectory import Trajectory
 from .style import (
@@ -326,15 +327,6 @@ def _render(spec: ScenarioSpec, trajectories: Trajectories, canvas: Canvas, fold
     return files
 
 
-def _can_fork() -> bool:
-    import os
-    import threading
-
-    return (hasattr(os, "fork") and (os.cpu_count() or 1) > 1
-            and threading.active_count() == 1
-            and os.environ.get("SMCSQ_PLOT_PROCESSES", "2") != "1")
-
-
 class Forked:
     """Figures being drawn by a forked child; :meth:`join` waits for it and draws here
     whatever it did not write."""
@@ -400,7 +392,7 @@ def start_forked(spec: ScenarioSpec, trajectories: Trajectories, folder: Path,
     (``SMCSQ_PLOT_PROCESSES=1``, one core, a multi-threaded process)."""
     import os
 
-    if not _can_fork():
+    if not can_fork():
         return None
     canvas = _canvas(formats)
     pid = os.fork()
