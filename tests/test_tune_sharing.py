@@ -57,6 +57,11 @@ trials: {trials}
 """
 
 
+# Four trials, not two: on an idle machine two of them could end before a poll of the
+# study saw one running (a SIGINT test failed so, the process done in 1.2 s).
+TRIALS = 4
+
+
 def slow_file(folder: Path, trials: int) -> Path:
     path = folder / "slow.yaml"
     path.write_text(SLOW.replace("{trials}", str(trials)))
@@ -86,7 +91,12 @@ def owned_running(url: str, name: str, pid: int, timeout: float = 120.0,
         if proc is not None and proc.poll() is not None:
             raise AssertionError(f"the process ended first: {proc.communicate()}")
         try:
-            for t in load(url, name).get_trials(deepcopy=False):
+            # Under the study's claim lock, as smcsq opens it: a bare load_study racing
+            # the tune process to create the tables fails it (an IntegrityError on
+            # alembic_version, seen once in four runs).
+            with storage.ClaimLock(storage.parse(url), name):
+                trials = load(url, name).get_trials(deepcopy=False)
+            for t in trials:
                 owner = t.system_attrs.get(storage.OWNER_ATTR) or {}
                 if t.state.name == "RUNNING" and owner.get("pid") == pid:
                     return t.number
@@ -244,7 +254,7 @@ def test_a_trial_elsewhere_whose_heartbeat_stopped_is_failed_after_the_grace_per
 
 @pytest.mark.parametrize("jobs", ["1", "2"])
 def test_tune_killed_mid_trial_leaves_it_lost_and_resume_finishes_the_study(tmp_path, jobs):
-    path = slow_file(tmp_path, trials=2)
+    path = slow_file(tmp_path, trials=TRIALS)
     out = tmp_path / "out"
     url = f"sqlite:///{out / 'slow' / 'study.db'}"
     proc = smcsq("tune", str(path), "--out", str(out), "--jobs", jobs, "--no-plots")
@@ -261,7 +271,7 @@ def test_tune_killed_mid_trial_leaves_it_lost_and_resume_finishes_the_study(tmp_
     _, err = resumed.communicate(timeout=300)
     assert resumed.returncode == 0, err
     study = load(url, "slow")
-    check_exact(study, 2)
+    check_exact(study, TRIALS)
     lost = study.trials[killed]
     assert lost.state.name == "FAIL"
     again = [t for t in study.trials if t.system_attrs.get("failed_trial") == killed]
@@ -277,7 +287,7 @@ def test_tune_killed_mid_trial_leaves_it_lost_and_resume_finishes_the_study(tmp_
 @pytest.mark.parametrize("jobs", ["1", "2"])
 def test_tune_interrupted_mid_trial_finishes_it_and_resume_finishes_the_study(tmp_path,
                                                                              jobs):
-    path = slow_file(tmp_path, trials=2)
+    path = slow_file(tmp_path, trials=TRIALS)
     out = tmp_path / "out"
     url = f"sqlite:///{out / 'slow' / 'study.db'}"
     proc = smcsq("tune", str(path), "--out", str(out), "--jobs", jobs, "--no-plots")
@@ -297,11 +307,11 @@ def test_tune_interrupted_mid_trial_finishes_it_and_resume_finishes_the_study(tm
                     "--resume")
     _, err = resumed.communicate(timeout=300)
     assert resumed.returncode == 0, err
-    check_exact(load(url, "slow"), 2)
+    check_exact(load(url, "slow"), TRIALS)
 
 
 def test_sigterm_stops_tune_at_once_and_records_the_running_trial(tmp_path):
-    path = slow_file(tmp_path, trials=2)
+    path = slow_file(tmp_path, trials=TRIALS)
     out = tmp_path / "out"
     url = f"sqlite:///{out / 'slow' / 'study.db'}"
     proc = smcsq("tune", str(path), "--out", str(out), "--jobs", "2", "--no-plots")
