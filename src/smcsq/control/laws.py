@@ -211,12 +211,15 @@ def lqr_gain(plant: Plant, design: Design) -> Array:
     """Continuous LQR gain ``K`` (``u = -K x``): ``K = R^-1 B^T X`` with ``X`` the
     stabilising solution of the algebraic Riccati equation.
 
-    The same two calls python-control's ``lqr`` makes without slycot (its
-    ``care(method="scipy")``), so the gains agree bit for bit; the test suite checks
-    them against ``control.lqr``. python-control itself is not imported here: it pulls
-    in ``scipy.signal`` and ``matplotlib`` and would cost every run a second.
+    Below :data:`~smcsq.control.riccati.FAST_FROM` states these are the same two calls
+    python-control's ``lqr`` makes without slycot (its ``care(method="scipy")``), so the
+    gains agree bit for bit; the test suite checks them against ``control.lqr``. Larger
+    plants use the certified sign-function solver of :mod:`smcsq.control.riccati`
+    (5-7x faster for 400 states, residual at the rounding level). python-control itself
+    is not imported here: it pulls in ``scipy.signal`` and ``matplotlib`` and would cost
+    every run a second.
     """
-    from scipy.linalg import solve_continuous_are
+    from .riccati import solve_care
 
     A, B, Q, R = (np.asarray(M, dtype=float) for M in (plant.A, plant.B, design.Q, design.R))
     memo = sharing.active()  # inside a sweep: points sharing A, B, Q, R share K
@@ -225,7 +228,7 @@ def lqr_gain(plant: Plant, design: Design) -> Array:
     if known is not None:
         return known.copy()
     try:
-        X = solve_continuous_are(A, B, Q, R)
+        X = solve_care(A, B, Q, R)
         K = np.linalg.solve(R, B.T @ X)
     except (np.linalg.LinAlgError, ValueError) as exc:
         raise InputError.single(f"the LQR problem could not be solved: {exc}",

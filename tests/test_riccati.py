@@ -1,0 +1,127 @@
+"""The Riccati solver of large plants (smcsq.control.riccati): the sign-function path
+against scipy's QZ solver and python-control, its certificate (residual and closed-loop
+stability) and its fallback; small plants stay on scipy's path bit for bit."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.linalg
+from scipy.linalg import solve_continuous_are
+
+from smcsq.base.spec import Design
+from smcsq.control import laws, riccati
+from smcsq.models import plants
+
+from .conftest import random_plant
+
+
+def residual(A, B, Q, R, X):
+    """Relative CARE residual, computed here independently of the module."""
+    res = A.T @ X + X @ A - X @ B @ np.linalg.solve(R, B.T @ X) + Q
+    return np.linalg.norm(res, 1) / np.linalg.norm(X, 1)
+
+
+def weights(rng, n, m):
+    M = rng.standard_normal((n, n))
+    Q = M @ M.T / n + 0.1 * np.eye(n)
+    N = rng.standard_normal((m, m))
+    return Q, N @ N.T + 0.5 * np.eye(m)
+
+
+def cart_problem(N, cart=3):
+    plant = plants.mass_spring_damper(N, [1, N])
+    Q = np.eye(2 * N)
+    Q[cart - 1, cart - 1] = 1e9
+    return plant.A, plant.B, Q, 10 * np.eye(2)
+
+
+def check_against_scipy(A, B, Q, R, X, rtol=1e-8):
+    X_ref = solve_continuous_are(A, B, Q, R)
+    assert np.linalg.norm(X - X_ref, 1) <= rtol * np.linalg.norm(X_ref, 1)
+    # at least as accurate as scipy's own answer (to a rounding margin)
+    assert residual(A, B, Q, R, X) <= max(10 * residual(A, B, Q, R, X_ref), 1e-12)
+    assert np.array_equal(X, X.T)
+    # the stabilising solution: A - B R^-1 B^T X is Hurwitz, X is positive semi-definite
+    K = np.linalg.solve(R, B.T @ X)
+    assert np.linalg.eigvals(A - B @ K).real.max() < 0
+    assert np.linalg.eigvalsh(X).min() > -1e-10 * np.linalg.norm(X, 2)
+
+
+@pytest.mark.parametrize("seed", range(6))
+@pytest.mark.parametrize("n,m", [(3, 1), (12, 2), (40, 5)])
+def test_sign_path_matches_scipy_on_random_plants(seed, n, m):
+    rng = np.random.default_rng(100 * n + seed)
+    plant = random_plant(rng, n, m)  # unstable in general
+    Q, R = weights(rng, n, m)
+    X = riccati.sign_care(plant.A, plant.B, Q, R)
+    assert X is not None
+    check_against_scipy(plant.A, plant.B, Q, R, X)
+
+
+@pytest.mark.parametrize("N", [50, 64])
+def test_auto_path_of_large_cart_chains_matches_scipy(N):
+    # 100 and 128 states (the fast path), with the 1e9 tracking weight of the thesis.
+    A, B, Q, R = cart_problem(N)
+    assert A.shape[0] >= riccati.FAST_FROM
+    X = riccati.solve_care(A, B, Q, R)
+    check_against_scipy(A, B, Q, R, X)
+
+
+def test_large_lqr_gain_matches_python_control():
+    import control
+
+    rng = np.random.default_rng(7)
+    n, m = riccati.FAST_FROM + 10, 3
+    plant = random_plant(rng, n, m)
+    Q, R = weights(rng, n, m)
+    K = laws.lqr_gain(plant, Design(Q=Q, R=R, gamma=1.0))
+    K_ref, _, closed_loop = control.lqr(plant.A, plant.B, Q, R)
+    np.testing.assert_allclose(K, K_ref, rtol=1e-7, atol=1e-9 * np.abs(K_ref).max())
+    eig = np.sort_complex(np.linalg.eigvals(plant.A - plant.B @ K))
+    np.testing.assert_allclose(eig, np.sort_complex(closed_loop), rtol=1e-7, atol=1e-9)
+
+
+def test_small_plants_stay_on_scipys_path_bit_for_bit():
+    # every committed scenario has at most 12 states: its gains must not change by a bit
+    A, B, Q, R = cart_problem(4)
+    assert np.array_equal(riccati.solve_care(A, B, Q, R), solve_continuous_are(A, B, Q, R))
+    A, B, Q, R = cart_problem((riccati.FAST_FROM - 1) // 2)
+    assert np.array_equal(riccati.solve_care(A, B, Q, R), solve_continuous_are(A, B, Q, R))
+
+
+def test_an_unstabilisable_plant_is_not_certified():
+    # mode 2 is unstable and unreachable: no stabilising solution exists, and the sign
+    # path must not return a solution of the equation that leaves it unstable
+    A = np.diag([1.0, 2.0])
+    B = np.array([[1.0], [0.0]])
+    assert riccati.sign_care(A, B, np.eye(2), np.eye(1)) is None
+
+
+def test_what_the_fast_path_cannot_certify_goes_to_scipy(monkeypatch):
+    A, B, Q, R = cart_problem(50)
+    calls = []
+    real = scipy.linalg.solve_continuous_are
+
+    def counted(*args):
+        calls.append(1)
+        return real(*args)
+
+    monkeypatch.setattr(scipy.linalg, "solve_continuous_are", counted)
+    monkeypatch.setattr(riccati, "sign_care", lambda *a: None)
+    X = riccati.solve_care(A, B, Q, R)
+    assert calls == [1]
+    assert residual(A, B, Q, R, X) < 1e-9
+
+
+def test_the_certificate_rejects_a_loose_residual(monkeypatch):
+    # with an acceptance bound below what rounding allows nothing is certified
+    A, B, Q, R = cart_problem(3)
+    monkeypatch.setattr(riccati, "ACCEPT", 0.0)
+    assert riccati.sign_care(A, B, Q, R) is None
+
+
+def test_unknown_method_is_refused():
+    A, B, Q, R = cart_problem(2)
+    with pytest.raises(ValueError, match="unknown Riccati method"):
+        riccati.solve_care(A, B, Q, R, method="qr")
