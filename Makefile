@@ -89,16 +89,10 @@ $(MUTATION_STAMP): $(STAMP)
 mutation: $(MUTATION_STAMP)
 	$(BIN)/python mutation/run.py
 
+# One table of every figure (date, load, a verdict per target), also written to
+# docs/performance_table.md, which the docs' performance page includes.
 bench: $(STAMP)
-	$(BIN)/python benchmarks/bench_simulation.py $(if $(BENCH_FULL),startup one large,)
-	$(BIN)/python benchmarks/bench_delay.py
-	$(BIN)/python benchmarks/bench_montecarlo.py
-	$(BIN)/python benchmarks/bench_sweep.py $(if $(BENCH_FULL),--memory,)
-	$(BIN)/python benchmarks/bench_cluster.py $(if $(BENCH_FULL),--repeat 3,)
-	$(BIN)/python benchmarks/bench_f16.py
-	$(if $(BENCH_FULL),$(BIN)/python benchmarks/bench_tune.py --aircraft,)
-	$(BIN)/python benchmarks/bench_nonlinear.py
-	$(BIN)/python benchmarks/bench_plots.py
+	$(BIN)/python benchmarks/run_all.py $(if $(BENCH_FULL),--full,)
 
 report: $(STAMP)
 	$(SMCSQ) report results

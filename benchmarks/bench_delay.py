@@ -21,6 +21,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 
 import smcsq  # noqa: E402, F401  (the one-thread BLAS default before numpy loads)
+from common import report  # noqa: E402
 from smcsq.files.config import load_scenario  # noqa: E402
 from smcsq.files.results import scenario_metrics  # noqa: E402
 from smcsq.simulation import runner as simulation  # noqa: E402
@@ -62,8 +63,9 @@ def main() -> None:
         _, trs = run_once(spec)
         assert not trs[controller].diverged
         d, u = paired(spec, undelayed(spec))
-        print(f"  {config} / {controller} ({what}): {d * 1e3:.1f} ms with the delay, "
-              f"{u * 1e3:.1f} ms without: {d / u:.2f}x  (target <= 2x)")
+        report(f"{config} / {controller} ({what})",
+               f"{d / u:.2f}x ({d * 1e3:.1f} / {u * 1e3:.1f} ms)",
+               "delayed <= 2x undelayed", d / u <= 2)
 
 
 if __name__ == "__main__":

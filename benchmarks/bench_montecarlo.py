@@ -21,7 +21,8 @@ def main() -> None:
                                    out])], repeat=3)
     print(f"Monte Carlo, aircraft_gust: {count} realisations x 2 controllers, 30 s at 1 ms")
     report(f"smcsq run --monte-carlo {count} --no-plots (whole process, median of 3)",
-           f"{wall:.1f} s", "<= 5 s", wall <= 5 if count == 200 else None)
+           f"{wall:.1f} s", "<= 1.5 s on 2 cores (issue 30; issue 11: <= 5 s)",
+           wall <= 1.5 if count == 200 else None)
 
 
 if __name__ == "__main__":

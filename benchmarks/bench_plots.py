@@ -101,6 +101,9 @@ def main() -> None:
                                 f"{tmp}/a", "--no-plots"], None),
             "run with plots": ([py, "-m", "smcsq", "run", str(CONFIG), "--out", f"{tmp}/b"],
                                None),
+            # issue 30: the figures on one core, without the painter process
+            "plots, one process": ([py, "-m", "smcsq", "run", str(CONFIG), "--out",
+                                    f"{tmp}/d"], {**os.environ, "SMCSQ_PLOT_PROCESSES": "1"}),
         }
         if args.old_src is not None:
             env = {**os.environ, "PYTHONPATH": str(args.old_src / "src")}
@@ -130,8 +133,10 @@ def main() -> None:
                                  f"{TARGET_BASELINE} s baseline)",
                "run with plots": f"<= {TARGET_PLOTS / TARGET_BASELINE:.2f}x ({TARGET_PLOTS} s at "
                                  f"a {TARGET_BASELINE} s baseline)",
+               "plots, one process": "<= 1.5x the run --no-plots (issue 30)",
                "run with plots (old src)": "(before)"}
-    limits = {"run --no-plots": 2.0, "run with plots": TARGET_PLOTS / TARGET_BASELINE}
+    limits = {"run --no-plots": 2.0, "run with plots": TARGET_PLOTS / TARGET_BASELINE,
+              "plots, one process": 1.5 * statistics.median(times["run --no-plots"]) / base}
     for key, values in times.items():
         med = statistics.median(values)
         c = statistics.median(cpu[key])
@@ -141,7 +146,19 @@ def main() -> None:
               f"{targets[key]}{verdict}")
     plots = statistics.median(times["run with plots"])
     noplots = statistics.median(times["run --no-plots"])
+    single = statistics.median(times["plots, one process"])
     print(f"  plots add {plots - noplots:.3f} s (median difference of the runs)")
+    from common import report
+
+    report("smcsq run msd_track_cart3 --no-plots (whole process)",
+           f"{noplots:.2f} s = {noplots / base:.2f}x", "<= 2x the baseline import",
+           noplots / base <= 2.0)
+    report("  the same run with its figures (painter process)",
+           f"{plots:.2f} s = {plots / base:.2f}x",
+           f"<= {TARGET_PLOTS / TARGET_BASELINE:.2f}x the baseline import",
+           plots / base <= TARGET_PLOTS / TARGET_BASELINE)
+    report("  with its figures, SMCSQ_PLOT_PROCESSES=1, vs --no-plots",
+           f"{single / noplots:.2f}x", "<= 1.5x", single / noplots <= 1.5)
     print("  (wall is what the targets are about; CPU counts the work of all processes, "
           "forked ones included, and is less sensitive to a busy machine)")
     print("\nCPU time per figure as the painter draws them (in this process; the painter "

@@ -47,9 +47,10 @@ def slycot_solvers(A, B, Q, R):
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--all", action="store_true", help="100 carts as well as 200")
     args = parser.parse_args()
     report_load(load_probe())
-    for N in (100, 200):
+    for N in ((100, 200) if args.all else (200,)):
         A, B, Q, R = cart_problem(N)
         G = B @ np.linalg.solve(R, B.T)
         solvers = {"scipy solve_continuous_are (today)":

@@ -67,8 +67,9 @@ def main() -> None:
         report("smcsq sweep --jobs 2 (whole command)", f"{wall:.1f} s", "<= 15 s",
                wall <= 15)
         report("  points per second", f"{len(points) / wall:.0f}", "")
+        per_point = cpu / len(points) * 1e3
         report("  CPU a point, command and workers (user + system)",
-               f"{cpu / len(points) * 1e3:.0f} ms", "")
+               f"{per_point:.0f} ms", "<= 4 ms (issue 30)", per_point <= 4)
         report_load(probe)
         if "--memory" in sys.argv:
             path = sweep_file(folder, 50, 50)

@@ -7,6 +7,8 @@ that the one-thread BLAS setting the command line uses is in force here too.
 
 from __future__ import annotations
 
+import json
+import os
 import statistics
 import subprocess
 import sys
@@ -74,6 +76,19 @@ def report_load(probe: float) -> None:
            f"{IDLE_PROBE:.2f} s)", f"{probe:.2f} s = {probe / IDLE_PROBE:.1f}x idle", "")
 
 
+# ``benchmarks/run_all.py`` (``make bench``) sets this to a file: every reported figure is
+# also appended there as one JSON line, from which it builds its one table.
+RECORD_ENV = "SMCSQ_BENCH_RECORD"
+
+
 def report(what: str, figure: str, target: str, ok: bool | None = None) -> None:
+    """Print one figure beside its target (and its verdict, when ``ok`` is known), and
+    record it for ``make bench``'s table when :data:`RECORD_ENV` names a file."""
     mark = "" if ok is None else ("  [meets target]" if ok else "  [MISSES target]")
     print(f"  {what:58s} {figure:>22s}   target {target}{mark}")
+    record = os.environ.get(RECORD_ENV)
+    if record and figure.strip():
+        with open(record, "a", encoding="utf-8") as f:
+            f.write(json.dumps({"bench": Path(sys.argv[0]).stem, "what": what.strip(),
+                                "figure": figure.strip(), "target": target.strip(),
+                                "ok": ok}) + "\n")
