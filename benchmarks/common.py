@@ -91,4 +91,4 @@ def report(what: str, figure: str, target: str, ok: bool | None = None) -> None:
         with open(record, "a", encoding="utf-8") as f:
             f.write(json.dumps({"bench": Path(sys.argv[0]).stem, "what": what.strip(),
                                 "figure": figure.strip(), "target": target.strip(),
-                                "ok": ok}) + "\n")
+                                "ok": None if ok is None else bool(ok)}) + "\n")

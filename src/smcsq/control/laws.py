@@ -115,11 +115,13 @@ class LawDesign:
         }
 
 
-def _pbh_uncontrollable(A: Array, B: Array) -> list[complex]:
-    """Eigenvalues of A with Re >= 0 that B cannot reach (PBH test)."""
+def _pbh_uncontrollable(A: Array, B: Array, eigenvalues: Array | None = None
+                        ) -> list[complex]:
+    """Eigenvalues of A with Re >= 0 that B cannot reach (PBH test); ``eigenvalues``:
+    those of A, when the caller has them."""
     n = A.shape[0]
     bad = []
-    for lam in np.linalg.eigvals(A):
+    for lam in np.linalg.eigvals(A) if eigenvalues is None else eigenvalues:
         if _axis_distance(np.array([lam]))[0] < -_AXIS_TOL:
             continue  # a stable mode needs no input
         M = np.hstack([A - lam * np.eye(n), B])
@@ -165,8 +167,9 @@ def check_design(plant: Plant, design: Design) -> None:
             f"B must have full column rank {m} (independent inputs); its singular values "
             f"are {np.round(sv_b, 12).tolist()}", ("plant",))
     _check_gamma(A, gamma)
+    eig_a = np.linalg.eigvals(A)  # once for both tests (0.1-0.3 s for 400 states)
     bad = sorted({complex(round(b.real, 6), round(b.imag, 6)) for b in
-                  _pbh_uncontrollable(A, B)}, key=lambda c: (c.real, c.imag))
+                  _pbh_uncontrollable(A, B, eig_a)}, key=lambda c: (c.real, c.imag))
     if bad:
         raise InputError.single(
             "(A, B) is not stabilisable: the inputs cannot move the mode(s) at "
@@ -177,7 +180,7 @@ def check_design(plant: Plant, design: Design) -> None:
     # (a weight of 1e300 must not make every other column look negligible).
     Qh = _psd_sqrt(Q)
     Qh = Qh * (max(1.0, np.linalg.norm(A, 2)) / max(np.linalg.norm(Qh, 2), 1e-300))
-    for lam in np.linalg.eigvals(A):
+    for lam in eig_a:
         if abs(lam.real) > _AXIS_TOL * max(1.0, abs(lam)):
             continue
         M = np.vstack([A - lam * np.eye(n), Qh])
