@@ -125,3 +125,38 @@ def test_unknown_method_is_refused():
     A, B, Q, R = cart_problem(2)
     with pytest.raises(ValueError, match="unknown Riccati method"):
         riccati.solve_care(A, B, Q, R, method="qr")
+
+
+@pytest.mark.parametrize("cart", [1, 8, 15])
+def test_sign_path_with_inputs_weighted_four_decades_apart(cart):
+    A, B, Q, _ = cart_problem(15, cart=cart)
+    R = np.diag([1e-2, 1e2])
+    X = riccati.sign_care(A, B, Q, R)
+    assert X is not None
+    check_against_scipy(A, B, Q, R, X, rtol=1e-7)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_an_ill_conditioned_problem_is_left_to_scipy(seed):
+    # Q of rank one on a random (unstable) plant: X has condition ~1e18 and no method
+    # gets the residual below ~1e-8 (scipy: 4.5e-8 for seed 0, the sign path 3.7e-8,
+    # Newton-Kleinman no better); the sign path does not certify that (ACCEPT), and the
+    # answer is scipy's, bit for bit
+    rng = np.random.default_rng(seed)
+    n, m = 30, 2
+    plant = random_plant(rng, n, m)
+    c = rng.standard_normal((1, n))
+    Q = c.T @ c
+    R = np.diag([1e-2, 1e2])
+    assert riccati.sign_care(plant.A, plant.B, Q, R) is None
+    assert np.array_equal(riccati.solve_care(plant.A, plant.B, Q, R, method="sign"),
+                          solve_continuous_are(plant.A, plant.B, Q, R))
+
+
+def test_lqr_of_a_chain_of_carts_tracking_its_middle():
+    # the thesis's chain scaled up: 120 carts, cart 60 tracked at weight 1e9
+    A, B, Q, R = cart_problem(60, cart=60)
+    K = laws.lqr_gain(plants.matrix_plant(A, B), Design(Q=Q, R=R, gamma=20.0))
+    X_ref = solve_continuous_are(A, B, Q, R)
+    np.testing.assert_allclose(K, np.linalg.solve(R, B.T @ X_ref), rtol=1e-7,
+                               atol=1e-9 * np.abs(K).max())

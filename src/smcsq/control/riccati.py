@@ -22,7 +22,10 @@ The fast path accepts its answer only when it is certified: the relative residua
 closed loop converged to ``-I`` (every closed-loop eigenvalue in the open left
 half-plane), which makes ``X`` the stabilising solution. Anything else (no convergence,
 a singular step, a residual above the bound) falls back to scipy, so the result is never
-worse than scipy's. SLICOT (slycot's ``sb02md``/``sb02od``) was measured too and
+worse than scipy's. The bound is absolute, so an ill-conditioned problem whose rounding
+floor lies above it (a random unstable plant with a rank-one Q: ``X`` of condition 1e18,
+residual 4e-8 from scipy and the sign path alike) is solved by scipy, correctly but
+without the speed-up. SLICOT (slycot's ``sb02md``/``sb02od``) was measured too and
 rejected: ``sb02md`` unscaled missed the 400-state cart chain's residual by 1e-2 and
 ``sb02od`` was only 1.3x faster than scipy (``benchmarks/bench_riccati.py``).
 """
