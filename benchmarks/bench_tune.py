@@ -8,7 +8,14 @@ With ``--aircraft`` (``BENCH_FULL=1 make bench``) it also runs the two-objective
 configs/tune/aircraft_flight_path.yaml and prints its Pareto front; the README's tuning
 results are these printouts.
 
-Run: ``make bench`` or ``.venv/bin/python benchmarks/bench_tune.py [TRIALS] [--aircraft]``.
+With ``--share`` (what ``make bench`` runs) it measures only optuna's share of a study
+(issue 30's target: below 10 %): a 20-trial tune of the same file with ``--jobs 1`` under
+cProfile, and the time spent inside optuna, SQLAlchemy, alembic and sqlite3 against the
+whole command. cProfile slows pure-Python code (optuna's and SQLAlchemy's) more than the
+numpy-bound simulation, so the share it finds is, if anything, too high.
+
+Run: ``make bench`` or ``.venv/bin/python benchmarks/bench_tune.py [TRIALS] [--aircraft]
+[--share]``.
 """
 
 from __future__ import annotations
@@ -76,7 +83,37 @@ def aircraft() -> None:
     print(imp)
 
 
+_BOOKKEEPING = ("/optuna/", "/sqlalchemy/", "/alembic/", "sqlite3")
+
+
+def optuna_share(trials: str = "20") -> None:
+    import pstats
+
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    from common import report
+
+    config = ROOT / "configs" / "tune" / "msd_cart3.yaml"
+    with tempfile.TemporaryDirectory() as out:
+        prof = Path(out) / "tune.prof"
+        subprocess.run([sys.executable, "-m", "cProfile", "-o", str(prof), "-m", "smcsq",
+                        "tune", str(config), "--out", out, "--trials", trials, "--jobs",
+                        "1", "--no-plots"], check=True, capture_output=True, text=True,
+                       cwd=ROOT)
+        stats = pstats.Stats(str(prof)).stats  # type: ignore[attr-defined]
+    # stats: (file, line, function) -> (calls, primitive calls, own time, cumulative, callers)
+    total = sum(v[2] for v in stats.values())
+    inside = sum(v[2] for (file, _, name), v in stats.items()
+                 if any(b in file or b in name for b in _BOOKKEEPING))
+    share = inside / total if total else float("nan")
+    print(f"msd_cart3 tune, {trials} trials, --jobs 1, under cProfile")
+    report("tune: optuna's share of a study (optuna, SQLAlchemy, sqlite3)",
+           f"{100 * share:.0f} % of {total:.1f} s", "< 10 % (issue 30)", share < 0.10)
+
+
 def main() -> None:
+    if "--share" in sys.argv:
+        optuna_share()
+        return
     args = [a for a in sys.argv[1:] if not a.startswith("--")]
     trials = args[0] if args else "100"
     config = ROOT / "configs" / "tune" / "msd_cart3.yaml"

@@ -40,6 +40,9 @@ def benchmarks(full: bool) -> list[list[str]]:
            ["bench_sweep.py", *(["--memory"] if full else [])],
            ["bench_cluster.py", *(["--repeat", "3"] if full else [])],
            ["bench_f16.py"]]
+    # optuna's share of a 20-trial study; the whole 100-trial study (and the aircraft's)
+    # only with BENCH_FULL
+    out.append(["bench_tune.py", "--share"])
     if full:
         out.append(["bench_tune.py", "--aircraft"])
     out += [["bench_nonlinear.py"], ["bench_plots.py"]]
@@ -56,7 +59,7 @@ ISSUE_30 = [
      "bench_sweep", "CPU a point"),
     ("Batched evaluation: Monte Carlo 200 <= 1.5 s wall on 2 cores",
      "bench_montecarlo", "smcsq run --monte-carlo 200"),
-    ("Tune: optuna's share of a study < 10 %", "bench_tune", "optuna's share"),
+    ("Tune: optuna's share of a study < 10 %", "bench_tune", "tune: optuna's share"),
 ]
 
 
@@ -132,8 +135,8 @@ def main() -> None:
         scripts = [s for s in scripts if s[0].removesuffix(".py") in args.only]
     rows: list[dict[str, object]] = []
     with tempfile.TemporaryDirectory() as tmp:
-        for script in scripts:
-            record = Path(tmp) / f"{script[0]}.jsonl"
+        for k, script in enumerate(scripts):
+            record = Path(tmp) / f"{k}-{script[0]}.jsonl"
             env = {**os.environ, RECORD_ENV: str(record)}
             print(f"\n=== {' '.join(script)}", flush=True)
             done = subprocess.run([sys.executable, str(ROOT / "benchmarks" / script[0]),
