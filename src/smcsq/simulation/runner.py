@@ -227,7 +227,9 @@ def _step_warnings(spec: ScenarioSpec, c: ControllerSpec, law: LawDesign, h: flo
 def realisation_seeds(seed: int, count: int) -> list[int]:
     """Independent, individually reproducible seeds for ``count`` realisations:
     ``numpy.random.SeedSequence(seed).spawn(count)``, each reduced to a 63-bit integer
-    so that ``--seed <it>`` reproduces that realisation alone."""
+    so that ``--seed <it>`` reproduces that realisation's gust and noise alone. With
+    ``uncertainty:`` a plain run flies the nominal plant, so it reproduces the
+    realisation's disturbances, not its drawn plant (that is in ``plants.csv``)."""
     children = np.random.SeedSequence(seed).spawn(count)
     return [int(c.generate_state(1, dtype=np.uint64)[0] >> np.uint64(1)) for c in children]
 
