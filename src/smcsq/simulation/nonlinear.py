@@ -126,9 +126,10 @@ class Relinearisation:
     """When the loop is re-linearised: a plant variable has moved further than this from
     the point of the last linearisation (air-relative airspeed and alpha when there is a
     gust), or entered another cell of a table (alpha every 5 deg, elevator every 12 deg,
-    Mach every 0.2, altitude every 10 000 ft, the throttle gearing's break at 0.77 and
-    military power 50 %: the tables interpolate linearly, so their breakpoints are kinks
-    of ``f``, located within the step). Inside a cell ``f`` is linear in the elevator, the
+    Mach every 0.2, altitude every 10 000 ft, the throttle gearing's jump at 0.77, the
+    throttle commanding military power (0.769941) and the power at military power 50 %:
+    the tables interpolate linearly, so their breakpoints are kinks of ``f``, located
+    within the step). Inside a cell ``f`` is linear in the elevator, the
     throttle and ``q`` except through products with the other variables, hence their
     looser thresholds; the airspeed enters squared through the dynamic pressure and alpha
     through the tables' cross terms and the trigonometry. ``scale`` multiplies every
@@ -187,7 +188,8 @@ def _inspect(t: float, v: list[float]
     km = math.floor(mach * 5.0)
     kh = math.floor(h * 1e-4)
     cells = (-2 if ka < -2 else 8 if ka > 8 else ka, -2 if ke < -2 else 1 if ke > 1 else ke,
-             4 if km > 4 else km, 4 if kh > 4 else kh, thr > 0.77, pw >= 50.0)
+             4 if km > 4 else km, 4 if kh > 4 else kh, thr > 0.77, 64.94 * thr >= 50.0,
+             pw >= 50.0)
     return None, (v_air, a_deg, theta, q, h, pw, el, thr), cells
 
 
@@ -217,7 +219,15 @@ def _exit_of(t: float, v: list[float]) -> EnvelopeExit:
 # the end intervals extrapolate, so their outer edges are not kinks.
 _GRIDS = ((tables.ALPHA_STEP_DEG, -2, 8), (tables.ELEVATOR_STEP_DEG, -2, 1),
           (engine.MACH_STEP, 0, 4), (engine.ALTITUDE_STEP_FT, 0, 4))
-_BREAKS = (0.77, engine.MILITARY_POWER)  # throttle gearing, military power
+_THROTTLE_MILITARY = engine.MILITARY_POWER / 64.94
+"""The throttle at which the gearing's lower branch commands military power (50 %,
+0.769941): with the static engine the thrust law switches there, with the lag the power
+rate's target does; both jump or kink."""
+# The kinks of f in the throttle and the power (cells[4:] of _inspect): the gearing's jump
+# at 0.77 (64.94 x 0.77 = 50.0038 against 217.38 x 0.77 - 117.38 = 50.0026 %), the command
+# reaching military power, and the power state at military power (the lag's rate and the
+# thrust law switch there).
+_BREAKS = ((4, 0.77), (4, _THROTTLE_MILITARY), (5, engine.MILITARY_POWER))
 
 
 def _key_of(v: list[float]) -> tuple[float, float, float, float, float, float]:
@@ -238,10 +248,10 @@ def _cell_distance(cells: tuple[int, ...], v: list[float]) -> float:
             best = min(best, x[i] - k * step)
         if k < hi:
             best = min(best, (k + 1) * step - x[i])
-    for j, brk in enumerate(_BREAKS):
-        val = x[4 + j]
-        # throttle: side True is thr > 0.77; power: side True is pw >= 50
-        best = min(best, (val - brk) if cells[4 + j] else (brk - val))
+    for side, (i, brk) in zip(cells[4:], _BREAKS, strict=True):
+        val = x[i]
+        # side True: thr > 0.77, command >= 50 % (thr >= 0.769941), pw >= 50
+        best = min(best, (val - brk) if side else (brk - val))
     return best
 
 
@@ -278,12 +288,22 @@ class F16Equations:
                                        self.engine, (ug, wg) if self.gust else None)
 
     def linearise(self, v: Array, f0: Array, version: int) -> Linearisation:
+        """Forward differences, or backward ones where the forward step would leave the
+        table cell (or the side of a throttle or power break) that ``v`` is in: a
+        one-sided difference must not straddle a kink, let alone the gearing's jump at
+        throttle 0.77 (its 0.0012 % of power over a step of 1.5e-9 would read as a
+        throttle gain of 8e5 %)."""
         J = np.zeros((6, 10))
+        cells = _inspect(0.0, v.tolist())[2]
         for j in self.columns:
             step = _SQRT_EPS * max(abs(float(v[j])), float(_FD_SCALES[j]))
             vp = v.copy()
             vp[j] += step
-            J[:, j] = (self(vp) - f0) / step
+            if _inspect(0.0, vp.tolist())[2] == cells:
+                J[:, j] = (self(vp) - f0) / step
+            else:
+                vp[j] = v[j] - step
+                J[:, j] = (f0 - self(vp)) / step
         return Linearisation(v0=v.copy(), f0=f0.copy(), J=J, version=version)
 
 
