@@ -106,6 +106,13 @@ TOLERANCES: dict[str, float] = {
     "aircraft_nonlinear_flight_path_small": 1e-6,
     "aircraft_nonlinear_gust": 5e-6,
     "aircraft_nonlinear_gust_small": 1e-4,
+    # The six-degree-of-freedom F-16 and its lateral block (issue 25): rounding spread 0 /
+    # effect 3.1e-6 (f16_lateral_bank); the rudder failures 2.2e-6 for the gain change,
+    # their spread unmeasurable as for aircraft_elevator_failure (renumbering the inputs
+    # renames the reconfigured law's s components: its reaching time reads inf).
+    "f16_lateral_bank": RTOL,
+    "f16_rudder_failure": RTOL,
+    "f16_rudder_stuck": RTOL,
     # Sweep tables: the tolerance of their worst point (same loops as above). The Q-weight
     # x gamma grid reaches weights of 1e11 where the exact law diverges: spread 4.3e-8,
     # a 1e-6 gain change moves its points by >= 4.3e-5.

@@ -281,6 +281,24 @@ class F16Equations:
         self.columns = tuple(sorted(cols))
         self.evaluations = 0
 
+    n_variables = len(VARIABLES)
+    inspect = staticmethod(_inspect)
+    cell_distance = staticmethod(_cell_distance)
+
+    @staticmethod
+    def moved_rule(rule: Relinearisation) -> Callable[[tuple, tuple], bool]:
+        """``moved(key, key0)``: whether a plant variable (:func:`_inspect`'s key) moved
+        further than ``rule``'s threshold from the linearisation's."""
+        th = rule.thresholds()
+
+        def moved(key: tuple, k0: tuple) -> bool:
+            return (abs(key[0] - k0[0]) > th[0] or abs(key[1] - k0[1]) > th[1]
+                    or abs(key[6] - k0[6]) > th[6] or abs(key[2] - k0[2]) > th[2]
+                    or abs(key[3] - k0[3]) > th[3] or abs(key[4] - k0[4]) > th[4]
+                    or abs(key[5] - k0[5]) > th[5] or abs(key[7] - k0[7]) > th[7])
+
+        return moved
+
     def __call__(self, v: Array) -> Array:
         self.evaluations += 1
         vt, alpha, theta, q, h, pw, el, thr, ug, wg = v.tolist()
@@ -315,12 +333,13 @@ def _routes(spec: ScenarioSpec, channels: tuple[Channel, ...]
     out: list[tuple[str, int]] = []
     n_gust = 0
     if spec.gust is not None:
-        n_gust = 2
+        names = [c.name for c in channels if c.name in ("u_g", "v_g", "w_g")]
+        n_gust = len(names)
         kind = spec.gust.injection == "plant"
-        out += [("u_g", -1) if kind else ("none", -1), ("w_g", -1) if kind else ("none", -1)]
+        out += [(c, -1) if kind else ("none", -1) for c in names]
     for d in spec.disturbances:
         out.append((d.target, d.index) if d.target in ("input", "state") else ("none", -1))
-    if len(out) != len(channels) or any(c.name not in ("u_g", "w_g") for c in
+    if len(out) != len(channels) or any(c.name not in ("u_g", "v_g", "w_g") for c in
                                         channels[:n_gust]):
         raise ValueError("disturbance channels do not match the scenario")
     return tuple(out)
@@ -514,7 +533,7 @@ class NonlinearIntegrator:
         self.assembly.relinearised()
         self.relinearisations += 1
         lin = self.block.lin
-        _, self._key0, self._cells0 = _inspect(0.0, lin.v0.tolist())
+        _, self._key0, self._cells0 = self.equations.inspect(0.0, lin.v0.tolist())
 
     def _mode_data(self, seg: int, mode: Mode) -> _ModeData:
         key = (seg, mode)
@@ -591,8 +610,10 @@ class NonlinearIntegrator:
         Mf = self._forced(d, N)
         V = d.V
 
+        distance = self.equations.cell_distance
+
         def g_cell(s: float) -> float:
-            return _cell_distance(cells, (V @ (expm(Mf * s) @ z)).tolist())
+            return distance(cells, (V @ (expm(Mf * s) @ z)).tolist())
 
         if g_cell(tau) < 0:
             s_c = bisect_crossing(g_cell, 0.0, tau, 1e-5 * h)
@@ -646,9 +667,10 @@ class NonlinearIntegrator:
         regular step (ETD2): ``step`` runs once per internal step, and reading these off
         the instance instead cost 3 % of a run. ``mutable``: boundary actions change z in
         place, so the end of a step cannot be reused at the start of the next."""
-        thresholds = self.rule.thresholds()
         etd2 = self.order == 2
         equations, mode_data, residual = self.equations, self._mode_data, self._residual
+        inspect, moved = equations.inspect, equations.moved_rule(self.rule)
+        nv = equations.n_variables
         d: _ModeData | None = None
         d_key: tuple[int, Mode] | None = None
         f: Array | None = None
@@ -670,18 +692,14 @@ class NonlinearIntegrator:
                 v, stop, key, cells = pending[3:]
             else:
                 v = d.V @ z  # type: ignore[union-attr]
-                stop, key, cells = _inspect(t, v.tolist())
+                stop, key, cells = inspect(t, v.tolist())
             pending = None
             if stop is not None:
                 self.stopped = stop
                 return None
             f = equations(v)
-            k0, th = self._key0, thresholds  # moved past a threshold since linearised?
-            if (cells != self._cells0 or abs(key[0] - k0[0]) > th[0]
-                    or abs(key[1] - k0[1]) > th[1] or abs(key[6] - k0[6]) > th[6]
-                    or abs(key[2] - k0[2]) > th[2] or abs(key[3] - k0[3]) > th[3]
-                    or abs(key[4] - k0[4]) > th[4] or abs(key[5] - k0[5]) > th[5]
-                    or abs(key[7] - k0[7]) > th[7]):
+            # moved past a threshold since linearised?
+            if cells != self._cells0 or moved(key, self._key0):
                 self._relinearise(v, f)
                 d = mode_data(seg, mode)
             n = z.size
@@ -695,15 +713,15 @@ class NonlinearIntegrator:
                 previous = last[0] if (etd2 and not made_jump and last is not None
                                        and last[1] == self._version) else p
                 y = d.W @ np.concatenate((z, f, previous))  # type: ignore[operator, union-attr]
-                z_new, v_new = y[:n], y[n:n + 10]
-                crossed = d.n_guards and not _nonnegative(y[n + 10:].tolist())
+                z_new, v_new = y[:n], y[n:n + nv]
+                crossed = d.n_guards and not _nonnegative(y[n + nv:].tolist())
             else:  # a partial step (after a switch or at an event): ETD1 over tau
                 N = residual(d, z, f)  # type: ignore[arg-type]
                 z_new = self._flow(d, N, z, tau)  # type: ignore[arg-type]
                 v_new = d.V @ z_new  # type: ignore[union-attr]
                 crossed = d.n_guards and not _nonnegative((d.G @ z_new).tolist())  # type: ignore[operator, union-attr]
             kinked = False
-            end = _inspect(t_stop, v_new.tolist())
+            end = inspect(t_stop, v_new.tolist())
             if end[0] is None and end[2] != cells:
                 N = residual(d, z, f) if N is None else N  # type: ignore[arg-type]
                 kink = self._kink(d, N, z, cells, tau, h)  # type: ignore[arg-type]
@@ -732,19 +750,26 @@ class NonlinearIntegrator:
         return step, locate
 
     def finish(self, seg: int, mode: Mode, z: Array, t: float) -> EnvelopeExit | None:
-        return _inspect(t, (self._mode_data(seg, mode).V @ z).tolist())[0]
+        return self.equations.inspect(t, (self._mode_data(seg, mode).V @ z).tolist())[0]
 
 
 def closed_loop(loop: ClosedLoop, spec: ScenarioSpec,
-                relinearisation: Relinearisation | None = None) -> ClosedLoop:
+                relinearisation: Relinearisation | None = None, *,
+                block_type: type[F16PlantBlock] = F16PlantBlock,
+                equations_type: Callable[[NonlinearPlant, bool], F16Equations] = F16Equations
+                ) -> ClosedLoop:
     """The loop ``loop`` (built by :func:`smcsq.simulation.blocks.build` on the linearisation) with
-    its plant block replaced by the nonlinear F-16 of ``spec.nonlinear``."""
+    its plant block replaced by the nonlinear F-16 of ``spec.nonlinear`` (``block_type``
+    and ``equations_type``: the six-degree-of-freedom aircraft's,
+    :func:`smcsq.simulation.nonlinear6.closed_loop6`)."""
     nonlinear = spec.nonlinear
     if nonlinear is None:
         raise ValueError("the scenario has no nonlinear plant")
     old = loop.assembly
     linear = next(b for b in old.blocks if type(b) is PlantBlock)
-    block = F16PlantBlock(spec.plant, nonlinear, _routes(spec, loop.channels))
+    gust = spec.gust is not None and spec.gust.injection == "plant"
+    block = block_type(spec.plant, nonlinear, _routes(spec, loop.channels))
+    equations = equations_type(nonlinear, gust)
     swap: Callable[[object], object] = lambda b: block if b is linear else b  # noqa: E731
     order = [swap(b) for b in sorted(old.blocks, key=lambda b: b.offset)]
     blocks = [swap(b) for b in old.blocks]
@@ -755,9 +780,7 @@ def closed_loop(loop: ClosedLoop, spec: ScenarioSpec,
                              exo_foh=np.array(exo.foh, dtype=bool))
     z0 = assembly.initial()
     z0[:spec.plant.n] = spec.x0
-    gust = spec.gust is not None and spec.gust.injection == "plant"
-    integrator = NonlinearIntegrator(assembly, block, F16Equations(nonlinear, gust),
-                                     relinearisation)
+    integrator = NonlinearIntegrator(assembly, block, equations, relinearisation)
     integrator.reset()
     modal = bool(assembly.modal_blocks)
     return dataclasses.replace(

@@ -138,7 +138,10 @@ def prepare(spec: ScenarioSpec,
                      channels, gamma=spec.controller_design(c).gamma,
                      sensor_delays=spec.sensor_delays, later_laws=later)
         if spec.nonlinear is not None:  # the nonlinear plant about its trim
-            from .nonlinear import closed_loop
+            if spec.nonlinear.axes == "all":  # the six-degree-of-freedom aircraft
+                from .nonlinear6 import closed_loop6 as closed_loop
+            else:
+                from .nonlinear import closed_loop
 
             loop = closed_loop(loop, spec)
         loops[c.name] = loop

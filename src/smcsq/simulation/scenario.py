@@ -40,12 +40,15 @@ class NonlinearPlant:
     ``trim`` is the :class:`~smcsq.f16.trim.TrimPoint`; ``engine`` the engine treatment
     (``"static"``: thrust follows the throttle, the power lag eliminated as in the
     linearisation; ``"lag"``: the book's power lag as a state the controller does not
-    see). See :mod:`smcsq.simulation.nonlinear`.
+    see); ``axes`` the longitudinal model or the six-degree-of-freedom one (``"all"``,
+    :mod:`smcsq.simulation.nonlinear6`, ``trim`` a :class:`~smcsq.f16.turn.SixDofTrim`).
+    See :mod:`smcsq.simulation.nonlinear`.
     """
 
     model: Literal["f16"]
-    trim: TrimPoint
+    trim: TrimPoint  # a smcsq.f16.turn.SixDofTrim with axes "all"
     engine: Literal["static", "lag"] = "static"
+    axes: Literal["longitudinal", "all"] = "longitudinal"
 
 
 @dataclass(frozen=True)

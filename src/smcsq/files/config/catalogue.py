@@ -20,6 +20,7 @@ from .scenario import (
     Aircraft,
     Constant,
     DisturbanceModel,
+    F16Lateral,
     F16Nonlinear,
     FilePlant,
     GustModel,
@@ -78,8 +79,11 @@ def _plants() -> list[Entry]:
     out.append(("matrix", f"{_doc(InlinePlant)} Parameters: " + _fields(InlinePlant)))
     out.append(("file", f"{_doc(FilePlant)} Parameters: " + _fields(FilePlant)))
     out.append(("f16_nonlinear", f"{_doc(F16Nonlinear)} States V_t [ft/s], gamma_fp "
-                "[rad], q [rad/s], theta [rad] (deviations from the trim); inputs elevator "
-                "[rad], throttle [1]. Parameters: " + _fields(F16Nonlinear)))
+                "[rad], q [rad/s], theta [rad] (deviations from the trim; with axes: all "
+                "also beta, phi [rad], p, r [rad/s]); inputs elevator [rad], throttle [1] "
+                "(axes: all: also aileron, rudder [rad]). Parameters: "
+                + _fields(F16Nonlinear)))
+    out.append(("f16_lateral", f"{_doc(F16Lateral)} Parameters: " + _fields(F16Lateral)))
     return out
 
 

@@ -167,10 +167,39 @@ class F16Nonlinear(Strict):
     simulate: Literal["nonlinear", "linearised"] = Field(
         "nonlinear", description="fly the nonlinear equations, or the linearisation at the "
         "trim (for comparison)")
+    axes: Literal["longitudinal", "all"] = Field(
+        "longitudinal", description="longitudinal: the longitudinal model (states V_t, "
+        "gamma_fp, q, theta; inputs elevator, throttle); all: the six-degree-of-freedom "
+        "aircraft (states V_t, gamma_fp = theta - alpha, q, theta, beta, phi, p, r; inputs "
+        "elevator, throttle, aileron, rudder)")
+    turn_rate: Finite = Field(0.0, description="with axes: all, trim in a steady "
+                                               "coordinated turn at this rate, rad/s "
+                                               "(positive to the right); 0: wings level")
+    bank: Finite | None = Field(None, description="with axes: all, instead of turn_rate: "
+                                                  "the coordinated turn's bank angle, deg")
 
 
-PlantModel = Annotated[MassSpringDamper | Aircraft | InlinePlant | FilePlant | F16Nonlinear,
-                       Field(discriminator="model")]
+class F16Lateral(Strict):
+    """The lateral-directional block of the six-degree-of-freedom Stevens & Lewis F-16
+    linearised at a trim (wings level, or a steady coordinated turn): states beta, phi
+    [rad], p, r [rad/s]; inputs aileron, rudder [rad] (deviations from the trim). Defaults:
+    the book's Example 3.8-1 (502 ft/s, sea level, level flight, xcg 0.30)."""
+
+    model: Literal["f16_lateral"] = Field(description="plant type")
+    V_t: Positive = Field(502.0, description="trim true airspeed, ft/s")
+    altitude: Finite = Field(0.0, description="trim altitude, ft (the tables: 0 to 50 000)")
+    gamma: Finite = Field(0.0, description="trim flight-path angle, deg")
+    xcg: Finite = Field(0.30, description="centre of gravity, fraction of the mean "
+                                          "aerodynamic chord (0.20 to 0.50)")
+    turn_rate: Finite = Field(0.0, description="trim in a steady coordinated turn at this "
+                                               "rate, rad/s (positive to the right); 0: "
+                                               "wings level")
+    bank: Finite | None = Field(None, description="instead of turn_rate: the coordinated "
+                                                  "turn's bank angle, deg")
+
+
+PlantModel = Annotated[MassSpringDamper | Aircraft | InlinePlant | FilePlant | F16Nonlinear
+                       | F16Lateral, Field(discriminator="model")]
 
 
 # --- Design ---------------------------------------------------------------------------
@@ -619,7 +648,7 @@ class Scenario(Strict):
     description: str = Field("", description="free text")
     plant: PlantModel = Field(description="the plant: mass_spring_damper, "
                                           "thesis_longitudinal, f16_longitudinal, "
-                                          "f16_nonlinear, matrix or file")
+                                          "f16_nonlinear, f16_lateral, matrix or file")
     controllers: Annotated[list[ControllerModel], Field(min_length=1)] = Field(
         description="controllers to compare: law names or {law:, name:, reaching:, ...}")
     design: DesignModel = Field(description="Q, R and gamma shared by the controllers")
@@ -629,9 +658,12 @@ class Scenario(Strict):
     initial_state: dict[str, Finite] | list[Finite] = Field(
         default_factory=dict, description="by state name, or a list of n values; default "
                                           "zero")
-    actuators: dict[str, ActuatorModel] = Field(
+    actuators: dict[str, ActuatorModel | Literal["f16_servos"]] = Field(
         default_factory=dict, description="per input name: degradation, failure, limits, "
-                                          "lag, delay (the controller is not told)")
+                                          "lag, delay (the controller is not told); "
+                                          "'preset: f16_servos' (the F-16 plants) sets "
+                                          "the book's servos, each field overridable "
+                                          "per input")
     input_delay: NonNegative = Field(0.0, description="transport delay of every input, s")
     sensors: dict[str, SensorModel] = Field(default_factory=dict,
                                             description="per measured state name")
@@ -676,33 +708,87 @@ def applicable_dump(model: Scenario) -> dict[str, Any]:
 
 # --- Translation to the numeric spec ---------------------------------------------------
 
+_TRIM_FIELDS = {"vt": "V_t", "altitude": "altitude", "gamma": "gamma", "xcg": "xcg",
+                "turn_rate": "turn_rate", "bank": "bank"}
+
+
+def _six_dof_trim(model: F16Nonlinear | F16Lateral, where: str = "plant") -> Any:
+    """The six-degree-of-freedom trim the plant asks for (wings level or a coordinated
+    turn); its problems point at the plant's fields."""
+    from ...f16.model import F16Parameters
+    from ...f16.turn import trim_six_dof
+
+    if model.bank is not None and model.turn_rate != 0.0:
+        raise InputError.single("give turn_rate or bank, not both", (where, "bank"))
+    try:
+        return trim_six_dof(model.V_t, model.altitude, math.radians(model.gamma),
+                            model.turn_rate,
+                            bank=None if model.bank is None else math.radians(model.bank),
+                            params=F16Parameters(xcg=model.xcg))
+    except InputError as exc:
+        for p in exc.problems:
+            p.path = (where, *(_TRIM_FIELDS.get(str(q), q) for q in p.path))
+        raise
+
+
 def _f16_nonlinear(model: F16Nonlinear) -> tuple[Plant, NonlinearPlant | None]:
     """The linearisation at the requested trim, and the nonlinear plant to simulate
     (``None`` with ``simulate: linearised``); trim problems point at the plant's fields."""
+    return _f16_nonlinear_trim(model)[:2]  # type: ignore[return-value]
+
+
+def _f16_nonlinear_trim(model: F16Nonlinear
+                        ) -> tuple[Plant, NonlinearPlant | None, dict[str, float]]:
+    """:func:`_f16_nonlinear` and the trim's inputs by name (book units: surfaces in
+    deg), for an actuator preset."""
     from ...f16.model import F16Parameters
     from ...f16.trim import trim
     from ...simulation.nonlinear import linear_plant
 
-    fields = {"vt": "V_t", "altitude": "altitude", "gamma": "gamma", "xcg": "xcg"}
     if model.engine == "lag" and model.simulate == "linearised":
         raise InputError.single("engine: lag applies to the nonlinear simulation; the "
                                 "linearisation has the power lag eliminated (use engine: "
                                 "static with simulate: linearised)", ("plant", "engine"))
-    try:
-        point = trim(model.V_t, model.altitude, math.radians(model.gamma),
-                     params=F16Parameters(xcg=model.xcg))
-    except InputError as exc:
-        for p in exc.problems:
-            p.path = ("plant", *(fields.get(str(q), q) for q in p.path))
-        raise
-    nonlinear = NonlinearPlant("f16", point, model.engine)
-    plant = linear_plant(nonlinear, simulated=model.simulate == "nonlinear")
-    return plant, nonlinear if model.simulate == "nonlinear" else None
+    if model.axes == "longitudinal":
+        for key in ("turn_rate", "bank"):
+            if key in model.model_fields_set:
+                raise InputError.single(
+                    f"{key} needs the six-degree-of-freedom aircraft (axes: all); the "
+                    "longitudinal model flies wings level", ("plant", key))
+        try:
+            point = trim(model.V_t, model.altitude, math.radians(model.gamma),
+                         params=F16Parameters(xcg=model.xcg))
+        except InputError as exc:
+            for p in exc.problems:
+                p.path = ("plant", *(_TRIM_FIELDS.get(str(q), q) for q in p.path))
+            raise
+        nonlinear = NonlinearPlant("f16", point, model.engine)
+        plant = linear_plant(nonlinear, simulated=model.simulate == "nonlinear")
+        trim_inputs = {"elevator": point.elevator_deg, "throttle": point.throttle}
+    else:
+        from ...simulation.nonlinear6 import linear_plant6
+
+        point6 = _six_dof_trim(model)
+        nonlinear = NonlinearPlant("f16", point6, model.engine, axes="all")
+        plant = linear_plant6(nonlinear, simulated=model.simulate == "nonlinear")
+        trim_inputs = {"elevator": point6.elevator_deg, "throttle": point6.throttle,
+                       "aileron": point6.aileron_deg, "rudder": point6.rudder_deg}
+    return plant, nonlinear if model.simulate == "nonlinear" else None, trim_inputs
+
+
+def _f16_lateral(model: F16Lateral, where: str = "plant"
+                 ) -> tuple[Plant, dict[str, float]]:
+    from ...f16.linearise import lateral_plant
+
+    point = _six_dof_trim(model, where)
+    return lateral_plant(point), {"aileron": point.aileron_deg, "rudder": point.rudder_deg}
 
 
 def _plant(model: Any, base_dir: Path) -> Plant:
     if isinstance(model, F16Nonlinear):
         return _f16_nonlinear(model)[0]
+    if isinstance(model, F16Lateral):
+        return _f16_lateral(model)[0]
     if isinstance(model, MassSpringDamper):
         return plants.mass_spring_damper(model.carts, model.actuated_carts, model.mass,
                                          model.stiffness, model.damping)
@@ -848,8 +934,79 @@ def _controllers(models: list[ControllerModel], plant: Plant,
     return tuple(out)
 
 
-def _actuators(models: dict[str, ActuatorModel], plant: Plant, t_final: float,
-               input_delay: float = 0.0) -> tuple[Actuator, ...]:
+# The book's servos for the F-16 (Stevens & Lewis, section 3.8; issue 25): a first-order
+# lag at 20.2 rad/s on each surface, position and rate limits in deg and deg/s (absolute
+# positions: the preset turns them into deviations from the plant's trim); the throttle
+# only its range 0..1.
+F16_SERVO_BANDWIDTH = 20.2  # rad/s
+F16_SERVOS: dict[str, tuple[float, float, float | None]] = {
+    "elevator": (-25.0, 25.0, 60.0),
+    "aileron": (-21.5, 21.5, 80.0),
+    "rudder": (-30.0, 30.0, 120.0),
+    "throttle": (0.0, 1.0, None),
+}
+ACTUATOR_PRESETS = ("f16_servos",)
+# Limits a hair inside the data range, so that trim + limit does not round past its edge.
+_INSIDE = 1.0 - 1e-12
+
+
+def preset_actuators(name: str, plant: Plant, trim_inputs: dict[str, float] | None
+                     ) -> dict[str, ActuatorModel]:
+    """The preset's actuator per input of ``plant`` (deviations from the trim whose inputs
+    are ``trim_inputs``, book units: surfaces in deg)."""
+    assert name == "f16_servos"
+    if trim_inputs is None:
+        raise InputError.single(
+            f"preset {name} fits the F-16 plants (f16_nonlinear, f16_lateral), whose "
+            f"inputs are surfaces about a trim; plant {plant.name!r} is not one (give "
+            "limits, rate_limit and time_constant per input instead)",
+            ("actuators", "preset"))
+    out = {}
+    for u in plant.input_names:
+        lo, hi, rate = F16_SERVOS[u]
+        t = trim_inputs[u]
+        if u == "throttle":
+            out[u] = ActuatorModel(limits=[(lo - t) * _INSIDE, (hi - t) * _INSIDE])
+        else:
+            out[u] = ActuatorModel(
+                limits=[math.radians(lo - t) * _INSIDE, math.radians(hi - t) * _INSIDE],
+                rate_limit=math.radians(rate), time_constant=1.0 / F16_SERVO_BANDWIDTH)
+    return out
+
+
+def _with_preset(models: dict[str, ActuatorModel | str], plant: Plant,
+                 trim_inputs: dict[str, float] | None) -> dict[str, ActuatorModel]:
+    """The actuators with a ``preset`` entry expanded; the fields given per input win."""
+    given = {k: v for k, v in models.items() if k != "preset"}
+    for name, a in given.items():
+        if isinstance(a, str):
+            raise InputError.single(
+                f"{a} is a preset: give it as 'preset: {a}' under 'actuators', and per "
+                "input a mapping of limits, rate_limit, time_constant, ...",
+                ("actuators", name))
+    preset = models.get("preset")
+    if preset is None:
+        return given  # type: ignore[return-value]
+    if not isinstance(preset, str):
+        raise InputError.single(
+            "'preset' names a set of actuators (one of: " + ", ".join(ACTUATOR_PRESETS)
+            + "), not an input", ("actuators", "preset"))
+    base = preset_actuators(preset, plant, trim_inputs)
+    out = dict(base)
+    for name, a in given.items():
+        if name in base:
+            assert isinstance(a, ActuatorModel)
+            out[name] = base[name].model_copy(
+                update={k: getattr(a, k) for k in a.model_fields_set})
+        else:
+            out[name] = a  # type: ignore[assignment]
+    return out
+
+
+def _actuators(models: dict[str, ActuatorModel | str], plant: Plant, t_final: float,
+               input_delay: float = 0.0, trim_inputs: dict[str, float] | None = None
+               ) -> tuple[Actuator, ...]:
+    models = _with_preset(models, plant, trim_inputs)  # type: ignore[assignment]
     if input_delay >= t_final:
         raise InputError.single(f"input_delay {input_delay} s is not shorter than the run "
                                 f"({t_final} s)", ("input_delay",))
@@ -969,7 +1126,8 @@ def _work(model: Scenario, plant: Plant, settings: SimulationSettings) -> list[P
     # delayed signal keeps a ring of its last tau/h samples.
     estimate = samples * (2 * plant.n + 16) * 8 * 2
     rings = [(d, w) for d, w in ((model.input_delay, plant.m),) if d > 0]
-    rings += [(model.input_delay + a.delay, 1) for a in model.actuators.values() if a.delay > 0]
+    rings += [(model.input_delay + a.delay, 1) for a in model.actuators.values()
+              if isinstance(a, ActuatorModel) and a.delay > 0]
     rings += [(sn.delay, 1) for sn in model.sensors.values() if sn.delay > 0]
     ring_bytes = sum(round(d / h) * w for d, w in rings) * 8
     if estimate + ring_bytes > MAX_RUN_BYTES:
@@ -1012,7 +1170,7 @@ def _delay_paths(model: Scenario, plant: Plant) -> list[tuple[float, FieldPath]]
     if model.input_delay > 0:
         out.append((model.input_delay, ("input_delay",)))
     for name, a in model.actuators.items():
-        if a.delay > 0:
+        if isinstance(a, ActuatorModel) and a.delay > 0:
             out.append((model.input_delay + a.delay, ("actuators", name, "delay")))
     out += [(sn.delay, ("sensors", state, "delay")) for state, sn in model.sensors.items()
             if sn.delay > 0]
@@ -1487,8 +1645,9 @@ def _initial_state_problems(nonlinear: NonlinearPlant | None, plant: Plant, x0: 
     if nonlinear is None:
         return []
     from ...simulation.nonlinear import initial_exit
+    from ...simulation.nonlinear6 import initial_exit6
 
-    outside = initial_exit(nonlinear, plant, x0)
+    outside = (initial_exit6 if nonlinear.axes == "all" else initial_exit)(nonlinear, plant, x0)
     if outside is None:
         return []
     return [Problem(
@@ -1540,8 +1699,11 @@ def to_spec(model: Scenario, *, name: str, base_dir: Path) -> ScenarioSpec:
     independent problem is collected before raising)."""
     _counts(model)
     nonlinear = None
+    trim_inputs: dict[str, float] | None = None  # F-16 plants: for an actuator preset
     if isinstance(model.plant, F16Nonlinear):
-        plant, nonlinear = _f16_nonlinear(model.plant)
+        plant, nonlinear, trim_inputs = _f16_nonlinear_trim(model.plant)
+    elif isinstance(model.plant, F16Lateral):
+        plant, trim_inputs = _f16_lateral(model.plant)
     else:
         plant = _plant(model.plant, base_dir)
     problems = _Problems()
@@ -1564,7 +1726,7 @@ def to_spec(model: Scenario, *, name: str, base_dir: Path) -> ScenarioSpec:
     x0 = _initial_state(model, plant, problems)
     problems.items.extend(_initial_state_problems(nonlinear, plant, x0))
     actuators = problems.attempt(_actuators, model.actuators, plant, sim.t_final,
-                                 model.input_delay)
+                                 model.input_delay, trim_inputs)
     sensor_delays = problems.attempt(_sensor_delays, model, plant, default=())
     disturbances = problems.attempt(_disturbances, model.disturbances, plant, sim.dt,
                                     sim.t_final, default=())
