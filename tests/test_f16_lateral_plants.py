@@ -6,6 +6,7 @@ tight Radau integration of the book's equations written here from
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -234,3 +235,85 @@ def test_a_lost_rudder_is_not_used_and_the_run_stays_in_the_data_range():
         after = tr.t >= 10.0 + 1e-9
         assert np.all(tr.u_applied[after, j] == 0.0), c.name
         assert not tr.diverged, c.name
+
+
+# --- the lateral gust and the coordinated turn ----------------------------------------
+
+def test_the_lateral_gust_filter_has_the_dryden_spectrum_and_variance():
+    from scipy.integrate import quad
+    from scipy.linalg import solve_continuous_lyapunov
+
+    from smcsq.models import dryden
+
+    for spec in ("MIL-F-8785C", "MIL-HDBK-1797"):
+        p = dryden.dryden_parameters(altitude=500.0, airspeed=502.0, intensity="moderate",
+                                     spec=spec)
+        A, B, C = dryden.lateral_filter(p)
+        # |H(jw)|^2 of the realisation is the analytic PSD ...
+        for w in (0.01, 0.3, 1.0, 7.0):
+            H = (C @ np.linalg.solve(1j * w * np.eye(2) - A, B))[0, 0]
+            assert abs(H) ** 2 == pytest.approx(float(dryden.lateral_psd(p, w)), rel=1e-12)
+        # ... whose integral is sigma_v^2 = sigma_u^2 (the note's 39.18 (ft/s)^2), and the
+        # stationary covariance of the filter (noise intensity pi) says the same
+        total = quad(lambda w: float(dryden.lateral_psd(p, w)), 0, np.inf, limit=200)[0]
+        assert total == pytest.approx(p.sigma_u ** 2, rel=1e-6)
+        P = solve_continuous_lyapunov(A, -math.pi * B @ B.T)
+        assert (C @ P @ C.T)[0, 0] == pytest.approx(p.sigma_u ** 2, rel=1e-12)
+    assert p.sigma_u == pytest.approx(6.2596, abs=5e-5)
+
+
+def test_the_turn_config_flies_its_trim_with_the_three_gust_components():
+    spec = load_scenario(CONFIGS / "f16_coordinated_turn.yaml").spec
+    trim = spec.nonlinear.trim
+    assert math.degrees(trim.phi) == pytest.approx(30.0, abs=1e-9)
+    # the book's turn-coordination constraint (Stevens & Lewis eq. 3.6-5), computed here:
+    # tan(phi) = G cos(beta)/cos(alpha) (a - b^2 + b tan(alpha) sqrt(c (1 - b^2) + G^2
+    # sin^2 beta)) / (a^2 - b^2 (1 + c tan^2 alpha)), G = psi' V/g, gamma = 0 (b = 0)
+    g = trim.params.gravity
+    G = trim.turn_rate * trim.airspeed / g
+    al, be = trim.alpha, trim.beta
+    a = 1.0 - G * math.tan(al) * math.sin(be)
+    c = 1.0 + G * G * math.cos(be) ** 2
+    phi = math.atan(G * math.cos(be) / math.cos(al)
+                    * (a + 0.0 * math.sqrt(c)) / (a * a))
+    assert trim.phi == pytest.approx(phi, abs=1e-9)
+    assert trim.residual < 1e-9
+    # a steady turn: the body rates are the turn rate's projection (Euler kinematics) and
+    # the state derivative is zero but for the heading and the position
+    w = trim.turn_rate
+    assert (trim.p, trim.q, trim.r) == pytest.approx(
+        (-w * math.sin(trim.theta), w * math.sin(trim.phi) * math.cos(trim.theta),
+         w * math.cos(trim.phi) * math.cos(trim.theta)), abs=1e-12)
+    xd = sixdof.state_derivative(trim.x, trim.u, trim.params, "static")
+    assert np.max(np.abs(xd[list(sixdof.REDUCED)])) < 1e-7
+    assert xd[sixdof.PSI] == pytest.approx(w, rel=1e-9)
+    assert spec.gust.lateral and spec.gust.injection == "plant"
+    assert spec.plant.airdata.gust_inputs.shape == (8, 3)
+    pr = prepare(spec)
+    tr = run_controller(pr, "lqr")[0]
+    assert not tr.diverged
+    # v_g drives the sideslip: without it the sideslip error is several times smaller
+    quiet = prepare(dataclasses.replace(spec, gust=dataclasses.replace(spec.gust,
+                                                                         lateral=False)))
+    tq = run_controller(quiet, "lqr")[0]
+    b = spec.plant.state_names.index("beta")
+    assert np.std(tr.x[:, b]) > 2.0 * np.std(tq.x[:, b])
+
+
+@pytest.mark.parametrize("gust, field, text", [
+    ({"lateral": True}, "gust.lateral", "six-degree-of-freedom"),
+    ({"injection": "output"}, "gust.injection", "injection: plant"),
+])
+def test_bad_gusts_exit_2(tmp_path, gust, field, text):
+    data = {**SIX, "gust": {"altitude": 10000.0, "intensity": "moderate",
+                            "injection": "plant", **gust}}
+    if field == "gust.lateral":
+        data["plant"] = {"model": "f16_nonlinear", "altitude": 500.0}
+        data["design"] = {"Q": {"track": "gamma_fp"}, "R": [1.0, 1.0], "gamma": 1.0}
+        data["references"] = {}
+    path = tmp_path / "bad.yaml"
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    result = runner.invoke(app, ["validate", str(path)])
+    assert result.exit_code == 2, result.output
+    assert f"field '{field}'" in result.output and text in result.output
+    assert "Traceback" not in result.output

@@ -113,6 +113,9 @@ TOLERANCES: dict[str, float] = {
     "f16_lateral_bank": RTOL,
     "f16_rudder_failure": RTOL,
     "f16_rudder_stuck": RTOL,
+    # The coordinated turn in turbulence (u_g, v_g, w_g): spread 1.1e-7 (the legacy law's
+    # steady rms of s, which drifts out of the turn) / effect 2.4e-4.
+    "f16_coordinated_turn": 1e-6,
     # Sweep tables: the tolerance of their worst point (same loops as above). The Q-weight
     # x gamma grid reaches weights of 1e11 where the exact law diverges: spread 4.3e-8,
     # a 1e-6 gain change moves its points by >= 4.3e-5.

@@ -81,6 +81,9 @@ __all__ = [
     "dryden_parameters",
     "forming_filters",
     "gust_series",
+    "lateral_filter",
+    "lateral_gust_from_normals",
+    "lateral_psd",
     "psd",
 ]
 
@@ -404,6 +407,45 @@ def forming_filters(p: DrydenParameters) -> tuple[StateSpace, StateSpace]:
         np.array([[gain_w * root3, gain_w * (1.0 - root3)]]),
     )
     return filt_u, filt_w
+
+
+def lateral_filter(p: DrydenParameters) -> StateSpace:
+    """The forming filter of the lateral gust ``v_g`` (ft/s, positive toward the right
+    wing), MIL-F-8785C's Dryden form, the vertical one's with the longitudinal scale and
+    intensity::
+
+        H_v(s) = sigma_v sqrt(L_v / (pi V)) (1 + sqrt(3) (L_v/V) s) / (1 + (L_v/V) s)^2,
+        sigma_v = sigma_u, L_v = L_u.
+
+    MIL-HDBK-1797 halves ``L_v`` and writes its filter with ``2 L_v`` (as for ``w_g``), so
+    the two specifications give this same filter. Realised as the vertical filter (a
+    cascade of two unit-gain lags, :func:`forming_filters`); driven by its own white noise
+    of intensity pi."""
+    T_v = p.length_u / p.airspeed
+    a_v = 1.0 / T_v
+    gain = p.sigma_u * math.sqrt(T_v / math.pi)
+    root3 = math.sqrt(3.0)
+    return (np.array([[-a_v, 0.0], [a_v, -a_v]]), np.array([[a_v], [0.0]]),
+            np.array([[gain * root3, gain * (1.0 - root3)]]))
+
+
+def lateral_psd(p: DrydenParameters, omega: ArrayLike) -> FloatArray:
+    """The one-sided PSD of ``v_g`` (the convention of :func:`psd`)::
+
+        Phi_v = sigma_u^2 (L_u / (pi V)) (1 + 3 (L_u omega / V)^2) / (1 + (L_u omega / V)^2)^2
+    """
+    w = _frequencies(omega)
+    T_v = p.length_u / p.airspeed
+    x = T_v * w
+    return p.sigma_u**2 * T_v / math.pi * (1.0 + 3.0 * x**2) / (1.0 + x**2) ** 2
+
+
+def lateral_gust_from_normals(p: DrydenParameters, step: float, Z: FloatArray,
+                              stationary: bool = True) -> FloatArray:
+    """Samples of ``v_g`` at ``step`` from the standard normals ``Z`` (2, batch, N + 1),
+    discretised exactly as :func:`gust_series`."""
+    A, B, C = lateral_filter(p)
+    return _simulate(A, B, C, step, Z, stationary)
 
 
 def _frequencies(omega: ArrayLike) -> FloatArray:

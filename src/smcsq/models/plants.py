@@ -35,6 +35,10 @@ class AirData:
     pitch: int
     trim_airspeed: float
     gust_inputs: Array | None = None
+    # The sideslip state of a six-degree-of-freedom plant (None: longitudinal only); then
+    # gust_inputs is (n, 3), the responses to [u_g, w_g, v_g] (smcsq.f16.sixdof; only
+    # ``injection: plant``).
+    sideslip: int | None = None
 
 
 @dataclass(frozen=True)

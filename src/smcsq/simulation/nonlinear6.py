@@ -32,7 +32,7 @@ from ..base.spec import Array, frozen_array
 from ..f16 import engine, lateral, sixdof, tables
 from ..f16.atmosphere import speed_of_sound_one
 from ..f16.model import RAD_TO_DEG
-from ..models.plants import Plant
+from ..models.plants import AirData, Plant
 from .blocks import ClosedLoop, Context
 from .nonlinear import (
     _BREAKS,
@@ -268,8 +268,19 @@ def linear_plant6(nonlinear: NonlinearPlant, *, simulated: bool = True) -> Plant
     sim = ("nonlinear six-degree-of-freedom equations simulated about the trim (engine "
            f"{nonlinear.engine}); the laws are designed on this linearisation"
            if simulated else "this linearisation simulated (simulate: linearised)")
+    eq = SixDofEquations(nonlinear, gust=True)
+    v = np.array([*np.asarray(trim.x)[list(sixdof.REDUCED)], *trim.u, 0.0, 0.0, 0.0])
+    J = eq.linearise(v, eq(v), 0).J
+    base = Plant(name="f16_nonlinear", A=block.A, B=block.B, state_names=STATES6,
+                 state_units=STATE_UNITS6, input_names=INPUTS6,
+                 input_units=("rad", "1", "rad", "rad"))
+    T = SixDofPlantBlock(base, NonlinearPlant("f16", trim, "static", axes="all"), ()).T
+    G = frozen_array((T @ J[:, [_UG, _WG, _VG]])[:len(STATES6)])
+    airdata = AirData(airspeed=0, flight_path=1, pitch=3, trim_airspeed=trim.airspeed,
+                      gust_inputs=G, sideslip=4)
     return Plant(
         name="f16_nonlinear", A=frozen_array(block.A), B=frozen_array(block.B),
+        airdata=airdata,
         state_names=STATES6, state_units=STATE_UNITS6, input_names=INPUTS6,
         input_units=("rad", "1", "rad", "rad"),
         description=(f"Stevens & Lewis F-16, six degrees of freedom, linearised at V_t = "

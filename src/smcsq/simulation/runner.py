@@ -69,6 +69,9 @@ def disturbance_channels(spec: ScenarioSpec) -> tuple[Channel, ...]:
             # The plant's own gust response (the linearisation of a nonlinear plant).
             out.append(Channel("u_g", air.gust_inputs[:, 0].copy(), zero, zero, unit="ft/s"))
             out.append(Channel("w_g", air.gust_inputs[:, 1].copy(), zero, zero, unit="ft/s"))
+            if spec.gust.lateral:
+                out.append(Channel("v_g", air.gust_inputs[:, 2].copy(), zero, zero,
+                                   unit="ft/s"))
         else:
             # xdot += A[:, V_t] dV + A[:, theta] dalpha (theta column = alpha derivatives).
             out.append(Channel("u_g", -A[:, air.airspeed], zero, zero, unit="ft/s"))
@@ -249,12 +252,21 @@ def exogenous_inputs(prepared: Prepared, seeds: Sequence[int]) -> Array | None:
     out = np.zeros((len(seeds), K + 1, len(random_channels)))
     noise = [d for d in spec.disturbances if isinstance(d.source, WhiteNoise)]
     rngs = [np.random.Generator(np.random.PCG64(seed)) for seed in seeds]
+    n_gust = 0
     if spec.gust is not None:
-        # Each realisation's normals from its own generator; filtered together.
-        Z = np.concatenate([rng.standard_normal((3, 1, K + 1)) for rng in rngs], axis=1)
-        out[:, :, 0], out[:, :, 1] = dryden.gust_from_normals(spec.gust.parameters, h, Z)
+        # Each realisation's normals from its own generator; filtered together (the
+        # lateral component's drawn after the longitudinal ones').
+        lateral = spec.gust.lateral
+        Z = np.concatenate([rng.standard_normal((5 if lateral else 3, 1, K + 1))
+                            for rng in rngs], axis=1)
+        out[:, :, 0], out[:, :, 1] = dryden.gust_from_normals(spec.gust.parameters, h,
+                                                              Z[:3])
+        n_gust = 2
+        if lateral:
+            out[:, :, 2] = dryden.lateral_gust_from_normals(spec.gust.parameters, h, Z[3:])
+            n_gust = 3
     for b, rng in enumerate(rngs):
-        col = 2 if spec.gust is not None else 0
+        col = n_gust
         for d in noise:
             src = d.source
             assert isinstance(src, WhiteNoise)

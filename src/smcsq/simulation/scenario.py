@@ -57,6 +57,9 @@ class Gust:
 
     parameters: DrydenParameters
     injection: Literal["output", "plant"]
+    # The lateral component v_g too (a plant with a sideslip state: the
+    # six-degree-of-freedom F-16); its channel follows u_g and w_g.
+    lateral: bool = False
 
 
 @dataclass(frozen=True)

@@ -471,6 +471,9 @@ class GustModel(Strict):
     injection: Literal["output", "plant"] = Field(
         "output", description="output (the thesis's: added to what is measured and tracked) "
                               "or plant (added to xdot)")
+    lateral: bool = Field(False, description="also the lateral component v_g (MIL-F-8785C "
+                                             "Dryden form, sigma_v = sigma_u, L_v = L_u); "
+                                             "the six-degree-of-freedom F-16 only")
 
 
 # --- Simulation, metrics, output ------------------------------------------------------
@@ -1289,6 +1292,16 @@ def _gust(model: GustModel | None, plant: Plant) -> Gust | None:
             "f16_nonlinear) or a "
             "matrix plant with 'airdata' naming its airspeed, flight-path and pitch states",
             ("gust",))
+    six_dof = plant.airdata.sideslip is not None
+    if model.lateral and not six_dof:
+        raise InputError.single(
+            "the lateral gust v_g acts through the sideslip: it needs the "
+            "six-degree-of-freedom F-16 (f16_nonlinear with axes: all)", ("gust", "lateral"))
+    if six_dof and model.injection != "plant":
+        raise InputError.single(
+            "on the six-degree-of-freedom F-16 the gust acts on the aircraft (injection: "
+            "plant, through the air-relative airspeed and angles); output injection is "
+            "offered on the longitudinal plants", ("gust", "injection"))
     airspeed = model.airspeed if model.airspeed is not None else plant.airdata.trim_airspeed
     try:
         params = dryden.dryden_parameters(
@@ -1299,7 +1312,7 @@ def _gust(model: GustModel | None, plant: Plant) -> Gust | None:
         for p in exc.problems:
             p.path = ("gust", *p.path)
         raise
-    return Gust(parameters=params, injection=model.injection)
+    return Gust(parameters=params, injection=model.injection, lateral=model.lateral)
 
 
 class _Problems:
