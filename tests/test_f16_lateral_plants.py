@@ -255,7 +255,7 @@ def test_the_lateral_gust_filter_has_the_dryden_spectrum_and_variance():
             assert abs(H) ** 2 == pytest.approx(float(dryden.lateral_psd(p, w)), rel=1e-12)
         # ... whose integral is sigma_v^2 = sigma_u^2 (the note's 39.18 (ft/s)^2), and the
         # stationary covariance of the filter (noise intensity pi) says the same
-        total = quad(lambda w: float(dryden.lateral_psd(p, w)), 0, np.inf, limit=200)[0]
+        total = quad(lambda w, p=p: float(dryden.lateral_psd(p, w)), 0, np.inf, limit=200)[0]
         assert total == pytest.approx(p.sigma_u ** 2, rel=1e-6)
         P = solve_continuous_lyapunov(A, -math.pi * B @ B.T)
         assert (C @ P @ C.T)[0, 0] == pytest.approx(p.sigma_u ** 2, rel=1e-12)
