@@ -265,8 +265,8 @@ class ScalarLateral:
         """``(CY, CL, CN)`` at the alpha cell ``(i, fa)`` (as
         :meth:`smcsq.f16.tables.ScalarTables.coefficients` finds it) and one beta."""
         b = beta_deg if beta_deg >= 0.0 else -beta_deg
-        s = b / ABS_BETA_STEP_DEG
-        j = math.floor(s)
+        s = b * 0.2  # / ABS_BETA_STEP_DEG (5)
+        j = int(s)  # floor: s >= 0
         j = 5 if j > 5 else j
         fb = s - j
         r0, r1 = self.cl[i], self.cl[i + 1]
@@ -299,5 +299,9 @@ class ScalarLateral:
         return c_y, c_l, c_n
 
     def damping_at(self, i: int, fa: float) -> tuple[float, ...]:
-        """``(CYr, CYp, Clr, Clp, Cnr, Cnp)`` at the alpha cell ``(i, fa)``."""
-        return tuple(t[i] + fa * (t[i + 1] - t[i]) for t in self.damping)
+        """``(CYr, CYp, Clr, Clp, Cnr, Cnp)`` at the alpha cell ``(i, fa)`` (unrolled: a
+        generator over the six columns cost 1.5 us of the 16 us derivative)."""
+        a, b, c, d, e, f = self.damping
+        k = i + 1
+        return (a[i] + fa * (a[k] - a[i]), b[i] + fa * (b[k] - b[i]), c[i] + fa * (c[k] - c[i]),
+                d[i] + fa * (d[k] - d[i]), e[i] + fa * (e[k] - e[i]), f[i] + fa * (f[k] - f[i]))
