@@ -317,3 +317,87 @@ def test_bad_gusts_exit_2(tmp_path, gust, field, text):
     assert result.exit_code == 2, result.output
     assert f"field '{field}'" in result.output and text in result.output
     assert "Traceback" not in result.output
+
+
+# --- physics identities ------------------------------------------------------------------
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_the_gyroscopic_moment_is_minus_omega_cross_h_and_does_no_work(seed):
+    """With the inertia constants formed from the tensor, the engine's angular momentum
+    h = (h_e, 0, 0) changes the body-rate derivatives by exactly I^-1 (-omega x h), computed
+    here from the inertia tensor, and that change does no work: omega . I d(omega) = 0
+    (the rotational kinetic energy's rate is the aerodynamic moments' alone)."""
+    rng = np.random.default_rng(seed)
+    p0 = F16Parameters(xcg=0.30, inertia="tensor")
+    p1 = dataclasses.replace(p0, engine_momentum=0.0)
+    x = np.zeros(13)
+    x[[sixdof.VT, sixdof.ALPHA, sixdof.BETA, sixdof.PHI, sixdof.THETA]] = (
+        rng.uniform(400, 700), rng.uniform(-0.1, 0.3), rng.uniform(-0.2, 0.2),
+        rng.uniform(-1, 1), rng.uniform(-0.5, 0.5))
+    x[[sixdof.P, sixdof.Q, sixdof.R]] = rng.uniform(-0.5, 0.5, 3)
+    x[sixdof.H], x[sixdof.POW] = 10000.0, 40.0
+    u = [0.5, rng.uniform(-10, 10), rng.uniform(-10, 10), rng.uniform(-10, 10)]
+    d0 = sixdof.state_derivative(x, u, p0, "lag")
+    d1 = sixdof.state_derivative(x, u, p1, "lag")
+    rates = [sixdof.P, sixdof.Q, sixdof.R]
+    dw = d0[rates] - d1[rates]
+    inertia = np.array([[p0.ixx, 0, -p0.ixz], [0, p0.iyy, 0], [-p0.ixz, 0, p0.izz]])
+    w = x[rates]
+    h = np.array([p0.engine_momentum, 0.0, 0.0])
+    np.testing.assert_allclose(dw, np.linalg.solve(inertia, -np.cross(w, h)), rtol=1e-10,
+                               atol=1e-14)
+    assert abs(w @ inertia @ dw) < 1e-12 * np.linalg.norm(inertia @ dw) * np.linalg.norm(w)
+    # every other derivative is untouched by h_e
+    others = [i for i in range(13) if i not in rates]
+    np.testing.assert_array_equal(d0[others], d1[others])
+
+
+def test_the_translational_energy_rate_is_the_power_of_the_non_gravity_forces():
+    """V_t V_t' + g h' = (U X + V Y + W Z)/m with (X, Y, Z) the aerodynamic and thrust
+    forces: gravity only trades airspeed for height. The forces are recovered from the
+    body-axis accelerations that the model's V_t', alpha', beta' imply, so this checks the
+    wind-axis equations and the navigation equation's h' against the body-axis gravity
+    terms (three separately written parts of the model)."""
+    p = F16Parameters(xcg=0.30)
+    g = p.gravity
+    rng = np.random.default_rng(5)
+    for _ in range(3):
+        x = np.zeros(13)
+        vt, al, be, ph, th = (rng.uniform(400, 700), rng.uniform(-0.1, 0.3),
+                              rng.uniform(-0.2, 0.2), rng.uniform(-1, 1), rng.uniform(-0.5, 0.5))
+        x[[sixdof.VT, sixdof.ALPHA, sixdof.BETA, sixdof.PHI, sixdof.THETA]] = vt, al, be, ph, th
+        x[[sixdof.P, sixdof.Q, sixdof.R]] = rng.uniform(-0.5, 0.5, 3)
+        x[sixdof.H], x[sixdof.POW] = 10000.0, 40.0
+        u = [0.5, 1.0, 2.0, -3.0]
+        d = sixdof.state_derivative(x, u, p, "lag")
+        U = vt * math.cos(al) * math.cos(be)
+        V = vt * math.sin(be)
+        W = vt * math.sin(al) * math.cos(be)
+        # body accelerations from the wind-axis derivatives (the inverse of the model's map)
+        vtd, ald, bed = d[sixdof.VT], d[sixdof.ALPHA], d[sixdof.BETA]
+        Ud = vtd * math.cos(al) * math.cos(be) - vt * (ald * math.sin(al) * math.cos(be)
+                                                        + bed * math.cos(al) * math.sin(be))
+        Vd = vtd * math.sin(be) + vt * bed * math.cos(be)
+        Wd = vtd * math.sin(al) * math.cos(be) + vt * (ald * math.cos(al) * math.cos(be)
+                                                        - bed * math.sin(al) * math.sin(be))
+        pp, qq, rr = x[[sixdof.P, sixdof.Q, sixdof.R]]
+        # U' = rV - qW - g sin th + X/m, ...: the force per unit mass
+        X = Ud - (rr * V - qq * W - g * math.sin(th))
+        Y = Vd - (pp * W - rr * U + g * math.cos(th) * math.sin(ph))
+        Z = Wd - (qq * U - pp * V + g * math.cos(th) * math.cos(ph))
+        lhs = vt * vtd + g * d[sixdof.H]
+        assert lhs == pytest.approx(U * X + V * Y + W * Z, rel=1e-9, abs=1e-9)
+        # the rotation terms do no work either: U (rV - qW) + V (pW - rU) + W (qU - pV) = 0
+        assert U * (rr * V - qq * W) + V * (pp * W - rr * U) + W * (qq * U - pp * V) == \
+            pytest.approx(0.0, abs=1e-9)
+
+
+def test_a_rudder_stuck_at_trim_is_a_lost_rudder_wings_level():
+    """The trim's rudder is 0 wings level, so stuck at its trim position (deviation 0) and
+    effectiveness 0 apply the same (zero) deviation: the two configs' runs agree."""
+    a = prepare(load_scenario(CONFIGS / "f16_rudder_failure.yaml").spec)
+    b = prepare(load_scenario(CONFIGS / "f16_rudder_stuck.yaml").spec)
+    assert a.spec.nonlinear.trim.rudder_deg == 0.0
+    for name in ("squaring", "squaring_reconfigured"):
+        ta, tb = run_controller(a, name)[0], run_controller(b, name)[0]
+        np.testing.assert_allclose(ta.x, tb.x, rtol=0, atol=1e-9)
