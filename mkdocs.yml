@@ -52,6 +52,7 @@ nav:
   - Guide:
       - Method and guarantees: method.md
       - Models: models.md
+      - The whole aircraft: aircraft.md
       - Turbulence and disturbances: disturbances.md
       - Delays, margins, reconfiguration: delays.md
       - Uncertainty, Monte Carlo, tuning: uncertainty.md

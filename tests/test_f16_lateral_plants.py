@@ -401,3 +401,73 @@ def test_a_rudder_stuck_at_trim_is_a_lost_rudder_wings_level():
     for name in ("squaring", "squaring_reconfigured"):
         ta, tb = run_controller(a, name)[0], run_controller(b, name)[0]
         np.testing.assert_allclose(ta.x, tb.x, rtol=0, atol=1e-9)
+
+
+# --- the documentation page states the committed results ---------------------------------
+
+def _golden(name: str) -> dict:
+    import csv
+
+    with open(CONFIGS.parent / "results" / name / "metrics.csv", encoding="utf-8") as fh:
+        return {(r["controller"], r["variable"], r["metric"]): float(r["value"])
+                for r in csv.DictReader(fh)}
+
+
+def _agrees(value: float, printed: str) -> bool:
+    digits = printed.replace("-", "").split("e")[0].replace(".", "").lstrip("0")
+    return f"{value:.{max(len(digits), 1)}g}" == f"{float(printed):.{max(len(digits), 1)}g}"
+
+
+def test_the_aircraft_page_states_the_committed_results():
+    import re
+
+    page = (CONFIGS.parent / "docs" / "aircraft.md").read_text(encoding="utf-8")
+    sections = {"f16_lateral_bank": "## The lateral bank", "f16_rudder_failure":
+                "## The rudder failure", "f16_coordinated_turn": "## The coordinated turn"}
+    checked = 0
+    for name, head in sections.items():
+        part = page.split(head, 1)[1].split("\n## ", 1)[0]
+        g = _golden(name)
+        for row in re.findall(r"^\| (\w+) \| (.+) \|$", part, re.MULTILINE):
+            law, cells = row[0], [c.strip() for c in row[1].split("|")]
+            if law in ("law", "controller") or set(cells[0]) <= {"-"}:
+                continue
+            metrics = ([("phi", "max_abs_error@after_failure"),
+                        ("beta", "max_abs_error@after_failure")] if name == "f16_rudder_failure"
+                       else [("phi", "rms_error"), ("beta", "rms_error")])
+            if name == "f16_rudder_failure":
+                metrics = [metrics[1], metrics[0], ("beta", "rms_error")]
+            for (var, metric), cell in zip(metrics, cells, strict=True):
+                number = cell.split(" ")[0]
+                value = g[(law, var, metric)]
+                assert _agrees(value, number) or (value < 1e-12 and float(number) < 1e-12), \
+                    (name, law, var, metric, value, cell)
+                checked += 1
+            assert g[(law, "total", "diverged")] == 0.0
+    assert checked == 4 * 2 + 4 * 3 + 4 * 2
+
+
+MINUS = "\N{MINUS SIGN}"
+
+
+def test_the_aircraft_page_states_the_modes_and_the_gyroscopic_effect():
+    page = (CONFIGS.parent / "docs" / "aircraft.md").read_text(encoding="utf-8")
+    point = trim_six_dof(502.0, 10000.0, 0.0, params=F16Parameters(xcg=0.30))
+    eig = linearise_six_dof(point).lateral().eigenvalues()
+    roll, dutch, spiral = eig[0], eig[2], eig[3]
+    assert (f"| 10 000 ft (this page's configs) | {roll.real:.4g} | {dutch.real:.4g} ± "
+            f"{abs(dutch.imag):.4g}j | {spiral.real:.3g} |").replace("-", MINUS) in page
+    both = []
+    for he in (160.0, 0.0):
+        p = F16Parameters(xcg=0.30, engine_momentum=he)
+        t = trim_six_dof(502.0, 0.0, 0.0, 0.3, params=p)
+        both.append(t)
+        assert f"{t.rudder_deg:.4f}°".replace("-", MINUS) in page
+        assert f"{t.aileron_deg:.4f}°" in page
+        assert f"{t.beta * 1e4:.2f}e-4 rad" in page
+        wl = trim_six_dof(502.0, 10000.0, 0.0, params=p)
+        both.append(np.sort_complex(np.linalg.eigvals(linearise_six_dof(wl).block(
+            ("V_t", "alpha", "theta", "q", "beta", "phi", "p", "r"),
+            ("elevator", "throttle", "aileron", "rudder")).A)))
+    shift = float(np.max(np.abs(both[1] - both[3])))
+    assert f"at most {shift:.2g} rad/s".replace("e-06", "e-6") in page

@@ -7,7 +7,8 @@ longitudinal aircraft model needs (design.md section 4, thesis section 4.2.3.2):
 * ``u_g`` -- longitudinal gust velocity, ft/s, positive **along the flight path**;
 * ``w_g`` -- vertical gust velocity, ft/s, positive **down**.
 
-This module produces ``u_g`` and ``w_g`` only. Turning them into air-relative
+This module produces ``u_g`` and ``w_g``, and for the six-degree-of-freedom aircraft the
+lateral ``v_g`` (ft/s, positive toward the right wing; :func:`lateral_filter`). Turning them into air-relative
 perturbations (``dV = -u_g``, ``dalpha = -w_g / V``) and injecting them into a plant or
 a measurement belongs to the disturbance/simulation layer.
 
@@ -26,8 +27,8 @@ For ``u_g`` and ``w_g`` the two specifications differ only in bookkeeping: MIL-H
 states the vertical scale length as half the MIL-F-8785C one (``L_w = h/2`` at low
 altitude, 875 ft above 2000 ft) and writes ``2 L_w`` in its vertical spectrum and filter,
 so the resulting spectra are identical; ``L_u``, the intensities and the longitudinal
-filter are the same in both. (They differ for the lateral component ``v_g``, ``L_v = L_u/2``,
-which this module does not produce.)
+filter are the same in both. The same holds for the lateral component ``v_g``: the handbook
+states ``L_v = L_u/2`` and writes ``2 L_v`` in its filter (:func:`lateral_filter`).
 
 Altitude bands
 --------------
