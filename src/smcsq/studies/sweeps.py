@@ -2,9 +2,10 @@
 and the combined outputs (``sweep.csv``, thesis-layout tables, heat maps).
 
 A local worker installs each point's directory itself (its files never travel
-through the pool's pipe); a Dask worker, which may run elsewhere, returns the files as
-bytes and the parent writes them: the same function writes both, so the trees are
-identical. Point directories are the
+through the pool's pipe); so does a Dask worker that shares the parent's file system (it
+sees a probe file the parent made in the points folder), while one elsewhere returns the
+files as bytes and the parent writes them: the same function writes all of them, so the
+trees are identical. Point directories are the
 source of truth: ``sweep.csv`` and the tables are assembled from them, streaming, at
 the end (also after ``--resume``), so nothing holds all points' data in memory.
 """
@@ -61,8 +62,12 @@ class PointTask:
     provenance: dict[str, Any] | None = None  # the sweep's, computed once in the parent
     # Where a worker on this machine installs the point itself (the local and serial
     # executors): its files then never travel back to the parent. None: the files come
-    # back as bytes and the parent installs them (a Dask worker may be elsewhere).
+    # back as bytes and the parent installs them.
     points_dir: str | None = None
+    # A Dask worker may be elsewhere: it installs the point itself only if it sees this
+    # file, which the parent made in ``points_dir`` (the same file system: this machine,
+    # or a folder the cluster shares); otherwise the files come back as bytes.
+    probe: str | None = None
 
 
 @dataclass
@@ -120,11 +125,18 @@ def run_point(task: PointTask) -> PointResult:
                                       **({"provenance": task.provenance}
                                          if task.provenance is not None else {})},
                    "margins": False}  # ~20 ms a law: `smcsq design` reports them
-        if task.points_dir is not None:  # straight into the point's folder
-            _install_point(Path(task.points_dir), task.name,
-                           lambda folder: fill_run(outcome, folder, **options))
-            result.installed = True
-        else:
+        if task.points_dir is not None and (task.probe is None or os.path.exists(
+                os.path.join(task.points_dir, task.probe))):  # straight into its folder
+            try:
+                _install_point(Path(task.points_dir), task.name,
+                               lambda folder: fill_run(outcome, folder, **options))
+                result.installed = True
+            except OSError:
+                if task.probe is None:  # a local worker: its parent could not either
+                    raise
+                # A Dask worker that sees the folder but may not write it (another user):
+                # the parent writes the point.
+        if not result.installed:
             with tempfile.TemporaryDirectory(prefix="smcsq-point-", dir=_scratch()) as tmp:
                 target = Path(tmp) / "point"
                 write_run(outcome, target, **options)
@@ -164,42 +176,23 @@ def execute_serial(tasks: list[PointTask], **_: Any) -> Iterator[PointResult]:
         yield run_batch([task])[0]
 
 
-def _worker_init() -> None:
-    """In each pool worker: :func:`smcsq.base.workers.init_worker` (Ctrl-C is the parent's,
-    a worker ends with its parent, SIGTERM never leaves half a result in the pipe)."""
-    from ..base.workers import init_worker
-
-    init_worker()
-
-
 def _abandon(pool: ProcessPoolExecutor) -> None:
     from ..base.workers import abandon
 
     abandon(pool)
 
 
-def _start_method() -> Any:
-    """Fork the workers on Linux (Python 3.14 makes ``forkserver`` the default there):
-    a forked worker starts in milliseconds with the parent's modules already imported
-    (and the designs it validated, :data:`smcsq.base.sharing.SWEEPS`), where a fresh
-    interpreter imports smcsq again (about 1.5 s a worker). smcsq starts no thread in
-    the parent before the pool. Elsewhere the platform's default."""
-    import multiprocessing
-    import sys
-
-    if sys.platform.startswith("linux") and "fork" in multiprocessing.get_all_start_methods():
-        return multiprocessing.get_context("fork")
-    return None
-
-
 def execute_local(tasks: list[PointTask], *, jobs: int, batch: int, guided: bool = False,
                   **_: Any) -> Iterator[PointResult]:
     """A process pool with a bounded number of batches in flight; on an interrupt the
     workers are stopped, not waited for. ``guided``: see :func:`_batches`."""
+    from ..base.workers import process_pool
+
     batches = _batches(tasks, batch, jobs if guided else 0)
     in_flight: set[Future] = set()
-    with ProcessPoolExecutor(max_workers=jobs, initializer=_worker_init,
-                             mp_context=_start_method()) as pool:
+    # The shared factory: workers ignore Ctrl-C, end with the parent, stop cleanly on
+    # SIGTERM, and are forked on Linux (they start with the designs validated here).
+    with process_pool(jobs) as pool:
         pending = iter(batches)
         try:
             for b in pending:
@@ -219,20 +212,26 @@ def execute_local(tasks: list[PointTask], *, jobs: int, batch: int, guided: bool
 
 def execute_dask(tasks: list[PointTask], *, scheduler: str, batch: int, guided: bool = False,
                  **_: Any) -> Iterator[PointResult]:
-    """The same batches on a ``dask.distributed`` cluster (``pip install smcsq[dask]``)."""
-    try:
-        from dask.distributed import Client, as_completed
-    except ImportError:
-        from ..base.errors import InputError
+    """The same batches on a ``dask.distributed`` cluster (``pip install smcsq[dask]``).
+    A worker that dies loses the batches it held; the scheduler computes them again on
+    another worker, and a point's files do not depend on which worker made them."""
+    from .cluster import client, threads
 
-        raise InputError.single("the dask executor needs dask.distributed: pip install "
-                                "'smcsq[dask]'", ("executor",)) from None
-    with Client(scheduler) as client:
-        workers = len(client.scheduler_info().get("workers", {})) if guided else 0
-        futures = [client.submit(run_batch, b, pure=False)
-                   for b in _batches(tasks, batch, workers)]
-        for future in as_completed(futures):
-            yield from future.result()
+    with client(scheduler) as c:
+        from dask.distributed import as_completed
+
+        workers = threads(c) if guided else 0
+        batches = {c.submit(run_batch, b, pure=False): b
+                   for b in _batches(tasks, batch, workers)}
+        for future in as_completed(list(batches)):
+            try:
+                results = future.result()
+            except Exception as exc:  # e.g. its workers kept dying (dask's KilledWorker)
+                message = f"the cluster could not run this point: {type(exc).__name__}: {exc}"
+                results = [PointResult(t.index, t.name, t.id, error=message)
+                           for t in batches[future]]
+            yield from results
+            future.release()  # its points are installed: the cluster may forget them
 
 
 EXECUTORS: dict[str, Callable[..., Iterator[PointResult]]] = {
@@ -356,11 +355,19 @@ def run_sweep(sweep: LoadedSweep, out: Path, *, executor: str = "local", jobs: i
     skipped = len(valid) - len(todo)
     prov = sweep_provenance(sweep, {"plots": plots, "timeseries": timeseries,
                                     "resume": resume, "format": list(formats)})
+    probe = None
+    if executor == "dask":  # workers that see this file share our file system
+        probe = f"{_PROBE}{os.getpid()}-{uuid.uuid4().hex}"
+        (points_dir / probe).touch()
     tasks = [PointTask(index=p.index, name=p.name, id=p.id, data=p.data,
                        base_dir=str(sweep.base_dir), source=sweep.source.file, values=p.values,
                        plots=plots, timeseries=timeseries, formats=formats, provenance=prov,
-                       points_dir=None if executor == "dask" else str(points_dir))
+                       points_dir=str(points_dir), probe=probe)
              for p in todo]
+    if executor == "local":
+        from ..base.workers import worker_count
+
+        jobs = worker_count(jobs, len(tasks))
     guided = batch is None
     if batch is None:
         workers = jobs if executor != "serial" else 1
@@ -391,6 +398,9 @@ def run_sweep(sweep: LoadedSweep, out: Path, *, executor: str = "local", jobs: i
             results.close()
     finally:
         bar.close()
+        if probe is not None:
+            with contextlib.suppress(OSError):
+                (points_dir / probe).unlink()
     if interrupted:
         # The tables of what is finished (sweep.json lists the rest as incomplete).
         with contextlib.suppress(KeyboardInterrupt):
@@ -415,11 +425,21 @@ def _write_files(folder: Path, files: dict[str, bytes]) -> None:
 _LEFTOVER = re.compile(r"^\..+\.(tmp-(\d+)-[0-9a-f]+|old-.+)$")
 
 
+_PROBE = ".smcsq-shared-"  # then the parent's pid and a random tag
+
+
 def _clean_leftovers(points_dir: Path) -> None:
     """Remove the hidden folders of point writers that did not finish (a killed sweep),
-    once per sweep: one listing of the points folder rather than one a point."""
+    and the probe files of sweeps that were killed, once per sweep: one listing of the
+    points folder rather than one a point."""
     with contextlib.suppress(OSError):
         for entry in os.scandir(points_dir):
+            if entry.name.startswith(_PROBE):
+                pid = entry.name[len(_PROBE):].split("-", 1)[0]
+                if pid.isdigit() and not _alive(int(pid)):
+                    with contextlib.suppress(OSError):
+                        os.unlink(entry.path)
+                continue
             match = _LEFTOVER.match(entry.name)
             if match is None:
                 continue
@@ -516,6 +536,8 @@ def assemble(sweep: LoadedSweep, root: Path, failed: list[tuple[str, str]] | Non
     wanted_all = wanted | {heat, "control_effort", "diverged"}
     cells: dict[tuple[int, str, str], float] = {}  # (point, controller, metric) -> value
     units: dict[str, str] = {}  # metric -> unit of the tabulated variable
+    point_units: dict[tuple[int, str], str] = {}  # (point, metric) -> its unit there
+    first_manifest: dict = {}  # the plant's names and units, for the figures' labels
     controllers: list[str] = []
     missing: list[str] = []
     files = ["sweep.csv", "sweep.json"]
@@ -532,6 +554,7 @@ def assemble(sweep: LoadedSweep, root: Path, failed: list[tuple[str, str]] | Non
                 missing.append(p.name)
                 continue
             manifest, text = found
+            first_manifest = first_manifest or manifest
             tracked = manifest.get("tracked_states")
             tracked_state = tracked[0] if tracked else None
             prefix = ",".join([fmt(p.name), p.id, *(fmt(p.values[a]) for a in axes)]) + ","
@@ -556,12 +579,14 @@ def assemble(sweep: LoadedSweep, root: Path, failed: list[tuple[str, str]] | Non
                     if variable == key_variable:
                         cells[(p.index, controller, metric)] = float(value)
                         units.setdefault(metric, unit)
+                        point_units[(p.index, metric)] = unit
     install(tmp, root / "sweep.csv", tolerance(sweep.name))
     if sweep.model.tables is not None and table_axis is not None:
         files += _write_tables(sweep, root, cells, controllers, table_axis,
                                sorted(wanted | {"diverged"}))
-    if len(axes) == 2 and sweep.model.mode == "grid" and controllers:
-        files += _heatmap(sweep, root, cells, controllers, heat, units.get(heat, ""), formats)
+    if controllers and (len(axes) == 1 or (len(axes) == 2 and sweep.model.mode == "grid")):
+        files += _figure(sweep, root, cells, controllers, heat, point_units, first_manifest,
+                         formats)
     # Always written (a header alone: nothing failed), so a script can read it.
     by_name = {p.name: p for p in sweep.points}
     rows = [(p.name, p.id, "validation", p.error) for p in sweep.invalid_points]
@@ -583,27 +608,79 @@ def assemble(sweep: LoadedSweep, root: Path, failed: list[tuple[str, str]] | Non
     return files
 
 
-def _heatmap(sweep: LoadedSweep, root: Path, cells: dict, controllers: list[str],
-             metric: str, unit: str, formats: tuple[str, ...]) -> list[str]:
+def _figure(sweep: LoadedSweep, root: Path, cells: dict, controllers: list[str],
+            metric: str, point_units: dict[tuple[int, str], str], manifest: dict,
+            formats: tuple[str, ...]) -> list[str]:
+    """``heatmap_<metric>`` for a 2-D grid, ``sweep_<metric>`` (the metric and the total
+    control effort against the swept value) for one axis; diverged points marked, axes
+    labelled with their settings' units, the base scenario's values marked."""
     import numpy as np
 
-    from ..plots import write_heatmap
+    from ..files.config.paths import path_keys
+    from ..files.config.sweep import load_base
+    from ..plots.labels import Names, parameter_label
+    from ..plots.studies import write_heatmap, write_sweep_plot
 
-    x_name, y_name = sweep.axis_names
-    xs = list(dict.fromkeys(p.values[x_name] for p in sweep.points))
-    ys = list(dict.fromkeys(p.values[y_name] for p in sweep.points))
-    grids = {}
-    for c in controllers:
-        grid = np.full((len(ys), len(xs)), np.nan)
-        for p in sweep.points:
-            if not cells.get((p.index, c, "diverged")):
-                grid[ys.index(p.values[y_name]), xs.index(p.values[x_name])] = cells.get(
-                    (p.index, c, metric), np.nan)
-        grids[c] = grid
+    plant = manifest.get("plant") or {}
+    names = Names(plant.get("states") or (), plant.get("state_units") or (),
+                  plant.get("inputs") or (), plant.get("input_units") or (),
+                  manifest.get("tracked_states") or ())
+    try:  # the base scenario's value of each axis: the design point
+        data: Any = load_base(sweep.model.base, sweep.source, Path(sweep.source.file).parent)[0]
+    except Exception:
+        data = {}
+    base = {}
+    for a in sweep.model.axes:
+        node = data
+        for key in path_keys(a.path):
+            node = node[key] if isinstance(node, dict | list) and (
+                key in node if isinstance(node, dict) else -len(node) <= key < len(node)) else None
+        base[a.name] = node if isinstance(node, int | float | str) else None
+    labels = {a.name: parameter_label(a.path, names) for a in sweep.model.axes}
+    axis_values = [list(dict.fromkeys(p.values[n] for p in sweep.points)) for n in sweep.axis_names]
     variable = "total" if metric in TOTAL_METRICS else "tracked state"
-    return write_heatmap(f"{sweep.name}: {metric} of the {variable}; blank: diverged", x_name,
-                         xs, y_name, ys, grids, root, f"heatmap_{metric}", metric=metric,
-                         unit=unit, formats=formats)
+
+    def value(p: Point, c: str, m: str) -> float:
+        return math.nan if cells.get((p.index, c, "diverged")) else cells.get((p.index, c, m),
+                                                                               math.nan)
+
+    def grid(c: str, get: Callable[[Point], float]) -> Any:
+        out = np.full([len(v) for v in axis_values][::-1], np.nan)
+        for p in sweep.points:
+            at = tuple(v.index(p.values[n]) for v, n in zip(axis_values, sweep.axis_names,
+                                                             strict=True))[::-1]
+            out[at] = get(p)
+        return out
+
+    diverged = {c: grid(c, lambda p, c=c: float(bool(cells.get((p.index, c, "diverged")))))
+                > 0 for c in controllers}
+    shown = ", ".join(f"{n} {base[n]:.3g}" if isinstance(base[n], float) else f"{n} {base[n]}"
+                      for n in sweep.axis_names if base[n] is not None)
+    design_label = f"base scenario ({shown})"
+    if len(sweep.axis_names) == 2:
+        x_name, y_name = sweep.axis_names
+        unit = next((u for (_, m), u in point_units.items() if m == metric), "")
+        return write_heatmap(
+            f"{sweep.name}: {metric} of the {variable}", labels[x_name], axis_values[0],
+            labels[y_name], axis_values[1],
+            {c: grid(c, lambda p, c=c: value(p, c, metric)) for c in controllers}, root,
+            f"heatmap_{metric}", metric=metric, unit=unit, formats=formats,
+            diverged=diverged, design=(base[x_name], base[y_name]), design_label=design_label)
+    (x_name,) = sweep.axis_names
+    panels = []
+    for m in dict.fromkeys([metric, "control_effort"]):
+        what = "total" if m in TOTAL_METRICS else "tracked"
+        found = [point_units.get((p.index, m)) for p in sweep.points]
+        for unit in dict.fromkeys(u for u in found if u is not None):  # one panel per unit
+            series = {c: grid(c, lambda p, c=c, m=m, unit=unit: value(p, c, m)
+                              if point_units.get((p.index, m)) == unit else math.nan)
+                      for c in controllers}
+            label = f"total {m}" if what == "total" else f"{m} of the tracked state"
+            panels.append((f"{label} [{unit or '1'}]", series))
+    return write_sweep_plot(f"{sweep.name}: {metric} and control effort against {x_name}",
+                            labels[x_name], axis_values[0], panels, diverged, root,
+                            f"sweep_{metric}", formats=formats, design=base[x_name],
+                            design_label=design_label)
 
 
 def _write_tables(sweep: LoadedSweep, root: Path, cells: dict, controllers: list[str],
