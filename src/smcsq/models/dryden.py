@@ -8,9 +8,10 @@ longitudinal aircraft model needs (design.md section 4, thesis section 4.2.3.2):
 * ``w_g`` -- vertical gust velocity, ft/s, positive **down**.
 
 This module produces ``u_g`` and ``w_g``, and for the six-degree-of-freedom aircraft the
-lateral ``v_g`` (ft/s, positive toward the right wing; :func:`lateral_filter`). Turning them into air-relative
-perturbations (``dV = -u_g``, ``dalpha = -w_g / V``) and injecting them into a plant or
-a measurement belongs to the disturbance/simulation layer.
+lateral ``v_g`` (ft/s, positive toward the right wing; :func:`lateral_filter`). Turning
+them into air-relative perturbations (``dV = -u_g``, ``dalpha = -w_g / V``) and
+injecting them into a plant or a measurement belongs to the disturbance/simulation
+layer.
 
 Conventions
 -----------
