@@ -80,13 +80,14 @@ BAD = [
       "R": 1.0, "gamma": 1.0}, "references": {}, "actuators": {"preset": "f16_servos"}},
      "actuators.preset", "fits the F-16 plants"),
     ({"actuators": {"aileron": "f16_servos"}}, "actuators.aileron", "preset: f16_servos"),
-    ({"plant": {"model": "f16_nonlinear", "axes": "sideways"}}, "plant", "all"),
+    ({"plant": {"model": "f16_nonlinear", "axes": "sideways"}}, "plant.axes",
+     "'longitudinal' or 'all'"),
     ({"plant": {"model": "f16_nonlinear", "turn_rate": 0.1}}, "plant.turn_rate",
      "axes: all"),
     ({"plant": {"model": "f16_lateral", "turn_rate": 2.0}}, "plant.turn_rate",
      "outside"),
-    ({"plant": {"model": "f16_lateral", "V_t": 150.0, "turn_rate": 0.4}}, "plant",
-     "no"),
+    ({"plant": {"model": "f16_lateral", "V_t": 150.0, "turn_rate": 0.4}}, "plant.turn_rate",
+     "no coordinated turn trim"),
     ({"plant": {"model": "f16_nonlinear"}, "design": {"Q": {"track": "phi"},
       "R": [1.0, 1.0], "gamma": 1.0}, "references": {}}, "design.Q.track", "phi"),
 ]
@@ -471,3 +472,20 @@ def test_the_aircraft_page_states_the_modes_and_the_gyroscopic_effect():
             ("elevator", "throttle", "aileron", "rudder")).A)))
     shift = float(np.max(np.abs(both[1] - both[3])))
     assert f"at most {shift:.2g} rad/s".replace("e-06", "e-6") in page
+
+
+def test_design_and_sweep_work_on_the_new_plants(tmp_path):
+    result = runner.invoke(app, ["design", str(CONFIGS / "f16_lateral_bank.yaml")])
+    assert result.exit_code == 0, result.output
+    assert "states: beta, phi, p, r; inputs: aileron, rudder" in result.output
+    sweep = tmp_path / "sw.yaml"
+    base = yaml.safe_load((CONFIGS / "f16_rudder_failure.yaml").read_text())
+    base["simulation"]["t_final"] = 12.0
+    base["metrics"]["windows"]["after_failure"] = [10.0, 12.0]
+    sweep.write_text(yaml.safe_dump({
+        "name": "f16_sw", "base": base,
+        "axes": [{"path": "design.Q.track", "label": "tracked", "values": ["phi", "beta"]}],
+        "tables": {"rows": "tracked"}}, sort_keys=False))
+    result = runner.invoke(app, ["sweep", str(sweep), "-o", str(tmp_path / "out")])
+    assert result.exit_code == 0, result.output
+    assert (tmp_path / "out" / "f16_sw" / "sweep.csv").is_file()
