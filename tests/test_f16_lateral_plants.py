@@ -191,7 +191,7 @@ def test_the_six_dof_run_is_an_independent_radau_integration(law):
     x, _ = _radau_six(spec, law, tr.t)
     scale = np.max(np.abs(x), axis=0) + 1e-9
     err = np.max(np.abs(tr.x - x), axis=0) / scale
-    assert np.max(err) < 2e-4, err
+    assert np.max(err) < 1e-4, err  # measured 3.4e-5 (squaring, q), 6.9e-6 (lqr)
     assert np.max(np.abs(x[:, 5])) > 0.3  # it banks (phi), so the lateral axes are exercised
     # the turn-coordination constraint's ingredient: the sideslip stays small
     assert np.max(np.abs(x[:, 4])) < 0.01
