@@ -126,9 +126,10 @@ class Relinearisation:
     """When the loop is re-linearised: a plant variable has moved further than this from
     the point of the last linearisation (air-relative airspeed and alpha when there is a
     gust), or entered another cell of a table (alpha every 5 deg, elevator every 12 deg,
-    Mach every 0.2, altitude every 10 000 ft, the throttle gearing's break at 0.77 and
-    military power 50 %: the tables interpolate linearly, so their breakpoints are kinks
-    of ``f``, located within the step). Inside a cell ``f`` is linear in the elevator, the
+    Mach every 0.2, altitude every 10 000 ft, the throttle gearing's jump at 0.77, the
+    throttle commanding military power (0.769941) and the power at military power 50 %:
+    the tables interpolate linearly, so their breakpoints are kinks of ``f``, located
+    within the step). Inside a cell ``f`` is linear in the elevator, the
     throttle and ``q`` except through products with the other variables, hence their
     looser thresholds; the airspeed enters squared through the dynamic pressure and alpha
     through the tables' cross terms and the trigonometry. ``scale`` multiplies every
@@ -187,7 +188,8 @@ def _inspect(t: float, v: list[float]
     km = math.floor(mach * 5.0)
     kh = math.floor(h * 1e-4)
     cells = (-2 if ka < -2 else 8 if ka > 8 else ka, -2 if ke < -2 else 1 if ke > 1 else ke,
-             4 if km > 4 else km, 4 if kh > 4 else kh, thr > 0.77, pw >= 50.0)
+             4 if km > 4 else km, 4 if kh > 4 else kh, thr > 0.77, 64.94 * thr >= 50.0,
+             pw >= 50.0)
     return None, (v_air, a_deg, theta, q, h, pw, el, thr), cells
 
 
@@ -217,7 +219,15 @@ def _exit_of(t: float, v: list[float]) -> EnvelopeExit:
 # the end intervals extrapolate, so their outer edges are not kinks.
 _GRIDS = ((tables.ALPHA_STEP_DEG, -2, 8), (tables.ELEVATOR_STEP_DEG, -2, 1),
           (engine.MACH_STEP, 0, 4), (engine.ALTITUDE_STEP_FT, 0, 4))
-_BREAKS = (0.77, engine.MILITARY_POWER)  # throttle gearing, military power
+_THROTTLE_MILITARY = engine.MILITARY_POWER / 64.94
+"""The throttle at which the gearing's lower branch commands military power (50 %,
+0.769941): with the static engine the thrust law switches there, with the lag the power
+rate's target does; both jump or kink."""
+# The kinks of f in the throttle and the power (cells[4:] of _inspect): the gearing's jump
+# at 0.77 (64.94 x 0.77 = 50.0038 against 217.38 x 0.77 - 117.38 = 50.0026 %), the command
+# reaching military power, and the power state at military power (the lag's rate and the
+# thrust law switch there).
+_BREAKS = ((4, 0.77), (4, _THROTTLE_MILITARY), (5, engine.MILITARY_POWER))
 
 
 def _key_of(v: list[float]) -> tuple[float, float, float, float, float, float]:
@@ -238,10 +248,10 @@ def _cell_distance(cells: tuple[int, ...], v: list[float]) -> float:
             best = min(best, x[i] - k * step)
         if k < hi:
             best = min(best, (k + 1) * step - x[i])
-    for j, brk in enumerate(_BREAKS):
-        val = x[4 + j]
-        # throttle: side True is thr > 0.77; power: side True is pw >= 50
-        best = min(best, (val - brk) if cells[4 + j] else (brk - val))
+    for side, (i, brk) in zip(cells[4:], _BREAKS, strict=True):
+        val = x[i]
+        # side True: thr > 0.77, command >= 50 % (thr >= 0.769941), pw >= 50
+        best = min(best, (val - brk) if side else (brk - val))
     return best
 
 
@@ -271,6 +281,24 @@ class F16Equations:
         self.columns = tuple(sorted(cols))
         self.evaluations = 0
 
+    n_variables = len(VARIABLES)
+    inspect = staticmethod(_inspect)
+    cell_distance = staticmethod(_cell_distance)
+
+    @staticmethod
+    def moved_rule(rule: Relinearisation) -> Callable[[tuple, tuple], bool]:
+        """``moved(key, key0)``: whether a plant variable (:func:`_inspect`'s key) moved
+        further than ``rule``'s threshold from the linearisation's."""
+        th = rule.thresholds()
+
+        def moved(key: tuple, k0: tuple) -> bool:
+            return (abs(key[0] - k0[0]) > th[0] or abs(key[1] - k0[1]) > th[1]
+                    or abs(key[6] - k0[6]) > th[6] or abs(key[2] - k0[2]) > th[2]
+                    or abs(key[3] - k0[3]) > th[3] or abs(key[4] - k0[4]) > th[4]
+                    or abs(key[5] - k0[5]) > th[5] or abs(key[7] - k0[7]) > th[7])
+
+        return moved
+
     def __call__(self, v: Array) -> Array:
         self.evaluations += 1
         vt, alpha, theta, q, h, pw, el, thr, ug, wg = v.tolist()
@@ -278,12 +306,22 @@ class F16Equations:
                                        self.engine, (ug, wg) if self.gust else None)
 
     def linearise(self, v: Array, f0: Array, version: int) -> Linearisation:
+        """Forward differences, or backward ones where the forward step would leave the
+        table cell (or the side of a throttle or power break) that ``v`` is in: a
+        one-sided difference must not straddle a kink, let alone the gearing's jump at
+        throttle 0.77 (its 0.0012 % of power over a step of 1.5e-9 would read as a
+        throttle gain of 8e5 %)."""
         J = np.zeros((6, 10))
+        cells = _inspect(0.0, v.tolist())[2]
         for j in self.columns:
             step = _SQRT_EPS * max(abs(float(v[j])), float(_FD_SCALES[j]))
             vp = v.copy()
             vp[j] += step
-            J[:, j] = (self(vp) - f0) / step
+            if _inspect(0.0, vp.tolist())[2] == cells:
+                J[:, j] = (self(vp) - f0) / step
+            else:
+                vp[j] = v[j] - step
+                J[:, j] = (f0 - self(vp)) / step
         return Linearisation(v0=v.copy(), f0=f0.copy(), J=J, version=version)
 
 
@@ -295,12 +333,13 @@ def _routes(spec: ScenarioSpec, channels: tuple[Channel, ...]
     out: list[tuple[str, int]] = []
     n_gust = 0
     if spec.gust is not None:
-        n_gust = 2
+        names = [c.name for c in channels if c.name in ("u_g", "v_g", "w_g")]
+        n_gust = len(names)
         kind = spec.gust.injection == "plant"
-        out += [("u_g", -1) if kind else ("none", -1), ("w_g", -1) if kind else ("none", -1)]
+        out += [(c, -1) if kind else ("none", -1) for c in names]
     for d in spec.disturbances:
         out.append((d.target, d.index) if d.target in ("input", "state") else ("none", -1))
-    if len(out) != len(channels) or any(c.name not in ("u_g", "w_g") for c in
+    if len(out) != len(channels) or any(c.name not in ("u_g", "v_g", "w_g") for c in
                                         channels[:n_gust]):
         raise ValueError("disturbance channels do not match the scenario")
     return tuple(out)
@@ -494,7 +533,7 @@ class NonlinearIntegrator:
         self.assembly.relinearised()
         self.relinearisations += 1
         lin = self.block.lin
-        _, self._key0, self._cells0 = _inspect(0.0, lin.v0.tolist())
+        _, self._key0, self._cells0 = self.equations.inspect(0.0, lin.v0.tolist())
 
     def _mode_data(self, seg: int, mode: Mode) -> _ModeData:
         key = (seg, mode)
@@ -571,8 +610,10 @@ class NonlinearIntegrator:
         Mf = self._forced(d, N)
         V = d.V
 
+        distance = self.equations.cell_distance
+
         def g_cell(s: float) -> float:
-            return _cell_distance(cells, (V @ (expm(Mf * s) @ z)).tolist())
+            return distance(cells, (V @ (expm(Mf * s) @ z)).tolist())
 
         if g_cell(tau) < 0:
             s_c = bisect_crossing(g_cell, 0.0, tau, 1e-5 * h)
@@ -626,9 +667,10 @@ class NonlinearIntegrator:
         regular step (ETD2): ``step`` runs once per internal step, and reading these off
         the instance instead cost 3 % of a run. ``mutable``: boundary actions change z in
         place, so the end of a step cannot be reused at the start of the next."""
-        thresholds = self.rule.thresholds()
         etd2 = self.order == 2
         equations, mode_data, residual = self.equations, self._mode_data, self._residual
+        inspect, moved = equations.inspect, equations.moved_rule(self.rule)
+        nv = equations.n_variables
         d: _ModeData | None = None
         d_key: tuple[int, Mode] | None = None
         f: Array | None = None
@@ -650,18 +692,14 @@ class NonlinearIntegrator:
                 v, stop, key, cells = pending[3:]
             else:
                 v = d.V @ z  # type: ignore[union-attr]
-                stop, key, cells = _inspect(t, v.tolist())
+                stop, key, cells = inspect(t, v.tolist())
             pending = None
             if stop is not None:
                 self.stopped = stop
                 return None
             f = equations(v)
-            k0, th = self._key0, thresholds  # moved past a threshold since linearised?
-            if (cells != self._cells0 or abs(key[0] - k0[0]) > th[0]
-                    or abs(key[1] - k0[1]) > th[1] or abs(key[6] - k0[6]) > th[6]
-                    or abs(key[2] - k0[2]) > th[2] or abs(key[3] - k0[3]) > th[3]
-                    or abs(key[4] - k0[4]) > th[4] or abs(key[5] - k0[5]) > th[5]
-                    or abs(key[7] - k0[7]) > th[7]):
+            # moved past a threshold since linearised?
+            if cells != self._cells0 or moved(key, self._key0):
                 self._relinearise(v, f)
                 d = mode_data(seg, mode)
             n = z.size
@@ -675,15 +713,15 @@ class NonlinearIntegrator:
                 previous = last[0] if (etd2 and not made_jump and last is not None
                                        and last[1] == self._version) else p
                 y = d.W @ np.concatenate((z, f, previous))  # type: ignore[operator, union-attr]
-                z_new, v_new = y[:n], y[n:n + 10]
-                crossed = d.n_guards and not _nonnegative(y[n + 10:].tolist())
+                z_new, v_new = y[:n], y[n:n + nv]
+                crossed = d.n_guards and not _nonnegative(y[n + nv:].tolist())
             else:  # a partial step (after a switch or at an event): ETD1 over tau
                 N = residual(d, z, f)  # type: ignore[arg-type]
                 z_new = self._flow(d, N, z, tau)  # type: ignore[arg-type]
                 v_new = d.V @ z_new  # type: ignore[union-attr]
                 crossed = d.n_guards and not _nonnegative((d.G @ z_new).tolist())  # type: ignore[operator, union-attr]
             kinked = False
-            end = _inspect(t_stop, v_new.tolist())
+            end = inspect(t_stop, v_new.tolist())
             if end[0] is None and end[2] != cells:
                 N = residual(d, z, f) if N is None else N  # type: ignore[arg-type]
                 kink = self._kink(d, N, z, cells, tau, h)  # type: ignore[arg-type]
@@ -712,19 +750,26 @@ class NonlinearIntegrator:
         return step, locate
 
     def finish(self, seg: int, mode: Mode, z: Array, t: float) -> EnvelopeExit | None:
-        return _inspect(t, (self._mode_data(seg, mode).V @ z).tolist())[0]
+        return self.equations.inspect(t, (self._mode_data(seg, mode).V @ z).tolist())[0]
 
 
 def closed_loop(loop: ClosedLoop, spec: ScenarioSpec,
-                relinearisation: Relinearisation | None = None) -> ClosedLoop:
+                relinearisation: Relinearisation | None = None, *,
+                block_type: type[F16PlantBlock] = F16PlantBlock,
+                equations_type: Callable[[NonlinearPlant, bool], F16Equations] = F16Equations
+                ) -> ClosedLoop:
     """The loop ``loop`` (built by :func:`smcsq.simulation.blocks.build` on the linearisation) with
-    its plant block replaced by the nonlinear F-16 of ``spec.nonlinear``."""
+    its plant block replaced by the nonlinear F-16 of ``spec.nonlinear`` (``block_type``
+    and ``equations_type``: the six-degree-of-freedom aircraft's,
+    :func:`smcsq.simulation.nonlinear6.closed_loop6`)."""
     nonlinear = spec.nonlinear
     if nonlinear is None:
         raise ValueError("the scenario has no nonlinear plant")
     old = loop.assembly
     linear = next(b for b in old.blocks if type(b) is PlantBlock)
-    block = F16PlantBlock(spec.plant, nonlinear, _routes(spec, loop.channels))
+    gust = spec.gust is not None and spec.gust.injection == "plant"
+    block = block_type(spec.plant, nonlinear, _routes(spec, loop.channels))
+    equations = equations_type(nonlinear, gust)
     swap: Callable[[object], object] = lambda b: block if b is linear else b  # noqa: E731
     order = [swap(b) for b in sorted(old.blocks, key=lambda b: b.offset)]
     blocks = [swap(b) for b in old.blocks]
@@ -735,9 +780,7 @@ def closed_loop(loop: ClosedLoop, spec: ScenarioSpec,
                              exo_foh=np.array(exo.foh, dtype=bool))
     z0 = assembly.initial()
     z0[:spec.plant.n] = spec.x0
-    gust = spec.gust is not None and spec.gust.injection == "plant"
-    integrator = NonlinearIntegrator(assembly, block, F16Equations(nonlinear, gust),
-                                     relinearisation)
+    integrator = NonlinearIntegrator(assembly, block, equations, relinearisation)
     integrator.reset()
     modal = bool(assembly.modal_blocks)
     return dataclasses.replace(
