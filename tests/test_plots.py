@@ -21,6 +21,7 @@ from smcsq.plots.style import (
     Curve,
     axis_label,
     controller_styles,
+    drifting,
     envelope,
     robust_limits,
     tick_labels,
@@ -260,6 +261,25 @@ def test_drifting_curve_does_not_set_the_scale():
     big = Curve("squaring", t, 40 * np.sin(t), {})
     lo, hi = robust_limits([big, Curve("pseudo_inverse", t, np.sin(t), {})], t_skip=0.9)
     assert lo < -40 and hi > 40
+
+
+def test_a_curve_that_is_zero_to_rounding_sets_no_scale():
+    # f16_rudder_failure's rudder: the laws that use it drift (it is lost at 10 s), the
+    # pseudo-inverse law's is 1e-19 rad of rounding; the axis must show the rudder, not
+    # the rounding (it did: every real curve was off scale of a 1e-19 axis).
+    t = np.linspace(0.0, 30.0, 3001)
+    used = np.where(t < 10.0, -0.0127 * np.sin(t / 4.0), 0.0)
+    laws = [Curve("squaring", t, used, {}), Curve("squaring_reconfigured", t, used, {})]
+    for shape in (1.0 + np.sin(7.0 * t), used / 0.0127):  # rounding steady, or drifting
+        rounding = Curve("pseudo_inverse", t, 1e-19 * shape, {})
+        assert all(drifting(c.t, c.y, 0.9) for c in laws)
+        lo, hi = robust_limits([*laws, rounding], t_skip=0.9)
+        assert lo < -0.012 and hi > 0.0 and hi - lo < 0.02
+        assert not any(c.drift for c in laws)
+    # A small curve that is not rounding still sets the scale beside a drifting one.
+    small = Curve("pseudo_inverse", t, 1e-4 * np.sin(t), {})
+    lo, hi = robust_limits([Curve("squaring", t, 0.8 * t, {}), small], t_skip=0.9)
+    assert -2e-4 < lo < -1e-4 and 1e-4 < hi < 2e-4
 
 
 def test_a_chattering_band_does_not_set_the_scale_of_smooth_laws():

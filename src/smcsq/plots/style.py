@@ -337,6 +337,11 @@ CHATTER_SHARE = 0.45
 CHATTER_WIDER = 2.0
 
 
+#: A range below this share of the widest curve's is no scale: on axes that show the
+#: widest such a curve is a flat line (1e-6 of a 2,000-pixel axis is 0.002 pixels).
+NEGLIGIBLE = 1e-6
+
+
 def _span(values: Array) -> float:
     v = values[np.isfinite(values)]
     return float(np.ptp(v)) if v.size else 0.0
@@ -374,10 +379,13 @@ def robust_limits(curves: Sequence[Curve], anchors: Sequence[Array] = (), *,
         flags.append((walks, chats, _span(settled)))
         if not c.diverged and c.scale and not walks and not chats:
             steady.append(_span(settled))
-    widest = max(steady, default=0.0)
+    # A curve that is zero to rounding (a law that applies no input: 1e-19 rad where the
+    # others move by 1e-2) is no measure of the scale, or the others all leave it.
+    biggest = max([*steady, *(span for _, _, span in flags)], default=0.0)
+    widest = max((s for s in steady if s > NEGLIGIBLE * biggest), default=0.0)
     if widest <= 0:  # every curve walks (running averages): the narrowest is the measure
         walkers = [span for c, (walks, _, span) in zip(curves, flags, strict=True)
-                   if walks and c.scale and not c.diverged and span > 0]
+                   if walks and c.scale and not c.diverged and span > NEGLIGIBLE * biggest]
         widest = min(walkers, default=0.0)
     parts = [np.asarray(a, dtype=float).ravel() for a in anchors]
     for c, (walks, chats, span) in zip(curves, flags, strict=True):
