@@ -267,10 +267,14 @@ def connect_problem(exc: BaseException) -> str:
     return f"cannot connect [{type(exc).__name__}: {detail}]"
 
 
-def open_storage(storage: StorageUrl) -> optuna.storages.RDBStorage:
+def open_storage(storage: StorageUrl, *, created: bool = False
+                 ) -> optuna.storages.RDBStorage:
     """Optuna's storage on ``storage``, with heartbeats, lost trials re-queued, and the
     tables created if they are missing (call it under :class:`ClaimLock`: processes
-    starting together would otherwise race to create them)."""
+    starting together would otherwise race to create them). ``created``: the storage did
+    not exist before this call (an SQLite file checked missing under the lock), so
+    optuna makes its tables at its own schema version and its compatibility check (which
+    loads alembic's revision scripts) is skipped; an existing storage is always checked."""
     import optuna
     from optuna.storages import RetryHeartbeatStaleTrialCallback
 
@@ -287,6 +291,7 @@ def open_storage(storage: StorageUrl) -> optuna.storages.RDBStorage:
             warnings.simplefilter("ignore")  # heartbeats and the retry are "experimental"
             return optuna.storages.RDBStorage(
                 storage.url, engine_kwargs=kwargs, heartbeat_interval=HEARTBEAT_S,
+                skip_compatibility_check=created,
                 grace_period=GRACE_S,
                 heartbeat_stale_trial_callback=RetryHeartbeatStaleTrialCallback(
                     max_retry=MAX_RETRY))
@@ -471,15 +476,17 @@ def owner_dead(record: Any) -> bool:
     return bool(start) and _start_ticks(pid) not in ("", start)
 
 
-def fail_lost_trials(study: optuna.Study) -> list[int]:
+def fail_lost_trials(study: optuna.Study, running: list | None = None) -> list[int]:
     """Fail the running trials whose process is gone (a dead owner here, or a heartbeat
     older than the grace period) and queue their parameters again; the numbers of the
-    trials failed by this call. Call it under the claim lock."""
+    trials failed by this call. ``running``: the study's running trials, if just read
+    under the lock. Call it under the claim lock."""
     import optuna
     from optuna.exceptions import UpdateFinishedTrialError
     from optuna.trial import TrialState
 
-    running = study.get_trials(deepcopy=False, states=(TrialState.RUNNING,))
+    if running is None:
+        running = study.get_trials(deepcopy=False, states=(TrialState.RUNNING,))
     if not running:  # nothing can be lost (the common case of one process)
         return []
     storage = study._storage

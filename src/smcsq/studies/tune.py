@@ -267,10 +267,10 @@ def objective_function(tune: LoadedTune, evaluator: Evaluator, limits: list[floa
             trial.set_user_attr("error", message)
             trial.set_user_attr("duration_s", time.perf_counter() - start)
             raise
-        trial.set_user_attr("metrics", result["metrics"])
-        trial.set_user_attr("diverged", result["diverged"])
-        trial.set_user_attr("constraints", result["constraints"])
-        trial.set_user_attr("duration_s", time.perf_counter() - start)
+        # One write, not four (each is a transaction of the storage's).
+        trial.set_user_attr(RESULT_ATTR, {
+            "metrics": result["metrics"], "diverged": result["diverged"],
+            "constraints": result["constraints"], "duration_s": time.perf_counter() - start})
         values = result["values"]
         return values[0] if len(values) == 1 else tuple(values)
 
@@ -279,8 +279,25 @@ def objective_function(tune: LoadedTune, evaluator: Evaluator, limits: list[floa
 
 # --- Study -----------------------------------------------------------------------------
 
+# A complete trial's record: one user attribute holding its metrics, diverged fractions,
+# constraint violations and duration (studies written before issue 30 hold these as four
+# attributes of those names; :func:`recorded` reads both).
+RESULT_ATTR = "result"
+RESULT_KEYS = ("metrics", "diverged", "constraints", "duration_s")
+
+
+def recorded(trial: optuna.trial.FrozenTrial) -> dict[str, Any]:
+    """The trial's ``metrics``, ``diverged``, ``constraints`` and ``duration_s`` that it
+    holds, from the batched attribute or, for an older study, the separate ones."""
+    attrs = trial.user_attrs
+    batched = attrs.get(RESULT_ATTR)
+    if isinstance(batched, dict):
+        return {k: batched[k] for k in RESULT_KEYS if k in batched}
+    return {k: attrs[k] for k in RESULT_KEYS if k in attrs}
+
+
 def _constraints(trial: optuna.trial.FrozenTrial) -> list[float]:
-    return list(trial.user_attrs.get("constraints", [math.inf]))
+    return list(recorded(trial).get("constraints", [math.inf]))
 
 
 def default_storage(out_dir: Path) -> str:
@@ -508,8 +525,8 @@ def run_tune(tune: LoadedTune, out: Path, *, storage: str | None = None, resume:
         limits = bounds(tune, base_metrics)
         _make_folder(directory)
         if rdb is None:
-            with lock:
-                rdb = st.open_storage(where)
+            with lock:  # under the lock: an SQLite file still missing is this process's
+                rdb = st.open_storage(where, created=not where.exists)
         try:
             study, existing = create_study(tune, rdb, lock, where.shown, overwrite=overwrite)
         except InputError:
@@ -551,22 +568,26 @@ def run_tune(tune: LoadedTune, out: Path, *, storage: str | None = None, resume:
 _DONE = object()
 
 
-def _claim(study: optuna.Study, lock: st.ClaimLock, target: int) -> Any:
+def _claim(study: optuna.Study, lock: st.ClaimLock, target: int) -> tuple[Any, int]:
     """Under the claim lock: fail the trials of lost processes (their parameters are
     queued again), then a new trial of this process if the finished and running trials
     are fewer than ``target``; ``_DONE`` once ``target`` trials are finished, None while
-    other processes' running trials would make up the rest."""
+    other processes' running trials would make up the rest. Also the number of finished
+    trials the study held then."""
     from optuna.trial import TrialState
 
     with lock:
-        st.fail_lost_trials(study)
+        # One read of the study's trials serves both the lost-trial check and the count;
+        # read again only when a lost trial was failed (and its parameters queued).
         trials = study.get_trials(deepcopy=False)
+        if st.fail_lost_trials(study, [t for t in trials if t.state == TrialState.RUNNING]):
+            trials = study.get_trials(deepcopy=False)
         done = sum(1 for t in trials if finished(t))
         if done >= target:
-            return _DONE
+            return _DONE, done
         running = sum(1 for t in trials if t.state == TrialState.RUNNING)
         if done + running >= target:
-            return None
+            return None, done
         with warnings.catch_warnings():
             # Optuna's hint that heartbeats come with optimize(): here _session beats.
             warnings.filterwarnings("ignore", message="Heartbeat of storage")
@@ -574,7 +595,7 @@ def _claim(study: optuna.Study, lock: st.ClaimLock, target: int) -> Any:
         # Before the lock is released: the trial is never without a heartbeat nor owner.
         st._rdb(study._storage).record_heartbeat(trial._trial_id)
         study._storage.set_trial_system_attr(trial._trial_id, st.OWNER_ATTR, st.owner())
-        return trial
+        return trial, done
 
 
 def _session(study: optuna.Study, lock: st.ClaimLock, target: int,
@@ -586,7 +607,7 @@ def _session(study: optuna.Study, lock: st.ClaimLock, target: int,
 
     ran = 0
     while not stop.requested:
-        trial = _claim(study, lock, target)
+        trial, done = _claim(study, lock, target)
         if trial is _DONE:
             break
         if trial is None:  # the last trials run elsewhere: wait for them (or their loss)
@@ -611,7 +632,9 @@ def _session(study: optuna.Study, lock: st.ClaimLock, target: int,
             with lock:
                 st.requeue(study, frozen)
         ran += 1
-        bar.update(frozen, counted(study))
+        # The count as of this claim, with this trial: no read of the study just for the
+        # progress line (the next claim's count includes other processes' trials).
+        bar.update(frozen, done + int(finished(frozen)))
     return ran
 
 
@@ -854,8 +877,9 @@ def _trial_rows(tune: LoadedTune, trials: list) -> tuple[list[str], list[list[ob
     retried = {t.system_attrs["retry_history"][-1]: t.number for t in trials
                if t.system_attrs.get("retry_history")}
     for t in trials:
-        metrics = t.user_attrs.get("metrics", {})
-        div = t.user_attrs.get("diverged", {})
+        record = recorded(t)
+        metrics = record.get("metrics", {})
+        div = record.get("diverged", {})
         values = list(t.values) if t.values is not None else [math.nan] * len(tune.objectives)
         error = t.user_attrs.get("error", "interrupted" if t.user_attrs.get("interrupted")
                                  else "")
@@ -868,7 +892,7 @@ def _trial_rows(tune: LoadedTune, trials: list) -> tuple[list[str], list[list[ob
                      *values, *(metrics.get(c.label, math.nan) for c in tune.constraints),
                      *(div.get(c, math.nan) for c in tune.controllers),
                      (1 if feasible(t) else 0) if complete else "",
-                     t.user_attrs.get("duration_s", math.nan), error.strip().replace("\n", " | ")])
+                     record.get("duration_s", math.nan), error.strip().replace("\n", " | ")])
     return header, rows
 
 
@@ -1138,7 +1162,7 @@ def summary(tune: LoadedTune, outcome: TuneOutcome) -> str:
         else:
             cmp = ""
         lines.append(f"  {t.label}: tuned {v:.6g}, base {base:.6g}{cmp}")
-    metrics = chosen.user_attrs.get("metrics", {})
+    metrics = recorded(chosen).get("metrics", {})
     for t, limit in zip(tune.constraints, outcome.limits, strict=True):
         lines.append(f"  constraint {t.bound_text()} ({limit:.6g}): "
                      f"{metrics.get(t.label, math.nan):.6g}")
