@@ -11,8 +11,11 @@ results are these printouts.
 With ``--share`` (what ``make bench`` runs) it measures only optuna's share of a study
 (issue 30's target: below 10 %): a 20-trial tune of the same file with ``--jobs 1`` under
 cProfile, and the time spent inside optuna, SQLAlchemy, alembic and sqlite3 against the
-whole command. cProfile slows pure-Python code (optuna's and SQLAlchemy's) more than the
-numpy-bound simulation, so the share it finds is, if anything, too high.
+whole command; then the same study without a profiler, timing (CPU) every outermost call
+from smcsq into optuna (ask, tell, suggest, the trial's attribute, the storage's
+construction, reads of the trials, the claim's heartbeat and owner), with optuna's and
+SQLAlchemy's import beside it. The two agree to a few points: the simulation is numpy-bound
+but short (about 8 ms), so a profiler's slowing of pure Python hardly tilts the share.
 
 Run: ``make bench`` or ``.venv/bin/python benchmarks/bench_tune.py [TRIALS] [--aircraft]
 [--share]``.
@@ -110,9 +113,87 @@ def optuna_share(trials: str = "20") -> None:
            f"{100 * share:.0f} % of {total:.1f} s", "< 10 % (issue 30)", share < 0.10)
 
 
+def _inside_optuna(trials: str) -> None:
+    """Run the study in this process with every outermost call from smcsq into optuna
+    timed (process CPU time); print one JSON line: CPU inside, the import, the whole."""
+    import functools
+    import threading
+
+    import smcsq  # noqa: F401  (one-thread BLAS before numpy loads, as the command line)
+
+    base = time.process_time()
+    import optuna
+    import optuna.importance
+    import sqlalchemy.orm  # noqa: F401
+    from optuna.storages import _cached_storage
+    imported = time.process_time() - base
+    inside = {"s": 0.0}
+    depth = threading.local()
+
+    def wrap(owner: object, name: str) -> None:
+        fn = getattr(owner, name)
+
+        @functools.wraps(fn)
+        def timed(*args: object, **kwargs: object) -> object:
+            if getattr(depth, "d", 0):
+                return fn(*args, **kwargs)
+            depth.d, t0 = 1, time.process_time()
+            try:
+                return fn(*args, **kwargs)
+            finally:
+                depth.d = 0
+                inside["s"] += time.process_time() - t0
+        setattr(owner, name, timed)
+
+    for name in ("ask", "tell", "get_trials", "set_user_attr", "enqueue_trial"):
+        wrap(optuna.study.Study, name)
+    for name in ("suggest_float", "suggest_int", "suggest_categorical", "set_user_attr"):
+        wrap(optuna.trial.Trial, name)
+    for name in ("__init__", "record_heartbeat", "set_trial_system_attr", "set_trial_user_attr",
+                 "set_trial_state_values", "get_trial"):
+        wrap(optuna.storages.RDBStorage, name)
+    for name in ("set_trial_system_attr", "set_trial_user_attr", "set_trial_state_values",
+                 "get_trial", "record_heartbeat"):
+        wrap(_cached_storage._CachedStorage, name)
+    for module, name in ((optuna, "create_study"), (optuna, "load_study"),
+                         (optuna.study, "get_all_study_names"),
+                         (optuna.storages, "fail_stale_trials"),
+                         (optuna.importance, "get_param_importances")):
+        wrap(module, name)
+    from typer.testing import CliRunner
+
+    from smcsq.cli.commands import app
+
+    config = ROOT / "configs" / "tune" / "msd_cart3.yaml"
+    with tempfile.TemporaryDirectory() as out:
+        done = CliRunner().invoke(app, ["tune", str(config), "--out", out, "--trials", trials,
+                                        "--jobs", "1", "--no-plots"])
+    assert done.exit_code == 0, done.output
+    print(json.dumps({"inside": inside["s"], "import": imported,
+                      "total": time.process_time()}))  # the whole process
+
+
+def unprofiled_share(trials: str = "20") -> None:
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    from common import report
+
+    done = subprocess.run([sys.executable, __file__, "--inside", trials], check=True,
+                          capture_output=True, text=True, cwd=ROOT)
+    f = json.loads(done.stdout.strip().splitlines()[-1])
+    share = (f["inside"] + f["import"]) / f["total"]
+    print(f"msd_cart3 tune, {trials} trials, --jobs 1, no profiler (CPU time): inside optuna's "
+          f"calls {f['inside']:.2f} s, its import {f['import']:.2f} s, of {f['total']:.2f} s")
+    report("tune: optuna's share, no profiler (calls and import, CPU)",
+           f"{100 * share:.0f} % of {f['total']:.1f} s", "< 10 % (issue 30)", share < 0.10)
+
+
 def main() -> None:
+    if "--inside" in sys.argv:
+        _inside_optuna(sys.argv[-1])
+        return
     if "--share" in sys.argv:
         optuna_share()
+        unprofiled_share()
         return
     args = [a for a in sys.argv[1:] if not a.startswith("--")]
     trials = args[0] if args else "100"
