@@ -258,6 +258,15 @@ def group_seconds(group: Group) -> float:
     return sum(r["seconds"] for r in json.loads(record.read_text()))
 
 
+def group_last_run(group: Group) -> str:
+    """When the group's last mutmut run ended (UTC), or - for a group not run."""
+    record = group.work / "runs.json"
+    if not record.is_file() or not (group.work / "mutants").is_dir():
+        return "-"
+    runs = json.loads(record.read_text())
+    return runs[-1]["date"].replace("T", " ")[:16] if runs else "-"
+
+
 def claims(path: Path) -> dict[str, dict]:
     return tomllib.loads(path.read_text()) if path.is_file() else {}
 
@@ -288,7 +297,18 @@ def summarise(groups: list[Group]) -> str:
     real = [n for n in survivors if n not in equivalent]
     stale = [n for n in survivors if n in eq_claims and n not in equivalent]
     stale += [n for n in timeouts if n in to_claims and not matches(to_claims[n], n)]
-    unused = sorted((set(eq_claims) - set(survivors)) | (set(to_claims) - set(timeouts)))
+    ran = {g.name for g in groups if (g.work / "mutants").is_dir()}
+
+    def checked(name: str) -> bool:
+        """A claim can be judged only when its group ran and its mutant was tested (a
+        claim on a mutant that no longer exists in a group that ran is judged too)."""
+        if status.get(name) == "not checked":
+            return False
+        return name in status or any(g.owns(name) for g in groups if g.name in ran)
+
+    unused = sorted(n for n in (set(eq_claims) - set(survivors)) | (set(to_claims) - set(timeouts))
+                    if checked(n))
+    unchecked = sum(not checked(n) for n in set(eq_claims) | set(to_claims))
     unexplained = [n for n in timeouts if not matches(to_claims.get(n), n)]
 
     modules = sorted({module_of(n) for n in status})
@@ -345,8 +365,8 @@ def summarise(groups: list[Group]) -> str:
         "",
         "## Groups",
         "",
-        "| group | mutated | tests | time limit | wall time |",
-        "| --- | --- | --- | --- | ---: |",
+        "| group | mutated | tests | time limit | wall time | last run ended |",
+        "| --- | --- | --- | --- | ---: | --- |",
     ]
     for g in groups:
         mutated = ", ".join(
@@ -355,7 +375,8 @@ def summarise(groups: list[Group]) -> str:
             for p in g.files)
         tests = "<br>".join(f"`{t}`" for t in g.tests)
         lines.append(f"| {g.name} | {mutated} | {tests} | {g.timeout_multiplier:g} x "
-                     f"(tests + {g.timeout_constant:g} s) | {group_seconds(g) / 60:.1f} min |")
+                     f"(tests + {g.timeout_constant:g} s) | {group_seconds(g) / 60:.1f} min | "
+                     f"{group_last_run(g)} |")
     lines.append("")
     if stale or unused or unexplained:
         lines += ["## Claims to re-examine", ""]
@@ -365,6 +386,9 @@ def summarise(groups: list[Group]) -> str:
         lines += [f"* `{n}`: a timeout without an explanation in `mutation/timeouts.toml`"
                   for n in unexplained]
         lines.append("")
+    if unchecked:
+        lines += [f"{unchecked} claims (equivalent or timeout) are on mutants of groups, or parts "
+                  "of groups, not run here; they were not checked.", ""]
     lines += ["## Survivors", ""]
     if not real:
         lines += ["None.", ""]
