@@ -81,6 +81,9 @@ def refused(call, field, message):
       "trim_airspeed": 0.0}, "plant.trim_airspeed", "airdata needs trim_airspeed > 0 (ft/s)"),
     ({"A": "abc", "B": B2}, "plant.A", "A must hold real numbers, got <U3 data ('U')"),
     ({"A": EYE2, "B": [[1j], [0.0]]}, "plant.B", "B has complex entries; a plant is real"),
+    ({"A": EYE2, "B": B2, "C": [[0.0, 2j]]}, "plant.C", "C has complex entries; a plant is real"),
+    ({"A": EYE2, "B": B2, "C": [["a", "b"]]}, "plant.C",
+     "C must hold real numbers, got <U1 data ('U')"),
 ])
 def test_matrix_plant_refuses_with_field_and_text(kwargs, field, message):
     refused(lambda: plants.matrix_plant(**kwargs), field, message)
@@ -108,6 +111,8 @@ def test_matrix_plant_accepts_the_edges_and_fills_the_defaults():
     square = plants.matrix_plant(EYE2, np.eye(2), C=[[1, 0]], name="sq")
     assert square.m == 2 and square.C.tolist() == [[1.0, 0.0]] and square.name == "sq"
     assert plants.matrix_plant([[0.0]], [[1.0]]).n == 1  # one state is a plant too
+    # The largest plant supported: 400 states (the 200-cart chain).
+    assert plants.matrix_plant(np.eye(400), np.ones((400, 1))).n == 400
     air = plants.matrix_plant(np.eye(3), np.ones((3, 1)), state_names=["V", "g", "th"],
                               airdata={"airspeed": "V", "flight_path": "g", "pitch": "th"},
                               trim_airspeed=0.5)
@@ -146,7 +151,7 @@ def test_state_space_systems_become_plants():
     assert (p.name, p.state_names, p.input_names, p.C) == ("state_space", ("x1", "x2"),
                                                             ("u1",), None)
     p = plants.Plant.from_ss(sys, state_names=["a", "b"], input_names=["c"])
-    assert (p.state_names, p.input_names) == (("a", "b"), ("c",))
+    assert (p.state_names, p.input_names, p.name) == (("a", "b"), ("c",), "state_space")
     # Any object with A and B does; without labels or C the defaults.
     p = plants.from_state_space(SimpleNamespace(A=EYE2, B=B2))
     assert (p.state_names, p.input_names, p.C) == (("x1", "x2"), ("u1",), None)
@@ -207,5 +212,10 @@ def test_aircraft_labels():
         assert (p.state_names, p.state_units, p.input_names, p.input_units) == (
             ("V_t", "gamma_fp", "q", "theta"), ("ft/s", "rad", "rad/s", "rad"),
             ("elevator", "throttle"), ("rad", "1"))
+    # Without a variant, the thesis's aircraft.
+    default, thesis = plants.longitudinal_aircraft(), plants.longitudinal_aircraft(
+        "thesis_longitudinal")
+    assert default.name == "thesis_longitudinal"
+    assert np.array_equal(default.B, thesis.B) and np.array_equal(default.A, thesis.A)
     refused(lambda: plants.longitudinal_aircraft("f15"), "plant.model",
             "unknown aircraft variant 'f15'; valid: thesis_longitudinal, f16_longitudinal")

@@ -47,6 +47,10 @@ def test_rows_with_equal_keys_meet_in_order(tmp_path):
     b = head + "x,0.0,1.0\nx,0.1,2.0\nx,0.2,3.5\n"
     assert changed_cells(*tables(tmp_path, a, b), EXACT) == ["row ['x'], y: 3.0 -> 3.5"]
     assert changed_cells(*tables(tmp_path, a, a), EXACT) == []
+    # A difference in an earlier row of the series is found too (each row is compared,
+    # not only the last of its key).
+    c = head + "x,0.0,1.5\nx,0.1,2.0\nx,0.2,3.0\n"
+    assert changed_cells(*tables(tmp_path, a, c), EXACT) == ["row ['x'], y: 1.0 -> 1.5"]
 
 
 def test_a_tidy_tables_numeric_keys_stay_keys(tmp_path):

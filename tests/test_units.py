@@ -100,6 +100,9 @@ def test_unit_rules_one_by_one():
     assert total_unit([]) is None and total_unit(["m", "mixed"]) is None
     assert total_unit(["N", "N", "N"]) == "N" and total_unit(["m"]) == "m"
     assert total_unit(["s*rad", "s"]) == "s"
+    # Even a unit written as "*1" (which reads as no unit at all once the factor 1 is
+    # dropped) does not agree with one the plant did not give.
+    assert total_unit(["*1", ""]) is None
     msd = plants.mass_spring_damper()
     assert sliding_units(msd, "pseudo_inverse", 8) == list(msd.state_units)
     assert sliding_units(msd, "squaring", 8) == ["mixed"] * 8
