@@ -67,6 +67,7 @@ def sized(samples_minus_one=UNDER, **changes):
     ({"sensors": {"cart1_pos": {"delay": 0.016}, "cart2_vel": {"delay": 0.017}}}, True),
 ])
 def test_the_memory_estimate_at_the_limit(changes, refused):
+    changes = dict(changes)  # not the parameter itself: a second run must see it whole
     samples_minus_one = changes.pop("samples_minus_one", UNDER)
     data = sized(samples_minus_one, **changes)
     estimate = (UNDER + 1) * 24 * 8 * 2
@@ -79,6 +80,30 @@ def test_the_memory_estimate_at_the_limit(changes, refused):
     (p,) = info.value.problems
     assert p.path == ("simulation",)
     assert "GiB per controller, above the 1 GiB limit" in p.message
+
+
+def test_the_memory_refusal_states_its_numbers():
+    # 4,500,000 samples x 24 columns x 8 bytes x 2 = 1.609 GiB with the rings: the input
+    # delay's 5 samples for each of the 2 inputs, u2's ring of the input delay plus its
+    # own (8 samples), the sensor's 2.
+    data = sized(4_499_999, input_delay=0.005, actuators={"u2": {"delay": 0.003}},
+                 sensors={"cart1_pos": {"delay": 0.002}})
+    with pytest.raises(InputError) as info:
+        scenario_from_data(Source(data, "s.yaml", {}))
+    (p,) = info.value.problems
+    rings = 5 * 2 + 8 + 2
+    gib = (4_500_000 * 24 * 8 * 2 + rings * 8) / 2 ** 30
+    assert (p.path, p.message) == (("simulation",), (
+        f"a run of 4,500,000 samples of 4 states with delay rings of {rings} samples "
+        f"(internal step 0.001 s) needs about {gib:.1f} GiB per controller, above the 1 GiB "
+        "limit; use a larger dt or a shorter t_final, or shorter delays"))
+    assert f"{gib:.1f}" == "1.6"
+    # Without delays the message names no rings and suggests no shorter delays.
+    with pytest.raises(InputError) as info:
+        scenario_from_data(Source(sized(UNDER + 1), "s.yaml", {}))
+    assert info.value.problems[0].message == (
+        "a run of 2,796,203 samples of 4 states needs about 1.0 GiB per controller, above "
+        "the 1 GiB limit; use a larger dt or a shorter t_final")
 
 
 def test_a_window_on_the_output_grid():
@@ -213,3 +238,25 @@ def test_actuators_the_numerics_do_not_resolve(actuator, field, message):
         scenario_from_data(Source(data, "s.yaml", {}))
     assert [(".".join(map(str, p.path)), p.message) for p in info.value.problems] == [
         (field, message)]
+
+
+def test_a_sweep_range_is_rounded_inside_and_exact_at_its_ends():
+    from smcsq.files.config.sweep import RANGE_DIGITS, Range
+
+    assert RANGE_DIGITS == 12
+    # The middle value rounded to 12 significant digits; the ends as written, though
+    # they carry 16.
+    a, b = 0.1234567890123456, 0.9876543210987654
+    assert Range(start=a, stop=b, num=3).values() == [a, float(f"{(a + b) / 2:.12g}"), b]
+    # Linear: 0.1 .. 0.7 in steps of 0.1 without linspace's 0.30000000000000004.
+    assert Range(start=0.1, stop=0.7, num=7).values() == [0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7]
+    assert Range(start=0.0, stop=1.0, num=5).values() == [0.0, 0.25, 0.5, 0.75, 1.0]
+    # Logarithmic: decades.
+    assert Range(start=1.0, stop=1000.0, num=4, log=True).values() == [1.0, 10.0, 100.0,
+                                                                       1000.0]
+    assert Range(start=1e-3, stop=1e3, num=7, log=True).values() == [
+        1e-3, 1e-2, 1e-1, 1.0, 10.0, 100.0, 1e3]
+    # One value is the start; two are the ends.
+    assert Range(start=5.0, stop=9.0, num=1).values() == [5.0]
+    assert Range(start=5.0, stop=9.0, num=2).values() == [5.0, 9.0]
+    assert Range(start=a, stop=b, num=2).values() == [a, b]

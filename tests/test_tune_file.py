@@ -171,3 +171,30 @@ def test_the_metrics_and_units_of_a_target():
         assert _unit(spec, variable, metric) == unit, (variable, metric)
     plain = SpaceDim("x", "uniform", 1, 2)
     assert plain.probes() == [1.0, 2.0] and all(isinstance(v, float) for v in plain.probes())
+
+
+def test_the_chosen_scenario_of_a_certain_base_drops_its_monte_carlo_set(tmp_path):
+    # A base without uncertainty runs once: a monte_carlo block it carries is left out,
+    # and every plant file it names (plant and design_plant) becomes an absolute path, so
+    # best.yaml runs from anywhere.
+    np.savez(tmp_path / "p.npz", A=[[0.0, 1.0], [-1.0, -1.0]], B=[[0.0], [1.0]])
+    np.savez(tmp_path / "d.npz", A=[[0.0, 1.0], [-1.2, -1.0]], B=[[0.0], [1.0]])
+    text = ("name: c\nbase:\n  plant: {model: file, path: p.npz}\n"
+            "  design_plant: {model: file, path: d.npz}\n  controllers: [lqr]\n"
+            "  design: {Q: [1.0, 1.0], R: 1.0, gamma: 1.0}\n"
+            "  monte_carlo: {realisations: 9}\n"
+            "  simulation: {t_final: 0.2, dt: 0.01}\n"
+            "space: {design.gamma: {uniform: [0.5, 2.0]}}\n"
+            "objectives: [{minimize: {controller: lqr, variable: x1, metric: rms_error}}]\n")
+    (tmp_path / "c.yaml").write_text(text)
+    tune = load_tune(tmp_path / "c.yaml")
+    best = tune.best_data({"design.gamma": 1.5}, "pick")
+    assert "monte_carlo" not in best and "monte_carlo" in tune.base_data
+    assert best["plant"] == {"model": "file", "path": str((tmp_path / "p.npz").resolve())}
+    assert best["design_plant"] == {"model": "file",
+                                    "path": str((tmp_path / "d.npz").resolve())}
+    # An absolute path is kept as written (not even resolved).
+    (tmp_path / "sub").mkdir()
+    absolute = str(tmp_path / "sub" / ".." / "p.npz")
+    (tmp_path / "a.yaml").write_text(text.replace("path: p.npz", f"path: '{absolute}'"))
+    assert load_tune(tmp_path / "a.yaml").best_data({}, "x")["plant"]["path"] == absolute
