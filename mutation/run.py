@@ -267,6 +267,26 @@ def group_last_run(group: Group) -> str:
     return runs[-1]["date"].replace("T", " ")[:16] if runs else "-"
 
 
+def stale_files(group: Group) -> list[str]:
+    """The group's mutated files changed on this branch (a commit of its first-parent
+    history, merges included) after its mutants were generated (the start of its last
+    fresh run): its results are on older code."""
+    record = group.work / "runs.json"
+    if not record.is_file() or not (group.work / "mutants").is_dir():
+        return []
+    fresh = [r for r in json.loads(record.read_text()) if not r["names"]]
+    if not fresh:
+        return []
+    start = dt.datetime.fromisoformat(fresh[-1]["date"]).timestamp() - fresh[-1]["seconds"]
+    out = []
+    for path in group.files:
+        last = subprocess.run(["git", "log", "-1", "--first-parent", "--format=%ct", "--", path],
+                              cwd=ROOT, capture_output=True, text=True).stdout.strip()
+        if last and int(last) > start:
+            out.append(path)
+    return out
+
+
 def claims(path: Path) -> dict[str, dict]:
     return tomllib.loads(path.read_text()) if path.is_file() else {}
 
@@ -329,6 +349,7 @@ def summarise(groups: list[Group]) -> str:
     score = total["killed"] / max(1, total["mutants"] - total["eq"])
     critical = [n for n in real if owner[n].is_critical(n)]
     not_run = [g.name for g in groups if not (g.work / "mutants").is_dir()]
+    stale_groups = [g.name for g in groups if stale_files(g)]
     import mutmut
 
     cfg = root_config()
@@ -350,6 +371,8 @@ def summarise(groups: list[Group]) -> str:
            "mutants were not run; the scores cover only the mutants that were.**", ""]
           if total["unrun"] else []),
         *([f"**Groups not run: {', '.join(not_run)}.**", ""] if not_run else []),
+        *([f"**Groups whose files changed after their last run (their results are on older "
+           f"code): {', '.join(stale_groups)}.**", ""] if stale_groups else []),
         "| module | mutants | killed | of them timeouts | equivalent | survived | score "
         "| not run |",
         "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
