@@ -119,6 +119,12 @@ def test_a_window_on_the_output_grid():
     # samples, one that starts 1.5e-9 after a sample (beyond the 1e-9 slack) one only.
     spec(simulation={"t_final": 1.0, "dt": 0.1},
          metrics={"windows": {"a": [0.5, 1.0], "b": [0.2, 1.0 + 1e-13], "c": [0.5, 0.6]}})
+    # The slack is 1e-12 of t_final: an end exactly that far beyond is in, one twice as far
+    # is after the run.
+    spec(simulation={"t_final": 1.0, "dt": 0.1},
+         metrics={"windows": {"edge": [0.5, 1.0 * (1 + 1e-12)]}})
+    assert windows([0.5, 1.0 * (1 + 2e-12)]) == [(
+        "metrics.windows.w0", f"window [0.5, {1.0 * (1 + 2e-12)}] ends after the run (1.0 s)")]
     assert windows([0.5000000015, 0.6]) == [(
         "metrics.windows.w0", "window [0.5000000015, 0.6] holds 1 output sample(s) at dt = "
                               "0.1 s; a window needs at least two (make it at least dt long)")]
@@ -260,3 +266,30 @@ def test_a_sweep_range_is_rounded_inside_and_exact_at_its_ends():
     assert Range(start=5.0, stop=9.0, num=1).values() == [5.0]
     assert Range(start=5.0, stop=9.0, num=2).values() == [5.0, 9.0]
     assert Range(start=a, stop=b, num=2).values() == [a, b]
+
+
+def test_the_worst_chain_is_judged_without_numpy_warnings():
+    # Masses down to 1e-307 kg under the 36 N/m links: k / m overflows; the check refuses
+    # the chain with its message, and no RuntimeWarning reaches the user.
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        ((field, message),) = problems(**drawn({"parameter": "mass",
+                                                "uniform": [1e-307, 1.0]}))
+    assert field == "uncertainty.0.parameter" and message == (
+        "the draws can give the chain masses down to 1e-307 with stiffness up to 36 and "
+        "damping up to 0.6: mass, stiffness and damping give A an entry of magnitude inf, "
+        "beyond 1e+12: the design's matrix functions do not resolve such a plant (rescale "
+        "the units)")
+
+
+def test_a_zero_link_times_any_lognormal_stays_zero_in_the_worst_chain():
+    # Links of stiffness and damping 0 (free carts) multiplied by a lognormal that reaches
+    # inf stay 0 (0 x inf is a zero entry), so even very light carts give A no large entry.
+    free = {"model": "mass_spring_damper", "carts": 2, "actuated_carts": [1, 2],
+            "stiffness": 0.0, "damping": 0.0}
+    spec(**drawn({"parameter": "mass", "uniform": [1e-13, 1.0]},
+                 {"parameter": "stiffness", "apply": "multiply",
+                  "lognormal": {"median": 1.0, "sigma": 100.0}}, plant=free),
+         design={"Q": [1.0, 1.0, 1.0, 1.0], "R": [1.0, 1.0], "gamma": 1.0})
