@@ -58,6 +58,8 @@ def sized(samples_minus_one=UNDER, **changes):
     # Delay rings: (delay / h) samples x (inputs for the input delay, 1 per actuator or
     # sensor) x 8 bytes; 32 samples fill the 256 bytes to the limit exactly.
     ({"input_delay": 0.016}, False),                          # 16 x 2 inputs
+    # An actuator without a delay of its own adds no ring to the input delay's.
+    ({"input_delay": 0.016, "actuators": {"u1": {"limits": [-1.0, 1.0]}}}, False),
     ({"input_delay": 0.017}, True),
     ({"actuators": {"u1": {"delay": 0.032}}}, False),
     ({"actuators": {"u1": {"delay": 0.033}}}, True),
@@ -293,3 +295,70 @@ def test_a_zero_link_times_any_lognormal_stays_zero_in_the_worst_chain():
                  {"parameter": "stiffness", "apply": "multiply",
                   "lognormal": {"median": 1.0, "sigma": 100.0}}, plant=free),
          design={"Q": [1.0, 1.0, 1.0, 1.0], "R": [1.0, 1.0], "gamma": 1.0})
+
+
+def test_rings_far_larger_than_the_samples_are_added_to_them():
+    # 200 sensor rings of 199 s / 1e-4 s = 1,990,000 samples each (3.18e9 bytes) beside
+    # 2,001 samples of 816 columns (2.6e7 bytes): about 3.0 GiB.
+    data = {**MSD, "plant": {"model": "mass_spring_damper", "carts": 200,
+                             "actuated_carts": [1, 200]},
+            "simulation": {"t_final": 200.0, "dt": 0.1, "max_step": 1.0e-4},
+            "sensors": {f"cart{i}_pos": {"delay": 199.0} for i in range(1, 201)}}
+    with pytest.raises(InputError) as info:
+        scenario_from_data(Source(data, "s.yaml", {}))
+    rings = 200 * 1_990_000
+    gib = (2001 * (2 * 400 + 16) * 8 * 2 + rings * 8) / 2 ** 30
+    assert f"{gib:.1f}" == "3.0"
+    assert [p.message for p in info.value.problems] == [
+        f"a run of 2,001 samples of 400 states with delay rings of {rings:,} samples "
+        f"(internal step 0.0001 s) needs about {gib:.1f} GiB per controller, above the 1 GiB "
+        "limit; use a larger dt or a shorter t_final, or shorter delays"]
+
+
+def test_the_nonlinear_f16_counts_two_and_a_half_times_the_work():
+    # 2e7 internal steps of the 4-state loop: 2.04e7 step equivalents linearised, within
+    # the limit of 5e7; 2.5 times that on the nonlinear F-16, beyond it.
+    f16 = {"plant": {"model": "f16_nonlinear", "V_t": 502.0, "altitude": 500.0,
+                     "gamma": 0.0, "xcg": 0.30, "engine": "static"},
+           "controllers": ["pseudo_inverse"],
+           "design": {"Q": {"track": "gamma_fp", "weight": 1.0e9}, "R": [0.01, 1000.0],
+                      "gamma": 20.0},
+           "simulation": {"t_final": 2000.0, "dt": 0.01, "max_step": 1.0e-4}}
+    work = run_work(4, 20_000_000, 1, True)
+    assert work == pytest.approx(2.5 * 2e7 * (1 + 24 ** 2 / 32000), rel=1e-12)
+    with pytest.raises(InputError) as info:
+        scenario_from_data(Source({**f16, "plant": {**f16["plant"], "simulate": "nonlinear"}},
+                                  "f.yaml", {}))
+    assert [(p.path, p.message) for p in info.value.problems] == [(("simulation",), (
+        f"the run's work estimate is {work:.3g} step equivalents (1 controller(s) x "
+        f"20,000,000 internal steps of 0.0001 s x {work / 2e7:.3g} for 4 states on the "
+        "nonlinear F-16), above the limit of 5e+07 (about a quarter of an hour); use a "
+        "larger dt or max_step, delays that are whole multiples of dt, a shorter t_final or "
+        "fewer controllers"))]
+    scenario_from_data(Source({**f16, "plant": {**f16["plant"], "simulate": "linearised"}},
+                              "f.yaml", {}))
+
+
+def test_the_simulation_settings_carry_the_file_s_values_and_delays():
+    sim = {"t_final": 1.0, "dt": 0.001, "max_step": 5.0e-4, "divergence_threshold": 123.0}
+    settings = spec(simulation=sim).simulation
+    assert (settings.t_final, settings.dt, settings.max_step,
+            settings.divergence_threshold, settings.delays) == (1.0, 0.001, 5.0e-4, 123.0, ())
+    delayed = spec(simulation=sim, input_delay=0.002,
+                   sensors={"cart1_pos": {"delay": 0.003}}).simulation
+    assert (delayed.divergence_threshold, delayed.delays) == (123.0, (0.002, 0.003))
+
+
+@pytest.mark.parametrize("changes, field", [
+    ({"input_delay": 1.5e-7}, "input_delay"),
+    ({"actuators": {"u2": {"delay": 1.5e-7}}}, "actuators.u2.delay"),
+    # A sensor's delay below a second is one too; the one that fits is not blamed.
+    ({"sensors": {"cart1_pos": {"delay": 0.0015}, "cart2_pos": {"delay": 1.5e-7}}},
+     "sensors.cart2_pos.delay"),
+])
+def test_a_delay_no_internal_step_divides_is_blamed_on_its_field(changes, field):
+    # No dt / k with k <= 1000 (down to 1e-6 s) divides 1.5e-7 s.
+    assert problems(**changes) == [(field, (
+        "delay 1.5e-07 s is not a whole number of internal steps: the internal step is dt/k "
+        "(dt = 0.001 s, k <= 1000); choose delays that are whole multiples of one such "
+        "step"))]
