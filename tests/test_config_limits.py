@@ -362,3 +362,19 @@ def test_a_delay_no_internal_step_divides_is_blamed_on_its_field(changes, field)
         "delay 1.5e-07 s is not a whole number of internal steps: the internal step is dt/k "
         "(dt = 0.001 s, k <= 1000); choose delays that are whole multiples of one such "
         "step"))]
+
+
+def test_delays_with_no_common_internal_step_are_blamed_once():
+    # 1/31 and 1/37 of dt are each dt/k-whole (k = 31, 37), together they need k = 1147,
+    # beyond 1000: one problem, on the first delay's field, naming both.
+    a, b = 0.001 / 31, 0.001 / 37
+    assert problems(input_delay=a, sensors={"cart1_pos": {"delay": b}}) == [(
+        "input_delay", f"the delays {sorted([a, b])} have no common internal step: the "
+        "internal step is dt/k (dt = 0.001 s, k <= 1000); choose delays that are whole "
+        "multiples of one such step")]
+    # With max_step the rule says so.
+    assert problems(input_delay=1.5e-7,
+                    simulation={"t_final": 1.0, "dt": 0.001, "max_step": 2.5e-4}) == [(
+        "input_delay", "delay 1.5e-07 s is not a whole number of internal steps: the internal "
+        "step is dt/k (dt = 0.001 s, k <= 1000, dt/k <= max_step = 0.00025 s); choose delays "
+        "that are whole multiples of one such step")]
