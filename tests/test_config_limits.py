@@ -378,3 +378,15 @@ def test_delays_with_no_common_internal_step_are_blamed_once():
         "input_delay", "delay 1.5e-07 s is not a whole number of internal steps: the internal "
         "step is dt/k (dt = 0.001 s, k <= 1000, dt/k <= max_step = 0.00025 s); choose delays "
         "that are whole multiples of one such step")]
+
+
+def test_the_work_refusal_on_a_linear_plant_states_its_numbers():
+    # 3 controllers x 2e7 internal steps x 1.032 (8 states): 6.19e7, beyond 5e7.
+    work = run_work(8, 20_000_000, 3, False)
+    assert work == pytest.approx(3 * 2e7 * (1 + 32 ** 2 / 32000), rel=1e-12)
+    assert problems(controllers=["lqr", "pseudo_inverse", "squaring"],
+                    simulation={"t_final": 2000.0, "dt": 0.1, "max_step": 1.0e-4}) == [(
+        "simulation", f"the run's work estimate is {work:.3g} step equivalents (3 controller(s) "
+        f"x 20,000,000 internal steps of 0.0001 s x {work / 6e7:.3g} for 8 states), above the "
+        "limit of 5e+07 (about a quarter of an hour); use a larger dt or max_step, delays that "
+        "are whole multiples of dt, a shorter t_final or fewer controllers")]
