@@ -277,3 +277,176 @@ def test_condition_number_warning_threshold(tmp_path, factor, warns):
     assert designs["pseudo_inverse"].condition_number == pytest.approx(1e8 * factor,
                                                                        rel=1e-12)
     assert any("condition number" in w for w in warnings) == warns
+
+
+def test_reference_residual_on_the_output_grid_up_to_2000_instants(tmp_path):
+    # t_final 2, dt 0.01: the 201 output instants; t_final 40: 2000 of the 4001.
+    bad = load_text(tmp_path, DOUBLE_INTEGRATOR.replace(", x2: {type: cosine}", ""))
+    res = checks.reference_residual(bad.spec)
+    assert res.shape == (201, 2)
+    # Independently: (I - B B^+) (xdot_d - A x_d) with x1_d = sin t, x2_d = 0.
+    t = np.linspace(0.0, 2.0, 201)
+    A, B = np.array([[0.0, 1.0], [0.0, 0.0]]), np.array([[0.0], [1.0]])
+    need = np.stack([np.cos(t), np.zeros_like(t)], axis=1) - np.stack(
+        [np.sin(t), np.zeros_like(t)], axis=1) @ A.T
+    expected = need @ (np.eye(2) - B @ np.linalg.pinv(B)).T
+    np.testing.assert_allclose(res, expected, atol=1e-12)
+    long = load_text(tmp_path, DOUBLE_INTEGRATOR.replace("t_final: 2", "t_final: 40"))
+    assert checks.reference_residual(long.spec).shape == (2000, 2)
+
+
+def test_reference_warnings_remembered_in_a_sweep_are_those_of_each_point(tmp_path):
+    # Inside sharing.shared (a sweep's memo) every point gets the warnings of its own
+    # plant, references and horizon, whichever point was checked first. x1_d = x2_d =
+    # sin t: the x1 equation needs cos t - sin t, whose largest size on the grid depends
+    # on A, the horizon and the step.
+    from smcsq.base import sharing
+
+    bad = (DOUBLE_INTEGRATOR.replace("x2: {type: cosine}", "x2: {type: sine}")
+           .replace("t_final: 2, dt: 0.01", "t_final: 3, dt: 0.01"))
+    variants = {
+        "bad": bad,
+        "fine": DOUBLE_INTEGRATOR,                                     # other references
+        "actuated": bad.replace("B: [[0], [1]]", "B: [[1, 0], [0, 1]]").replace(
+            "R: 1,", "R: [1, 1],"),                                     # other B
+        "A": bad.replace("A: [[0, 1], [0, 0]]", "A: [[0, 2], [0, 0]]"),
+        "names": bad.replace("B: [[0], [1]]}", "B: [[0], [1]], state_names: [p, v]}").replace(
+            "{x1: {type: sine}, x2: {type: sine}}", "{p: {type: sine}, v: {type: sine}}"),
+        "horizon": bad.replace("t_final: 3", "t_final: 1"),
+        "steps": bad.replace("dt: 0.01", "dt: 0.5"),
+    }
+    specs = {k: load_text(tmp_path, v, f"{k}.yaml").spec for k, v in variants.items()}
+    alone = {k: checks.reference_warnings(s) for k, s in specs.items()}
+    assert alone["fine"] == alone["actuated"] == []
+    others = [tuple(w) for k, w in alone.items() if k != "bad"]
+    assert tuple(alone["bad"]) not in others
+    assert len({w for w in others if w}) == 4  # A, names, horizon, steps: each its own
+    with sharing.shared(sharing.Memo()):
+        for k, s in specs.items():
+            assert checks.reference_warnings(s) == alone[k], k
+            assert checks.reference_warnings(s) == alone[k], k  # remembered: the same
+
+
+def _peaks(units, bounds, commands):
+    from types import SimpleNamespace
+
+    plant = SimpleNamespace(input_units=units, input_names=[f"u{j + 1}" for j in range(len(units))])
+    acts = [SimpleNamespace(limited=np.isfinite(lo) or np.isfinite(hi), lower=lo, upper=hi)
+            for lo, hi in bounds]
+    spec = SimpleNamespace(plant=plant, actuators=acts)
+    return checks.input_warnings(spec, {k: SimpleNamespace(u_cmd=np.asarray(v, dtype=float))
+                                        for k, v in commands.items()})
+
+
+def test_input_peak_warnings_per_input_with_units_and_ratio():
+    inf = np.inf
+    # u1 without limits and u2 with limits [0, 0] are skipped, not the end of the check;
+    # u3's command peaks at 30 (|-30|), 12 times its limit 2.5; u4 in N at 40, 16 times.
+    bounds = [(-inf, inf), (0.0, 0.0), (-2.5, 1.0), (-2.5, 2.5)]
+    u = [[1e6, 1e6, -30.0, 0.0], [0.0, 0.0, 1.0, 40.0]]
+    expected = ["c: the command of u3 peaks at 30, 12 times its limit 2.5: the limits, not "
+                "the law, shape this run",
+                "c: the command of u4 peaks at 40 N, 16 times its limit 2.5: the limits, not "
+                "the law, shape this run"]
+    assert _peaks(["", "1", "1", "N"], bounds, {"c": u}) == expected
+    # An empty trajectory (nothing commanded) is skipped, the next controller checked;
+    # a one-sample trajectory is one.
+    assert _peaks(["", "1", "1", "N"], bounds, {"e": np.zeros((0, 4)), "c": u}) == expected
+    assert _peaks(["", "1", "1", "N"], bounds, {"c": u[:1]}) == expected[:1]
+    # One input without a unit, one sample: its peak, no unit.
+    assert _peaks([""], [(-1.0, 1.0)], {"c": [[-20.0]]}) == [
+        "c: the command of u1 peaks at 20, 20 times its limit 1: the limits, not the law, "
+        "shape this run"]
+    # No limited input at all: nothing is read.
+    assert _peaks(["m"], [(-inf, inf)], {"c": [[1e9]]}) == []
+
+
+def test_reference_warnings_are_computed_once_per_plant_references_and_horizon(
+        tmp_path, monkeypatch):
+    from smcsq.base import sharing
+
+    bad = load_text(tmp_path, DOUBLE_INTEGRATOR.replace(", x2: {type: cosine}", "")).spec
+    other = load_text(tmp_path, DOUBLE_INTEGRATOR, "o.yaml").spec
+    calls = []
+    compute = checks._reference_warnings
+    monkeypatch.setattr(checks, "_reference_warnings",
+                        lambda spec: calls.append(spec) or compute(spec))
+    with sharing.shared(sharing.Memo()):
+        first = checks.reference_warnings(bad)
+        assert checks.reference_warnings(bad) == first and len(first) == 1
+        assert checks.reference_warnings(other) == []
+        assert checks.reference_warnings(other) == []
+    assert len(calls) == 2  # once per distinct point
+    checks.reference_warnings(bad)
+    assert len(calls) == 3  # outside a sweep: not remembered
+
+
+def test_the_thesis_carts_warning_names_the_inner_carts_equations():
+    (w,) = checks.reference_warnings(scenario("msd_track_cart3"))
+    assert w == ("the references are not a trajectory this plant can follow: xdot_d - A x_d "
+                 "leaves the range of B (in the equations of cart2_vel, cart3_vel, by up to 1), "
+                 "so no input keeps every state on its reference and an error that does not "
+                 "vanish is certain; the design's Q decides where it goes")
+
+
+@pytest.mark.parametrize("a1, w, offset, a2, warns", [
+    # x1_d = a1 sin(w t) + offset, x2_d = a2 cos(w t) on the double integrator: the x1
+    # equation misses by |a1 w - a2| (at t = 0), against 1e-9 x max(1, |x_d|, |xdot_d|)
+    # x max(1, |A|) (|A| = 1).
+    (0.5, 1.0, 0.0, 0.5 - 0.8e-9, False),     # scale 1 (the references are smaller)
+    (0.5, 1.0, 0.0, 0.5 - 1.5e-9, True),
+    (1.0, 1.0, 100.0, 1.0 - 0.5e-7, False),   # scale 101: |x_d| (x1_d's offset)
+    (1.0, 1.0, 100.0, 1.0 - 2e-7, True),
+    (1.0, 10.0, 0.0, 10.0 - 0.5e-7, False),   # scale ~100: |xdot_d| (x2_d' = -a2 w sin)
+    (1.0, 10.0, 0.0, 10.0 - 2e-7, True),
+])
+def test_reference_warning_threshold_scales_with_the_references(tmp_path, a1, w, offset, a2,
+                                                                warns):
+    text = DOUBLE_INTEGRATOR.replace(
+        "{x1: {type: sine}, x2: {type: cosine}}",
+        f"{{x1: {{type: sine, amplitude: {a1!r}, frequency: {w!r}, offset: {offset!r}}}, "
+        f"x2: {{type: cosine, amplitude: {a2!r}, frequency: {w!r}}}}}")
+    spec = load_text(tmp_path, text).spec
+    worst = float(np.abs(checks.reference_residual(spec)).max())
+    assert worst == pytest.approx(abs(a1 * w - a2), rel=1e-6)
+    assert bool(checks.reference_warnings(spec)) == warns
+
+
+def test_gain_warnings_name_the_controllers_sharing_a_design_and_say_what_holds():
+    from types import SimpleNamespace
+
+    fast = SimpleNamespace(closed_loop_eigenvalues=np.array([-1.0, -3000.0 + 4000.0j]),
+                           Kx=np.array([[1.0, -2.5e4]]))
+    slow = SimpleNamespace(closed_loop_eigenvalues=np.array([-1.0, -2.0]), Kx=np.ones((1, 2)))
+    got = checks.gain_warnings(scenario("msd_track_cart3"), {"a": fast, "b": slow, "c": fast})
+    assert got == [
+        "a, c: the closed loop has a pole at |s| = 5e+03 rad/s (above 1000 rad/s; gains up to "
+        "2.5e+04): no real actuator or sensor is that fast, so this result holds for an ideal, "
+        "delay-free loop only (see the delay margin in smcsq design)"]
+
+
+def test_reference_warning_rows_and_threshold_with_a_large_a(tmp_path):
+    # x1_d = 2 sin t, x2_d = 1e-3 sin t on a chain of three integrators driven at x3: the
+    # x1 equation misses by about 2, the x2 equation by 1e-3 -- below 1e-3 of the worst,
+    # so not named.
+    chain = """\
+plant: {model: matrix, A: [[0, 1, 0], [0, 0, 1], [0, 0, 0]], B: [[0], [0], [1]]}
+controllers: [squaring]
+design: {Q: [100, 1, 1], R: 1, gamma: 1}
+references: {x1: {type: sine, amplitude: 2.0}, x2: {type: sine, amplitude: 0.001}}
+simulation: {t_final: 2, dt: 0.01}
+"""
+    spec = load_text(tmp_path, chain).spec
+    res = np.abs(checks.reference_residual(spec)).max(axis=0)
+    assert 1e-3 * res[0] > res[1] > 0
+    (w,) = checks.reference_warnings(spec)
+    assert w == ("the references are not a trajectory this plant can follow: xdot_d - A x_d "
+                 f"leaves the range of B (in the equations of x1, by up to {res[0]:.3g}), so no "
+                 "input keeps every state on its reference and an error that does not vanish "
+                 "is certain; the design's Q decides where it goes")
+    # |A| scales the threshold: a22 = -50 makes 1e-9 x 101 x 50 = 5.05e-6 the slack.
+    near = DOUBLE_INTEGRATOR.replace("A: [[0, 1], [0, 0]]", "A: [[0, 1], [0, -50]]").replace(
+        "{x1: {type: sine}, x2: {type: cosine}}",
+        "{x1: {type: sine, offset: 100.0}, x2: {type: cosine, amplitude: %r}}")
+    assert not checks.reference_warnings(load_text(tmp_path, near % (1 - 2e-6)).spec)
+    assert checks.reference_warnings(load_text(tmp_path, near % (1 - 1e-5)).spec)
