@@ -312,7 +312,8 @@ def test_reference_warnings_remembered_in_a_sweep_are_those_of_each_point(tmp_pa
         "A": bad.replace("A: [[0, 1], [0, 0]]", "A: [[0, 2], [0, 0]]"),
         "names": bad.replace("B: [[0], [1]]}", "B: [[0], [1]], state_names: [p, v]}").replace(
             "{x1: {type: sine}, x2: {type: sine}}", "{p: {type: sine}, v: {type: sine}}"),
-        "horizon": bad.replace("t_final: 3", "t_final: 1"),
+        # Another horizon with as many output steps (300) as "bad".
+        "horizon": bad.replace("t_final: 3, dt: 0.01", "t_final: 1.5, dt: 0.005"),
         "steps": bad.replace("dt: 0.01", "dt: 0.5"),
     }
     specs = {k: load_text(tmp_path, v, f"{k}.yaml").spec for k, v in variants.items()}
