@@ -208,3 +208,62 @@ def test_an_impossible_redesign_names_the_lost_inputs():
     message = info.value.problems[0].message
     assert message.startswith("the auto redesign on the believed plant (inputs ['u1'] lost, "
                               "effectiveness [0.0, 1.0]) is not possible: "), message
+
+
+def test_the_faulted_eigenvalues_are_those_of_the_nominal_law_on_the_failed_plant(
+        two_partial_failures):
+    # The design facts' "faulted" eigenvalues: the nominal law Kx with the effectiveness
+    # in force at the end of the run, A - B diag(e) Kx; none when nothing changes.
+    spec, prepared, _, e = two_partial_failures
+    A, B, K = spec.plant.A, spec.plant.B, prepared.designs["r"].Kx
+    got = np.sort_complex(runner.faulted_eigenvalues(spec.plant, prepared.designs["r"], spec))
+    expected = np.sort_complex(np.linalg.eigvals(A - B @ np.diag(e) @ K))
+    np.testing.assert_allclose(got, expected, rtol=1e-10)
+    assert np.abs(np.sort_complex(np.linalg.eigvals(A - B @ K)) - expected).max() > 1e-3
+    nominal = scenario_from_data(Source({k: v for k, v in BASE.items() if k != "controllers"}
+                                        | {"controllers": ["squaring"]}, "n.yaml", {})).spec
+    law = runner.prepare(nominal).designs["squaring"]
+    assert runner.faulted_eigenvalues(nominal.plant, law, nominal) is None
+
+
+def test_the_switch_facts_say_how_it_was_designed_and_margins_only_when_asked(
+        two_partial_failures):
+    _, prepared, _, _ = two_partial_failures
+    (stage,) = runner.controller_facts(prepared, "r", margins=False)["reconfiguration"]
+    assert stage["auto"] is True and stage["gamma"] == 20.0
+    assert "delay_margin" not in stage
+    assert "delay_margin" not in runner.controller_facts(prepared, "r", margins=False)
+    (stage,) = runner.controller_facts(prepared, "r")["reconfiguration"]
+    assert "delay_margin" in stage
+
+
+def test_the_margin_before_the_switch_is_that_of_the_nominal_loop():
+    # An elevator failure at 0.8 s (before 1 s): the margin of the law in force from t = 0
+    # is that of the nominal loop, not of the failed one.
+    spec = spec_of({"elevator": effectiveness(0.25, 0.8)})
+    prepared, _ = switch_of(spec)
+    A, B, K = spec.plant.A, spec.plant.B, prepared.designs["r"].Kx
+    tau0, _ = oracle.delay_margin(A, B, K)
+    failed, _ = oracle.delay_margin(A, B, K, effectiveness=(0.25, 1.0))
+    assert abs(failed - tau0) > 0.1 * tau0  # the test can tell them apart
+    facts = runner.controller_facts(prepared, "r")
+    assert facts["delay_margin"]["delay_s"] == pytest.approx(tau0, rel=1e-8)
+
+
+def test_a_given_redesign_is_the_law_of_that_design_on_the_nominal_plant():
+    # auto: false with a design of its own: after the switch the squaring law of that
+    # design (its Q, R and gamma) on the nominal plant, whatever failed.
+    data = copy.deepcopy(BASE)
+    data["actuators"] = {"elevator": effectiveness(0.25, 1.0)}
+    new = {"Q": {"track": "gamma_fp", "weight": 400.0}, "R": [0.1, 1000.0], "gamma": 5.0}
+    data["controllers"][0]["reconfigure"] = {"detection_delay": 0.5, "auto": False,
+                                             "design": new}
+    spec = scenario_from_data(Source(data, "g.yaml", {})).spec
+    prepared, stage = switch_of(spec)
+    assert stage.start == pytest.approx(1.5) and stage.gamma == 5.0
+    Q = np.diag([1.0, 400.0, 1.0, 1.0])
+    R = np.diag([0.1, 1000.0])
+    X = solve_continuous_are(spec.plant.A, spec.plant.B, Q, R)
+    assert_same_gain(stage.law.Kx, np.linalg.solve(R, spec.plant.B.T @ X))
+    (facts,) = runner.controller_facts(prepared, "r", margins=False)["reconfiguration"]
+    assert facts["auto"] is False and facts["gamma"] == 5.0
