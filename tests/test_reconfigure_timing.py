@@ -267,3 +267,14 @@ def test_a_given_redesign_is_the_law_of_that_design_on_the_nominal_plant():
     assert_same_gain(stage.law.Kx, np.linalg.solve(R, spec.plant.B.T @ X))
     (facts,) = runner.controller_facts(prepared, "r", margins=False)["reconfiguration"]
     assert facts["auto"] is False and facts["gamma"] == 5.0
+
+
+def test_the_failure_events_of_the_figures_in_time_order():
+    spec = spec_of({"elevator": effectiveness(0.25, 1.5), "throttle": effectiveness(0.5, 1.0)})
+    assert runner.failure_events(spec) == ((1.0, "throttle effectiveness 0.5"),
+                                           (1.5, "elevator effectiveness 0.25"))
+    nominal = scenario_from_data(Source({k: v for k, v in BASE.items() if k != "controllers"}
+                                        | {"controllers": ["squaring"],
+                                           "actuators": {"elevator": {"limits": [-1, 1]}}},
+                                        "n.yaml", {})).spec
+    assert runner.failure_events(nominal) == ()
