@@ -549,3 +549,12 @@ def test_streamed_rows_at_the_edges(monkeypatch, chunk, steady_from):
     assert values[("a", "tracking_accuracy")] == pytest.approx(abs(0.1 * t[4]) / 2.0)
     if steady_from == 1.0:
         assert values[("s3", "steady_rms_s")] == 1.0  # the last sample alone
+
+
+def test_the_streamed_shortcut_declines_a_run_shorter_than_two_samples():
+    # One sample (a run that diverged at once) or none: no step, so no shortcut (None),
+    # before anything is read.
+    from smcsq.simulation import metrics
+
+    for t in (np.array([0.0]), np.zeros(0)):
+        assert metrics.streamed_values(t, np.zeros((t.size, 3)), {}, None, None) is None
