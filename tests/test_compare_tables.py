@@ -89,3 +89,47 @@ def test_a_pipe_inside_a_value_does_not_break_a_markdown_table(tmp_path):
                                  "rms_error@late", "--baseline", "y"])
     assert result.exit_code == 0, result.output
     assert result.stdout == text
+
+
+def write_sweep(folder, points, complete):
+    folder.mkdir(parents=True)
+    (folder / "sweep.json").write_text(json.dumps({"points": points}))
+    for k, name in enumerate(complete):
+        write_run(folder / "points" / name, scale=float(k + 1))
+    return folder
+
+
+def test_a_sweep_folder_is_one_run_per_complete_point(tmp_path):
+    import pytest
+
+    from smcsq.base.errors import InputError
+
+    sweep = write_sweep(tmp_path / "sw", [{"name": "p1"}, {"name": "p2"}, {"name": "p3"}],
+                        complete=["p1", "p3"])
+    runs = load_runs([sweep])
+    # p2 has no metrics.csv (not run yet): left out; labels are sweep/point.
+    assert [(r.label, r.path) for r in runs] == [("sw/p1", sweep / "points" / "p1"),
+                                                ("sw/p3", sweep / "points" / "p3")]
+    comp = compare(runs, metrics=["rms_error"])
+    # The tracked cart3_pos (the third state: 3 x the point's scale 1 and 2).
+    assert comp.rows == [("squaring", "cart3_pos", "rms_error", "m")]
+    assert [comp.value(r, comp.rows[0]) for r in runs] == [3.0, 6.0]
+
+    def refused(points, text, complete=()):
+        folder = tmp_path / f"bad{len(list(tmp_path.iterdir()))}"
+        write_sweep(folder, points, complete)
+        with pytest.raises(InputError) as info:
+            load_runs([folder])
+        (p,) = info.value.problems
+        return p.message, p.file
+
+    for points in ({"a": 1}, [{"name": 1}], ["p1"], [{"x": "p1"}]):
+        message, file = refused(points, "")
+        assert message == ("not a sweep record: points must be a list of objects with a "
+                           "name") and file.endswith("sweep.json")
+    for name in ("", ".", "..", "a/b", "a\\\\b"):
+        message, file = refused([{"name": name}], "")
+        assert message == (f"not a sweep record: point name {name!r} is not a folder name")
+        assert file.endswith("sweep.json")
+    message, file = refused([{"name": "p1"}], "", complete=())
+    assert message == "the sweep has no complete points" and not file.endswith(".json")
