@@ -133,3 +133,77 @@ def test_a_sweep_folder_is_one_run_per_complete_point(tmp_path):
         assert file.endswith("sweep.json")
     message, file = refused([{"name": "p1"}], "", complete=())
     assert message == "the sweep has no complete points" and not file.endswith(".json")
+
+
+def test_the_settings_lines_of_agreeing_differing_and_unknown_runs(tmp_path):
+    import os
+
+    from smcsq.files.compare import settings_lines
+
+    a, b = write_run(tmp_path / "a"), write_run(tmp_path / "b")
+    c = write_run(tmp_path / "c", resolved={"design": {"gamma": 3.0}, "plant": {"carts": 4}})
+    e = write_run(tmp_path / "e")
+    os.remove(e / "manifest.json")
+    missing = (f"no manifest: e ({e / 'manifest.json'}); its settings and tracked states are "
+               "not known (every state's rows are shown)")
+
+    def lines(*runs):
+        return settings_lines(compare(load_runs(list(runs)), metrics=["rms_error"]))
+
+    assert lines(a, b) == ["settings: the resolved scenarios agree"]
+    assert lines(a, b, e) == [
+        "settings: the resolved scenarios agree (of the runs with a manifest)", missing]
+    assert lines(a, e) == ["settings: not compared (fewer than two runs have a manifest)",
+                           missing]
+    assert lines(a, b)[1:] == [] and lines(a, c) == [
+        "settings that differ (resolved scenarios; - not set, ? no manifest):",
+        "  design.gamma  a: 1.0  |  c: 3.0",
+        "  plant.carts   a: -  |  c: 4"]
+    assert lines(a, c, e)[-1] == missing and lines(a, c, e)[1] == (
+        "  design.gamma  a: 1.0  |  c: 3.0  |  e: ?")
+
+
+def test_run_files_read_with_their_names_in_the_messages(tmp_path):
+    import pytest
+
+    from smcsq.base.errors import InputError
+
+    def refused(folder):
+        with pytest.raises(InputError) as info:
+            load_runs([folder])
+        (p,) = info.value.problems
+        return p.message
+
+    # A metrics.csv given as a file: its run's path is the file.
+    a = write_run(tmp_path / "a")
+    (run,) = load_runs([a / "metrics.csv"])
+    assert (run.label, run.path) == ("a", a / "metrics.csv")
+    # The four required columns without a unit column are a metrics table, units "".
+    plain = tmp_path / "plain"
+    plain.mkdir()
+    (plain / "metrics.csv").write_text("controller,variable,metric,value\nc,x1,rms_error,2.5\n")
+    (run,) = load_runs([plain])
+    assert run.values == {("c", "x1", "rms_error"): 2.5}
+    assert run.units == {("c", "x1", "rms_error"): ""}
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    (empty / "metrics.csv").write_text("")
+    assert refused(empty).startswith("cannot read metrics table: it is empty")
+    bad = write_run(tmp_path / "bad")
+    (bad / "manifest.json").write_text("[1, 2]")
+    assert refused(bad).startswith("cannot read the manifest: ")
+    for manifest in ({"resolved_scenario": [1], "tracked_states": []},
+                     {"resolved_scenario": None, "tracked_states": "cart1_pos"}):
+        (bad / "manifest.json").write_text(json.dumps(manifest))
+        assert refused(bad) == ("not a run manifest: resolved_scenario must be an object and "
+                                "tracked_states a list")
+
+
+def test_a_missing_value_is_shown_as_nan(tmp_path):
+    a = write_run(tmp_path / "a")
+    b = tmp_path / "b"
+    b.mkdir()
+    (b / "metrics.csv").write_text("controller,variable,metric,value,unit\n"
+                                   "squaring,cart1_pos,rms_error,2.5,m\n")
+    text = render(compare(load_runs([a, b]), metrics=["rms_error"]), "table")
+    assert re.search(r"cart3_pos .*\bnan\b", text), text
