@@ -207,3 +207,42 @@ def test_a_missing_value_is_shown_as_nan(tmp_path):
                                    "squaring,cart1_pos,rms_error,2.5,m\n")
     text = render(compare(load_runs([a, b]), metrics=["rms_error"]), "table")
     assert re.search(r"cart3_pos .*\bnan\b", text), text
+
+
+def test_equal_labels_are_told_apart(tmp_path):
+    # Two run folders named "r" in different places: labelled by their parent folder; a
+    # folder given twice, or two metrics.csv files of the same name: numbered / by path.
+    x, y = write_run(tmp_path / "x" / "r"), write_run(tmp_path / "y" / "r")
+    z = write_run(tmp_path / "z")
+    assert [r.label for r in load_runs([x, y, z])] == ["x/r", "y/r", "z"]
+    assert [r.label for r in load_runs([x, x, x])] == ["x/r", "x/r#2", "x/r#3"]
+    files = load_runs([x / "metrics.csv", y / "metrics.csv"])
+    assert [r.label for r in files] == [str(x / "metrics.csv"), str(y / "metrics.csv")]
+
+
+def test_unknown_metrics_are_refused_by_name_and_ratios_need_a_finite_nonzero_base(tmp_path):
+    import math
+
+    import pytest
+
+    from smcsq.base.errors import InputError
+    from smcsq.simulation.metrics import METRIC_NAMES
+
+    a = write_run(tmp_path / "a")
+    with pytest.raises(InputError) as info:
+        compare(load_runs([a]), metrics=["rms_error", "nosuch", "bad@late"])
+    assert [(p.path, p.message) for p in info.value.problems] == [
+        (("metric",), f"unknown metric {m!r}; valid: {', '.join(METRIC_NAMES)}")
+        for m in ("nosuch", "bad@late")]
+    # The ratio to a baseline whose value is 0 or inf (or missing) is nan, not inf or 0.
+    base, other = tmp_path / "base", write_run(tmp_path / "o")
+    base.mkdir()
+    (base / "metrics.csv").write_text(
+        "controller,variable,metric,value,unit\n"
+        "squaring,cart1_pos,rms_error,0.0,m\nsquaring,cart2_pos,rms_error,inf,m\n")
+    comp = compare(load_runs([base, other]), metrics=["rms_error"], baseline="base")
+    table = {row[1]: row[4:] for row in comp.table()}
+    assert table["cart1_pos"][0] == 0.0 and math.isnan(table["cart1_pos"][2])
+    assert math.isinf(table["cart2_pos"][0]) and math.isnan(table["cart2_pos"][2])
+    assert math.isnan(table["cart3_pos"][0]) and math.isnan(table["cart3_pos"][2])
+    assert table["cart3_pos"][1] == 3.0
