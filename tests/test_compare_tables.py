@@ -246,3 +246,20 @@ def test_unknown_metrics_are_refused_by_name_and_ratios_need_a_finite_nonzero_ba
     assert math.isinf(table["cart2_pos"][0]) and math.isnan(table["cart2_pos"][2])
     assert math.isnan(table["cart3_pos"][0]) and math.isnan(table["cart3_pos"][2])
     assert table["cart3_pos"][1] == 3.0
+
+
+def test_a_baseline_by_path_and_unknown_controllers(tmp_path):
+    import pytest
+
+    from smcsq.base.errors import InputError
+
+    a, b = write_run(tmp_path / "a"), write_run(tmp_path / "b", scale=2.0)
+    runs = load_runs([a, b])
+    assert compare(runs, metrics=["rms_error"], baseline=str(b)).baseline == 1
+    # Written another way (a trailing /.), the path is still that run's.
+    assert compare(runs, metrics=["rms_error"], baseline=f"{b}/.").baseline == 1
+    assert compare(runs, metrics=["rms_error"], baseline="a").baseline == 0
+    with pytest.raises(InputError) as info:
+        compare(runs, metrics=["rms_error"], controllers=["squaring", "nosuch"])
+    assert [(p.path, p.message) for p in info.value.problems] == [
+        (("controller",), "unknown controller nosuch; the runs have squaring")]
