@@ -263,3 +263,33 @@ def test_a_baseline_by_path_and_unknown_controllers(tmp_path):
         compare(runs, metrics=["rms_error"], controllers=["squaring", "nosuch"])
     assert [(p.path, p.message) for p in info.value.problems] == [
         (("controller",), "unknown controller nosuch; the runs have squaring")]
+
+
+def test_chosen_controllers_flattened_settings_and_ignored_ones(tmp_path):
+    from smcsq.files.compare import flatten, setting_differences
+
+    a = write_run(tmp_path / "a")
+    b = tmp_path / "b"
+    b.mkdir()
+    (b / "metrics.csv").write_text("controller,variable,metric,value,unit\n"
+                                   "lqr,cart1_pos,rms_error,4.0,m\n")
+    runs = load_runs([a, b])
+    # Only the chosen controller's rows; a variable it lacks (cart3_pos) is no row.
+    assert compare(runs, metrics=["rms_error"], controllers=["lqr"]).rows == [
+        ("lqr", "cart1_pos", "rms_error", "m")]
+    assert {r[0] for r in compare(runs, metrics=["rms_error"], variables=["cart1_pos",
+                                                                         "cart3_pos"]).rows
+            } == {"squaring", "lqr"}
+    # Nested settings as dotted paths, list entries by position, an empty list kept.
+    assert flatten({"a": [1, {"b": 2}], "c": [], "d": {"e": None}}) == {
+        "a.0": 1, "a.1.b": 2, "c": [], "d.e": None}
+    # name and description are not settings; a run whose manifest has no resolved
+    # scenario is unknown ("?"), not a run without settings.
+    x = write_run(tmp_path / "x", resolved={"name": "x", "description": "one", "gamma": 1})
+    y = write_run(tmp_path / "y", resolved={"name": "y", "description": "two", "gamma": 1})
+    assert setting_differences(load_runs([x, y])) == []
+    z = write_run(tmp_path / "z", resolved={"gamma": 2})
+    (z / "manifest.json").write_text(json.dumps({"tracked_states": ["cart3_pos"]}))
+    assert setting_differences(load_runs([x, y, z])) == []
+    w = write_run(tmp_path / "w", resolved={"gamma": 3})
+    assert setting_differences(load_runs([x, z, w])) == [("gamma", ["1", "?", "3"])]
