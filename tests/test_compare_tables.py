@@ -293,3 +293,25 @@ def test_chosen_controllers_flattened_settings_and_ignored_ones(tmp_path):
     assert setting_differences(load_runs([x, y, z])) == []
     w = write_run(tmp_path / "w", resolved={"gamma": 3})
     assert setting_differences(load_runs([x, z, w])) == [("gamma", ["1", "?", "3"])]
+
+
+def test_render_marks_diverged_runs_and_writes_plain_csv(tmp_path):
+    from smcsq.files.compare import setting_differences
+
+    a = write_run(tmp_path / "a")
+    d = write_run(tmp_path / "d", scale=2.0)
+    with open(d / "metrics.csv", "a") as fh:
+        fh.write("s,squaring,total,diverged,1,\n")
+    comp = compare(load_runs([a, d]), metrics=["rms_error"])
+    text = render(comp, "table")
+    assert re.search(r"cart3_pos +rms_error +m +3 +6 \*", text), text
+    assert "* diverged: metrics cover the run up to the divergence" in text
+    plain = render(compare(load_runs([a, a]), metrics=["rms_error"]), "table")
+    assert "*" not in plain
+    assert render(comp, "csv") == (
+        "controller,variable,metric,unit,a,d\nsquaring,cart3_pos,rms_error,m,3.0,6.0\n")
+    # Text settings are shown as written, other values as JSON.
+    x = write_run(tmp_path / "x", resolved={"law": "lqr", "gains": [1, 2]})
+    y = write_run(tmp_path / "y", resolved={"law": "squaring", "gains": [1, 3]})
+    assert setting_differences(load_runs([x, y])) == [("law", ["lqr", "squaring"]),
+                                                      ("gains.1", ["2", "3"])]
