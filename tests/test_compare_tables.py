@@ -315,3 +315,28 @@ def test_render_marks_diverged_runs_and_writes_plain_csv(tmp_path):
     y = write_run(tmp_path / "y", resolved={"law": "squaring", "gains": [1, 3]})
     assert setting_differences(load_runs([x, y])) == [("law", ["lqr", "squaring"]),
                                                       ("gains.1", ["2", "3"])]
+
+
+def test_the_console_table_layout_and_its_long_form_beyond_100_characters(tmp_path):
+    a, b = write_run(tmp_path / "run_a"), write_run(tmp_path / "run_b", scale=2.0)
+    # Keys left-aligned, numbers right-aligned under their headers, two spaces apart.
+    assert render(compare(load_runs([a, b]), metrics=["rms_error"], baseline="run_a"),
+                  "table").splitlines()[:2] == [
+        "controller  variable   metric     unit  run_a  run_b  run_b / run_a",
+        "squaring    cart3_pos  rms_error  m         3      6              2"]
+    # Side by side up to 100 characters (4 key columns of 10 + 9 + 9 + 4, two runs of 29,
+    # 5 gaps of 2), one character more and the table is written one row per run.
+    x, y, z = (write_run(tmp_path / (c * n), scale=2.0) for c, n in (("x", 29), ("y", 29),
+                                                                      ("z", 30)))
+    wide = render(compare(load_runs([x, y]), metrics=["rms_error"]), "table").splitlines()
+    assert len(wide[0]) == 100 and wide[0].endswith("x" * 29 + "  " + "y" * 29)
+    long = render(compare(load_runs([x, z]), metrics=["rms_error"], baseline="1"),
+                  "table").splitlines()
+    assert long[:4] == [
+        "controller  variable   metric     unit  " + "run".ljust(30) + "  value  / baseline",
+        "squaring    cart3_pos  rms_error  m     " + "x" * 29 + "       6            ",
+        " " * 40 + "z" * 30 + "      6           1",
+        "baseline: " + "x" * 29]
+    md = render(compare(load_runs([x, z]), metrics=["rms_error"]), "markdown").splitlines()
+    assert md[:2] == ["| controller | variable | metric | unit | run | value |",
+                      "| --- | --- | --- | --- | --- | ---: |"]
