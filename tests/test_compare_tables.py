@@ -340,3 +340,34 @@ def test_the_console_table_layout_and_its_long_form_beyond_100_characters(tmp_pa
     md = render(compare(load_runs([x, z]), metrics=["rms_error"]), "markdown").splitlines()
     assert md[:2] == ["| controller | variable | metric | unit | run | value |",
                       "| --- | --- | --- | --- | --- | ---: |"]
+
+
+def test_the_whole_markdown_and_console_output_of_three_runs(tmp_path):
+    import os
+
+    a, b, e = write_run(tmp_path / "a"), write_run(tmp_path / "b", scale=2.0), write_run(
+        tmp_path / "e")
+    os.remove(e / "manifest.json")  # its tracked states unknown: every state is shown
+    with open(b / "metrics.csv", "a") as fh:
+        fh.write("s,squaring,total,diverged,1,\n")
+    comp = compare(load_runs([a, b, e]), metrics=["rms_error"])
+    missing = (f"no manifest: e ({e / 'manifest.json'}); its settings and tracked states are "
+               "not known (every state's rows are shown)")
+    note = "* diverged: metrics cover the run up to the divergence"
+    assert render(comp, "markdown") == "\n".join([
+        "| controller | variable | metric | unit | a | b | e |",
+        "| --- | --- | --- | --- | ---: | ---: | ---: |",
+        "| squaring | cart1_pos | rms_error | m | 1 | 2 * | 1 |",
+        "| squaring | cart2_pos | rms_error | m | 2 | 4 * | 2 |",
+        "| squaring | cart3_pos | rms_error | m | 3 | 6 * | 3 |",
+        "", note, "", "Settings that differ:", "",
+        "| setting | a | b | e |", "| --- | --- | --- | --- |",
+        "| design.gamma | 1.0 | 2.0 | ? |", "", missing]) + "\n"
+    assert render(comp, "table") == "\n".join([
+        "controller  variable   metric     unit  a    b  e",
+        "squaring    cart1_pos  rms_error  m     1  2 *  1",
+        "squaring    cart2_pos  rms_error  m     2  4 *  2",
+        "squaring    cart3_pos  rms_error  m     3  6 *  3",
+        note, "",
+        "settings that differ (resolved scenarios; - not set, ? no manifest):",
+        "  design.gamma  a: 1.0  |  b: 2.0  |  e: ?", missing]) + "\n"
