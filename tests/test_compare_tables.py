@@ -133,6 +133,17 @@ def test_a_sweep_folder_is_one_run_per_complete_point(tmp_path):
         assert file.endswith("sweep.json")
     message, file = refused([{"name": "p1"}], "", complete=())
     assert message == "the sweep has no complete points" and not file.endswith(".json")
+    # A record without points has none; one that is not JSON is named in the message.
+    folder = tmp_path / "nopoints"
+    folder.mkdir()
+    (folder / "sweep.json").write_text("{}")
+    with pytest.raises(InputError) as info:
+        load_runs([folder])
+    assert info.value.problems[0].message == "the sweep has no complete points"
+    (folder / "sweep.json").write_text("{not json")
+    with pytest.raises(InputError) as info:
+        load_runs([folder])
+    assert info.value.problems[0].message.startswith("cannot read sweep.json: ")
 
 
 def test_the_settings_lines_of_agreeing_differing_and_unknown_runs(tmp_path):
@@ -281,8 +292,8 @@ def test_chosen_controllers_flattened_settings_and_ignored_ones(tmp_path):
                                                                          "cart3_pos"]).rows
             } == {"squaring", "lqr"}
     # Nested settings as dotted paths, list entries by position, an empty list kept.
-    assert flatten({"a": [1, {"b": 2}], "c": [], "d": {"e": None}}) == {
-        "a.0": 1, "a.1.b": 2, "c": [], "d.e": None}
+    assert flatten({"a": [1, {"b": 2}], "cc": [], "d": {"e": None}}) == {
+        "a.0": 1, "a.1.b": 2, "cc": [], "d.e": None}
     # name and description are not settings; a run whose manifest has no resolved
     # scenario is unknown ("?"), not a run without settings.
     x = write_run(tmp_path / "x", resolved={"name": "x", "description": "one", "gamma": 1})
