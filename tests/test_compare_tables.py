@@ -382,3 +382,18 @@ def test_the_whole_markdown_and_console_output_of_three_runs(tmp_path):
         note, "",
         "settings that differ (resolved scenarios; - not set, ? no manifest):",
         "  design.gamma  a: 1.0  |  b: 2.0  |  e: ?", missing]) + "\n"
+
+
+def test_the_first_run_column_is_right_aligned_and_a_plain_markdown_table_ends_there(
+        tmp_path):
+    a, b = write_run(tmp_path / "a"), write_run(tmp_path / "b", scale=2.0)
+    with open(b / "metrics.csv", "a") as fh:
+        fh.write("s,squaring,total,diverged,1,\n")
+    text = render(compare(load_runs([b, a]), metrics=["rms_error"]), "table")
+    assert text.splitlines()[:2] == ["controller  variable   metric     unit    b  a",
+                                     "squaring    cart3_pos  rms_error  m     6 *  3"]
+    same = write_run(tmp_path / "c")
+    assert render(compare(load_runs([a, same]), metrics=["rms_error"]), "markdown") == (
+        "| controller | variable | metric | unit | a | c |\n"
+        "| --- | --- | --- | --- | ---: | ---: |\n"
+        "| squaring | cart3_pos | rms_error | m | 3 | 3 |\n")
