@@ -127,6 +127,7 @@ class ControllerSpec:
     sample_time: float | None = None
     design: Design | None = None  # this controller's own Q, R, gamma (default: the scenario's)
     reconfigure: Reconfigure | None = None
+    estimator: EstimatorSpec | None = None  # None: the law feeds back what is measured
 
 
 @dataclass(frozen=True)
@@ -329,3 +330,44 @@ class Uncertainty:
     @property
     def labels(self) -> tuple[str, ...]:
         return tuple(label for p in self.parameters for label in p.labels)
+
+
+@dataclass(frozen=True)
+class Measurement:
+    """What the controllers measure, when ``sensors:`` lists the measured outputs
+    (issue 26): ``y_sens = C y_meas + noise``, ``C`` (p, n) in the plant's states.
+
+    ``noise_intensity[i]`` (PSD, units^2 s; 0: none) and ``noise_sample_time[i]`` (s)
+    make each row's band-limited white noise: samples ``sqrt(intensity / sample_time)
+    N(0, 1)`` held for ``sample_time``; ``delays[i]`` (s; 0: none) delays the row.
+    ``full_state``: the rows are the plant's states, each once (then a controller
+    without an estimator may feed them back).
+    """
+
+    C: Array
+    names: tuple[str, ...]
+    noise_intensity: tuple[float, ...]
+    noise_sample_time: tuple[float, ...]
+    delays: tuple[float, ...]
+    full_state: bool = False
+
+    @property
+    def p(self) -> int:
+        return int(self.C.shape[0])
+
+
+@dataclass(frozen=True)
+class EstimatorSpec:
+    """A controller's state estimator (issue 26).
+
+    ``kind``: ``kalman`` (the steady-state Kalman filter on the design plant; process
+    noise from the scenario's disturbance models plus ``process_noise``, measurement
+    noise from the sensors plus ``measurement_noise``) or ``luenberger`` (``poles``:
+    the eigenvalues of ``A - L C``, in the s-plane; a digital controller's are mapped
+    to ``exp(s T)``).
+    """
+
+    kind: Literal["kalman", "luenberger"]
+    poles: tuple[complex, ...] = ()
+    process_noise: tuple[float, ...] = ()  # PSD per state (units^2/s^2 s), G = I
+    measurement_noise: tuple[float, ...] = ()  # PSD per measured output (units^2 s)

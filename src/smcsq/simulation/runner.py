@@ -17,6 +17,7 @@ import numpy as np
 from ..base.errors import InputError
 from ..base.spec import Array, ControllerSpec, Design, Sinusoid, WhiteNoise
 from ..base.thresholds import exceeds, inversion_rtol
+from ..control.estimation import EstimatorDesign
 from ..control.laws import LawDesign, design_laws
 from ..control.reconfigure import believed_effectiveness, failure_onset, redesign
 from ..models import dryden
@@ -44,6 +45,8 @@ class Prepared:
     stages: dict[str, tuple[LawStage, ...]] = field(default_factory=dict)
     # Instants worth marking (failures, law switches), per controller.
     events: dict[str, tuple[tuple[float, str], ...]] = field(default_factory=dict)
+    # Each controller's state estimator (issue 26), where it has one.
+    estimators: dict[str, EstimatorDesign] = field(default_factory=dict)
 
 
 def disturbance_channels(spec: ScenarioSpec) -> tuple[Channel, ...]:
@@ -86,6 +89,11 @@ def disturbance_channels(spec: ScenarioSpec) -> tuple[Channel, ...]:
             out.append(Channel(d.name, plant_v, zero, sensor_v, signal=d.source.signal, unit=unit))
         else:
             out.append(Channel(d.name, plant_v, zero, sensor_v, foh=False, unit=unit))
+    meas = spec.measurement
+    if meas is not None:  # each noisy sensor's own noise (blocks.estimation.Measurement)
+        for name, q in zip(meas.names, meas.noise_intensity, strict=True):
+            if q > 0:
+                out.append(Channel(f"{name}_noise", zero, zero, zero, foh=False))
     return tuple(out)
 
 
@@ -132,11 +140,19 @@ def prepare(spec: ScenarioSpec,
     warnings: list[str] = []
     events: dict[str, tuple[tuple[float, str], ...]] = {}
     failures = failure_events(spec)
-    for c in spec.controllers:
+    estimators: dict[str, EstimatorDesign] = {}
+    for i, c in enumerate(spec.controllers):
         later = stages.get(c.name, ())
+        if c.estimator is not None:
+            from .estimation import design_estimator
+
+            est = design_estimator(spec, c, channels, ("controllers", i, "estimator"))
+            assert est is not None
+            estimators[c.name] = est
         loop = build(spec.plant, designs[c.name], c, spec.references, spec.x0, spec.actuators,
                      channels, gamma=spec.controller_design(c).gamma,
-                     sensor_delays=spec.sensor_delays, later_laws=later)
+                     sensor_delays=spec.sensor_delays, later_laws=later,
+                     measurement=spec.measurement, estimator=estimators.get(c.name))
         if spec.nonlinear is not None:  # the nonlinear plant about its trim
             from .nonlinear import closed_loop
 
@@ -152,7 +168,7 @@ def prepare(spec: ScenarioSpec,
     warnings.extend(reference_warnings(spec))
     warnings.extend(gain_warnings(spec, designs))
     return Prepared(spec=spec, designs=designs, loops=loops, channels=channels, step=step,
-                    warnings=warnings, stages=stages, events=events)
+                    warnings=warnings, stages=stages, events=events, estimators=estimators)
 
 
 def reconfiguration_stages(spec: ScenarioSpec) -> dict[str, tuple[LawStage, ...]]:
@@ -260,6 +276,14 @@ def exogenous_inputs(prepared: Prepared, seeds: Sequence[int]) -> Array | None:
             samples = rng.standard_normal(n_samples) * math.sqrt(src.intensity / src.sample_time)
             out[b, :, col] = samples[np.arange(K + 1) // per]  # held for `per` steps
             col += 1
+        meas = spec.measurement
+        if meas is not None:  # the sensors' own noise, after every other draw
+            for q, ts in zip(meas.noise_intensity, meas.noise_sample_time, strict=True):
+                if q > 0:
+                    per = max(1, round(ts / h))
+                    samples = rng.standard_normal(K // per + 1) * math.sqrt(q / ts)
+                    out[b, :, col] = samples[np.arange(K + 1) // per]
+                    col += 1
     return out
 
 

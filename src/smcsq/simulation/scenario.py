@@ -18,6 +18,7 @@ from ..base.spec import (
     ControllerSpec,
     Design,
     Disturbance,
+    Measurement,
     MetricSettings,
     Signal,
     SimulationSettings,
@@ -83,6 +84,8 @@ class ScenarioSpec:
     realisations: int | None = None
     # Simulated in place of ``plant`` (then its linearisation); ``None``: ``plant`` itself.
     nonlinear: NonlinearPlant | None = None
+    # The measured outputs when ``sensors:`` lists them (None: every state, as before).
+    measurement: Measurement | None = None
 
     @property
     def nominal_plant(self) -> Plant:
@@ -96,7 +99,9 @@ class ScenarioSpec:
     @property
     def stochastic(self) -> bool:
         return self.gust is not None or any(
-            isinstance(d.source, WhiteNoise) for d in self.disturbances)
+            isinstance(d.source, WhiteNoise) for d in self.disturbances) or (
+            self.measurement is not None and any(q > 0 for q in
+                                                 self.measurement.noise_intensity))
 
     @property
     def uncertain(self) -> bool:

@@ -35,6 +35,8 @@ from ...base.spec import (
     Design,
     Distribution,
     Disturbance,
+    EstimatorSpec,
+    Measurement,
     MetricSettings,
     Reaching,
     Reconfigure,
@@ -265,6 +267,39 @@ class ReconfigureModel(Strict):
         return self
 
 
+class EstimatorModel(Strict):
+    """A state estimator: the law feeds back its estimate (issue 26; the Estimation
+    page of the documentation)."""
+
+    type: Literal["kalman", "luenberger"] = Field(
+        description="kalman: the steady-state Kalman filter on the design plant (discrete "
+                    "at a digital controller's sample time), noise from the disturbance "
+                    "models and the sensors; luenberger: an observer with given poles")
+    poles: Annotated[list[Finite | str], Field(min_length=1)] | None = Field(
+        None, description="luenberger: the eigenvalues of A - L C, one per state, in the "
+                          "s-plane (complex ones as '-2+1j', with their conjugates)")
+    process_noise: NonNegative | list[NonNegative] | None = Field(
+        None, description="kalman: process-noise intensity (PSD) per state, added to the "
+                          "scenario's disturbance models (one value: every state)")
+    measurement_noise: Positive | list[Positive] | None = Field(
+        None, description="kalman: measurement-noise intensity (PSD) per measured output, "
+                          "added to the sensors' noise (one value: every output)")
+
+    @model_validator(mode="after")
+    def _fields_of_type(self) -> EstimatorModel:
+        if self.type == "luenberger":
+            if self.poles is None:
+                raise PydanticCustomError("poles", "a luenberger estimator needs poles: "
+                                          "[...], one per state")
+            if self.process_noise is not None or self.measurement_noise is not None:
+                raise PydanticCustomError("noise", "process_noise and measurement_noise "
+                                          "apply to the kalman estimator only")
+        elif self.poles is not None:
+            raise PydanticCustomError("poles", "poles apply to the luenberger estimator "
+                                      "only (the Kalman filter's follow from the noise)")
+        return self
+
+
 class ControllerModel(Strict):
     """One controller to compare (a bare law name is short for ``{law: <name>}``)."""
 
@@ -286,6 +321,10 @@ class ControllerModel(Strict):
                           "design)")
     reconfigure: ReconfigureModel | None = Field(
         None, description="switch to a new design once an actuator failure is detected")
+    estimator: EstimatorModel | None = Field(
+        None, description="feed back a state estimate (kalman or luenberger) instead of "
+                          "the measurement; needed when the sensors measure fewer than "
+                          "every state")
 
     @model_validator(mode="before")
     @classmethod
@@ -503,6 +542,34 @@ class SensorModel(Strict):
     delay: NonNegative = Field(0.0, description="transport delay of the measurement, s")
 
 
+class SensorNoiseModel(Strict):
+    """Band-limited white noise on one sensor: samples sqrt(intensity / sample_time)
+    N(0, 1) held for sample_time, drawn from the scenario's seed."""
+
+    intensity: Positive = Field(description="PSD, units^2 s")
+    sample_time: Positive | None = Field(None, description="hold, s (default: dt)")
+
+
+class MeasuredOutputModel(Strict):
+    """One sensor when ``sensors:`` is a list: then only the listed outputs are
+    measured (a state, or a row of C over the states)."""
+
+    state: str | None = Field(None, description="the state it measures")
+    row: dict[str, Finite] | None = Field(
+        None, description="or a linear combination: coefficient per state name (a row of C)")
+    name: str | None = Field(None, pattern=r"^[A-Za-z0-9_]+$",
+                             description="label (default: the state's name, or y<k>)")
+    noise: SensorNoiseModel | None = Field(None, description="its noise (default: none)")
+    delay: NonNegative = Field(0.0, description="transport delay of the measurement, s")
+
+    @model_validator(mode="after")
+    def _one(self) -> MeasuredOutputModel:
+        if (self.state is None) == (self.row is None):
+            raise PydanticCustomError("sensor", "give either state: <name> or row: {state: "
+                                      "coefficient, ...}, not both and not neither")
+        return self
+
+
 class OutputModel(Strict):
     """What a run writes besides metrics.csv and manifest.json."""
 
@@ -633,8 +700,10 @@ class Scenario(Strict):
         default_factory=dict, description="per input name: degradation, failure, limits, "
                                           "lag, delay (the controller is not told)")
     input_delay: NonNegative = Field(0.0, description="transport delay of every input, s")
-    sensors: dict[str, SensorModel] = Field(default_factory=dict,
-                                            description="per measured state name")
+    sensors: dict[str, SensorModel] | list[MeasuredOutputModel] = Field(
+        default_factory=dict, description="a mapping per state name (every state measured; "
+        "a delay per state), or a list of the measured outputs (only those measured; "
+        "state or row, noise, delay)")
     disturbances: list[DisturbanceModel] = Field(
         default_factory=list, description="matched, unmatched or sensor disturbances")
     gust: GustModel | None = Field(None, description="Dryden turbulence (aircraft plants)")
@@ -970,7 +1039,7 @@ def _work(model: Scenario, plant: Plant, settings: SimulationSettings) -> list[P
     estimate = samples * (2 * plant.n + 16) * 8 * 2
     rings = [(d, w) for d, w in ((model.input_delay, plant.m),) if d > 0]
     rings += [(model.input_delay + a.delay, 1) for a in model.actuators.values() if a.delay > 0]
-    rings += [(sn.delay, 1) for sn in model.sensors.values() if sn.delay > 0]
+    rings += [(d, 1) for d, _ in _sensor_delay_items(model) if d > 0]
     ring_bytes = sum(round(d / h) * w for d, w in rings) * 8
     if estimate + ring_bytes > MAX_RUN_BYTES:
         what = f"a run of {samples:,} samples of {plant.n} states"
@@ -994,7 +1063,16 @@ def _work(model: Scenario, plant: Plant, settings: SimulationSettings) -> list[P
     return out
 
 
+def _sensor_delay_items(model: Scenario) -> list[tuple[float, FieldPath]]:
+    """Every sensor's delay with its field, in either form of ``sensors:``."""
+    if isinstance(model.sensors, list):
+        return [(sn.delay, ("sensors", i, "delay")) for i, sn in enumerate(model.sensors)]
+    return [(sn.delay, ("sensors", state, "delay")) for state, sn in model.sensors.items()]
+
+
 def _sensor_delays(model: Scenario, plant: Plant) -> tuple[float, ...]:
+    if isinstance(model.sensors, list):
+        return ()  # the measured outputs' own delays (Measurement.delays)
     delays = [0.0] * plant.n
     t_final = model.simulation.t_final
     for state, sensor in model.sensors.items():
@@ -1014,8 +1092,7 @@ def _delay_paths(model: Scenario, plant: Plant) -> list[tuple[float, FieldPath]]
     for name, a in model.actuators.items():
         if a.delay > 0:
             out.append((model.input_delay + a.delay, ("actuators", name, "delay")))
-    out += [(sn.delay, ("sensors", state, "delay")) for state, sn in model.sensors.items()
-            if sn.delay > 0]
+    out += [(d, path) for d, path in _sensor_delay_items(model) if d > 0]
     return out
 
 
@@ -1535,6 +1612,147 @@ def _controller_sample_problems(models: list[ControllerModel], t_final: float, h
     return problems
 
 
+# --- Sensors and estimators (issue 26) -------------------------------------------------
+
+def _measurement(model: Scenario, plant: Plant, dt: float, t_final: float
+                 ) -> Measurement | None:
+    """The measured outputs of a list of sensors (``None`` for the mapping form: every
+    state measured, as before)."""
+    if not isinstance(model.sensors, list):
+        return None
+    if not model.sensors:
+        raise InputError.single("an empty list of sensors measures nothing; list the "
+                                "measured outputs, or leave sensors out (every state "
+                                "measured)", ("sensors",))
+    problems: list[Problem] = []
+    rows, names, q, ts, delays = [], [], [], [], []
+    for k, sn in enumerate(model.sensors):
+        path = ("sensors", k)
+        row = np.zeros(plant.n)
+        try:
+            if sn.state is not None:
+                row[_state(plant, sn.state, (*path, "state"))] = 1.0
+                label = sn.state
+            else:
+                assert sn.row is not None
+                for state, coef in sn.row.items():
+                    row[_state(plant, state, (*path, "row", state))] = coef
+                label = f"y{k + 1}"
+        except InputError as exc:
+            problems.extend(exc.problems)
+            continue
+        if not np.any(row):
+            problems.append(Problem("the row is zero: this sensor measures nothing",
+                                    (*path, "row")))
+        label = sn.name or label
+        if label in names:
+            problems.append(Problem(f"two sensors are named {label!r}; give each a "
+                                    "distinct name", (*path, "name")))
+        if sn.delay >= t_final:
+            problems.append(Problem(f"delay {sn.delay} s is not shorter than the run "
+                                    f"({t_final} s)", (*path, "delay")))
+        rows.append(row)
+        names.append(label)
+        q.append(0.0 if sn.noise is None else float(sn.noise.intensity))
+        sample = dt if sn.noise is None or sn.noise.sample_time is None else \
+            sn.noise.sample_time
+        if sample > t_final:
+            problems.append(Problem(f"sample_time {sample:g} s is longer than the run "
+                                    f"({t_final:g} s)", (*path, "noise", "sample_time")))
+        ts.append(float(sample))
+        delays.append(float(sn.delay))
+    if problems:
+        raise InputError(problems)
+    C = np.array(rows)
+    full = (C.shape[0] == plant.n and bool(np.all((C == 0) | (C == 1)))
+            and bool(np.all(C.sum(axis=0) == 1)) and bool(np.all(C.sum(axis=1) == 1)))
+    return Measurement(C=frozen_array(C), names=tuple(names), noise_intensity=tuple(q),
+                       noise_sample_time=tuple(ts), delays=tuple(delays), full_state=full)
+
+
+def _poles(values: list[float | str], path: FieldPath) -> tuple[complex, ...]:
+    out = []
+    for k, v in enumerate(values):
+        try:
+            c = complex(v.replace(" ", "")) if isinstance(v, str) else complex(v)
+        except ValueError:
+            raise InputError.single(f"{v!r} is not a number (complex poles as '-2+1j')",
+                                    (*path, k)) from None
+        if not (math.isfinite(c.real) and math.isfinite(c.imag)):
+            raise InputError.single(f"pole {v!r} is not finite", (*path, k))
+        out.append(c)
+    for k, c in enumerate(out):
+        if c.imag != 0 and sum(1 for o in out if o == c.conjugate()) != sum(
+                1 for o in out if o == c):
+            raise InputError.single(f"the complex pole {c} needs its conjugate "
+                                    f"{c.conjugate()} too (a real observer)", (*path, k))
+    return tuple(out)
+
+
+def _per(value: float | list[float] | None, size: int, what: str, path: FieldPath
+         ) -> tuple[float, ...]:
+    if value is None:
+        return ()
+    if isinstance(value, list):
+        if len(value) != size:
+            raise InputError.single(f"{len(value)} values for {size} {what}; give one per "
+                                    f"{what[:-1]} (or one value for all)", path)
+        return tuple(float(v) for v in value)
+    return (float(value),) * size
+
+
+def _estimators(model: Scenario, spec: ScenarioSpec) -> ScenarioSpec:
+    """Each controller's estimator parsed and designed once (observability, noise
+    model, poles), and the check that a controller measuring fewer than every state
+    has one."""
+    from ...simulation.estimation import design_estimator, observability_problem
+    from ...simulation.runner import disturbance_channels
+
+    problems: list[Problem] = []
+    meas = spec.measurement
+    p = spec.plant.n if meas is None else meas.p
+    controllers = list(spec.controllers)
+    channels = None
+    for i, (cm, c) in enumerate(zip(model.controllers, controllers, strict=True)):
+        path = ("controllers", i, "estimator")
+        em = cm.estimator
+        if em is None:
+            if meas is not None and not meas.full_state:
+                problems.append(Problem(
+                    f"controller {c.name!r} has no estimator, but the sensors measure "
+                    f"{', '.join(meas.names)} only (not every state once): add "
+                    "estimator: {type: kalman} (or luenberger with poles)",
+                    ("controllers", i)))
+            continue
+        try:
+            est = EstimatorSpec(
+                kind=em.type,
+                poles=() if em.poles is None else _poles(em.poles, (*path, "poles")),
+                process_noise=_per(em.process_noise, spec.plant.n, "states",
+                                   (*path, "process_noise")),
+                measurement_noise=_per(em.measurement_noise, p, "outputs",
+                                       (*path, "measurement_noise")))
+        except InputError as exc:
+            problems.extend(exc.problems)
+            continue
+        c = controllers[i] = dataclasses.replace(c, estimator=est)
+        seen = observability_problem(spec, ("sensors",))
+        if seen is not None:
+            if seen not in problems:
+                problems.append(seen)
+            continue
+        if channels is None:
+            channels = disturbance_channels(spec)
+        try:
+            design_estimator(dataclasses.replace(spec, controllers=tuple(controllers)), c,
+                             channels, path)
+        except InputError as exc:
+            problems.extend(exc.problems)
+    if problems:
+        raise InputError(problems)
+    return dataclasses.replace(spec, controllers=tuple(controllers))
+
+
 def to_spec(model: Scenario, *, name: str, base_dir: Path) -> ScenarioSpec:
     """Resolve names, build the plant and check everything that needs it (every
     independent problem is collected before raising)."""
@@ -1570,6 +1788,14 @@ def to_spec(model: Scenario, *, name: str, base_dir: Path) -> ScenarioSpec:
                                     sim.t_final, default=())
     h = settings.internal_step
     problems.items.extend(_noise_sample_problems(disturbances, sim.t_final, h))
+    measurement = problems.attempt(_measurement, model, plant, sim.dt, sim.t_final)
+    if measurement is not None:
+        problems.items.extend(
+            Problem(f"sample_time {ts} s must be a whole multiple of the internal step "
+                    f"{h:g} s", ("sensors", k, "noise", "sample_time"))
+            for k, (ts, q) in enumerate(zip(measurement.noise_sample_time,
+                                            measurement.noise_intensity, strict=True))
+            if q > 0 and not whole_steps(ts, h))
     if actuators is not None:
         problems.items.extend(_resolvable(actuators, plant, h))
     controllers = problems.attempt(_controllers, model.controllers, nominal, actuators,
@@ -1579,11 +1805,14 @@ def to_spec(model: Scenario, *, name: str, base_dir: Path) -> ScenarioSpec:
     gust = problems.attempt(_gust, model.gust, plant)
     if problems.items:
         raise InputError(problems.items)
-    return ScenarioSpec(
+    spec = ScenarioSpec(
         name=name, plant=plant, design=design, controllers=controllers,
         references=tuple(refs), x0=frozen_array(x0), actuators=actuators,
         simulation=settings, metrics=metrics, disturbances=disturbances,
         gust=gust, seed=model.seed, tracked=tracked, sensor_delays=sensor_delays,
         design_plant=design_plant, uncertainty=uncertainty,
         realisations=None if model.monte_carlo is None else model.monte_carlo.realisations,
-        nonlinear=nonlinear)
+        nonlinear=nonlinear, measurement=measurement)
+    if measurement is not None or any(c.estimator is not None for c in model.controllers):
+        spec = _estimators(model, spec)
+    return spec

@@ -8,7 +8,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ...base.spec import Actuator, Array, ControllerSpec, Signal
+from ...base.spec import Actuator, Array, ControllerSpec, Measurement, Signal
+from ...control.estimation import EstimatorDesign
 from ...control.laws import LawDesign
 from ...models.plants import Plant
 from ..engine import HybridSystem, Mode, Solution
@@ -26,6 +27,15 @@ from .control import (
 )
 from .core import Assembly, Block
 from .delay import Delay
+from .estimation import (
+    DiscreteEstimator,
+    Estimator,
+    EstimatorUpdate,
+    FullState,
+)
+from .estimation import (
+    Measurement as MeasurementBlock,
+)
 from .plant import PlantBlock
 from .sources import Channel, ExogenousInputs, Exosystem, FreeInput, Routing
 
@@ -174,11 +184,15 @@ def build(plant: Plant, law: LawDesign, controller: ControllerSpec,
           references: tuple[Signal, ...], x0: Array, actuators: tuple[Actuator, ...],
           channels: tuple[Channel, ...] = (), gamma: float = 1.0, *,
           sensor_delays: tuple[float, ...] = (),
-          later_laws: tuple[LawStage, ...] = ()) -> ClosedLoop:
+          later_laws: tuple[LawStage, ...] = (),
+          measurement: Measurement | None = None,
+          estimator: EstimatorDesign | None = None) -> ClosedLoop:
     """Build the closed loop of one controller (signal flow in :mod:`smcsq.simulation.blocks`).
 
     ``sensor_delays`` (one per state, 0: none) delay what the controller measures;
     ``later_laws`` replace the law from their start times (reconfiguration).
+    ``measurement`` (the sensors' rows, their noise and delays) and ``estimator``
+    (:mod:`smcsq.simulation.blocks.estimation`): the law feeds back the estimate.
     """
     random = tuple(c for c in channels if c.signal is None)
     exo_in = ExogenousInputs(tuple(c.foh for c in random))
@@ -187,11 +201,31 @@ def build(plant: Plant, law: LawDesign, controller: ControllerSpec,
         Exosystem(references, tuple(c.signal for c in channels if c.signal is not None)),
         exo_in, Routing(channels, plant.n)]
     measure = "y_meas"
+    if measurement is not None:
+        noise_names = [c.name for c in random]
+        noise = tuple((i, noise_names.index(f"{name}_noise"))
+                      for i, name in enumerate(measurement.names)
+                      if measurement.noise_intensity[i] > 0)
+        blocks.append(MeasurementBlock(measurement.C, noise))
+        measure = "y_sens"
+        sensor_delays = measurement.delays
     if any(t > 0 for t in sensor_delays):
-        blocks.append(Delay("y_meas", "y_ctrl", sensor_delays, foh=True))
+        blocks.append(Delay(measure, "y_ctrl", sensor_delays, foh=True))
         measure = "y_ctrl"
+    update: list[Block] = []
+    if estimator is not None:
+        kind = Estimator if estimator.sample_time is None else DiscreteEstimator
+        est = kind(estimator, measure, plant.n, x0)
+        blocks.append(est)
+        if isinstance(est, DiscreteEstimator):
+            update.append(EstimatorUpdate(est))
+        measure = "y_hat"
+    elif measurement is not None:
+        blocks.append(FullState(measurement.C, measure))
+        measure = "y_full"
     stages = (LawStage(0.0, law, gamma), *later_laws)
     blocks += _controller_blocks(stages, controller, plant.m, measure)
+    blocks += update
     blocks += _actuator_blocks(actuators, zoh_delay=_zoh_delay(controller))
     assembly = Assembly(blocks, state_order=_state_order(blocks))
     system = assembly.system(watch=np.arange(plant.n), exo_index=exo_in.value_index,
