@@ -225,3 +225,75 @@ def test_bad_luenberger_poles_exit_2(tmp_path, poles, message):
                              seed=1).replace("{type: kalman}",
                                              f"{{type: luenberger, poles: {poles}}}")
     assert_rejected(tmp_path, text, "controllers[0].estimator.poles", message)
+
+
+# --- metrics, Monte Carlo, design -----------------------------------------------------
+
+def test_estimation_error_rms_metric(tmp_path):
+    """The metric row is the RMS (trapezoid over the output grid) of x - x_hat, and the
+    batched Monte Carlo path gives the same numbers as a run of the same seed."""
+    spec = _oscillator(tmp_path, t_final=20.0)
+    prepared, trs = runner.run(spec)
+    tr = trs["kf"]
+    e = tr.x - tr.readout.signal("x_hat")
+    expected = np.sqrt(np.trapezoid(e ** 2, tr.t, axis=0) / tr.t[-1])
+    rows = {(v, m): x for v, m, x in runner.trajectory_rows(spec, tr)}
+    for i, name in enumerate(("pos", "vel")):
+        assert rows[(name, "estimation_error_rms")] == pytest.approx(expected[i], rel=1e-12)
+    batch = runner.score_controller(prepared, "kf", [spec.seed, spec.seed + 1])
+    again = {(v, m): x for v, m, x in batch[0]}
+    for key, value in rows.items():
+        assert again[key] == pytest.approx(value, rel=1e-9, abs=1e-12), key
+    other = {(v, m): x for v, m, x in batch[1]}
+    assert other[("pos", "estimation_error_rms")] != rows[("pos", "estimation_error_rms")]
+
+
+def test_full_state_controllers_have_no_estimation_rows(tmp_path):
+    text = OSCILLATOR.format(digital="", q=1.0, r=1e-3, ts=0.01, h=0.01, t_final=2.0,
+                             seed=1).replace(", estimator: {type: kalman}", "").replace(
+        "  - {state: pos, noise: {intensity: 0.001, sample_time: 0.01}}",
+        "  - {state: vel}\n  - {state: pos, noise: {intensity: 0.001, sample_time: 0.01}}")
+    spec = _load(tmp_path, text)
+    assert spec.measurement is not None and spec.measurement.full_state
+    _, trs = runner.run(spec)
+    tr = trs["kf"]
+    rows = runner.trajectory_rows(spec, tr)
+    assert not [r for r in rows if r[1] == "estimation_error_rms"]
+    # The law reads the sensors put back in state order: pos with its noise, vel exact.
+    y = tr.readout.signal("y_full")
+    np.testing.assert_array_equal(y[:, 1], tr.x[:, 1])
+    assert 0.0 < np.std(y[:, 0] - tr.x[:, 0]) < 1.0
+
+
+def test_design_prints_the_estimator_gain_and_poles(tmp_path):
+    from typer.testing import CliRunner
+
+    from smcsq.cli.commands import app
+
+    path = tmp_path / "s.yaml"
+    path.write_text(OSCILLATOR.format(digital="", q=1.0, r=1e-3, ts=0.005, h=0.005,
+                                      t_final=2.0, seed=1))
+    result = CliRunner().invoke(app, ["design", str(path)])
+    assert result.exit_code == 0, result.output
+    L, _, E = control.lqe(A, np.array([[0.0], [1.0]]), C, [[1.0]], [[1e-3]])
+    assert "kf: kalman, continuous, 2 states" in result.output
+    assert "estimator gain L:" in result.output
+    assert f"{L[0, 0]:.4f}" in result.output
+    assert f"{E[0].real:.4f}"[:6] in result.output
+
+
+def test_canonical_config_runs_monte_carlo(tmp_path):
+    """configs/msd_kalman.yaml through run --monte-carlo (a short horizon)."""
+    from typer.testing import CliRunner
+
+    from smcsq.cli.commands import app
+
+    text = (Path(__file__).parents[1] / "configs" / "msd_kalman.yaml").read_text()
+    path = tmp_path / "k.yaml"
+    path.write_text(text.replace("t_final: 30.0", "t_final: 2.0"))
+    out = tmp_path / "out"
+    result = CliRunner().invoke(app, ["run", str(path), "--out", str(out),
+                                      "--monte-carlo", "4"])
+    assert result.exit_code == 0, result.output
+    csv = (out / "msd_kalman_montecarlo" / "montecarlo.csv").read_text()
+    assert "estimation_error_rms" in csv

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from smcsq.base.spec import Design, frozen_array
+from smcsq.base.spec import ControllerSpec, Design, frozen_array
 from smcsq.files.config import load_scenario
 from smcsq.files.precision import changed_cells, install, metrics_tolerance, tolerance
 from smcsq.files.precision import switching_controllers as _switching
@@ -162,11 +162,22 @@ def permuted(spec: ScenarioSpec, states: Sequence[int], inputs: Sequence[int]
     disturbances = tuple(dataclasses.replace(
         d, index=int(new_input[d.index] if d.target == "input" else new_state[d.index]))
         for d in spec.disturbances)
+    meas = spec.measurement
+    if meas is not None:  # the sensors' rows over the renumbered states
+        meas = dataclasses.replace(meas, C=frozen_array(meas.C[:, p]))
+
+    def estimator(c: ControllerSpec) -> ControllerSpec:
+        e = c.estimator
+        if e is None or not e.process_noise:
+            return c
+        return dataclasses.replace(c, estimator=dataclasses.replace(
+            e, process_noise=tuple(e.process_noise[i] for i in p)))
+
     return dataclasses.replace(
         spec, plant=plant(spec.plant), design_plant=plant(spec.design_plant),
         design=design(spec.design),
-        controllers=tuple(dataclasses.replace(c, design=design(c.design))
-                          for c in spec.controllers),
+        controllers=tuple(dataclasses.replace(estimator(c), design=design(c.design))
+                          for c in spec.controllers), measurement=meas,
         references=tuple(spec.references[i] for i in p), x0=frozen_array(spec.x0[p]),
         actuators=tuple(spec.actuators[j] for j in q), disturbances=disturbances,
         tracked=tuple(int(new_state[i]) for i in spec.tracked))

@@ -631,7 +631,43 @@ def design(file: Annotated[Path, typer.Argument(exists=True, dir_okay=False, met
                            f"(believed effectiveness {stage['believed_effectiveness']})")
         for label, dm in rows:
             typer.echo(f"{c.name}{label}: {_margin_text(dm)}")  # type: ignore[arg-type]
+        if c.name in prepared.estimators:
+            typer.echo(f"{c.name}: (the margin is of the state-feedback loop; its "
+                       "estimator is not in it)")
+    if prepared.estimators:
+        _print_estimators(spec, prepared)
     _warn(spec.name, prepared.warnings)
+
+
+def _print_estimators(spec: Any, prepared: Any) -> None:
+    """The estimator gain (rows: the estimator's states, columns: the sensors) and
+    poles of each controller that has one."""
+    import numpy as np
+
+    from .console import labelled_matrix
+
+    plant = spec.plant
+    sensors = (spec.measurement.names if spec.measurement is not None
+               else plant.state_names)
+    typer.echo(_style("\n== estimators (the law feeds back the estimate) ==", "head"))
+    for c in spec.controllers:
+        est = prepared.estimators.get(c.name)
+        if est is None:
+            continue
+        time = ("continuous" if est.sample_time is None
+                else f"discrete predictor, every {est.sample_time:g} s")
+        typer.echo(f"{c.name}: {est.kind}, {time}, {est.size} states")
+        states = list(plant.state_names) + [f"gust{k + 1}" for k in range(est.size - plant.n)]
+        typer.echo(f"estimator gain L:\n{labelled_matrix(np.asarray(est.L), states, sensors)}")
+        poles = est.poles[np.lexsort((est.poles.imag, est.poles.real))]
+        what = "A - L C" if est.sample_time is None else "Ad - L C (z-plane)"
+        typer.echo(f"estimator poles ({what}): {np.array2string(poles)}")
+        if est.P is not None:
+            diag = ", ".join(f"{name} {v:.3g}" for name, v in
+                             zip(plant.state_names, np.diag(est.P), strict=False))
+            typer.echo(f"error variance of each state (Riccati): {diag}")
+        for src in est.sources:
+            typer.echo(f"  noise: {src}")
 
 
 def _margin_text(dm: dict) -> str:

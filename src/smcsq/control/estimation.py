@@ -26,6 +26,7 @@ disturbance is added to the output.
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -127,8 +128,20 @@ def discretise(A: Array, B: Array, Qc: Array, T: float) -> tuple[Array, Array, A
     return Ad, Bd, 0.5 * (Qd + Qd.T)
 
 
-def kalman(model: NoiseModel, sample_time: float | None = None) -> EstimatorDesign:
-    """The steady-state Kalman filter of ``model`` (module docstring)."""
+def kalman(model: NoiseModel, sample_time: float | None = None,
+           path: tuple = ("estimator",)) -> EstimatorDesign:
+    """The steady-state Kalman filter of ``model`` (module docstring);
+    :class:`InputError` at ``path`` when the filter Riccati equation has no stabilising
+    solution."""
+    try:
+        return _kalman(model, sample_time)
+    except (np.linalg.LinAlgError, ValueError) as exc:
+        raise InputError.single(
+            f"the Kalman filter has no stabilising steady state ({exc}); the noise must "
+            "reach every unstable mode and the sensors must see it", path) from None
+
+
+def _kalman(model: NoiseModel, sample_time: float | None) -> EstimatorDesign:
     from scipy.linalg import solve_continuous_are, solve_discrete_are
 
     A, B, C, G = model.A, model.B, model.C, model.G
@@ -170,10 +183,18 @@ def luenberger(A: Array, B: Array, C: Array, poles: tuple[complex, ...],
         Ad = Bd = None
         target, M = wanted, A
     try:
-        L = place_poles(M.T, C.T, target, method="YT").gain_matrix.T
+        with warnings.catch_warnings():  # YT's robustness iterations: the poles still hold
+            warnings.simplefilter("ignore", UserWarning)
+            L = place_poles(M.T, C.T, target, method="YT").gain_matrix.T
     except ValueError as exc:
         raise InputError.single(f"the poles cannot be placed: {exc}", path) from None
     eig = np.linalg.eigvals(M - L @ C)
+    got, want = np.sort_complex(eig), np.sort_complex(target)
+    if not np.allclose(got, want, rtol=1e-6, atol=1e-9):
+        raise InputError.single(
+            f"the poles cannot be placed accurately from these sensors (got "
+            f"{np.round(got, 6).tolist()}); choose poles nearer the plant's or measure "
+            "more states", path)
     return EstimatorDesign("luenberger", frozen_array(L), A, B, C, np.eye(n), eig,
                            sample_time=sample_time,
                            Ad=None if Ad is None else frozen_array(Ad),

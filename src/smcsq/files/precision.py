@@ -115,6 +115,10 @@ TOLERANCES: dict[str, float] = {
     # The delay sweep's points are msd_input_delay's loop with other delays; not measured
     # point by point yet, so the default.
     "msd_delay": RTOL,
+    # Sensors and Kalman filters (issue 26): rounding spread 0 with the states renumbered
+    # (benchmarks/golden_tolerances.py), a 1e-6 gain change moves a metric by 2.9e-5.
+    "msd_kalman": _WELL,
+    "msd_kalman_noise": _WELL,
 }
 # A sampled sign law flips on the rounding of s ~ 0, so its runs are not reproducible
 # pointwise across platforms: they are compared on invariants with a loose tolerance

@@ -193,4 +193,5 @@ def design_estimator(spec: ScenarioSpec, controller: ControllerSpec,
         plant = spec.nominal_plant
         return luenberger(np.asarray(plant.A), np.asarray(plant.B), sensor_rows(spec),
                           est.poles, controller.sample_time, (*path, "poles"))
-    return kalman(noise_model(spec, controller, channels, path), controller.sample_time)
+    return kalman(noise_model(spec, controller, channels, path), controller.sample_time,
+                  path)

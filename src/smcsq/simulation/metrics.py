@@ -63,6 +63,9 @@ METRIC_INFO: dict[str, MetricInfo] = {
     "steady_rms_s": MetricInfo("sliding", "x", "root of the sum of squares",
                                "RMS of s_i over the last (1 - steady_from) of the run"),
     "rms_s": MetricInfo("sliding", "x", None, "RMS of s_i over the run"),
+    "estimation_error_rms": MetricInfo(
+        "state", "x", None, "RMS of x - x_hat, the estimator's error (controllers with an "
+        "estimator only; over the run, or metrics.window)"),
     "diverged": MetricInfo("run", "1", "the run", "1 if the run diverged, else 0"),
     "simulated_time": MetricInfo("run", "s", "the run",
                                  "time simulated (up to the divergence)"),
@@ -183,6 +186,18 @@ def _mean_square(t: Array, y: Array) -> Array:
 def rms(t: Array, y: Array) -> Array:
     """Root mean square over time, ``sqrt((1/T) int y^2 dt)``."""
     return np.sqrt(_mean_square(t, y))
+
+
+def estimation_rows(t: Array, error: Array, state_names: tuple[str, ...],
+                    settings: MetricSettings) -> list[Row]:
+    """``estimation_error_rms`` per state of ``error = x - x_hat`` (N, n): over the
+    run, or ``settings.window``."""
+    if settings.window is not None:
+        keep = _in_window(t, settings.window)
+        t, error = t[keep], error[keep]
+    values = rms(t, error)
+    return [(name, "estimation_error_rms", float(v))
+            for name, v in zip(state_names, values, strict=True)]
 
 
 def tracking_accuracy(x_ref: Array, x: Array, guard: float) -> Array:

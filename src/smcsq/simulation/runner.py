@@ -387,6 +387,11 @@ def trajectory_rows(spec: ScenarioSpec, tr: Trajectory, cache: object | None = N
                         tr.divergence_time, tr.error, cache)
     if tr.divergence_reason is not None:
         rows.append(("total", "left_data_range", 1.0))
+    if readout.rows(*readout.groups[0][0]).get("x_hat") is not None:
+        from .metrics import estimation_rows
+
+        rows += estimation_rows(tr.t, readout.signal("x", "x_hat"), plant.state_names,
+                                spec.metrics)
     return rows
 
 
@@ -464,6 +469,14 @@ def score_controller(prepared: Prepared, name: str, seeds: Sequence[int],
                             spec.metrics)
         for b, rows in zip(full, scored, strict=True):
             out[b] = rows
+        first = loop.rows(0, None)
+        if "x_hat" in first:  # the estimator's states: the same rows in every segment
+            from .metrics import estimation_rows
+
+            E = first["x"] - first["x_hat"]
+            for b in full:
+                out[b] += estimation_rows(times, sol.z[b] @ E.T, plant.state_names,
+                                          spec.metrics)
     events = prepared.events.get(name, ())
     for b in np.flatnonzero(sol.length < times.size):
         out[b] = one(_trajectory(loop, name, sol, int(b), times, spec, events))
@@ -507,6 +520,8 @@ def controller_facts(prepared: Prepared, name: str, margins: bool = True) -> dic
     out: dict[str, object] = {}
     if margins:
         out["delay_margin"] = margin(prepared.designs[name], 0.0)
+    if name in prepared.estimators:
+        out["estimator"] = prepared.estimators[name].facts()
     stages = prepared.stages.get(name, ())
     if stages:
         out["reconfiguration"] = [
