@@ -96,6 +96,7 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_sweep.py $(if $(BENCH_FULL),--memory,)
 	$(BIN)/python benchmarks/bench_cluster.py $(if $(BENCH_FULL),--repeat 3,)
 	$(BIN)/python benchmarks/bench_f16.py
+	$(BIN)/python benchmarks/bench_estimator.py
 	$(if $(BENCH_FULL),$(BIN)/python benchmarks/bench_tune.py --aircraft,)
 	$(BIN)/python benchmarks/bench_nonlinear.py
 	$(BIN)/python benchmarks/bench_plots.py
