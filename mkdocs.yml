@@ -54,6 +54,7 @@ nav:
       - Models: models.md
       - Turbulence and disturbances: disturbances.md
       - Delays, margins, reconfiguration: delays.md
+      - Sensors and estimation: estimation.md
       - Uncertainty, Monte Carlo, tuning: uncertainty.md
       - Sweeps: sweeps.md
       - Running on a cluster: cluster.md

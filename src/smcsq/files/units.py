@@ -29,7 +29,7 @@ from ..models.plants import Plant
 DIMENSIONLESS = "1"
 MIXED = "mixed"
 
-_STATE_SAME = frozenset({"rms_error", "max_abs_error"})
+_STATE_SAME = frozenset({"rms_error", "max_abs_error", "estimation_error_rms"})
 _STATE_RATIO = frozenset({"nrms_error", "tracking_accuracy"})
 _INPUT_SAME = frozenset({"control_effort", "applied_control_effort", "peak_input"})
 _SLIDING_SAME = frozenset({"steady_rms_s", "rms_s"})
