@@ -109,6 +109,20 @@ class Reconfigure:
     detection_delay: float
     design: Design | None = None
     auto: bool = False
+    # Detected from the controller's own signals instead of after ``detection_delay``.
+    detect: Detection | None = None
+
+
+@dataclass(frozen=True)
+class Detection:
+    """Failure detection and isolation (issue 26): a bank of Kalman filters, one per
+    candidate input lost, and a CUSUM test on their likelihoods every ``sample_time``,
+    with the threshold set from ``false_alarm_rate`` (alarms per hour of flight without
+    a failure; :mod:`smcsq.control.detection`). ``inputs``: the candidates (0-based)."""
+
+    false_alarm_rate: float
+    sample_time: float
+    inputs: tuple[int, ...]
 
 
 @dataclass(frozen=True)

@@ -33,7 +33,8 @@ _STATE_SAME = frozenset({"rms_error", "max_abs_error", "estimation_error_rms"})
 _STATE_RATIO = frozenset({"nrms_error", "tracking_accuracy"})
 _INPUT_SAME = frozenset({"control_effort", "applied_control_effort", "peak_input"})
 _SLIDING_SAME = frozenset({"steady_rms_s", "rms_s"})
-_TIMES = frozenset({"simulated_time", "divergence_time", "reaching_time"})
+_TIMES = frozenset({"simulated_time", "divergence_time", "reaching_time", "detection_time",
+                    "alarm_time"})
 
 
 def time_integral(unit: str) -> str:
@@ -96,7 +97,8 @@ def metric_unit(metric: str, variable: str, plant: Plant,
     metric = metric.split("@", 1)[0]
     if metric in _TIMES:
         return "s"
-    if metric in ("diverged", "left_data_range"):
+    if metric in ("diverged", "left_data_range", "isolated_input", "false_alarm",
+                  "missed_detection"):
         return DIMENSIONLESS
     if variable == "total":
         if metric in _STATE_RATIO:

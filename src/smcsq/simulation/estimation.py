@@ -48,16 +48,20 @@ def sensor_rows(spec: ScenarioSpec) -> Array:
 
 
 def noise_model(spec: ScenarioSpec, controller: ControllerSpec, channels: tuple[Channel, ...],
-                path: tuple = ()) -> NoiseModel:
+                path: tuple = (), sample_time: float | None = None,
+                who: str = "the Kalman filter") -> NoiseModel:
     """The estimator's model and noise (module docstring); :class:`InputError` when it
-    has no process noise or a measured row has no noise."""
+    has no process noise or a measured row has no noise. ``sample_time``: the period
+    of a discrete filter (default: the controller's); the stated intensities of a
+    ``kalman`` estimator count."""
     est = controller.estimator
-    assert est is not None
+    if est is not None and est.kind != "kalman":
+        est = None
     plant = spec.nominal_plant
     n, m = plant.n, plant.m
     C = sensor_rows(spec)
     p = C.shape[0]
-    T = controller.sample_time
+    T = sample_time if sample_time is not None else controller.sample_time
     A, B = np.array(plant.A, dtype=float), np.array(plant.B, dtype=float)
     cols: list[Array] = []
     q: list[float] = []
@@ -128,13 +132,13 @@ def noise_model(spec: ScenarioSpec, controller: ControllerSpec, channels: tuple[
                 Rv[i, i] += meas.noise_intensity[i]
                 Rd[i, i] += meas.noise_intensity[i] / meas.noise_sample_time[i]
                 sources.append(f"sensor {name} noise")
-    if est.process_noise:
+    if est is not None and est.process_noise:
         for i, v in enumerate(est.process_noise):
             if v > 0:
                 cols.append(pad(np.eye(n)[i]))
                 q.append(v)
         sources.append("estimator.process_noise")
-    if est.measurement_noise:
+    if est is not None and est.measurement_noise:
         for i, v in enumerate(est.measurement_noise):
             Rv[i, i] += v
             if T is not None:
@@ -143,7 +147,7 @@ def noise_model(spec: ScenarioSpec, controller: ControllerSpec, channels: tuple[
     problems: list[Problem] = []
     if not q or max(q) <= 0:
         problems.append(Problem(
-            "the Kalman filter needs a process-noise model, and the scenario has none: no "
+            f"{who} needs a process-noise model, and the scenario has none: no "
             "gust, no white_noise disturbance on a state or an input; add one, or state "
             "the intensities per state with estimator.process_noise: [...]", path))
     lam = np.linalg.eigvalsh(Rv) if p else np.zeros(0)
@@ -154,7 +158,7 @@ def noise_model(spec: ScenarioSpec, controller: ControllerSpec, channels: tuple[
         verb = "has" if len(quiet) == 1 else "have"
         which = f"{', '.join(quiet)} {verb} none" if quiet else "the intensities are singular"
         problems.append(Problem(
-            "the Kalman filter needs noise on every measured output (a positive definite "
+            f"{who} needs noise on every measured output (a positive definite "
             f"measurement-noise intensity); {which}: give each sensor a noise, or state "
             "the intensities with estimator.measurement_noise: [...]", path))
     if problems:
@@ -195,3 +199,18 @@ def design_estimator(spec: ScenarioSpec, controller: ControllerSpec,
                           est.poles, controller.sample_time, (*path, "poles"))
     return kalman(noise_model(spec, controller, channels, path), controller.sample_time,
                   path)
+
+
+def design_detector_of(spec: ScenarioSpec, controller: ControllerSpec,
+                       channels: tuple[Channel, ...], path: tuple = ()):
+    """The failure detector of ``controller``'s ``reconfigure: {detect: ...}``
+    (:mod:`smcsq.control.detection`): its filters on the estimator's model, the noise
+    as for a Kalman filter sampled at the detector's period."""
+    from ..control.detection import design_detector
+
+    r = controller.reconfigure
+    assert r is not None and r.detect is not None
+    det = r.detect
+    model = noise_model(spec, controller, channels, path, sample_time=det.sample_time,
+                        who="the failure detector")
+    return design_detector(model, det.inputs, det.sample_time, det.false_alarm_rate, path)

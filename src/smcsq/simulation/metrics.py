@@ -66,6 +66,19 @@ METRIC_INFO: dict[str, MetricInfo] = {
     "estimation_error_rms": MetricInfo(
         "state", "x", None, "RMS of x - x_hat, the estimator's error (controllers with an "
         "estimator only; over the run, or metrics.window)"),
+    "detection_time": MetricInfo(
+        "run", "s", "the run", "time from the failure's onset to the detector's alarm "
+        "(reconfigure: {detect: ...}; only runs with a failure and an alarm)"),
+    "alarm_time": MetricInfo("run", "s", "the run",
+                             "when the detector raised its alarm (only runs with one)"),
+    "isolated_input": MetricInfo("run", "1", "the run",
+                                 "the input the alarm isolated, 1-based (0: no alarm)"),
+    "false_alarm": MetricInfo("run", "1", "the run",
+                              "1 if the alarm came with no failure, before it, or named "
+                              "an input that did not fail"),
+    "missed_detection": MetricInfo("run", "1", "the run",
+                                   "1 if an input failed and no alarm came (only runs "
+                                   "with a failure)"),
     "diverged": MetricInfo("run", "1", "the run", "1 if the run diverged, else 0"),
     "simulated_time": MetricInfo("run", "s", "the run",
                                  "time simulated (up to the divergence)"),
@@ -84,7 +97,9 @@ METRIC_NAMES = tuple(METRIC_INFO)
 # Facts about the whole run: never windowed. ``left_data_range`` (1, with the variable
 # that left) is written for a nonlinear plant's run stopped at the edge of its tables
 # (smcsq.simulation.nonlinear; results.scenario_metrics).
-RUN_METRICS = ("diverged", "simulated_time", "divergence_time", "left_data_range")
+RUN_METRICS = ("diverged", "simulated_time", "divergence_time", "left_data_range",
+               "detection_time", "alarm_time", "isolated_input", "false_alarm",
+               "missed_detection")
 
 
 def horizon(t: Array) -> float:
@@ -186,6 +201,29 @@ def _mean_square(t: Array, y: Array) -> Array:
 def rms(t: Array, y: Array) -> Array:
     """Root mean square over time, ``sqrt((1/T) int y^2 dt)``."""
     return np.sqrt(_mean_square(t, y))
+
+
+def detection_rows(t: Array, flag: Array, onset: float | None,
+                   failed: tuple[int, ...]) -> list[Row]:
+    """The detector's rows of one run from its flag (the isolated input's number, 0:
+    none) sampled at ``t``: ``alarm_time``, ``detection_time`` (from ``onset``),
+    ``isolated_input``, ``false_alarm``, ``missed_detection``."""
+    raised = np.flatnonzero(flag > 0.5)
+    rows: list[Row] = []
+    if raised.size:
+        k = int(raised[0])
+        t_alarm, isolated = float(t[k]), int(round(float(flag[k])))
+        rows.append(("total", "alarm_time", t_alarm))
+        wrong = onset is None or t_alarm < onset or (isolated - 1) not in failed
+        if onset is not None and not wrong:
+            rows.append(("total", "detection_time", t_alarm - onset))
+        rows += [("total", "isolated_input", float(isolated)),
+                 ("total", "false_alarm", 1.0 if wrong else 0.0)]
+    else:
+        rows += [("total", "isolated_input", 0.0), ("total", "false_alarm", 0.0)]
+    if onset is not None:
+        rows.append(("total", "missed_detection", 0.0 if raised.size else 1.0))
+    return rows
 
 
 def estimation_rows(t: Array, error: Array, state_names: tuple[str, ...],

@@ -17,6 +17,7 @@ import numpy as np
 from ..base.errors import InputError
 from ..base.spec import Array, ControllerSpec, Design, Sinusoid, WhiteNoise
 from ..base.thresholds import exceeds, inversion_rtol
+from ..control.detection import DetectorDesign
 from ..control.estimation import EstimatorDesign
 from ..control.laws import LawDesign, design_laws
 from ..control.reconfigure import believed_effectiveness, failure_onset, redesign
@@ -47,6 +48,8 @@ class Prepared:
     events: dict[str, tuple[tuple[float, str], ...]] = field(default_factory=dict)
     # Each controller's state estimator (issue 26), where it has one.
     estimators: dict[str, EstimatorDesign] = field(default_factory=dict)
+    # Each controller's failure detector (reconfigure: {detect: ...}), where it has one.
+    detectors: dict[str, DetectorDesign] = field(default_factory=dict)
 
 
 def disturbance_channels(spec: ScenarioSpec) -> tuple[Channel, ...]:
@@ -141,6 +144,7 @@ def prepare(spec: ScenarioSpec,
     events: dict[str, tuple[tuple[float, str], ...]] = {}
     failures = failure_events(spec)
     estimators: dict[str, EstimatorDesign] = {}
+    detectors: dict[str, DetectorDesign] = {}
     for i, c in enumerate(spec.controllers):
         later = stages.get(c.name, ())
         if c.estimator is not None:
@@ -149,17 +153,23 @@ def prepare(spec: ScenarioSpec,
             est = design_estimator(spec, c, channels, ("controllers", i, "estimator"))
             assert est is not None
             estimators[c.name] = est
+        if c.reconfigure is not None and c.reconfigure.detect is not None:
+            from .estimation import design_detector_of
+
+            detectors[c.name] = design_detector_of(
+                spec, c, channels, ("controllers", i, "reconfigure", "detect"))
         loop = build(spec.plant, designs[c.name], c, spec.references, spec.x0, spec.actuators,
                      channels, gamma=spec.controller_design(c).gamma,
                      sensor_delays=spec.sensor_delays, later_laws=later,
-                     measurement=spec.measurement, estimator=estimators.get(c.name))
+                     measurement=spec.measurement, estimator=estimators.get(c.name),
+                     detector=detectors.get(c.name))
         if spec.nonlinear is not None:  # the nonlinear plant about its trim
             from .nonlinear import closed_loop
 
             loop = closed_loop(loop, spec)
         loops[c.name] = loop
         events[c.name] = failures + tuple((st.start, f"{c.name}: law switched")
-                                          for st in later)
+                                          for st in later if c.name not in detectors)
         for law in (designs[c.name], *(st.law for st in later)):
             warnings.extend(_step_warnings(spec, c, law, step))
     warnings.extend(design_warnings)
@@ -168,7 +178,8 @@ def prepare(spec: ScenarioSpec,
     warnings.extend(reference_warnings(spec))
     warnings.extend(gain_warnings(spec, designs))
     return Prepared(spec=spec, designs=designs, loops=loops, channels=channels, step=step,
-                    warnings=warnings, stages=stages, events=events, estimators=estimators)
+                    warnings=warnings, stages=stages, events=events, estimators=estimators,
+                    detectors=detectors)
 
 
 def reconfiguration_stages(spec: ScenarioSpec) -> dict[str, tuple[LawStage, ...]]:
@@ -179,6 +190,9 @@ def reconfiguration_stages(spec: ScenarioSpec) -> dict[str, tuple[LawStage, ...]
     for i, c in enumerate(spec.controllers):
         r = c.reconfigure
         if r is None:
+            continue
+        if r.detect is not None:
+            out[c.name] = _detected_stages(spec, i, c)
             continue
         if onset is None:
             raise InputError.single("reconfigure needs an actuator failure",
@@ -199,6 +213,33 @@ def reconfiguration_stages(spec: ScenarioSpec) -> dict[str, tuple[LawStage, ...]
         gamma = own.gamma if r.design is None else r.design.gamma
         out[c.name] = (LawStage(t_switch, law, gamma),)
     return out
+
+
+def _detected_stages(spec: ScenarioSpec, i: int, c: ControllerSpec
+                     ) -> tuple[LawStage, ...]:
+    """The law for each candidate input lost (``auto``: redesigned with that input's
+    effectiveness 0; or the ``design``), each ready from the start: the detector's
+    alarm picks one."""
+    r = c.reconfigure
+    assert r is not None and r.detect is not None
+    own = spec.controller_design(c)
+    gamma = own.gamma if r.design is None else r.design.gamma
+    out = []
+    for j in r.detect.inputs:
+        e = np.ones(spec.plant.m)
+        e[j] = 0.0
+        try:
+            if r.auto:
+                law = redesign(spec.nominal_plant, own, c.law, e)
+            else:
+                assert r.design is not None
+                law = design_laws(spec.nominal_plant, r.design, [c.law])[c.law]
+        except InputError as exc:
+            for p in exc.problems:
+                p.path = ("controllers", i, "reconfigure", *p.path)
+            raise
+        out.append(LawStage(0.0, law, gamma))
+    return tuple(out)
 
 
 def failure_events(spec: ScenarioSpec) -> tuple[tuple[float, str], ...]:
@@ -387,12 +428,24 @@ def trajectory_rows(spec: ScenarioSpec, tr: Trajectory, cache: object | None = N
                         tr.divergence_time, tr.error, cache)
     if tr.divergence_reason is not None:
         rows.append(("total", "left_data_range", 1.0))
-    if readout.rows(*readout.groups[0][0]).get("x_hat") is not None:
+    first_rows = readout.rows(*readout.groups[0][0])
+    if first_rows.get("detector_flag") is not None:
+        from .metrics import detection_rows
+
+        rows += detection_rows(tr.t, readout.signal("detector_flag")[:, 0],
+                               failure_onset(spec.actuators), _failed_inputs(spec))
+    if first_rows.get("x_hat") is not None:
         from .metrics import estimation_rows
 
         rows += estimation_rows(tr.t, readout.signal("x", "x_hat"), plant.state_names,
                                 spec.metrics)
     return rows
+
+
+def _failed_inputs(spec: ScenarioSpec) -> tuple[int, ...]:
+    """The inputs that fail in the scenario (an effectiveness other than 1, stuck)."""
+    return tuple(j for j, a in enumerate(spec.actuators)
+                 if a.effectiveness != 1.0 or a.stuck_onset is not None)
 
 
 def _batch_signals(loop: ClosedLoop, z: Array, segments: Array) -> tuple[dict[str, Array],
@@ -523,6 +576,13 @@ def controller_facts(prepared: Prepared, name: str, margins: bool = True) -> dic
     if name in prepared.estimators:
         out["estimator"] = prepared.estimators[name].facts()
     stages = prepared.stages.get(name, ())
+    if name in prepared.detectors:
+        det = prepared.detectors[name]
+        out["detection"] = {
+            **det.facts(spec.plant.input_names),
+            "laws": [{"input_lost": spec.plant.input_names[j], "design": st.law.facts()}
+                     for j, st in zip(det.candidates, stages, strict=True)]}
+        stages = ()
     if stages:
         out["reconfiguration"] = [
             {"switch_time": st.start, "failure_onset": failure_onset(spec.actuators),

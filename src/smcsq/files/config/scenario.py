@@ -33,6 +33,7 @@ from ...base.spec import (
     ChainParameters,
     ControllerSpec,
     Design,
+    Detection,
     Distribution,
     Disturbance,
     EstimatorSpec,
@@ -248,14 +249,32 @@ class OutputFilter(Strict):
     cutoff_hz: Positive = Field(description="cut-off frequency, Hz")
 
 
+class DetectModel(Strict):
+    """Failure detection and isolation from the controller's own signals (issue 26): a
+    bank of Kalman filters, one per candidate input lost, and a CUSUM test on their
+    likelihoods, the threshold set from the false-alarm rate (the Estimation page)."""
+
+    false_alarm_rate: Positive = Field(
+        description="false alarms per hour of flight without a failure that the threshold "
+                    "allows (h = ln(candidates / (rate sample_time)))")
+    sample_time: Positive = Field(0.01, description="the detector's period, s")
+    inputs: Annotated[list[str], Field(min_length=1)] | None = Field(
+        None, description="the inputs that may fail (default: every input)")
+
+
 class ReconfigureModel(Strict):
     """Reconfiguration after a failure (thesis section 5.2): ``detection_delay`` s after
-    the first failure's onset the law switches to ``design`` (new Q, R, gamma on the
-    nominal plant) or, with ``auto: true``, to a redesign on the plant the controller
-    then believes in (``B diag(effectiveness)``, R divided by effectiveness squared, lost
-    inputs removed)."""
+    the first failure's onset -- or when the detector of ``detect`` raises its alarm --
+    the law switches to ``design`` (new Q, R, gamma on the nominal plant) or, with
+    ``auto: true``, to a redesign on the plant the controller then believes in
+    (``B diag(effectiveness)``, R divided by effectiveness squared, lost inputs
+    removed)."""
 
-    detection_delay: NonNegative = Field(description="s after the failure's onset")
+    detection_delay: NonNegative | None = Field(
+        None, description="s after the failure's onset (the simulator tells the controller)")
+    detect: DetectModel | None = Field(
+        None, description="or: the controller detects the failure and isolates the input "
+                          "itself")
     design: DesignModel | None = Field(None, description="the new Q, R and gamma")
     auto: bool = Field(False, description="redesign on the believed plant")
 
@@ -264,6 +283,10 @@ class ReconfigureModel(Strict):
         if (self.design is None) == (not self.auto):
             raise PydanticCustomError("reconfigure", "give either design (the new Q, R, "
                                       "gamma) or auto: true, not both and not neither")
+        if (self.detection_delay is None) == (self.detect is None):
+            raise PydanticCustomError("reconfigure", "give either detection_delay (a "
+                                      "scheduled switch) or detect (the controller detects "
+                                      "the failure), not both and not neither")
         return self
 
 
@@ -862,10 +885,33 @@ def _own_design(model: DesignModel, plant: Plant, path: FieldPath) -> Design:
     return design
 
 
+def _detection(model: DetectModel, plant: Plant, path: FieldPath) -> Detection:
+    """The detector's candidates and settings; a detector needs something that can
+    fail and something left to reconfigure with."""
+    if plant.m < 2:
+        raise InputError.single(
+            f"the plant has one input ({plant.input_names[0]}): a detector has nothing that "
+            "can fail and leave the controller something to reconfigure with", path)
+    names = list(plant.input_names) if model.inputs is None else model.inputs
+    inputs = tuple(_input(plant, name, (*path, "inputs")) for name in names)
+    if len(set(inputs)) != len(inputs):
+        raise InputError.single("an input is listed twice", (*path, "inputs"))
+    return Detection(false_alarm_rate=float(model.false_alarm_rate),
+                     sample_time=float(model.sample_time), inputs=inputs)
+
+
 def _reconfigure(model: ReconfigureModel, plant: Plant,
                  actuators: tuple[Actuator, ...] | None, t_final: float, path: FieldPath
                  ) -> Reconfigure:
     new = None if model.design is None else _own_design(model.design, plant, path)
+    if model.detect is not None:
+        detect = _detection(model.detect, plant, (*path, "detect"))
+        if detect.sample_time > t_final:
+            raise InputError.single(f"sample_time {detect.sample_time:g} s is longer than "
+                                    f"the run ({t_final:g} s)",
+                                    (*path, "detect", "sample_time"))
+        return Reconfigure(detection_delay=0.0, design=new, auto=model.auto, detect=detect)
+    assert model.detection_delay is not None
     onset = None if actuators is None else failure_onset(actuators)
     if actuators is not None and onset is None:
         raise InputError.single(
@@ -1595,10 +1641,16 @@ def _noise_sample_problems(disturbances: tuple[Disturbance, ...], t_final: float
 
 def _controller_sample_problems(models: list[ControllerModel], t_final: float, h: float
                                 ) -> list[Problem]:
-    """Digital controllers' sample times longer than the run or not whole internal
-    steps."""
+    """Digital controllers' (and detectors') sample times longer than the run or not
+    whole internal steps."""
     problems = []
     for i, c in enumerate(models):
+        det = None if c.reconfigure is None else c.reconfigure.detect
+        if det is not None and det.sample_time <= t_final and not whole_steps(
+                det.sample_time, h):
+            problems.append(Problem(
+                f"sample_time {det.sample_time} s must be a whole multiple of the internal "
+                f"step {h:g} s", ("controllers", i, "reconfigure", "detect", "sample_time")))
         if c.sample_time is not None:
             if c.sample_time > t_final:
                 problems.append(Problem(

@@ -113,3 +113,133 @@ class EstimatorUpdate(Block):
             u = assembly.signal(command, seg, ()) @ z
             return Ad @ x + Bd @ u + L @ (y - C @ x)
         return [Sampler(index, fn, d.sample_time)]
+
+
+class DetectorBank(Block):
+    """The failure detector (:mod:`smcsq.control.detection`): one continuous-discrete
+    Kalman filter per hypothesis (states flowing ``x_j' = A x_j + B_j u_cmd``), the
+    CUSUM statistics and the alarm flag (0: none; ``i``: hypothesis ``i``, sticky), all
+    updated every ``sample_time`` by one sampler. The flag holds the isolated input's
+    number (1-based; 0: no alarm). ``pending[i - 1]`` is the sliding
+    variable of the law that takes over on alarm ``i`` (or None): at the alarm its
+    integral is set so that its ``s`` is 0 (a bumpless switch)."""
+
+    writes = ("detector_flag", "cusum")
+
+    def __init__(self, design: object, measure: str, initial: Array,
+                 pending: tuple[object, ...] = (), command: str = "u_cmd"):
+        from ...control.detection import DetectorDesign
+
+        assert isinstance(design, DetectorDesign)
+        self.design = design
+        self.k = len(design.candidates)
+        self.ne = design.size
+        self.n_states = (self.k + 1) * self.ne + self.k + 1
+        self.measure, self.command = measure, command
+        self.x0 = np.asarray(initial, dtype=float)
+        self.pending = pending
+
+    def _filter(self, i: int) -> slice:
+        return slice(self.offset + i * self.ne, self.offset + (i + 1) * self.ne)
+
+    @property
+    def flag_index(self) -> int:
+        return self.offset + self.n_states - 1
+
+    def outputs(self, ctx: Context) -> dict[str, Array]:
+        cusum = slice(self.offset + (self.k + 1) * self.ne, self.flag_index)
+        G = np.zeros((self.k, ctx.size))
+        G[:, cusum] = np.eye(self.k)
+        return {"detector_flag": ctx.unit(self.flag_index)[None, :], "cusum": G}
+
+    def derivative(self, ctx: Context) -> Array | None:
+        d = self.design
+        rows = np.zeros((self.n_states, ctx.size))
+        U = ctx.signal(self.command)
+        for i in range(self.k + 1):
+            X = np.zeros((self.ne, ctx.size))
+            X[:, self._filter(i)] = np.eye(self.ne)
+            rows[i * self.ne:(i + 1) * self.ne] = d.A @ X + d.B[i] @ U
+        return rows
+
+    def initial(self, z: Array) -> None:
+        for i in range(self.k + 1):
+            z[self._filter(i).start:self._filter(i).start + self.x0.size] = self.x0
+
+    def actions(self, assembly: Assembly) -> list[Action]:
+        from ...control.detection import log_likelihood_ratios
+
+        d, k, ne = self.design, self.k, self.ne
+        own = np.arange(self.offset, self.offset + self.n_states)
+        extra: list[Array] = []
+        resets = []
+        for sv in self.pending:
+            if sv is None:
+                resets.append(None)
+                continue
+            idx = np.arange(sv.offset, sv.offset + sv.n_states)  # type: ignore[attr-defined]
+            resets.append((len(own) + sum(e.size for e in extra), idx, sv))
+            extra.append(idx)
+        index = np.concatenate([own, *extra]) if extra else own
+        measure, h, gamma_of = self.measure, d.threshold, self._gamma
+        n_f = (k + 1) * ne
+
+        def fn(seg: int, mode: object, z: Array) -> Array:
+            out = z[index].copy()
+            y = assembly.signal(measure, seg, ()) @ z
+            nus = []
+            for i in range(k + 1):
+                x = out[i * ne:(i + 1) * ne]
+                nu = y - d.C @ x
+                nus.append(nu)
+                out[i * ne:(i + 1) * ne] = x + d.gains[i] @ nu
+            if out[n_f + k] == 0:
+                g = np.maximum(0.0, out[n_f:n_f + k] + log_likelihood_ratios(d, nus))
+                out[n_f:n_f + k] = g
+                if g.max() >= h:
+                    i = int(np.argmax(g)) + 1
+                    out[n_f + k] = float(d.candidates[i - 1] + 1)
+                    r = resets[i - 1]
+                    if r is not None:
+                        at, idx, sv = r
+                        rows = sv.W @ (assembly.signal(sv.reads[0], seg, ())
+                                       - assembly.signal(sv.reads[1], seg, ()))
+                        out[at:at + idx.size] = -(rows @ z) / gamma_of(sv)
+            return out
+        return [Sampler(index, fn, d.sample_time)]
+
+    @staticmethod
+    def _gamma(sv: object) -> float:
+        return float(sv.gamma)  # type: ignore[attr-defined]
+
+
+class DetectedLawSwitch(Block):
+    """After a detected failure: law ``i`` (the one designed for candidate ``i``'s
+    input lost, ``candidates[i - 1]``) acts from the alarm on; law 0 before. The mode is the detector's flag
+    (set only at its samples, so no guard); ``s`` is padded as in
+    :class:`~smcsq.simulation.blocks.control.LawSwitch`."""
+
+    modal = True
+
+    def __init__(self, laws: int, names: tuple[str, ...], candidates: tuple[int, ...]):
+        self.laws = laws
+        self.names = names
+        # The flag (input number, 0: none) to the law's index (0: the nominal law).
+        self.chain = {0: 0, **{j + 1: i + 1 for i, j in enumerate(candidates)}}
+        self.reads = (*(f"{name}#{i}" for name in names for i in range(laws)),
+                      "detector_flag")
+        self.writes = names
+
+    def mode(self, ctx: Context, z: Array, previous: object) -> int:
+        return self.chain[int(round(float(ctx.signal("detector_flag")[0] @ z)))]
+
+    def outputs(self, ctx: Context) -> dict[str, Array]:
+        k = ctx.mode(self)
+        out = {}
+        for name in self.names:
+            width = max(ctx.signal(f"{name}#{i}").shape[0] for i in range(self.laws))
+            rows = np.zeros((width, ctx.size))
+            chosen = ctx.signal(f"{name}#{k}")
+            rows[:chosen.shape[0]] = chosen
+            out[name] = rows
+        return out

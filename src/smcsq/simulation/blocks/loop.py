@@ -28,6 +28,8 @@ from .control import (
 from .core import Assembly, Block
 from .delay import Delay
 from .estimation import (
+    DetectedLawSwitch,
+    DetectorBank,
     DiscreteEstimator,
     Estimator,
     EstimatorUpdate,
@@ -104,9 +106,27 @@ def _law_blocks(stage: LawStage, controller: ControllerSpec, m: int, measure: st
 
 
 def _controller_blocks(stages: tuple[LawStage, ...], controller: ControllerSpec, m: int,
-                       measure: str) -> list[Block]:
-    """Every law stage, the switch between them, and the output filter: ``u_cmd``."""
+                       measure: str, detector: object | None = None,
+                       detector_measure: str = "", x0: Array | None = None) -> list[Block]:
+    """Every law stage, the switch between them, and the output filter: ``u_cmd``.
+    With a ``detector`` (a :class:`~smcsq.control.detection.DetectorDesign`) the
+    stages after the first are the laws for each candidate input lost, and the
+    detector's alarm switches to one of them."""
     blocks: list[Block] = []
+    if detector is not None:
+        pending = []
+        for k, stage in enumerate(stages):
+            law_blocks = _law_blocks(stage, controller, m, measure, f"#{k}")
+            blocks += law_blocks
+            if k:
+                pending.append(next((b for b in law_blocks if isinstance(b, SlidingVariable)),
+                                    None))
+        assert x0 is not None
+        blocks.append(DetectorBank(detector, detector_measure, x0, tuple(pending)))
+        names = ("u_law", "s") if all(st.law.W is not None for st in stages) else ("u_law",)
+        blocks.append(DetectedLawSwitch(len(stages), names,
+                                        detector.candidates))  # type: ignore[attr-defined]
+        return blocks + _command_blocks(controller, m)
     if len(stages) == 1:
         blocks += _law_blocks(stages[0], controller, m, measure, "")
     else:
@@ -186,7 +206,8 @@ def build(plant: Plant, law: LawDesign, controller: ControllerSpec,
           sensor_delays: tuple[float, ...] = (),
           later_laws: tuple[LawStage, ...] = (),
           measurement: Measurement | None = None,
-          estimator: EstimatorDesign | None = None) -> ClosedLoop:
+          estimator: EstimatorDesign | None = None,
+          detector: object | None = None) -> ClosedLoop:
     """Build the closed loop of one controller (signal flow in :mod:`smcsq.simulation.blocks`).
 
     ``sensor_delays`` (one per state, 0: none) delay what the controller measures;
@@ -213,6 +234,7 @@ def build(plant: Plant, law: LawDesign, controller: ControllerSpec,
         blocks.append(Delay(measure, "y_ctrl", sensor_delays, foh=True))
         measure = "y_ctrl"
     update: list[Block] = []
+    sensed = measure  # what the sensors deliver (after their delays): the detector's input
     if estimator is not None:
         kind = Estimator if estimator.sample_time is None else DiscreteEstimator
         est = kind(estimator, measure, plant.n, x0)
@@ -224,7 +246,7 @@ def build(plant: Plant, law: LawDesign, controller: ControllerSpec,
         blocks.append(FullState(measurement.C, measure))
         measure = "y_full"
     stages = (LawStage(0.0, law, gamma), *later_laws)
-    blocks += _controller_blocks(stages, controller, plant.m, measure)
+    blocks += _controller_blocks(stages, controller, plant.m, measure, detector, sensed, x0)
     blocks += update
     blocks += _actuator_blocks(actuators, zoh_delay=_zoh_delay(controller))
     assembly = Assembly(blocks, state_order=_state_order(blocks))
