@@ -83,7 +83,7 @@ def _rows(spec, name):
 
 def test_detects_and_isolates_the_lost_elevator_and_switches(tmp_path):
     spec = _spec(tmp_path, "aircraft_elevator_failure_detected", 14.0)
-    prepared, tr, rows = _rows(spec, "detected")
+    _, tr, rows = _rows(spec, "detected")
     assert rows[("total", "isolated_input")] == 1.0  # the elevator
     assert rows[("total", "false_alarm")] == 0.0
     assert rows[("total", "missed_detection")] == 0.0

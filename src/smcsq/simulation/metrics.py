@@ -212,7 +212,7 @@ def detection_rows(t: Array, flag: Array, onset: float | None,
     rows: list[Row] = []
     if raised.size:
         k = int(raised[0])
-        t_alarm, isolated = float(t[k]), int(round(float(flag[k])))
+        t_alarm, isolated = float(t[k]), round(float(flag[k]))
         rows.append(("total", "alarm_time", t_alarm))
         wrong = onset is None or t_alarm < onset or (isolated - 1) not in failed
         if onset is not None and not wrong:

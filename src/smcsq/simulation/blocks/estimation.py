@@ -215,7 +215,8 @@ class DetectorBank(Block):
 
 class DetectedLawSwitch(Block):
     """After a detected failure: law ``i`` (the one designed for candidate ``i``'s
-    input lost, ``candidates[i - 1]``) acts from the alarm on; law 0 before. The mode is the detector's flag
+    input lost, ``candidates[i - 1]``) acts from the alarm on; law 0 before. The mode is
+    the detector's flag
     (set only at its samples, so no guard); ``s`` is padded as in
     :class:`~smcsq.simulation.blocks.control.LawSwitch`."""
 
@@ -231,7 +232,7 @@ class DetectedLawSwitch(Block):
         self.writes = names
 
     def mode(self, ctx: Context, z: Array, previous: object) -> int:
-        return self.chain[int(round(float(ctx.signal("detector_flag")[0] @ z)))]
+        return self.chain[round(float(ctx.signal("detector_flag")[0] @ z))]
 
     def outputs(self, ctx: Context) -> dict[str, Array]:
         k = ctx.mode(self)
