@@ -97,6 +97,7 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_cluster.py $(if $(BENCH_FULL),--repeat 3,)
 	$(BIN)/python benchmarks/bench_f16.py
 	$(BIN)/python benchmarks/bench_estimator.py
+	$(BIN)/python benchmarks/bench_detection.py
 	$(if $(BENCH_FULL),$(BIN)/python benchmarks/bench_tune.py --aircraft,)
 	$(BIN)/python benchmarks/bench_nonlinear.py
 	$(BIN)/python benchmarks/bench_plots.py

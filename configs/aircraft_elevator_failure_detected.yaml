@@ -1,6 +1,6 @@
 # Issue 26: the elevator failure of aircraft_elevator_failure.yaml (lost at t = 10 s)
 # for controllers that see only their sensors, in moderate Dryden turbulence (as
-# aircraft_gust.yaml, injected at the output) with noisy sensors on all four states
+# aircraft_gust_plant.yaml, acting on the dynamics) with noisy sensors on all four states
 # (100 Hz samples; standard deviations 1 ft/s on V_t, about 0.1 deg and 0.1 deg/s on
 # the angles and the pitch rate). Every controller feeds back its steady-state Kalman
 # filter's estimate (the gust forming filters in its model). Three controllers:
@@ -46,7 +46,7 @@ gust:
   altitude: 500.0        # ft
   intensity: moderate    # W20 = 30 kt
   spec: MIL-F-8785C
-  injection: output
+  injection: plant
 seed: 1
 metrics:
   windows:

@@ -167,6 +167,11 @@ def permuted(spec: ScenarioSpec, states: Sequence[int], inputs: Sequence[int]
         meas = dataclasses.replace(meas, C=frozen_array(meas.C[:, p]))
 
     def estimator(c: ControllerSpec) -> ControllerSpec:
+        r = c.reconfigure
+        if r is not None and r.detect is not None:  # the detector's candidate inputs
+            c = dataclasses.replace(c, reconfigure=dataclasses.replace(
+                r, detect=dataclasses.replace(r.detect, inputs=tuple(
+                    int(new_input[j]) for j in r.detect.inputs))))
         e = c.estimator
         if e is None or not e.process_noise:
             return c
@@ -199,6 +204,8 @@ def unpermute_rows(rows: Sequence[tuple], spec: ScenarioSpec, states: Sequence[i
             order = states if width[controller] == n else inputs
             assert width[controller] in (n, m)
             variable = f"s{order[int(variable[1:]) - 1] + 1}"
+        if metric == "isolated_input" and rest[0] > 0:  # an input's number, renumbered
+            rest = [float(inputs[round(rest[0]) - 1] + 1), *rest[1:]]
         out.append((scenario, controller, variable, metric, *rest))
     return out
 

@@ -119,6 +119,14 @@ TOLERANCES: dict[str, float] = {
     # (benchmarks/golden_tolerances.py), a 1e-6 gain change moves a metric by 2.9e-5.
     "msd_kalman": _WELL,
     "msd_kalman_noise": _WELL,
+    # The elevator failure detected by the controller (Kalman filters, the detector's
+    # bank, plant-injected gusts): with the states renumbered 8.1e-9 (the nominal law's
+    # diverging run), a 1e-6 gain change moves a metric by 1.6e-4; the no-failure twin
+    # 4.4e-8 (an estimation error with states and inputs renumbered) and 5.2e-4.
+    # Renumbering the inputs renames the reconfigured laws' s components, as for
+    # aircraft_elevator_failure.
+    "aircraft_elevator_failure_detected": 1e-7,
+    "aircraft_elevator_failure_detected_twin": 1e-6,
 }
 # A sampled sign law flips on the rounding of s ~ 0, so its runs are not reproducible
 # pointwise across platforms: they are compared on invariants with a loose tolerance

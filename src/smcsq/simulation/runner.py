@@ -351,8 +351,11 @@ def _trajectory(loop: ClosedLoop, name: str, sol: Solution, b: int, times: Array
     # A nonlinear plant's run may stop where it leaves its data range (smcsq.simulation.nonlinear).
     stopped = getattr(sol, "stopped", None)
     stop = stopped[b] if stopped else None
+    readout = Readout(z, groups, loop.rows)
+    if "detector_flag" in loop.assembly.writer:
+        events = events + _alarm_event(times[:length], readout, spec, name)
     return Trajectory(
-        name, times[:length], Readout(z, groups, loop.rows), diverged=diverged,
+        name, times[:length], readout, diverged=diverged,
         divergence_time=float(times[length]) if diverged else None, path=sol.path,
         step=sol.step, switches=sol.switches, events=events,
         divergence_state=(stop.variable if stop is not None else
@@ -429,7 +432,7 @@ def trajectory_rows(spec: ScenarioSpec, tr: Trajectory, cache: object | None = N
     if tr.divergence_reason is not None:
         rows.append(("total", "left_data_range", 1.0))
     first_rows = readout.rows(*readout.groups[0][0])
-    if first_rows.get("detector_flag") is not None:
+    if "detector_flag" in first_rows:
         from .metrics import detection_rows
 
         rows += detection_rows(tr.t, readout.signal("detector_flag")[:, 0],
@@ -440,6 +443,18 @@ def trajectory_rows(spec: ScenarioSpec, tr: Trajectory, cache: object | None = N
         rows += estimation_rows(tr.t, readout.signal("x", "x_hat"), plant.state_names,
                                 spec.metrics)
     return rows
+
+
+def _alarm_event(t: Array, readout: Readout, spec: ScenarioSpec, name: str
+                 ) -> tuple[tuple[float, str], ...]:
+    """The detector's alarm as an event to mark in figures (none without one)."""
+    flag = readout.signal("detector_flag")[:, 0]
+    raised = np.flatnonzero(flag > 0.5)
+    if not raised.size:
+        return ()
+    k = int(raised[0])
+    lost = spec.plant.input_names[round(float(flag[k])) - 1]
+    return ((float(t[k]), f"{name}: alarm, {lost} lost"),)
 
 
 def _failed_inputs(spec: ScenarioSpec) -> tuple[int, ...]:
