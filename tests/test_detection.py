@@ -171,3 +171,24 @@ def test_detector_without_noise_model_exits_2(tmp_path):
                         "  - {state: theta}\n")
     assert_rejected(tmp_path, text, "controllers[0].reconfigure.detect",
                     "the failure detector needs a process-noise model")
+
+
+def test_detector_faster_than_the_noise_hold_exits_2(tmp_path):
+    text = (CONFIGS / "aircraft_elevator_failure_detected.yaml").read_text().replace(
+        "{detect: {false_alarm_rate: 0.01, sample_time: 0.01}", "{detect: {false_alarm_rate: "
+        "0.01, sample_time: 0.005}")
+    assert_rejected(tmp_path, text, "controllers[1].reconfigure.detect.sample_time",
+                    "shorter than a sensor's noise hold")
+
+
+def test_design_prints_the_detector_and_its_threshold(tmp_path):
+    from typer.testing import CliRunner
+
+    from smcsq.cli.commands import app
+
+    result = CliRunner().invoke(app, ["design", str(CONFIGS / "aircraft_elevator_failure_"
+                                                    "detected.yaml")])
+    assert result.exit_code == 0, result.output
+    h = math.log(2 / (0.01 / 3600 * 0.01))
+    assert (f"detected: failure detector: 3 Kalman filters (nominal; elevator, throttle "
+            f"lost), CUSUM every 0.01 s, threshold h = {h:.4g}") in result.output

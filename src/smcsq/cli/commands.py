@@ -636,6 +636,14 @@ def design(file: Annotated[Path, typer.Argument(exists=True, dir_okay=False, met
                        "estimator is not in it)")
     if prepared.estimators:
         _print_estimators(spec, prepared)
+    for c in spec.controllers:
+        det = prepared.detectors.get(c.name)
+        if det is not None:
+            names = ", ".join(spec.plant.input_names[j] for j in det.candidates)
+            typer.echo(f"{c.name}: failure detector: {len(det.candidates) + 1} Kalman filters "
+                       f"(nominal; {names} lost), CUSUM every {det.sample_time:g} s, "
+                       f"threshold h = {det.threshold:.4g} for {det.false_alarm_rate:g} "
+                       "false alarms per hour")
     _warn(spec.name, prepared.warnings)
 
 

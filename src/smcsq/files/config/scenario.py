@@ -1766,6 +1766,17 @@ def _estimators(model: Scenario, spec: ScenarioSpec) -> ScenarioSpec:
     controllers = list(spec.controllers)
     channels = None
     for i, (cm, c) in enumerate(zip(model.controllers, controllers, strict=True)):
+        det = None if c.reconfigure is None else c.reconfigure.detect
+        holds = [ts for ts, q in zip(meas.noise_sample_time, meas.noise_intensity,
+                                     strict=True) if q > 0] if meas is not None else []
+        holds += [d.source.sample_time for d in spec.disturbances
+                  if d.target == "sensor" and isinstance(d.source, WhiteNoise)]
+        if det is not None and holds and det.sample_time < max(holds) * (1 - 1e-9):
+            problems.append(Problem(
+                f"the detector's sample_time {det.sample_time:g} s is shorter than a "
+                f"sensor's noise hold ({max(holds):g} s): its likelihood test needs "
+                "independent samples; sample at least every noise hold",
+                ("controllers", i, "reconfigure", "detect", "sample_time")))
         path = ("controllers", i, "estimator")
         em = cm.estimator
         if em is None:
@@ -1865,6 +1876,9 @@ def to_spec(model: Scenario, *, name: str, base_dir: Path) -> ScenarioSpec:
         design_plant=design_plant, uncertainty=uncertainty,
         realisations=None if model.monte_carlo is None else model.monte_carlo.realisations,
         nonlinear=nonlinear, measurement=measurement)
-    if measurement is not None or any(c.estimator is not None for c in model.controllers):
+    if measurement is not None or any(
+            c.estimator is not None or (c.reconfigure is not None
+                                        and c.reconfigure.detect is not None)
+            for c in model.controllers):
         spec = _estimators(model, spec)
     return spec
