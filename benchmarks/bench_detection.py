@@ -36,8 +36,8 @@ CONTROLLERS = {
 
 def scenario(folder: Path, which: str, t_final: float) -> Path:
     text = SOURCE.read_text()
-    start = text.index("controllers:\n") + len("controllers:\n")
-    end = text.index("design:\n")
+    start = text.index("\ncontrollers:\n") + len("\ncontrollers:\n")
+    end = text.index("\ndesign:\n") + 1
     text = text[:start] + CONTROLLERS[which] + text[end:]
     text = text.replace("name: aircraft_elevator_failure_detected",
                         f"name: bench_{which}").replace("t_final: 30.0", f"t_final: {t_final}")

@@ -21,10 +21,13 @@ The detector is a bank of Kalman filters and a CUSUM test on their likelihoods:
   lost (``reconfigure``'s ``auto`` rule, or its ``design``) and stays with it.
 
 The threshold comes from the false-alarm rate asked for, not from the scenario: under
-``H_0`` each ``exp(z_j)`` is a ratio of two predictive densities of the same sample, so
-``exp(g_j)`` is a nonnegative supermartingale and the CUSUM's mean time to a false
-alarm is at least ``exp(h)`` samples (Lorden 1971); with ``k`` candidates in parallel
-the union bound asks ``k exp(-h) <= rate T``::
+``H_0`` each ``exp(z_j)`` is a ratio of two predictive densities of the same sample
+(mean 1 given the past). The Shiryaev-Roberts statistic ``R_n = (1 + R_{n-1})
+exp(z_n)`` is at least ``exp(g_n)`` whenever ``g_n > 0`` and ``R_n - n`` is a
+martingale, so the CUSUM alarms no sooner than ``R`` crosses ``exp(h)``, which takes
+at least ``exp(h)`` samples on average (Lorden 1971, Pollak 1987): one CUSUM's false
+alarms come at most once per ``exp(h)`` samples. With ``k`` candidates in parallel the
+union of their rates asks ``k exp(-h) <= rate T``::
 
     h = ln(k / (rate T))        (rate in alarms per second, T the detector's period)
 
