@@ -176,6 +176,9 @@ def test_metric_info_describes_what_is_written():
         if metric == "divergence_time":
             rows = rows[rows.controller == "squaring_exact"]
         variables = set(rows.variable)
+        if metric == "estimation_error_rms":  # controllers with an estimator only
+            assert not variables  # (its rows per state: tests/test_estimation.py)
+            continue
         # A total row only where METRIC_INFO says how it is formed (and for the
         # cart plant, whose inputs share a unit, the effort totals are all there).
         assert "total" not in variables or info.total is not None, metric
