@@ -115,11 +115,13 @@ class LawDesign:
         }
 
 
-def _pbh_uncontrollable(A: Array, B: Array) -> list[complex]:
-    """Eigenvalues of A with Re >= 0 that B cannot reach (PBH test)."""
+def _pbh_uncontrollable(A: Array, B: Array, eigenvalues: Array | None = None
+                        ) -> list[complex]:
+    """Eigenvalues of A with Re >= 0 that B cannot reach (PBH test); ``eigenvalues``:
+    those of A, when the caller has them."""
     n = A.shape[0]
     bad = []
-    for lam in np.linalg.eigvals(A):
+    for lam in np.linalg.eigvals(A) if eigenvalues is None else eigenvalues:
         if _axis_distance(np.array([lam]))[0] < -_AXIS_TOL:
             continue  # a stable mode needs no input
         M = np.hstack([A - lam * np.eye(n), B])
@@ -165,8 +167,9 @@ def check_design(plant: Plant, design: Design) -> None:
             f"B must have full column rank {m} (independent inputs); its singular values "
             f"are {np.round(sv_b, 12).tolist()}", ("plant",))
     _check_gamma(A, gamma)
+    eig_a = np.linalg.eigvals(A)  # once for both tests (0.1-0.3 s for 400 states)
     bad = sorted({complex(round(b.real, 6), round(b.imag, 6)) for b in
-                  _pbh_uncontrollable(A, B)}, key=lambda c: (c.real, c.imag))
+                  _pbh_uncontrollable(A, B, eig_a)}, key=lambda c: (c.real, c.imag))
     if bad:
         raise InputError.single(
             "(A, B) is not stabilisable: the inputs cannot move the mode(s) at "
@@ -177,7 +180,7 @@ def check_design(plant: Plant, design: Design) -> None:
     # (a weight of 1e300 must not make every other column look negligible).
     Qh = _psd_sqrt(Q)
     Qh = Qh * (max(1.0, np.linalg.norm(A, 2)) / max(np.linalg.norm(Qh, 2), 1e-300))
-    for lam in np.linalg.eigvals(A):
+    for lam in eig_a:
         if abs(lam.real) > _AXIS_TOL * max(1.0, abs(lam)):
             continue
         M = np.vstack([A - lam * np.eye(n), Qh])
@@ -211,12 +214,15 @@ def lqr_gain(plant: Plant, design: Design) -> Array:
     """Continuous LQR gain ``K`` (``u = -K x``): ``K = R^-1 B^T X`` with ``X`` the
     stabilising solution of the algebraic Riccati equation.
 
-    The same two calls python-control's ``lqr`` makes without slycot (its
-    ``care(method="scipy")``), so the gains agree bit for bit; the test suite checks
-    them against ``control.lqr``. python-control itself is not imported here: it pulls
-    in ``scipy.signal`` and ``matplotlib`` and would cost every run a second.
+    Below :data:`~smcsq.control.riccati.FAST_FROM` states these are the same two calls
+    python-control's ``lqr`` makes without slycot (its ``care(method="scipy")``), so the
+    gains agree bit for bit; the test suite checks them against ``control.lqr``. Larger
+    plants use the certified sign-function solver of :mod:`smcsq.control.riccati`
+    (5-7x faster for 400 states, residual at the rounding level). python-control itself
+    is not imported here: it pulls in ``scipy.signal`` and ``matplotlib`` and would cost
+    every run a second.
     """
-    from scipy.linalg import solve_continuous_are
+    from .riccati import solve_care
 
     A, B, Q, R = (np.asarray(M, dtype=float) for M in (plant.A, plant.B, design.Q, design.R))
     memo = sharing.active()  # inside a sweep: points sharing A, B, Q, R share K
@@ -225,7 +231,7 @@ def lqr_gain(plant: Plant, design: Design) -> Array:
     if known is not None:
         return known.copy()
     try:
-        X = solve_continuous_are(A, B, Q, R)
+        X = solve_care(A, B, Q, R)
         K = np.linalg.solve(R, B.T @ X)
     except (np.linalg.LinAlgError, ValueError) as exc:
         raise InputError.single(f"the LQR problem could not be solved: {exc}",
