@@ -55,6 +55,7 @@ nav:
       - The whole aircraft: aircraft.md
       - Turbulence and disturbances: disturbances.md
       - Delays, margins, reconfiguration: delays.md
+      - Sensors and estimation: estimation.md
       - Uncertainty, Monte Carlo, tuning: uncertainty.md
       - Sweeps: sweeps.md
       - Running on a cluster: cluster.md
