@@ -45,7 +45,10 @@ def benchmarks(full: bool) -> list[list[str]]:
     out.append(["bench_tune.py", "--share"])
     if full:
         out.append(["bench_tune.py", "--aircraft"])
-    out += [["bench_nonlinear.py"], ["bench_plots.py"]]
+    out += [["bench_nonlinear.py"], ["bench_plots.py"], ["bench_estimator.py"]]
+    # issue 26: the detector's 200-realisation Monte Carlo pair (about 8 minutes)
+    if full:
+        out.append(["bench_detection.py"])
     return out
 
 

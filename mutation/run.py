@@ -258,6 +258,35 @@ def group_seconds(group: Group) -> float:
     return sum(r["seconds"] for r in json.loads(record.read_text()))
 
 
+def group_last_run(group: Group) -> str:
+    """When the group's last mutmut run ended (UTC), or - for a group not run."""
+    record = group.work / "runs.json"
+    if not record.is_file() or not (group.work / "mutants").is_dir():
+        return "-"
+    runs = json.loads(record.read_text())
+    return runs[-1]["date"].replace("T", " ")[:16] if runs else "-"
+
+
+def stale_files(group: Group) -> list[str]:
+    """The group's mutated files changed on this branch (a commit of its first-parent
+    history, merges included) after its mutants were generated (the start of its last
+    fresh run): its results are on older code."""
+    record = group.work / "runs.json"
+    if not record.is_file() or not (group.work / "mutants").is_dir():
+        return []
+    fresh = [r for r in json.loads(record.read_text()) if not r["names"]]
+    if not fresh:
+        return []
+    start = dt.datetime.fromisoformat(fresh[-1]["date"]).timestamp() - fresh[-1]["seconds"]
+    out = []
+    for path in group.files:
+        last = subprocess.run(["git", "log", "-1", "--first-parent", "--format=%ct", "--", path],
+                              cwd=ROOT, capture_output=True, text=True).stdout.strip()
+        if last and int(last) > start:
+            out.append(path)
+    return out
+
+
 def claims(path: Path) -> dict[str, dict]:
     return tomllib.loads(path.read_text()) if path.is_file() else {}
 
@@ -275,13 +304,31 @@ def summarise(groups: list[Group]) -> str:
     diffs = {n: diff_of(owner[n], n) for n in survivors + timeouts}
 
     def matches(claim: dict | None, name: str) -> bool:
-        return claim is not None and claim["mutated"].strip() in changed_lines(diffs[name])[1]
+        """A claim names the mutated line (``mutated``), or for a mutant that only
+        deletes lines the deleted one (``deleted``)."""
+        if claim is None:
+            return False
+        removed, added = changed_lines(diffs[name])
+        if "mutated" in claim:
+            return claim["mutated"].strip() in added
+        return not added and claim.get("deleted", "").strip() in removed
 
     equivalent = {n: eq_claims[n]["reason"] for n in survivors if matches(eq_claims.get(n), n)}
     real = [n for n in survivors if n not in equivalent]
     stale = [n for n in survivors if n in eq_claims and n not in equivalent]
     stale += [n for n in timeouts if n in to_claims and not matches(to_claims[n], n)]
-    unused = sorted((set(eq_claims) - set(survivors)) | (set(to_claims) - set(timeouts)))
+    ran = {g.name for g in groups if (g.work / "mutants").is_dir()}
+
+    def checked(name: str) -> bool:
+        """A claim can be judged only when its group ran and its mutant was tested (a
+        claim on a mutant that no longer exists in a group that ran is judged too)."""
+        if status.get(name) == "not checked":
+            return False
+        return name in status or any(g.owns(name) for g in groups if g.name in ran)
+
+    unused = sorted(n for n in (set(eq_claims) - set(survivors)) | (set(to_claims) - set(timeouts))
+                    if checked(n))
+    unchecked = sum(not checked(n) for n in set(eq_claims) | set(to_claims))
     unexplained = [n for n in timeouts if not matches(to_claims.get(n), n)]
 
     modules = sorted({module_of(n) for n in status})
@@ -302,6 +349,7 @@ def summarise(groups: list[Group]) -> str:
     score = total["killed"] / max(1, total["mutants"] - total["eq"])
     critical = [n for n in real if owner[n].is_critical(n)]
     not_run = [g.name for g in groups if not (g.work / "mutants").is_dir()]
+    stale_groups = [g.name for g in groups if stale_files(g)]
     import mutmut
 
     cfg = root_config()
@@ -323,6 +371,8 @@ def summarise(groups: list[Group]) -> str:
            "mutants were not run; the scores cover only the mutants that were.**", ""]
           if total["unrun"] else []),
         *([f"**Groups not run: {', '.join(not_run)}.**", ""] if not_run else []),
+        *([f"**Groups whose files changed after their last run (their results are on older "
+           f"code): {', '.join(stale_groups)}.**", ""] if stale_groups else []),
         "| module | mutants | killed | of them timeouts | equivalent | survived | score "
         "| not run |",
         "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
@@ -338,8 +388,8 @@ def summarise(groups: list[Group]) -> str:
         "",
         "## Groups",
         "",
-        "| group | mutated | tests | time limit | wall time |",
-        "| --- | --- | --- | --- | ---: |",
+        "| group | mutated | tests | time limit | wall time | last run ended |",
+        "| --- | --- | --- | --- | ---: | --- |",
     ]
     for g in groups:
         mutated = ", ".join(
@@ -348,7 +398,8 @@ def summarise(groups: list[Group]) -> str:
             for p in g.files)
         tests = "<br>".join(f"`{t}`" for t in g.tests)
         lines.append(f"| {g.name} | {mutated} | {tests} | {g.timeout_multiplier:g} x "
-                     f"(tests + {g.timeout_constant:g} s) | {group_seconds(g) / 60:.1f} min |")
+                     f"(tests + {g.timeout_constant:g} s) | {group_seconds(g) / 60:.1f} min | "
+                     f"{group_last_run(g)} |")
     lines.append("")
     if stale or unused or unexplained:
         lines += ["## Claims to re-examine", ""]
@@ -358,6 +409,9 @@ def summarise(groups: list[Group]) -> str:
         lines += [f"* `{n}`: a timeout without an explanation in `mutation/timeouts.toml`"
                   for n in unexplained]
         lines.append("")
+    if unchecked:
+        lines += [f"{unchecked} claims (equivalent or timeout) are on mutants of groups, or parts "
+                  "of groups, not run here; they were not checked.", ""]
     lines += ["## Survivors", ""]
     if not real:
         lines += ["None.", ""]
@@ -376,7 +430,8 @@ def summarise(groups: list[Group]) -> str:
         lines += ["None.", ""]
     for name, reason in equivalent.items():
         removed, added = changed_lines(diffs[name])
-        change = "; ".join(f"`{a}` -> `{b}`" for a, b in zip(removed, added, strict=False))
+        change = "; ".join(f"`{a}` -> `{b}`" for a, b in zip(removed, added, strict=False)) or (
+            "; ".join(f"`{a}` deleted" for a in removed))
         lines.append(f"* `{name}`: {change}. {' '.join(reason.split())}")
     lines.append("")
     return "\n".join(lines)
@@ -391,11 +446,12 @@ def declare(groups: list[Group], names: list[str], reason: str) -> int:
         if group is None:
             print(f"{name}: in no group", file=sys.stderr)
             return 2
-        added = changed_lines(diff_of(group, name))[1]
-        if name in known or not added:
-            print(f"{name}: already claimed or no added line; skipped", file=sys.stderr)
+        removed, added = changed_lines(diff_of(group, name))
+        if name in known or not (added or removed):
+            print(f"{name}: already claimed or no changed line; skipped", file=sys.stderr)
             continue
-        entries.append(f"\n[{toml_value(name)}]\nmutated = {toml_value(added[0].strip())}\n"
+        key, line = ("mutated", added[0]) if added else ("deleted", removed[0])
+        entries.append(f"\n[{toml_value(name)}]\n{key} = {toml_value(line.strip())}\n"
                        f"reason = {toml_value(' '.join(reason.split()))}\n")
     with EQUIVALENT.open("a") as out:
         out.writelines(entries)

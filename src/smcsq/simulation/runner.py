@@ -17,6 +17,8 @@ import numpy as np
 from ..base.errors import InputError
 from ..base.spec import Array, ControllerSpec, Design, Sinusoid, WhiteNoise
 from ..base.thresholds import exceeds, inversion_rtol
+from ..control.detection import DetectorDesign
+from ..control.estimation import EstimatorDesign
 from ..control.laws import LawDesign, design_laws
 from ..control.reconfigure import believed_effectiveness, failure_onset, redesign
 from ..models import dryden
@@ -44,6 +46,10 @@ class Prepared:
     stages: dict[str, tuple[LawStage, ...]] = field(default_factory=dict)
     # Instants worth marking (failures, law switches), per controller.
     events: dict[str, tuple[tuple[float, str], ...]] = field(default_factory=dict)
+    # Each controller's state estimator (issue 26), where it has one.
+    estimators: dict[str, EstimatorDesign] = field(default_factory=dict)
+    # Each controller's failure detector (reconfigure: {detect: ...}), where it has one.
+    detectors: dict[str, DetectorDesign] = field(default_factory=dict)
 
 
 def disturbance_channels(spec: ScenarioSpec) -> tuple[Channel, ...]:
@@ -89,6 +95,11 @@ def disturbance_channels(spec: ScenarioSpec) -> tuple[Channel, ...]:
             out.append(Channel(d.name, plant_v, zero, sensor_v, signal=d.source.signal, unit=unit))
         else:
             out.append(Channel(d.name, plant_v, zero, sensor_v, foh=False, unit=unit))
+    meas = spec.measurement
+    if meas is not None:  # each noisy sensor's own noise (blocks.estimation.Measurement)
+        for name, q in zip(meas.names, meas.noise_intensity, strict=True):
+            if q > 0:
+                out.append(Channel(f"{name}_noise", zero, zero, zero, foh=False))
     return tuple(out)
 
 
@@ -135,11 +146,26 @@ def prepare(spec: ScenarioSpec,
     warnings: list[str] = []
     events: dict[str, tuple[tuple[float, str], ...]] = {}
     failures = failure_events(spec)
-    for c in spec.controllers:
+    estimators: dict[str, EstimatorDesign] = {}
+    detectors: dict[str, DetectorDesign] = {}
+    for i, c in enumerate(spec.controllers):
         later = stages.get(c.name, ())
+        if c.estimator is not None:
+            from .estimation import design_estimator
+
+            est = design_estimator(spec, c, channels, ("controllers", i, "estimator"))
+            assert est is not None
+            estimators[c.name] = est
+        if c.reconfigure is not None and c.reconfigure.detect is not None:
+            from .estimation import design_detector_of
+
+            detectors[c.name] = design_detector_of(
+                spec, c, channels, ("controllers", i, "reconfigure", "detect"))
         loop = build(spec.plant, designs[c.name], c, spec.references, spec.x0, spec.actuators,
                      channels, gamma=spec.controller_design(c).gamma,
-                     sensor_delays=spec.sensor_delays, later_laws=later)
+                     sensor_delays=spec.sensor_delays, later_laws=later,
+                     measurement=spec.measurement, estimator=estimators.get(c.name),
+                     detector=detectors.get(c.name))
         if spec.nonlinear is not None:  # the nonlinear plant about its trim
             if spec.nonlinear.axes == "all":  # the six-degree-of-freedom aircraft
                 from .nonlinear6 import closed_loop6 as closed_loop
@@ -149,7 +175,7 @@ def prepare(spec: ScenarioSpec,
             loop = closed_loop(loop, spec)
         loops[c.name] = loop
         events[c.name] = failures + tuple((st.start, f"{c.name}: law switched")
-                                          for st in later)
+                                          for st in later if c.name not in detectors)
         for law in (designs[c.name], *(st.law for st in later)):
             warnings.extend(_step_warnings(spec, c, law, step))
     warnings.extend(design_warnings)
@@ -158,7 +184,8 @@ def prepare(spec: ScenarioSpec,
     warnings.extend(reference_warnings(spec))
     warnings.extend(gain_warnings(spec, designs))
     return Prepared(spec=spec, designs=designs, loops=loops, channels=channels, step=step,
-                    warnings=warnings, stages=stages, events=events)
+                    warnings=warnings, stages=stages, events=events, estimators=estimators,
+                    detectors=detectors)
 
 
 def reconfiguration_stages(spec: ScenarioSpec) -> dict[str, tuple[LawStage, ...]]:
@@ -169,6 +196,9 @@ def reconfiguration_stages(spec: ScenarioSpec) -> dict[str, tuple[LawStage, ...]
     for i, c in enumerate(spec.controllers):
         r = c.reconfigure
         if r is None:
+            continue
+        if r.detect is not None:
+            out[c.name] = _detected_stages(spec, i, c)
             continue
         if onset is None:
             raise InputError.single("reconfigure needs an actuator failure",
@@ -189,6 +219,33 @@ def reconfiguration_stages(spec: ScenarioSpec) -> dict[str, tuple[LawStage, ...]
         gamma = own.gamma if r.design is None else r.design.gamma
         out[c.name] = (LawStage(t_switch, law, gamma),)
     return out
+
+
+def _detected_stages(spec: ScenarioSpec, i: int, c: ControllerSpec
+                     ) -> tuple[LawStage, ...]:
+    """The law for each candidate input lost (``auto``: redesigned with that input's
+    effectiveness 0; or the ``design``), each ready from the start: the detector's
+    alarm picks one."""
+    r = c.reconfigure
+    assert r is not None and r.detect is not None
+    own = spec.controller_design(c)
+    gamma = own.gamma if r.design is None else r.design.gamma
+    out = []
+    for j in r.detect.inputs:
+        e = np.ones(spec.plant.m)
+        e[j] = 0.0
+        try:
+            if r.auto:
+                law = redesign(spec.nominal_plant, own, c.law, e)
+            else:
+                assert r.design is not None
+                law = design_laws(spec.nominal_plant, r.design, [c.law])[c.law]
+        except InputError as exc:
+            for p in exc.problems:
+                p.path = ("controllers", i, "reconfigure", *p.path)
+            raise
+        out.append(LawStage(0.0, law, gamma))
+    return tuple(out)
 
 
 def failure_events(spec: ScenarioSpec) -> tuple[tuple[float, str], ...]:
@@ -277,6 +334,14 @@ def exogenous_inputs(prepared: Prepared, seeds: Sequence[int]) -> Array | None:
             samples = rng.standard_normal(n_samples) * math.sqrt(src.intensity / src.sample_time)
             out[b, :, col] = samples[np.arange(K + 1) // per]  # held for `per` steps
             col += 1
+        meas = spec.measurement
+        if meas is not None:  # the sensors' own noise, after every other draw
+            for q, ts in zip(meas.noise_intensity, meas.noise_sample_time, strict=True):
+                if q > 0:
+                    per = max(1, round(ts / h))
+                    samples = rng.standard_normal(K // per + 1) * math.sqrt(q / ts)
+                    out[b, :, col] = samples[np.arange(K + 1) // per]
+                    col += 1
     return out
 
 
@@ -303,8 +368,11 @@ def _trajectory(loop: ClosedLoop, name: str, sol: Solution, b: int, times: Array
     # A nonlinear plant's run may stop where it leaves its data range (smcsq.simulation.nonlinear).
     stopped = getattr(sol, "stopped", None)
     stop = stopped[b] if stopped else None
+    readout = Readout(z, groups, loop.rows)
+    if "detector_flag" in loop.assembly.writer:
+        events = events + _alarm_event(times[:length], readout, spec, name)
     return Trajectory(
-        name, times[:length], Readout(z, groups, loop.rows), diverged=diverged,
+        name, times[:length], readout, diverged=diverged,
         divergence_time=float(times[length]) if diverged else None, path=sol.path,
         step=sol.step, switches=sol.switches, events=events,
         divergence_state=(stop.variable if stop is not None else
@@ -380,7 +448,36 @@ def trajectory_rows(spec: ScenarioSpec, tr: Trajectory, cache: object | None = N
                         tr.divergence_time, tr.error, cache)
     if tr.divergence_reason is not None:
         rows.append(("total", "left_data_range", 1.0))
+    first_rows = readout.rows(*readout.groups[0][0])
+    if "detector_flag" in first_rows:
+        from .metrics import detection_rows
+
+        rows += detection_rows(tr.t, readout.signal("detector_flag")[:, 0],
+                               failure_onset(spec.actuators), _failed_inputs(spec))
+    if first_rows.get("x_hat") is not None:
+        from .metrics import estimation_rows
+
+        rows += estimation_rows(tr.t, readout.signal("x", "x_hat"), plant.state_names,
+                                spec.metrics)
     return rows
+
+
+def _alarm_event(t: Array, readout: Readout, spec: ScenarioSpec, name: str
+                 ) -> tuple[tuple[float, str], ...]:
+    """The detector's alarm as an event to mark in figures (none without one)."""
+    flag = readout.signal("detector_flag")[:, 0]
+    raised = np.flatnonzero(flag > 0.5)
+    if not raised.size:
+        return ()
+    k = int(raised[0])
+    lost = spec.plant.input_names[round(float(flag[k])) - 1]
+    return ((float(t[k]), f"{name}: alarm, {lost} lost"),)
+
+
+def _failed_inputs(spec: ScenarioSpec) -> tuple[int, ...]:
+    """The inputs that fail in the scenario (an effectiveness other than 1, stuck)."""
+    return tuple(j for j, a in enumerate(spec.actuators)
+                 if a.effectiveness != 1.0 or a.stuck_onset is not None)
 
 
 def _batch_signals(loop: ClosedLoop, z: Array, segments: Array) -> tuple[dict[str, Array],
@@ -457,6 +554,14 @@ def score_controller(prepared: Prepared, name: str, seeds: Sequence[int],
                             spec.metrics)
         for b, rows in zip(full, scored, strict=True):
             out[b] = rows
+        first = loop.rows(0, None)
+        if "x_hat" in first:  # the estimator's states: the same rows in every segment
+            from .metrics import estimation_rows
+
+            E = first["x"] - first["x_hat"]
+            for b in full:
+                out[b] += estimation_rows(times, sol.z[b] @ E.T, plant.state_names,
+                                          spec.metrics)
     events = prepared.events.get(name, ())
     for b in np.flatnonzero(sol.length < times.size):
         out[b] = one(_trajectory(loop, name, sol, int(b), times, spec, events))
@@ -500,7 +605,16 @@ def controller_facts(prepared: Prepared, name: str, margins: bool = True) -> dic
     out: dict[str, object] = {}
     if margins:
         out["delay_margin"] = margin(prepared.designs[name], 0.0)
+    if name in prepared.estimators:
+        out["estimator"] = prepared.estimators[name].facts()
     stages = prepared.stages.get(name, ())
+    if name in prepared.detectors:
+        det = prepared.detectors[name]
+        out["detection"] = {
+            **det.facts(spec.plant.input_names),
+            "laws": [{"input_lost": spec.plant.input_names[j], "design": st.law.facts()}
+                     for j, st in zip(det.candidates, stages, strict=True)]}
+        stages = ()
     if stages:
         out["reconfiguration"] = [
             {"switch_time": st.start, "failure_onset": failure_onset(spec.actuators),
