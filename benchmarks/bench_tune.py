@@ -183,7 +183,7 @@ def unprofiled_share(trials: str = "20") -> None:
     share = (f["inside"] + f["import"]) / f["total"]
     print(f"msd_cart3 tune, {trials} trials, --jobs 1, no profiler (CPU time): inside optuna's "
           f"calls {f['inside']:.2f} s, its import {f['import']:.2f} s, of {f['total']:.2f} s")
-    report("tune: optuna's share, no profiler (calls and import, CPU)",
+    report("tune: optuna without a profiler (its calls and import, CPU)",
            f"{100 * share:.0f} % of {f['total']:.1f} s", "< 10 % (issue 30)", share < 0.10)
 
 

@@ -24,6 +24,7 @@ from smcsq.studies.tune import (
     bounds,
     feasible,
     pareto_front,
+    recorded,
     score,
     session_seed,
     utopia_closest,
@@ -123,7 +124,7 @@ def test_a_study_scores_its_base_trial_against_multiples_of_the_base(tmp_path):
                               storage=f"sqlite:///{out / 'bounds' / 'study.db'}")
     (trial,) = study.trials
     assert trial.user_attrs.get("base_design") is True
-    got = trial.user_attrs["constraints"]
+    got = recorded(trial)["constraints"]  # the batched record (issue 30)
     assert got[:3] == pytest.approx([-0.5 * effort, 0.5 * effort, -0.5 * error], rel=1e-6)
     assert got[3] == 0.0
     assert "0,COMPLETE" in (out / "bounds" / "trials.csv").read_text()
@@ -148,6 +149,9 @@ def test_a_diverging_controller_makes_a_trial_infeasible(tmp_path):
 def test_a_trial_is_feasible_when_no_violation_is_positive():
     assert feasible(SimpleNamespace(user_attrs={"constraints": [-1.0, 0.0]}))
     assert not feasible(SimpleNamespace(user_attrs={"constraints": [-1.0, 0.5]}))
+    # The same in the batched record of issue 30 (the form above is a study's before it).
+    assert feasible(SimpleNamespace(user_attrs={"result": {"constraints": [-1.0, 0.0]}}))
+    assert not feasible(SimpleNamespace(user_attrs={"result": {"constraints": [0.0, 0.5]}}))
     # A trial that stored no violations (it failed) is not feasible.
     assert _constraints(SimpleNamespace(user_attrs={})) == [math.inf]
     assert not feasible(SimpleNamespace(user_attrs={}))
