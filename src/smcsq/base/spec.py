@@ -96,6 +96,21 @@ class Reaching:
     width: float = 1.0
 
 
+AntiWindupRule = Literal["none", "conditional", "back_calculation"]
+
+
+@dataclass(frozen=True)
+class AntiWindup:
+    """What the sliding variable's error integral ``xi' = W e`` does while the surfaces
+    do not deliver the command (:mod:`smcsq.simulation.blocks.antiwindup` states the
+    rule): ``none`` integrates on, ``conditional`` stops, ``back_calculation`` is driven
+    back by ``gain`` times the shortfall (``gain = 1``: ``s`` moves as if it had been
+    delivered)."""
+
+    rule: AntiWindupRule = "none"
+    gain: float = 1.0
+
+
 @dataclass(frozen=True)
 class Reconfigure:
     """Redesign after an actuator failure is detected (thesis section 5.2).
@@ -127,6 +142,7 @@ class ControllerSpec:
     sample_time: float | None = None
     design: Design | None = None  # this controller's own Q, R, gamma (default: the scenario's)
     reconfigure: Reconfigure | None = None
+    antiwindup: AntiWindup | None = None  # None: the integral runs on (rule "none")
 
 
 @dataclass(frozen=True)

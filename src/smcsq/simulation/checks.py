@@ -10,6 +10,9 @@ run. Pure functions of the numeric spec, the designs and the trajectories.
 * :func:`gain_warnings`: a closed-loop pole faster than :data:`BANDWIDTH_LIMIT`
   rad/s. No actuator or sensor is that fast; the result holds for an ideal, delay-free
   loop only (the delay margin in ``smcsq design`` says how little delay breaks it).
+* :func:`authority_warnings`: before the run, the input a law commands while it
+  tracks its references exactly (zero error: ``(Fd - Kx) x_d + Fdd xdot_d``) leaves
+  an actuator's position limits: that reference is beyond the surface's authority.
 * :func:`input_warnings`: a command that peaks at more than :data:`PEAK_FACTOR`
   times its actuator's position limit: the limits, not the law, shape that run.
 
@@ -113,6 +116,41 @@ def gain_warnings(spec: ScenarioSpec, designs: Mapping[str, LawDesign]) -> list[
                        f"{float(np.abs(d.Kx).max()):.3g}): no real actuator or sensor is "
                        "that fast, so this result holds for an ideal, delay-free loop only "
                        "(see the delay margin in smcsq design)")
+    return out
+
+
+def authority_warnings(spec: ScenarioSpec, designs: Mapping[str, LawDesign]) -> list[str]:
+    """A warning per controller and limited input where the law's command at zero
+    tracking error, ``(Fd - Kx) x_d + Fdd xdot_d``, leaves the position limits
+    (knowable before the run): naming the reference with the largest share in it."""
+    limited = [j for j, a in enumerate(spec.actuators) if a.limited]
+    if not limited or all(sig.is_zero for sig in spec.references):
+        return []
+    x_d, xdot_d = _references(spec)
+    plant = spec.plant
+    out: list[str] = []
+    for c in spec.controllers:
+        d = designs.get(c.name)
+        if d is None:
+            continue
+        F = np.asarray(d.Fd) - np.asarray(d.Kx)
+        Fdd = np.asarray(d.Fdd)
+        for j in limited:
+            a = spec.actuators[j]
+            u = x_d @ F[j] + xdot_d @ Fdd[j]
+            over = np.maximum(u - a.upper, a.lower - u)
+            k = int(np.argmax(over))
+            if not over[k] > 1e-9 * max(1.0, abs(a.lower), abs(a.upper)):
+                continue
+            share = np.abs(F[j] * x_d[k] + Fdd[j] * xdot_d[k])
+            state = plant.state_names[int(np.argmax(share))]
+            unit = plant.input_units[j]
+            unit = "" if unit in ("", "1") else f" {unit}"
+            out.append(f"{c.name}: references.{state}: tracking the references exactly "
+                       f"needs {plant.input_names[j]} from {u.min():.3g} to {u.max():.3g}"
+                       f"{unit}, beyond its limits [{a.lower:g}, {a.upper:g}]: that "
+                       "reference asks more than the surface's authority, so it cannot be "
+                       "tracked")
     return out
 
 

@@ -147,10 +147,11 @@ def prepare(spec: ScenarioSpec,
         for law in (designs[c.name], *(st.law for st in later)):
             warnings.extend(_step_warnings(spec, c, law, step))
     warnings.extend(design_warnings)
-    from .checks import gain_warnings, reference_warnings
+    from .checks import authority_warnings, gain_warnings, reference_warnings
 
     warnings.extend(reference_warnings(spec))
     warnings.extend(gain_warnings(spec, designs))
+    warnings.extend(authority_warnings(spec, designs))
     return Prepared(spec=spec, designs=designs, loops=loops, channels=channels, step=step,
                     warnings=warnings, stages=stages, events=events)
 

@@ -30,6 +30,7 @@ from ...base.errors import FieldPath, InputError, Problem
 from ...base.spec import (
     MAX_STEP_DIVISOR,
     Actuator,
+    AntiWindup,
     ChainParameters,
     ControllerSpec,
     Design,
@@ -265,6 +266,40 @@ class ReconfigureModel(Strict):
         return self
 
 
+class AntiWindupModel(Strict):
+    """Anti-windup of the error integral ``xi' = W e`` while the surfaces fall short of
+    the command (a bare rule name is short for ``{rule: <name>}``; the rule is stated in
+    smcsq.simulation.blocks.antiwindup and docs/realistic.md)."""
+
+    rule: Literal["none", "conditional", "back_calculation"] = Field(
+        description="none (the integral runs on, as in the thesis), conditional (it "
+                    "stops while an input falls short) or back_calculation (it is driven "
+                    "back by gain times the shortfall)")
+    gain: Positive | None = Field(
+        None, description="back_calculation only, 1/s (default 1): inside the boundary "
+                          "layer the command approaches the delivered input at this rate "
+                          "(tracking time constant 1/gain)")
+
+    @model_validator(mode="before")
+    @classmethod
+    def _from_rule(cls, data: Any) -> Any:
+        return {"rule": data} if isinstance(data, str) else data
+
+    @model_validator(mode="after")
+    def _gain(self) -> AntiWindupModel:
+        if self.gain is not None and self.rule != "back_calculation":
+            raise PydanticCustomError(
+                "unused_gain", "gain applies to the back_calculation rule only (the {r} "
+                "rule has none)", {"r": self.rule})
+        return self
+
+    def to_spec(self) -> AntiWindup | None:
+        """``None`` for ``none``: the loop is built exactly as without the field."""
+        if self.rule == "none":
+            return None
+        return AntiWindup(self.rule, 1.0 if self.gain is None else float(self.gain))
+
+
 class ControllerModel(Strict):
     """One controller to compare (a bare law name is short for ``{law: <name>}``)."""
 
@@ -286,6 +321,9 @@ class ControllerModel(Strict):
                           "design)")
     reconfigure: ReconfigureModel | None = Field(
         None, description="switch to a new design once an actuator failure is detected")
+    antiwindup: AntiWindupModel | None = Field(
+        None, description="anti-windup of the error integral: none (default), "
+                          "conditional or {rule: back_calculation, gain: 1}")
 
     @model_validator(mode="before")
     @classmethod
@@ -835,10 +873,11 @@ def _controllers(models: list[ControllerModel], plant: Plant,
             if c.law == "lqr":
                 raise InputError.single("the lqr law has no sliding variable, so it takes no "
                                         "reaching law", ("controllers", i, "reaching"))
+        antiwindup = _antiwindup(c, i)
         out.append(ControllerSpec(name=name, law=c.law, reaching=reach,
                                   filter_cutoff_hz=None if c.output_filter is None
                                   else c.output_filter.cutoff_hz, sample_time=c.sample_time,
-                                  design=own, reconfigure=reconf))
+                                  design=own, reconfigure=reconf, antiwindup=antiwindup))
     names = [c.name for c in out]
     for i, name in enumerate(names):
         if names.index(name) != i:
@@ -846,6 +885,33 @@ def _controllers(models: list[ControllerModel], plant: Plant,
                                     "distinct 'name'", ("controllers", i, "name"))
     assert set(c.law for c in out) <= set(LAWS)
     return tuple(out)
+
+
+def _antiwindup(c: ControllerModel, i: int) -> AntiWindup | None:
+    """The controller's anti-windup; refused where there is no integral to wind up."""
+    if c.antiwindup is None:
+        return None
+    spec = c.antiwindup.to_spec()
+    if spec is None:
+        return None
+    path = ("controllers", i, "antiwindup")
+    if c.law == "lqr":
+        raise InputError.single(
+            "the lqr law has no sliding variable and so no error integral to wind up; "
+            "anti-windup applies to pseudo_inverse, squaring and squaring_exact (with a "
+            "reaching law)", path)
+    if c.reaching is None:
+        raise InputError.single(
+            f"the {c.law} law without a reaching law has no integral in its command (the "
+            "equivalent control u_eq has no integral term; gamma int W e enters only s, "
+            "which only the switching term reads): add a reaching law or drop "
+            "antiwindup", path)
+    if spec.rule == "back_calculation" and c.reaching.function == "sign":
+        raise InputError.single(
+            "back_calculation needs a boundary layer (reaching function sat or tanh): the "
+            "sign law's command has no slope in s to track the delivered input with; use "
+            "rule conditional", path)
+    return spec
 
 
 def _actuators(models: dict[str, ActuatorModel], plant: Plant, t_final: float,
@@ -859,6 +925,13 @@ def _actuators(models: dict[str, ActuatorModel], plant: Plant, t_final: float,
         eff = a.effectiveness
         scale, onset = (eff, 0.0) if isinstance(eff, float | int) else (eff.scale, eff.onset)
         lower, upper = (-math.inf, math.inf) if a.limits is None else a.limits
+        if not lower <= 0.0 <= upper:
+            side = "lower" if lower > 0 else "upper"
+            raise InputError.single(
+                f"limits [{lower:g}, {upper:g}] leave out the trim: the {side} limit is "
+                f"{'above' if lower > 0 else 'below'} 0, and the inputs are deviations from "
+                "the trim, so the surface could not even hold it; valid limits have lower "
+                "<= 0 <= upper", ("actuators", name, "limits"))
         for label, t in (("effectiveness", onset),
                          ("stuck", None if a.stuck is None else a.stuck.onset)):
             if t is not None and t > t_final:

@@ -50,11 +50,14 @@ class SlidingVariable(Block):
     With ``start > 0`` (the law that takes over after a reconfiguration) the integral
     rests until ``start`` and is then set so that ``s(start) = 0``: the new law starts
     on its sliding surface, so its switching term adds nothing at the switch.
+
+    With ``rate`` (an anti-windup, :mod:`smcsq.simulation.blocks.antiwindup`) the
+    integral's rate is that signal instead of ``W (y - x_ref)``.
     """
 
     def __init__(self, W: Array, gamma: float, measure: str, out: str = "s",
-                 start: float = 0.0):
-        self.W, self.gamma, self.start = W, gamma, start
+                 start: float = 0.0, rate: str | None = None):
+        self.W, self.gamma, self.start, self.rate = W, gamma, start, rate
         self.n_states = W.shape[0]
         self.reads, self.writes = (measure, "x_ref"), (out,)
 
@@ -66,7 +69,9 @@ class SlidingVariable(Block):
         return {self.writes[0]: self.W @ self._error(ctx) + self.gamma * self.identity(ctx)}
 
     def derivative(self, ctx: Context) -> Array | None:
-        return self.W @ self._error(ctx) if ctx.seg_start >= self.start else None
+        if ctx.seg_start < self.start:
+            return None
+        return self.W @ self._error(ctx) if self.rate is None else ctx.signal(self.rate)
 
     def events(self) -> tuple[float, ...]:
         return (self.start,) if self.start > 0 else ()

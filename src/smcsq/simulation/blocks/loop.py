@@ -13,6 +13,7 @@ from ...control.laws import LawDesign
 from ...models.plants import Plant
 from ..engine import HybridSystem, Mode, Solution
 from .actuation import Effectiveness, PositionLimits, RateLag, Stuck
+from .antiwindup import AntiWindup
 from .control import (
     Alias,
     DigitalController,
@@ -75,7 +76,8 @@ def _law_blocks(stage: LawStage, controller: ControllerSpec, m: int, measure: st
     s, u_eq, u_sw, u_law = (f"{base}{tag}" for base in ("s", "u_eq", "u_sw", "u_law"))
     blocks: list[Block] = []
     if law.W is not None:
-        blocks.append(SlidingVariable(law.W, stage.gamma, measure, s, stage.start))
+        rate = f"xi_rate{tag}" if controller.antiwindup is not None else None
+        blocks.append(SlidingVariable(law.W, stage.gamma, measure, s, stage.start, rate))
     blocks.append(EquivalentControl(law.Kx, law.Fd, law.Fdd, measure, u_eq))
     if controller.sample_time is not None:
         blocks.append(DigitalController(
@@ -136,6 +138,26 @@ def _actuator_blocks(actuators: tuple[Actuator, ...], zoh_delay: bool) -> list[B
     return blocks
 
 
+def _antiwindup_blocks(stages: tuple[LawStage, ...], controller: ControllerSpec,
+                       actuation: list[Block], measure: str) -> list[Block]:
+    """One :class:`AntiWindup` per law stage with a sliding variable, reading the
+    limits and servos of ``actuation``: ``xi_rate<tag>``."""
+    aw = controller.antiwindup
+    if aw is None:
+        return []
+    limits = next((b for b in actuation if isinstance(b, PositionLimits)), None)
+    rates = next((b for b in actuation if isinstance(b, RateLag)), None)
+    first = limits if limits is not None else rates
+    command = first.reads[0] if first is not None else "u_cmd"
+    tags = [""] if len(stages) == 1 else [f"#{k}" for k in range(len(stages))]
+    reach = controller.reaching
+    slope = 0.0 if reach is None else reach.eta / reach.width
+    return [AntiWindup(st.law.W, st.law.G, slope * st.gamma, aw, measure, command, limits,
+                       rates, f"xi_rate{tag}")
+            for st, tag in zip(stages, tags, strict=True)
+            if st.law.W is not None and st.law.G is not None]
+
+
 def _zoh_delay(controller: ControllerSpec) -> bool:
     """An input delay holds zero-order when what it delays is piecewise constant on the
     grid: a digital controller's output, not filtered."""
@@ -192,7 +214,9 @@ def build(plant: Plant, law: LawDesign, controller: ControllerSpec,
         measure = "y_ctrl"
     stages = (LawStage(0.0, law, gamma), *later_laws)
     blocks += _controller_blocks(stages, controller, plant.m, measure)
-    blocks += _actuator_blocks(actuators, zoh_delay=_zoh_delay(controller))
+    acting = _actuator_blocks(actuators, zoh_delay=_zoh_delay(controller))
+    blocks += acting
+    blocks += _antiwindup_blocks(stages, controller, acting, measure)
     assembly = Assembly(blocks, state_order=_state_order(blocks))
     system = assembly.system(watch=np.arange(plant.n), exo_index=exo_in.value_index,
                              exo_slope_index=exo_in.slope_index,
