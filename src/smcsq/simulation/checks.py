@@ -10,8 +10,9 @@ run. Pure functions of the numeric spec, the designs and the trajectories.
 * :func:`gain_warnings`: a closed-loop pole faster than :data:`BANDWIDTH_LIMIT`
   rad/s. No actuator or sensor is that fast; the result holds for an ideal, delay-free
   loop only (the delay margin in ``smcsq design`` says how little delay breaks it).
-* :func:`authority_warnings`: before the run, the input a law commands while it
-  tracks its references exactly (zero error: ``(Fd - Kx) x_d + Fdd xdot_d``) leaves
+* :func:`authority_warnings`: before the run, the input a law commands at zero
+  tracking error (``(Fd - Kx) x_d + Fdd xdot_d``; for the pseudo-inverse law the
+  least-squares input that follows the references exactly) leaves
   an actuator's position limits: that reference is beyond the surface's authority.
 * :func:`input_warnings`: a command that peaks at more than :data:`PEAK_FACTOR`
   times its actuator's position limit: the limits, not the law, shape that run.
@@ -146,11 +147,11 @@ def authority_warnings(spec: ScenarioSpec, designs: Mapping[str, LawDesign]) -> 
             state = plant.state_names[int(np.argmax(share))]
             unit = plant.input_units[j]
             unit = "" if unit in ("", "1") else f" {unit}"
-            out.append(f"{c.name}: references.{state}: tracking the references exactly "
-                       f"needs {plant.input_names[j]} from {u.min():.3g} to {u.max():.3g}"
-                       f"{unit}, beyond its limits [{a.lower:g}, {a.upper:g}]: that "
-                       "reference asks more than the surface's authority, so it cannot be "
-                       "tracked")
+            out.append(f"{c.name}: references.{state}: at zero tracking error this law "
+                       f"commands {plant.input_names[j]} from {u.min():.3g} to "
+                       f"{u.max():.3g}{unit}, beyond its limits [{a.lower:g}, {a.upper:g}]: "
+                       "the references ask more than the surface's authority (this one "
+                       "most), so they cannot be tracked")
     return out
 
 

@@ -1,0 +1,259 @@
+"""Anti-windup of the error integral (smcsq.simulation.blocks.antiwindup): the rules
+against an independent integration, windup and recovery, the default that changes
+nothing, bad input, and the way through run, design, sweep and tune."""
+
+from __future__ import annotations
+
+import dataclasses
+import textwrap
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+from typer.testing import CliRunner
+
+from smcsq.base.spec import AntiWindup
+from smcsq.cli.commands import app
+from smcsq.files.config import load_scenario
+from smcsq.simulation import runner as simulation
+
+from .conftest import assert_rejected
+
+runner = CliRunner()
+GAMMA = 2.0
+LIMIT = 0.5
+
+# A double integrator with damping (n = 2, m = 1), a unit step on x1 and a position limit
+# of 0.5 that the law's first command (11) overshoots 22 times: the error integral winds
+# up for the three seconds the input sits on its limit.
+SCENARIO = """\
+name: aw
+plant: {{model: matrix, A: [[0, 1], [0, -1]], B: [[0], [1]]}}
+controllers:
+  - {{law: squaring, reaching: {{function: sat, eta: 1.0, boundary_layer: 1.0}}, name: none}}
+  - {{law: squaring, reaching: {{function: sat, eta: 1.0, boundary_layer: 1.0}}, name: cond,
+     antiwindup: conditional}}
+  - {{law: squaring, reaching: {{function: sat, eta: 1.0, boundary_layer: 1.0}}, name: back,
+     antiwindup: {{rule: back_calculation, gain: {gain}}}}}
+design: {{Q: [100, 1], R: 1, gamma: {gamma}}}
+references:
+  x1: {{type: step, time: {step}, value: 1.0}}
+actuators:
+  u1: {{limits: [-{limit}, {limit}]}}
+simulation: {{t_final: {t_final}, dt: 0.005}}
+"""
+
+
+def scenario_text(gain=2.0, step=0.5, t_final=15.0):
+    return SCENARIO.format(gain=gain, gamma=GAMMA, step=step, limit=LIMIT, t_final=t_final)
+
+
+@pytest.fixture(scope="module")
+def windup(tmp_path_factory):
+    path = tmp_path_factory.mktemp("aw") / "aw.yaml"
+    path.write_text(scenario_text())
+    spec = load_scenario(path).spec
+    return spec, *simulation.run(spec)
+
+
+def integral(prepared, tr, name):
+    """xi = (s - W e) / gamma, read off the recorded sliding variable."""
+    d = prepared.designs[name]
+    return (tr.s - (tr.x - tr.x_ref) @ np.asarray(d.W).T) / GAMMA
+
+
+def test_conditional_integral_stops_while_saturated_and_runs_on_without(windup):
+    _spec, prepared, trs = windup
+    for name in ("none", "cond"):
+        tr = trs[name]
+        xi = integral(prepared, tr, name)[:, 0]
+        saturated = np.abs(tr.u_cmd[:, 0]) > LIMIT * (1 + 1e-9)
+        # the first saturated stretch: from the step to the first sample within limits
+        start = np.argmax(saturated)
+        stop = start + np.argmax(~saturated[start:])
+        assert tr.t[stop] - tr.t[start] > 2.0  # three seconds on the limit
+        drift = np.abs(xi[start:stop] - xi[start]).max()
+        if name == "cond":
+            assert drift < 1e-12
+        else:  # xi' = W e with |W e| >= 1.3 there: it winds up by several units
+            assert drift > 5.0
+
+
+def test_recovery_overshoot_falls_with_antiwindup(windup):
+    _spec, _prepared, trs = windup
+    overshoot = {n: trs[n].x[:, 0].max() - 1.0 for n in trs}
+    late = {n: np.abs(trs[n].x[trs[n].t >= 10.0, 0] - 1.0).max() for n in trs}
+    # Without anti-windup the wound-up integral holds x1 at 1.1 for ten seconds (the
+    # switching term's full push balances the state feedback); with either rule it settles.
+    assert overshoot["none"] > 0.1 and late["none"] > 0.09
+    assert overshoot["cond"] < 0.8 * overshoot["none"]
+    assert overshoot["back"] < 0.1 * overshoot["none"]
+    assert late["cond"] < 0.1 * late["none"] and late["back"] < 0.1 * late["none"]
+
+
+@pytest.mark.parametrize("rule", ["back_calculation", "conditional"])
+def test_rules_match_an_independent_integration(tmp_path, rule):
+    """The loop integrated by scipy from its equations: u = clip(u_eq + u_sw), and
+    xi' = W e (conditional: 0 while clipped) - k (w / (eta gamma)) G^+ (u - u_cmd)."""
+    path = tmp_path / "aw.yaml"
+    path.write_text(scenario_text(gain=1.5, step=0.0, t_final=6.0))
+    spec = load_scenario(path).spec
+    name = "back" if rule == "back_calculation" else "cond"
+    spec = dataclasses.replace(spec, controllers=tuple(
+        c for c in spec.controllers if c.name == name))
+    prepared, trs = simulation.run(spec)
+    tr, d = trs[name], prepared.designs[name]
+    A, B = np.asarray(spec.plant.A), np.asarray(spec.plant.B)
+    Kx, Fd, W, G = (np.asarray(m) for m in (d.Kx, d.Fd, d.W, d.G))
+    eta, width, k = 1.0, 1.0, 1.5
+    xd = np.array([1.0, 0.0])
+
+    def f(t, z):
+        x, xi = z[:2], z[2:]
+        e = x - xd
+        s = W @ e + GAMMA * xi
+        u_cmd = -Kx @ x + Fd @ xd - eta * G @ np.clip(s / width, -1.0, 1.0)
+        u = np.clip(u_cmd, -LIMIT, LIMIT)
+        if rule == "conditional":
+            dxi = np.zeros(1) if np.any(u != u_cmd) else W @ e
+        else:
+            dxi = W @ e - k * width / (eta * GAMMA) * np.linalg.pinv(G) @ (u - u_cmd)
+        return np.concatenate([A @ x + B @ u, dxi])
+
+    t = tr.t[::20]
+    ref = solve_ivp(f, (0.0, t[-1]), np.zeros(3), t_eval=t, method="LSODA", rtol=1e-10,
+                    atol=1e-12, max_step=1e-3)
+    assert ref.success
+    xi = integral(prepared, tr, name)[::20, 0]
+    assert np.abs(xi).max() > 0.1
+    np.testing.assert_allclose(xi, ref.y[2], atol=2e-6 * np.abs(xi).max())
+    np.testing.assert_allclose(tr.x[::20], ref.y[:2].T, atol=2e-6)
+
+
+def test_none_is_the_thesis_loop_bit_for_bit(windup):
+    spec, _prepared, trs = windup
+    plain = dataclasses.replace(spec, controllers=(spec.controllers[0],))
+    explicit = dataclasses.replace(spec, controllers=(dataclasses.replace(
+        spec.controllers[0], antiwindup=None),))
+    a = simulation.run(plain)[1]["none"]
+    b = simulation.run(explicit)[1]["none"]
+    assert np.array_equal(a.x, b.x) and np.array_equal(a.s, trs["none"].s)
+    path_none = load_scenario_text(scenario_text().replace(
+        "name: none}}", "name: none, antiwindup: none}}"))
+    c = path_none.spec.controllers[0]
+    assert c.antiwindup is None  # "none" builds the loop without the block
+
+
+def load_scenario_text(text, tmp=None):
+    import tempfile
+    from pathlib import Path
+
+    folder = Path(tempfile.mkdtemp() if tmp is None else tmp)
+    (folder / "s.yaml").write_text(text)
+    return load_scenario(folder / "s.yaml")
+
+
+def test_antiwindup_is_in_the_spec():
+    loaded = load_scenario_text(scenario_text(gain=0.25))
+    by = {c.name: c.antiwindup for c in loaded.spec.controllers}
+    assert by == {"none": None, "cond": AntiWindup("conditional", 1.0),
+                  "back": AntiWindup("back_calculation", 0.25)}
+
+
+GOOD = """\
+plant: {model: matrix, A: [[0, 1], [0, -1]], B: [[0], [1]]}
+controllers:
+  - {law: squaring, reaching: {function: sat, eta: 1.0, boundary_layer: 1.0},
+     antiwindup: conditional}
+design: {Q: [100, 1], R: 1, gamma: 2}
+references: {x1: {type: step, value: 1.0}}
+actuators: {u1: {limits: [-0.5, 0.5]}}
+simulation: {t_final: 1, dt: 0.1}
+"""
+
+BAD = [
+    ("law: squaring, reaching: {function: sat, eta: 1.0, boundary_layer: 1.0}", "law: lqr",
+     "controllers[0].antiwindup", "no error integral"),
+    ("law: squaring, reaching: {function: sat, eta: 1.0, boundary_layer: 1.0}",
+     "law: squaring", "controllers[0].antiwindup", "add a reaching law"),
+    ("{function: sat, eta: 1.0, boundary_layer: 1.0},\n     antiwindup: conditional",
+     "{function: sign, eta: 1.0}, antiwindup: back_calculation",
+     "controllers[0].antiwindup", "needs a boundary layer"),
+    ("antiwindup: conditional", "antiwindup: {rule: conditional, gain: 2}",
+     "controllers[0].antiwindup", "back_calculation rule only"),
+    ("antiwindup: conditional", "antiwindup: clamp", "controllers[0].antiwindup",
+     "back_calculation"),
+    ("limits: [-0.5, 0.5]", "limits: [0.1, 0.5]", "actuators.u1.limits", "leave out the trim"),
+    ("limits: [-0.5, 0.5]", "limits: [-0.5, -0.1]", "actuators.u1.limits",
+     "upper limit is below 0"),
+]
+
+
+@pytest.mark.parametrize("old, new, field, message", BAD)
+def test_bad_antiwindup_and_limits_exit_2_naming_the_field(tmp_path, old, new, field,
+                                                           message):
+    assert old in GOOD
+    assert_rejected(tmp_path, GOOD.replace(old, new), field, message)
+
+
+def test_reference_beyond_authority_warns_naming_the_field(tmp_path):
+    path = tmp_path / "s.yaml"
+    path.write_text(GOOD.replace("value: 1.0", "value: 0.001"))
+    quiet = simulation.prepare(load_scenario(path).spec).warnings
+    assert not any("authority" in w for w in quiet)
+    # x1 = 1 at rest needs no input (A x_d = 0); sin 2t does: x1'' + x1' = u gives
+    # u = -4 sin 2t + 2 cos 2t, |u| <= sqrt(20) = 4.47, which the pseudo-inverse law
+    # commands at zero error (its u_eq there is B^+ (xdot_d - A x_d)).
+    text = GOOD.replace("{type: step, value: 1.0}",
+                        "{type: sine, amplitude: 1.0, frequency: 2.0}, "
+                        "x2: {type: cosine, amplitude: 2.0, frequency: 2.0}")
+    text = text.replace("simulation: {t_final: 1,", "simulation: {t_final: 4,")
+    path.write_text(text.replace("""controllers:
+  - {law: squaring, reaching: {function: sat, eta: 1.0, boundary_layer: 1.0},
+     antiwindup: conditional}""", "controllers: [pseudo_inverse]"))
+    loud = simulation.prepare(load_scenario(path).spec).warnings
+    hits = [w for w in loud if "authority" in w]
+    assert len(hits) == 1 and "references.x2" in hits[0] and "[-0.5, 0.5]" in hits[0]
+    assert "-4.47 to 4.47" in hits[0]
+
+
+def test_antiwindup_through_run_design_sweep_and_tune(tmp_path):
+    base = tmp_path / "base.yaml"
+    base.write_text(scenario_text(t_final=3.0).replace("name: aw\n", ""))
+    out = tmp_path / "out"
+    result = runner.invoke(app, ["run", str(base), "--out", str(out), "--no-plots"])
+    assert result.exit_code == 0, result.output
+    result = runner.invoke(app, ["design", str(base)])
+    assert result.exit_code == 0, result.output
+    sweep = tmp_path / "sw.yaml"
+    sweep.write_text(textwrap.dedent("""\
+        name: awsweep
+        base: base.yaml
+        axes:
+          - {path: controllers.2.antiwindup.gain, label: k, values: [0.5, 2.0]}
+        tables: {rows: k}
+        """))
+    result = runner.invoke(app, ["sweep", str(sweep), "--out", str(out), "--no-plots"])
+    assert result.exit_code == 0, result.output
+    import pandas as pd
+
+    table = pd.read_csv(out / "awsweep" / "sweep.csv")
+    back = table[(table.controller == "back") & (table.variable == "x1")
+                 & (table.metric == "rms_error")]
+    none = table[(table.controller == "none") & (table.variable == "x1")
+                 & (table.metric == "rms_error")]
+    assert len(set(back.value.round(12))) == 2  # the gain reaches the loop
+    assert len(set(none.value.round(12))) == 1  # and only the controller that has it
+    study = tmp_path / "tu.yaml"
+    study.write_text(textwrap.dedent("""\
+        name: awtune
+        base: base.yaml
+        space:
+          controllers.2.antiwindup.gain: {log_uniform: [0.1, 10.0]}
+        objectives:
+          - minimize: {controller: back, variable: x1, metric: rms_error}
+        seed: 1
+        trials: 3
+        """))
+    result = runner.invoke(app, ["tune", str(study), "--out", str(out), "--no-plots"])
+    assert result.exit_code == 0, result.output
