@@ -7,8 +7,12 @@ SMCSQ  := $(BIN)/smcsq
 # The main job: the project card's example (thesis section 4.2.3.3).
 SCENARIO ?= configs/aircraft_throttle_only.yaml
 # Canonical scenarios whose metrics are committed under results/ (golden files).
-GOLDEN_CONFIGS := $(sort $(wildcard configs/*.yaml))
+GOLDEN_CONFIGS := $(sort $(wildcard configs/*.yaml)) $(sort $(wildcard configs/realistic/*.yaml))
 SWEEPS := $(sort $(wildcard configs/sweeps/*.yaml))
+# Issue 27: amplitude x Q weight maps of the realistic scenarios (minutes each, so not in
+# the golden test; their tables are committed under results/sweeps/ and docs/realistic.md
+# reads them).
+REALISTIC_SWEEPS := $(sort $(wildcard configs/sweeps/realistic/*.yaml))
 TUNES := $(sort $(wildcard configs/tune/*.yaml))
 
 MUTATION_STAMP := $(VENV)/.mutation-installed
@@ -69,10 +73,10 @@ docs: $(STAMP)
 
 reproduce: $(STAMP)
 	$(SMCSQ) run $(GOLDEN_CONFIGS) --out results
-	@for s in $(SWEEPS); do $(SMCSQ) sweep $$s --out results/sweeps || exit $$?; done
+	@for s in $(SWEEPS) $(REALISTIC_SWEEPS); do $(SMCSQ) sweep $$s --out results/sweeps || exit $$?; done
 
 sweep: $(STAMP)
-	@for s in $(SWEEPS); do $(SMCSQ) sweep $$s --out results/sweeps || exit $$?; done
+	@for s in $(SWEEPS) $(REALISTIC_SWEEPS); do $(SMCSQ) sweep $$s --out results/sweeps || exit $$?; done
 
 # Studies resume: an interrupted `make tune` continues where it stopped.
 tune: $(STAMP)

@@ -41,8 +41,10 @@ FULL_SWEEPS = frozenset({"msd_tracked_state", "aircraft_tracked_state"})
 
 
 def canonical_configs(configs: Path = CONFIGS) -> list[Path]:
-    """Every scenario file directly under ``configs/``."""
-    return sorted(configs.glob("*.yaml"))
+    """Every scenario file directly under ``configs/``, then those under
+    ``configs/realistic/`` (issue 27: the thesis's aircraft scenarios at realistic
+    amplitudes with the surfaces' limits)."""
+    return sorted(configs.glob("*.yaml")) + sorted((configs / "realistic").glob("*.yaml"))
 
 
 def generate(out: Path, configs: list[Path] | None = None) -> list[Path]:
@@ -87,7 +89,10 @@ def golden_sweep_files(sweep_dir: Path) -> list[Path]:
 
 def switching_controllers(name: str, configs: Path = CONFIGS) -> set[str]:
     """Controllers of scenario ``name`` that use the discontinuous sign law."""
-    return set(_switching(load_scenario(configs / f"{name}.yaml").spec.controllers))
+    path = configs / f"{name}.yaml"
+    if not path.exists():
+        path = configs / "realistic" / f"{name}.yaml"
+    return set(_switching(load_scenario(path).spec.controllers))
 
 
 def compare(committed: Path, generated: Path, switching: set[str]) -> list[str]:

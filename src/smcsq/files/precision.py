@@ -51,6 +51,20 @@ _WELL = 1e-8
 # another CPU): at most 7.5e-8 (aircraft_nonlinear_flight_path_small), below 1e-9 for
 # most files.
 TOLERANCES: dict[str, float] = {
+    # Issue 27, configs/realistic/: the aircraft scenarios at 3 deg with servo limits, the
+    # retuned designs (gains <= 1.3e2); many mode switches (limits, rate limits, sat
+    # layers). Rounding spread 0 (linear) and <= 3.1e-11 (nonlinear) on this machine; the
+    # 1e-6 gain change moves a metric by >= 3.8e-6 (linear), >= 3.9e-5 (nonlinear). The
+    # spread of the failure scenarios' reconfigured reaching_time is not measurable by
+    # renumbering (the redesigned law drops an input; benchmarks/golden_tolerances.py).
+    "realistic_flight_path": 1e-7,
+    "realistic_gust": 1e-7,
+    "realistic_throttle_only": 1e-7,
+    "realistic_elevator_failure": 1e-7,
+    "realistic_nonlinear_flight_path": 1e-6,
+    "realistic_nonlinear_gust": 1e-6,
+    "realistic_nonlinear_throttle_only": 1e-6,
+    "realistic_nonlinear_elevator_failure": 1e-6,
     # Mass-spring-damper, laws that converge: gains <= 1.1e4, gain rows within a factor
     # 2.2e2 of each other, inverted matrices with condition number <= 4.4; rounding
     # spread <= 1.8e-11, a 1e-6 gain change moves some metric by >= 9.4e-6.

@@ -667,6 +667,10 @@ class Scenario(Strict):
     initial_state: dict[str, Finite] | list[Finite] = Field(
         default_factory=dict, description="by state name, or a list of n values; default "
                                           "zero")
+    reference_scale: Positive = Field(
+        1.0, description="the size of the experiment: every reference (amplitude, offset, "
+                         "step values) and the initial state times this factor (a sweep "
+                         "axis from a realistic amplitude up to the thesis's)")
     actuators: dict[str, ActuatorModel] = Field(
         default_factory=dict, description="per input name: degradation, failure, limits, "
                                           "lag, delay (the controller is not told)")
@@ -1238,11 +1242,19 @@ def _references(model: Scenario, plant: Plant, problems: _Problems) -> list[Sign
         i = problems.attempt(_state, plant, state, ("references", state))
         if i is None:
             continue
-        refs[i] = to_signal(sig)
+        refs[i] = _scaled(to_signal(sig), model.reference_scale)
         if refs[i].kind == "step" and refs[i].time > model.simulation.t_final:
             problems.items.append(Problem(f"step time {refs[i].time} s is after the end of "
                                           "the run", ("references", state, "time")))
     return refs
+
+
+def _scaled(sig: Signal, k: float) -> Signal:
+    """``sig`` times ``k`` (its values, not its times or frequency); ``k = 1`` returns it."""
+    if k == 1.0:
+        return sig
+    return dataclasses.replace(sig, amplitude=k * sig.amplitude, offset=k * sig.offset,
+                               value=k * sig.value, initial=k * sig.initial)
 
 
 def _initial_state(model: Scenario, plant: Plant, problems: _Problems) -> np.ndarray:
@@ -1259,6 +1271,7 @@ def _initial_state(model: Scenario, plant: Plant, problems: _Problems) -> np.nda
             i = problems.attempt(_state, plant, state, ("initial_state", state))
             if i is not None:
                 x0[i] = value
+    x0 = x0 * model.reference_scale if model.reference_scale != 1.0 else x0
     # As the integrators judge divergence (SimulationSettings.divergence_bound).
     if exceeds(float(np.max(np.abs(x0), initial=0.0)), model.simulation.divergence_threshold):
         problems.items.append(Problem("initial_state exceeds simulation.divergence_threshold",
