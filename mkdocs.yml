@@ -60,6 +60,7 @@ nav:
       - How it simulates: simulation.md
       - Outputs: outputs.md
       - Reproducing the thesis: thesis.md
+      - "The thesis's claims under real limits": realistic.md
   - Reference:
       - Commands: reference/commands.md
       - Scenario files: reference/scenario.md

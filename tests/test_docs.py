@@ -619,3 +619,99 @@ def test_the_readme_links_point_at_files():
     missing = [link for link in links if not link.startswith(("http:", "https:"))
                and not (ROOT / link).exists()]
     assert not missing, missing
+
+
+# The numbers of docs/realistic.md (issue 27): (run, controller, variable, metric, shown).
+REALISTIC_CELLS = [
+    ("aircraft_flight_path", "squaring", "gamma_fp", "rms_error", "0.04803 rad"),
+    ("aircraft_flight_path", "squaring", "elevator", "peak_input", "2.716e4 rad"),
+    ("realistic_flight_path", "squaring", "gamma_fp", "rms_error", "0.000776 rad"),
+    ("realistic_flight_path", "squaring", "elevator", "peak_input", "0.0784 rad"),
+    ("realistic_flight_path", "squaring_thesis_design", "gamma_fp", "rms_error", "0.1493 rad"),
+    ("realistic_flight_path", "squaring_thesis_design", "elevator", "peak_input",
+     "1.843e4 rad"),
+    ("realistic_nonlinear_flight_path", "squaring_thesis_design", "total", "divergence_time",
+     "t = 2.62 s"),
+    ("realistic_nonlinear_flight_path", "squaring_thesis_design", "elevator", "peak_input",
+     "7.029e4 rad"),
+    ("realistic_nonlinear_flight_path", "squaring", "gamma_fp", "rms_error", "0.001091 rad"),
+    ("realistic_nonlinear_flight_path", "squaring", "elevator", "peak_input", "0.0853 rad"),
+    ("aircraft_flight_path", "pseudo_inverse", "total", "control_effort", "747.4"),
+    ("aircraft_flight_path", "squaring", "total", "control_effort", "51.32"),
+    ("aircraft_flight_path", "pseudo_inverse", "gamma_fp", "rms_error", "11.81 rad"),
+    ("realistic_flight_path", "pseudo_inverse", "total", "control_effort", "27.31"),
+    ("realistic_flight_path", "squaring", "total", "control_effort", "0.267"),
+    ("realistic_flight_path", "pseudo_inverse", "gamma_fp", "rms_error", "0.05412 rad"),
+    ("realistic_nonlinear_flight_path", "pseudo_inverse", "total", "control_effort", "0.04578"),
+    ("realistic_nonlinear_flight_path", "squaring", "total", "control_effort", "0.07571"),
+    ("realistic_nonlinear_flight_path", "pseudo_inverse", "gamma_fp", "rms_error", "0.0243 rad"),
+    ("aircraft_gust", "squaring", "gamma_fp", "rms_error", "0.04793 rad"),
+    ("realistic_gust", "squaring_flight_path_design", "gamma_fp", "rms_error", "0.4594 rad"),
+    ("realistic_gust", "squaring_flight_path_design", "total", "control_effort", "77.77"),
+    ("realistic_gust", "squaring", "gamma_fp", "rms_error", "0.01038 rad"),
+    ("realistic_nonlinear_gust", "squaring", "gamma_fp", "rms_error", "0.002288 rad"),
+    ("aircraft_throttle_only", "squaring", "gamma_fp", "rms_error", "0.03375 rad"),
+    ("aircraft_throttle_only", "squaring", "throttle", "peak_input", "3.16e5"),
+    ("realistic_throttle_only", "squaring", "gamma_fp", "rms_error", "0.03747 rad"),
+    ("realistic_throttle_only", "squaring", "throttle", "peak_input", "1.741"),
+    ("realistic_nonlinear_throttle_only", "squaring", "gamma_fp", "rms_error", "0.05955 rad"),
+    ("realistic_nonlinear_throttle_only", "squaring", "throttle", "peak_input", "2.285"),
+    ("realistic_throttle_only", "squaring_sat", "gamma_fp", "rms_error", "0.05487 rad"),
+    ("realistic_throttle_only", "squaring_sat_conditional", "gamma_fp", "rms_error",
+     "0.04587 rad"),
+    ("realistic_throttle_only", "squaring_sat_back", "gamma_fp", "rms_error", "0.04487 rad"),
+    ("aircraft_elevator_failure", "nominal", "gamma_fp", "rms_error@after_failure",
+     "0.02572 rad"),
+    ("aircraft_elevator_failure", "reconfigured", "gamma_fp", "rms_error@after_failure",
+     "0.02795 rad"),
+    ("aircraft_elevator_failure", "throttle_only", "gamma_fp", "rms_error@after_failure",
+     "0.03393 rad"),
+    ("realistic_elevator_failure", "nominal", "gamma_fp", "rms_error@after_failure",
+     "0.04557 rad"),
+    ("realistic_elevator_failure", "reconfigured", "gamma_fp", "rms_error@after_failure",
+     "0.04567 rad"),
+    ("realistic_elevator_failure", "throttle_only", "gamma_fp", "rms_error@after_failure",
+     "0.08099 rad"),
+    ("realistic_elevator_failure", "nominal", "gamma_fp", "rms_error@before_failure",
+     "0.0008018 rad"),
+    ("realistic_nonlinear_elevator_failure", "nominal", "gamma_fp", "rms_error@after_failure",
+     "0.04111 rad"),
+    ("realistic_nonlinear_elevator_failure", "reconfigured", "gamma_fp",
+     "rms_error@after_failure", "0.05011 rad"),
+    ("realistic_nonlinear_elevator_failure", "throttle_only", "gamma_fp",
+     "rms_error@after_failure", "0.04474 rad"),
+]
+
+
+@pytest.mark.parametrize("run, controller, variable, metric, shown", REALISTIC_CELLS)
+def test_the_realistic_claims_are_the_committed_results(run, controller, variable, metric,
+                                                        shown):
+    page = flat("docs/realistic.md")
+    assert f"`{run}`" in page and shown in page, (run, shown)
+    number = shown.split()[-2] if shown.startswith("t = ") else shown.split()[0]
+    assert printed(golden(run)[(controller, variable, metric)], number), (run, controller)
+
+
+def test_the_realistic_percentages_and_ratios_are_the_committed_results():
+    page = flat("docs/realistic.md")
+    amplitude = 0.05236
+    for run, controller, shown in (("realistic_flight_path", "squaring", "1.5 %"),
+                                   ("realistic_nonlinear_flight_path", "squaring", "2.1 %"),
+                                   ("realistic_throttle_only", "squaring", "72 %"),
+                                   ("realistic_nonlinear_throttle_only", "squaring", "114 %")):
+        value = golden(run)[(controller, "gamma_fp", "rms_error")] / amplitude
+        assert f"| {shown} |" in page and printed(100 * value, shown.split()[0]), run
+    fp = golden("aircraft_flight_path")
+    assert "| 4.8 % |" in page and printed(100 * fp[("squaring", "gamma_fp", "rms_error")], "4.8")
+    to = golden("aircraft_throttle_only")
+    assert "| 3.4 % |" in page and printed(100 * to[("squaring", "gamma_fp", "rms_error")], "3.4")
+    nl = golden("realistic_nonlinear_flight_path")
+    ratio = nl[("pseudo_inverse", "gamma_fp", "rms_error")] / nl[("squaring", "gamma_fp",
+                                                                   "rms_error")]
+    assert "tracks 22× worse" in page and round(ratio) == 22
+    gust = golden("realistic_gust")[("squaring", "gamma_fp", "rms_error")] / amplitude
+    assert "within 20 % of the amplitude" in page and gust < 0.2
+    # the thesis's design at 3 deg
+    fp = golden("realistic_flight_path")
+    assert "| 285 % |" in page and printed(
+        100 * fp[("squaring_thesis_design", "gamma_fp", "rms_error")] / amplitude, "285")

@@ -21,6 +21,12 @@ controllers:
      reaching: {function: sat, eta: 0.1, boundary_layer: 0.1}}
   - {law: squaring, name: squaring_sat_back, antiwindup: {rule: back_calculation, gain: 1.0},
      reaching: {function: sat, eta: 0.1, boundary_layer: 0.1}}
+  - law: squaring
+    name: squaring_thesis_design   # the thesis's design, for comparison
+    design:
+      Q: {track: gamma_fp, weight: 1.0e9}
+      R: [0.01, 1000.0]
+      gamma: 20.0
 design:
   Q: {track: gamma_fp, weight: 3.0e7}
   R: [1500.0, 1000.0]   # [elevator, throttle]

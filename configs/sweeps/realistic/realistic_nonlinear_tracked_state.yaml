@@ -10,4 +10,4 @@ axes:
     values: [V_t, gamma_fp, q, theta]
 tables:
   rows: tracked
-  metrics: [rms_error, control_effort, peak_input, diverged]
+  metrics: [rms_error, nrms_error, control_effort, diverged]

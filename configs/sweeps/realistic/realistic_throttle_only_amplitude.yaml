@@ -13,8 +13,8 @@ axes:
     range: {start: 1.0, stop: 19.099, num: 6, log: true}
   - path: design.Q.weight
     label: weight
-    values: [1.0e3, 1.0e5, 1.0e7, 1.0e9]
+    values: [1554.0, 1.0e5, 3.0e7, 1.0e9]   # with the retuned design's weight
 tables:
   rows: scale
-  metrics: [rms_error, control_effort, peak_input, diverged]
-heatmap_metric: rms_error
+  metrics: [rms_error, nrms_error, control_effort, diverged]
+heatmap_metric: nrms_error

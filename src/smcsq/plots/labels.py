@@ -67,7 +67,8 @@ _FIXED = {"gamma": ("gamma", "1/s"), "input_delay": ("input delay", "s"),
           "effectiveness": ("effectiveness", "1"), "scale": ("effectiveness", "1"),
           "frequency": ("frequency", "rad/s"), "sliding_band": ("sliding band", "1"),
           "cutoff_hz": ("cut-off frequency", "Hz"), "w20": ("W20", "kt"),
-          "seed": ("seed", "1"), "track": ("tracked state", None)}
+          "seed": ("seed", "1"), "track": ("tracked state", None),
+          "reference_scale": ("reference scale", "1"), "gain": ("anti-windup gain", "1/s")}
 
 
 def parameter_label(path: str, names: Names = Names()) -> str:
