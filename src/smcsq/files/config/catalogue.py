@@ -101,6 +101,9 @@ def _reaching() -> list[Entry]:
     out.append(("output_filter", "first-order low-pass on the command: cutoff_hz"))
     out.append(("sample_time", "digital controller: law evaluated every sample_time s and "
                                "held"))
+    out.append(("antiwindup", "of the error integral while the surfaces fall short: none "
+                              "(default), conditional (it stops), {rule: back_calculation, "
+                              "gain: 1/s} (driven back); needs a reaching law"))
     return out
 
 
