@@ -257,3 +257,24 @@ def test_antiwindup_through_run_design_sweep_and_tune(tmp_path):
         """))
     result = runner.invoke(app, ["tune", str(study), "--out", str(out), "--no-plots"])
     assert result.exit_code == 0, result.output
+
+
+@pytest.mark.parametrize("extra", ["sample_time: 0.01", "output_filter: {cutoff_hz: 5.0}"])
+def test_conditional_holds_through_a_digital_controller_and_a_filter(tmp_path, extra):
+    """The rule reads the limiter's input whatever produced it: a held digital command
+    or a filtered one; a transport delay and a servo rate limit are in the loop too."""
+    text = scenario_text(t_final=4.0).replace(
+        "antiwindup: conditional}}", f"antiwindup: conditional, {extra}}}")
+    text = text.replace("u1: {limits: [-0.5, 0.5]}",
+                        "u1: {limits: [-0.5, 0.5], rate_limit: 20.0, delay: 0.02}")
+    spec = load_scenario_text(text, tmp_path).spec
+    spec = dataclasses.replace(spec, controllers=(spec.controllers[1],))
+    prepared, trs = simulation.run(spec)
+    tr = trs["cond"]
+    assert not tr.diverged
+    xi = integral(prepared, tr, "cond")[:, 0]
+    beyond = np.abs(tr.u_cmd[:, 0]) > 0.6  # well beyond the limit (the delay shifts it)
+    start = np.argmax(beyond)
+    stop = start + np.argmax(~beyond[start:])
+    assert tr.t[stop] - tr.t[start] > 1.0
+    assert np.abs(np.diff(xi[start + 5:stop - 5])).max() < 1e-12

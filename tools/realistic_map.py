@@ -152,7 +152,7 @@ def draw_map(table: list[dict[str, object]], title: str, path: Path) -> None:
                   aspect="auto")
         ax.set_title(c, fontsize=10)
         ax.set_xticks(range(len(scales)), [f"{s:.3g}" for s in scales])
-        ax.set_yticks(range(len(weights)), [f"{w:.0e}" for w in weights])
+        ax.set_yticks(range(len(weights)), [f"{w:.3g}" for w in weights])
     for ax in axes.flat[len(controllers):]:
         ax.set_visible(False)
     for ax in axes[-1]:
