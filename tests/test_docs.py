@@ -715,3 +715,49 @@ def test_the_realistic_percentages_and_ratios_are_the_committed_results():
     fp = golden("realistic_flight_path")
     assert "| 285 % |" in page and printed(
         100 * fp[("squaring_thesis_design", "gamma_fp", "rms_error")] / amplitude, "285")
+
+
+def test_the_realistic_map_statements_are_the_committed_maps():
+    page = flat("docs/realistic.md")
+    path = ROOT / "results" / "sweeps" / "realistic_flight_path_amplitude" / "map.csv"
+    rows = list(csv.DictReader(path.open(encoding="utf-8")))
+    cls = {(r["controller"], float(r["scale"]), float(r["weight"])): r["class"] for r in rows}
+    assert "only up to 1.8 times the realistic amplitude (5.4°)" in page
+    tracking = {k for k, v in cls.items() if v.startswith("tracks")}
+    assert {(k[1], k[2]) for k in tracking} == {(1.0, 3e7), (1.80385708176, 3e7)}
+    assert "at the thesis's 1 rad none tracks" in page
+    assert not any(k[1] > 3 for k in tracking)
+    assert cls[("squaring", 1.0, 3e7)] == "tracks, saturated"
+    assert all(cls[(c, 1.0, 3e7)] == "tracks, linear" for c in (
+        "squaring_sat", "squaring_sat_conditional", "squaring_sat_back"))
+
+
+def test_the_realistic_gust_map_statement_is_the_committed_map():
+    page = flat("docs/realistic.md")
+    path = ROOT / "results" / "sweeps" / "realistic_gust_amplitude" / "map.csv"
+    rows = [r for r in csv.DictReader(path.open(encoding="utf-8"))
+            if r["controller"] == "squaring" and float(r["weight"]) == 3.981e5]
+    tracks = sorted(float(r["scale"]) for r in rows if r["class"].startswith("tracks"))
+    assert "tracks from 1.8 to 10.6 times" in page
+    assert [f"{s:.3g}" for s in tracks] == ["1.8", "3.25", "5.87", "10.6"]
+    at_one = next(r for r in rows if float(r["scale"]) == 1.0)
+    assert "(0.28)" in page and printed(float(at_one["nrms_error"]), "0.28")
+
+
+def test_the_realistic_nonlinear_map_statement_is_the_committed_map():
+    page = flat("docs/realistic.md")
+    path = ROOT / "results" / "sweeps" / "realistic_nonlinear_flight_path_amplitude" / "map.csv"
+    rows = list(csv.DictReader(path.open(encoding="utf-8")))
+    assert "from 5.87 times (17.6°) on every law takes the aircraft out of its tables" in page
+    assert all(r["class"] == "diverged" for r in rows if float(r["scale"]) > 5)
+    assert all(r["class"] == "diverged" for r in rows
+               if r["controller"] == "squaring_thesis_design")
+    soft = {f"{float(r['scale']):.3g}": r for r in rows
+            if r["controller"] == "squaring" and float(r["weight"]) == 1e5}
+    assert "tracks up to 3.25 times (9.8°) at about 0.17" in page
+    assert soft["3.25"]["class"].startswith("tracks") and printed(
+        float(soft["3.25"]["nrms_error"]), "0.17")
+    tuned = {f"{float(r['scale']):.3g}": r["class"] for r in rows
+             if r["controller"] == "squaring" and float(r["weight"]) == 3e7}
+    assert "The retuned weight tracks at 3° only" in page
+    assert tuned["1"].startswith("tracks") and not tuned["1.8"].startswith("tracks")
