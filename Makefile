@@ -74,9 +74,11 @@ docs: $(STAMP)
 reproduce: $(STAMP)
 	$(SMCSQ) run $(GOLDEN_CONFIGS) --out results
 	@for s in $(SWEEPS) $(REALISTIC_SWEEPS); do $(SMCSQ) sweep $$s --out results/sweeps || exit $$?; done
+	$(BIN)/python -m tools.realistic_map $(foreach s,$(filter %_amplitude.yaml,$(REALISTIC_SWEEPS)),results/sweeps/$(basename $(notdir $(s))))
 
 sweep: $(STAMP)
 	@for s in $(SWEEPS) $(REALISTIC_SWEEPS); do $(SMCSQ) sweep $$s --out results/sweeps || exit $$?; done
+	$(BIN)/python -m tools.realistic_map $(foreach s,$(filter %_amplitude.yaml,$(REALISTIC_SWEEPS)),results/sweeps/$(basename $(notdir $(s))))
 
 # Studies resume: an interrupted `make tune` continues where it stopped.
 tune: $(STAMP)
