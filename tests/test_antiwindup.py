@@ -223,6 +223,11 @@ def test_antiwindup_through_run_design_sweep_and_tune(tmp_path):
     out = tmp_path / "out"
     result = runner.invoke(app, ["run", str(base), "--out", str(out), "--no-plots"])
     assert result.exit_code == 0, result.output
+    import json
+
+    manifest = json.loads((out / "base" / "manifest.json").read_text())["controllers"]
+    assert manifest["back"]["antiwindup"] == {"rule": "back_calculation", "gain": 2.0}
+    assert "antiwindup" not in manifest["none"]  # the thesis's manifest, as before
     result = runner.invoke(app, ["design", str(base)])
     assert result.exit_code == 0, result.output
     sweep = tmp_path / "sw.yaml"

@@ -204,12 +204,13 @@ def test_warnings_of_the_canonical_configs_are_as_the_readme_says():
     """Every aircraft design with the thesis's Q weight 1e9 has a pole above 1e3 rad/s
     (1.7e3 to 3e6), no cart design one above 100 rad/s, and every thesis cart config
     has references the inner carts cannot follow."""
+    from smcsq.files.config import load_scenario
     from tools.golden import canonical_configs
 
     fastest = {}
     weighted = []
-    for path in canonical_configs():
-        spec = scenario(path.stem)
+    for path in canonical_configs():  # configs/ and configs/realistic/
+        spec = load_scenario(path).spec
         prepared = simulation.prepare(spec)
         gains = [w for w in prepared.warnings if "closed loop has a pole" in w]
         for c in spec.controllers:
@@ -225,7 +226,8 @@ def test_warnings_of_the_canonical_configs_are_as_the_readme_says():
             # No canonical design sits on the threshold: the warning is the same on
             # every machine.
             assert abs(pole / checks.BANDWIDTH_LIMIT - 1.0) > 1e-3, (path.stem, name, pole)
-            assert any(w.startswith(name) or f", {name}" in w.split(":")[0]
+            # the controllers a warning names: "a, b: the closed loop has a pole ..."
+            assert any(name in w.split(":")[0].split(", ")
                        for w in gains) == (pole > checks.BANDWIDTH_LIMIT), (path.stem, name)
         if path.stem.startswith("msd_"):
             assert any("not a trajectory" in w for w in prepared.warnings), path.stem

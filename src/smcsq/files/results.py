@@ -190,6 +190,8 @@ def manifest(prepared: Prepared, trajectories: dict[str, Trajectory], resolved: 
         controllers[c.name] = {"law": c.law, "design": facts, "simulation": sim,
                                "reaching": None if c.reaching is None else vars(c.reaching),
                                "filter_cutoff_hz": c.filter_cutoff_hz,
+                               **({"antiwindup": vars(c.antiwindup)}
+                                  if c.antiwindup is not None else {}),
                                **controller_facts(prepared, c.name, margins)}
     plant = spec.plant
     out = {
