@@ -13,11 +13,11 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-import yaml
 from pydantic import BaseModel
 
 from ...base.errors import FieldPath, InputError, Problem
-from .paths import check_path, path_keys, set_path, valid_path_syntax
+from .paths import MAX_INDEX_DIGITS, check_path, path_keys, set_path, valid_path_syntax
+from .yamlio import load_value
 
 
 @dataclass(frozen=True)
@@ -55,17 +55,27 @@ def parse_override(text: str, option: str = "--set") -> Override:
     path = path.strip()
     if not valid_path_syntax(path):
         raise InputError([Problem(
-            f"{path!r} is not a field path: keys joined by dots, list entries by number "
-            "(design.gamma, actuators.u1.effectiveness, controllers.0.name)", (), None,
-            f"{option} {text}")])
+            f"{path[:80]!r}{'...' if len(path) > 80 else ''} is not a field path: keys "
+            "joined by dots, list entries by number of at most "
+            f"{MAX_INDEX_DIGITS} digits (design.gamma, actuators.u1.effectiveness, "
+            "controllers.0.name)", (), None, f"{option} {_short(text)}")])
+    label = f"{option} {_short(text)}"
     try:
-        value = yaml.safe_load(raw) if raw.strip() else None
-    except yaml.YAMLError as exc:
-        problem = getattr(exc, "problem", None) or str(exc)
-        raise InputError([Problem(f"the value is not valid YAML ({problem}); quote strings "
-                                  "that contain ': ' or start with [ or {", (), None,
-                                  f"{option} {text}")]) from None
+        value = load_value(raw, label) if raw.strip() else None
+    except InputError as exc:
+        message = exc.problems[0].message
+        if not message.startswith("invalid YAML: "):
+            raise
+        raise InputError([Problem(f"the value is not valid YAML ({message[14:]}); quote "
+                                  "strings that contain ': ' or start with [ or {", (), None,
+                                  label)]) from None
     return Override(path, value, text, option)
+
+
+def _short(text: str) -> str:
+    """An override as messages show it: a long one cut (a 4,400-digit value would fill
+    the terminal)."""
+    return text if len(text) <= 200 else f"{text[:120]}...({len(text):,} characters)"
 
 
 def parse_overrides(texts: Iterable[str] | None, name: str | None = None

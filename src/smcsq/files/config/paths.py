@@ -12,7 +12,10 @@ from typing import Annotated, Any, Union, get_args, get_origin
 
 from pydantic import BaseModel
 
-PATH_PATTERN = r"^[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z0-9_]+)*$"
+# Keys joined by dots; a key of digits only is a list index of at most MAX_INDEX_DIGITS
+# digits (a longer one is no list's, and Python refuses to convert 4,300 digits).
+MAX_INDEX_DIGITS = 9
+PATH_PATTERN = (r"^[A-Za-z_][A-Za-z0-9_]*(\.([0-9]{1,9}|[A-Za-z0-9_]*[A-Za-z_][A-Za-z0-9_]*))*$")
 
 # Keys a user coming from other tools (python-control, Simulink, Hydra configs) types
 # for ours; difflib does not find these (``t`` is too short, ``states`` is as close
