@@ -65,7 +65,26 @@ def _not_bool(value: Any) -> Any:
     return value
 
 
+def _int_not_bool(value: Any) -> Any:
+    """YAML's true/false are not integers either (pydantic's lax mode reads them as 1 and
+    0: ``seed: true`` was seed 1)."""
+    if isinstance(value, bool):
+        raise PydanticCustomError("bool_integer", "expected an integer, got {v}",
+                                  {"v": str(value).lower()})
+    return value
+
+
+def _only_bool(value: Any) -> Any:
+    """A flag is true or false (pydantic's lax mode reads 1, 0, "yes" and "off" too)."""
+    if not isinstance(value, bool):
+        raise PydanticCustomError("not_bool", "expected true or false, got {v}",
+                                  {"v": repr(value)})
+    return value
+
+
 Number = Annotated[float, BeforeValidator(_not_bool)]
+Integer = Annotated[int, BeforeValidator(_int_not_bool)]
+Flag = Annotated[bool, BeforeValidator(_only_bool)]
 Finite = Annotated[Number, Field(allow_inf_nan=False)]
 Positive = Annotated[Number, Field(gt=0, allow_inf_nan=False)]
 NonNegative = Annotated[Number, Field(ge=0, allow_inf_nan=False)]
@@ -83,8 +102,8 @@ class MassSpringDamper(Strict):
     """The N-cart chain of thesis section 4.1 (springs and dampers between carts)."""
 
     model: Literal["mass_spring_damper"] = Field(description="plant type")
-    carts: Annotated[int, Field(ge=2, le=200)] = Field(4, description="number of carts N")
-    actuated_carts: list[int] = Field(default_factory=lambda: [1, 4],
+    carts: Annotated[Integer, Field(ge=2, le=200)] = Field(4, description="number of carts N")
+    actuated_carts: list[Integer] = Field(default_factory=lambda: [1, 4],
                                       description="1-based carts carrying a force input, in "
                                                   "input order (inputs u1, u2, ...)")
     mass: Positive | list[Positive] = Field(1.0, description="cart mass, kg: one value or N")
@@ -255,7 +274,7 @@ class ReconfigureModel(Strict):
 
     detection_delay: NonNegative = Field(description="s after the failure's onset")
     design: DesignModel | None = Field(None, description="the new Q, R and gamma")
-    auto: bool = Field(False, description="redesign on the believed plant")
+    auto: Flag = Field(False, description="redesign on the believed plant")
 
     @model_validator(mode="after")
     def _one(self) -> ReconfigureModel:
@@ -428,7 +447,7 @@ class DisturbanceModel(Strict):
 class GustModel(Strict):
     """Dryden turbulence (MIL-F-8785C / MIL-HDBK-1797)."""
 
-    enabled: bool = Field(True, description="false: no gust (keeps the settings)")
+    enabled: Flag = Field(True, description="false: no gust (keeps the settings)")
     altitude: Finite = Field(description="ft")
     airspeed: Finite | None = Field(None, description="ft/s; default the plant's trim")
     intensity: str | None = Field(None, description="light, moderate or severe")
@@ -506,9 +525,9 @@ class SensorModel(Strict):
 class OutputModel(Strict):
     """What a run writes besides metrics.csv and manifest.json."""
 
-    plots: bool = Field(True, description="write PNG plots")
-    timeseries: bool = Field(True, description="write timeseries.csv")
-    timeseries_stride: Annotated[int, Field(ge=1)] = Field(
+    plots: Flag = Field(True, description="write PNG plots")
+    timeseries: Flag = Field(True, description="write timeseries.csv")
+    timeseries_stride: Annotated[Integer, Field(ge=1)] = Field(
         10, description="write every k-th sample to timeseries.csv")
 
 
@@ -545,7 +564,7 @@ class UncertainParameterModel(Strict):
         description="mass (per cart), stiffness or damping (per link) of a "
                     "mass_spring_damper plant; an entry of A or B; an input's actuator "
                     "effectiveness")
-    index: Annotated[int, Field(ge=1)] | list[Annotated[int, Field(ge=1)]] | None = Field(
+    index: Annotated[Integer, Field(ge=1)] | list[Annotated[Integer, Field(ge=1)]] | None = Field(
         None, description="mass: 1-based cart number(s); stiffness, damping: 1-based link "
                           "number(s) (link i joins carts i and i+1); default: every one")
     entry: EntryModel | None = Field(
@@ -556,7 +575,7 @@ class UncertainParameterModel(Strict):
                           "for all with shared: true)")
     input: str | list[str] | None = Field(
         None, description="effectiveness: input name(s); default: every input")
-    shared: bool = Field(False, description="one draw for every index of this item "
+    shared: Flag = Field(False, description="one draw for every index of this item "
                                             "(default: an independent draw each)")
     relative: NonNegative | None = Field(
         None, description="half-width r of a uniform relative change: v * U(1 - r, 1 + r)")
@@ -604,7 +623,7 @@ class UncertainParameterModel(Strict):
 class MonteCarloModel(Strict):
     """Monte Carlo defaults of the scenario."""
 
-    realisations: Annotated[int, Field(ge=1, le=1_000_000)] = Field(
+    realisations: Annotated[Integer, Field(ge=1, le=1_000_000)] = Field(
         description="realisations `smcsq run` simulates (drawn plants and disturbance "
                     "seeds spawned from `seed`); the --monte-carlo option overrides it")
 
@@ -644,7 +663,7 @@ class Scenario(Strict):
                                   description="metric settings and windows")
     output: OutputModel = Field(default_factory=OutputModel,
                                 description="files besides metrics.csv and manifest.json")
-    seed: Annotated[int, Field(ge=0, lt=2**63)] = Field(
+    seed: Annotated[Integer, Field(ge=0, lt=2**63)] = Field(
         0, description="seed of the random disturbances (gusts, white noise) and of the "
                        "plant draws of an uncertain scenario")
     design_plant: PlantModel | None = Field(

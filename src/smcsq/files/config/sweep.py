@@ -14,6 +14,7 @@ import copy
 import hashlib
 import itertools
 import json
+import os
 import re
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -33,8 +34,10 @@ from pydantic_core import PydanticCustomError
 
 from ...base import sharing
 from ...base.errors import FieldPath, InputError, Problem
+from ..readers import MAX_YAML_BYTES, check_regular
 from .overrides import Override, apply_overrides, attribute
 from .paths import PATH_PATTERN, check_path, set_path
+from .scenario import Flag, Integer
 from .yamlio import Source, load_yaml
 
 __all__ = ["Axis", "LoadedSweep", "Point", "SweepModel", "load_sweep", "load_sweep_source",
@@ -61,8 +64,8 @@ class Range(_Strict):
 
     start: Annotated[float, Field(allow_inf_nan=False)] = Field(description="first value")
     stop: Annotated[float, Field(allow_inf_nan=False)] = Field(description="last value")
-    num: Annotated[int, Field(ge=1, le=100_000)] = Field(description="number of values")
-    log: bool = Field(False, description="logarithmic spacing (start, stop > 0)")
+    num: Annotated[Integer, Field(ge=1, le=100_000)] = Field(description="number of values")
+    log: Flag = Field(False, description="logarithmic spacing (start, stop > 0)")
 
     @model_validator(mode="after")
     def _positive_for_log(self) -> Range:
@@ -130,8 +133,8 @@ class Tables(_Strict):
 class SweepOutput(_Strict):
     """What each point writes besides metrics.csv and manifest.json."""
 
-    plots: bool = Field(False, description="per-point PNG plots")
-    timeseries: bool = Field(False, description="per-point timeseries.csv")
+    plots: Flag = Field(False, description="per-point PNG plots")
+    timeseries: Flag = Field(False, description="per-point timeseries.csv")
 
 
 class SweepModel(_Strict):
@@ -235,9 +238,14 @@ def load_base(base: str | dict[str, Any], source: Source, base_dir: Path
     path = Path(base)
     if not path.is_absolute():
         path = base_dir / path
-    if not path.is_file():
+    if not os.path.lexists(path):
         raise InputError([Problem(f"base scenario {base!r} does not exist (resolved to "
                                   f"{path})", ("base",), source.line(("base",)))], source.file)
+    try:  # a FIFO or a device is no scenario (and reading one would not end)
+        check_regular(path, max_bytes=MAX_YAML_BYTES, what=f"base scenario {base!r}")
+    except InputError as exc:
+        raise InputError([Problem(f"{exc.problems[0].message} (resolved to {path})", ("base",),
+                                  source.line(("base",)))], source.file) from None
     base_source = load_yaml(path)
     if not isinstance(base_source.data, dict):
         raise InputError.single("the base scenario must be a mapping", file=str(path))

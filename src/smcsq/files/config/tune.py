@@ -9,7 +9,6 @@ reported with the tune file's line (or the base file's, for the base itself).
 
 from __future__ import annotations
 
-import builtins
 import copy
 import hashlib
 import json
@@ -24,11 +23,11 @@ from pydantic_core import PydanticCustomError
 
 from ...base.errors import FieldPath, InputError, Problem, format_path
 from ...simulation.scenario import ScenarioSpec
-from .scenario import NAME_PATTERN
+from .paths import PATH_PATTERN
+from .scenario import NAME_PATTERN, Flag, Integer
 from .sweep import set_path
 from .yamlio import Source, load_yaml
 
-PATH_PATTERN = r"^[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z0-9_]+)*$"
 Aggregate = Literal["mean", "median", "p95", "worst"]
 Scalar = str | int | float | bool
 
@@ -61,7 +60,7 @@ class Dimension(_Strict):
     uniform: Bounds | None = Field(None, description="[low, high]: a float, uniformly")
     log_uniform: Bounds | None = Field(
         None, description="[low, high], both > 0: a float, uniformly in its logarithm")
-    int: Annotated[list[builtins.int], Field(min_length=2, max_length=2)] | None = Field(
+    int: Annotated[list[Integer], Field(min_length=2, max_length=2)] | None = Field(
         None, description="[low, high]: an integer, inclusive")
     choice: Annotated[list[Scalar], Field(min_length=1, max_length=MAX_CHOICES)] | None = Field(
         None, description=f"one of these values (numbers, strings or booleans; at most "
@@ -126,7 +125,7 @@ class Constraint(_Strict):
         1.0, description="multiplies the base value where a bound is 'base'")
     aggregate: Aggregate | None = Field(
         None, description="how the metric is aggregated (default: robust.aggregate)")
-    within_limits: bool = Field(
+    within_limits: Flag = Field(
         False, description="instead of a metric: the peak command of every input with "
                            "position limits stays within them")
 
@@ -148,11 +147,11 @@ class Robust(_Strict):
     """How a trial is scored: over a fixed Monte Carlo set of drawn plants and
     disturbance seeds (the same set for every trial)."""
 
-    realisations: Annotated[int, Field(ge=1, le=100_000)] = Field(
+    realisations: Annotated[Integer, Field(ge=1, le=100_000)] = Field(
         1, description="realisations per trial (1 for a deterministic, exact scenario)")
     aggregate: Aggregate = Field("mean", description="default aggregate of objectives and "
                                                      "constraints")
-    seed: Annotated[int, Field(ge=0, lt=2**63)] | None = Field(
+    seed: Annotated[Integer, Field(ge=0, lt=2**63)] | None = Field(
         None, description="base seed of the set (default: the base scenario's seed)")
 
 
@@ -160,9 +159,9 @@ class SamplerModel(_Strict):
     """An optuna sampler and its options."""
 
     type: Literal["tpe", "nsga2", "random"] = Field(description="tpe, nsga2 or random")
-    n_startup_trials: Annotated[int, Field(ge=1)] | None = Field(
+    n_startup_trials: Annotated[Integer, Field(ge=1)] | None = Field(
         None, description="tpe: random trials before the model is used (default 10)")
-    population_size: Annotated[int, Field(ge=2)] | None = Field(
+    population_size: Annotated[Integer, Field(ge=2)] | None = Field(
         None, description="nsga2: individuals per generation (default 50)")
 
 
@@ -189,11 +188,11 @@ class TuneModel(_Strict):
     robust: Robust = Field(default_factory=Robust, description="the Monte Carlo set")
     sampler: Literal["tpe", "nsga2", "random"] | SamplerModel | None = Field(
         None, description="default: tpe for one objective, nsga2 for several")
-    seed: Annotated[int, Field(ge=0, lt=2**63)] = Field(0, description="sampler seed")
-    start_from_base: bool = Field(
+    seed: Annotated[Integer, Field(ge=0, lt=2**63)] = Field(0, description="sampler seed")
+    start_from_base: Flag = Field(
         True, description="make the base scenario's own values (where every dimension has "
                           "one inside its range) the study's first trial")
-    trials: Annotated[int, Field(ge=1, le=1_000_000)] = Field(
+    trials: Annotated[Integer, Field(ge=1, le=1_000_000)] = Field(
         100, description="finished trials the study should hold (--trials overrides)")
 
 
