@@ -228,7 +228,7 @@ def test_a_result_file_above_the_size_limit_is_refused(tmp_path, monkeypatch):
     assert readers.MAX_RESULT_BYTES == 256 * 2 ** 20  # the README's limit
     assert len(list(readers.csv_rows(path))) == 101
     monkeypatch.setattr(readers, "MAX_RESULT_BYTES", 100)
-    with pytest.raises(InputError, match="above the 0 MiB limit"):
+    with pytest.raises(InputError, match="above the 100 bytes limit"):
         list(readers.csv_rows(path))
 
 def _run_folder(tmp_path):
@@ -244,7 +244,7 @@ def _run_folder(tmp_path):
      + b"a" * 200_000 + b",b,c,d,1,m\n", "field larger than field limit"),
     ("metrics.csv", None, "line 2 has 2 fields"),  # ragged: a row cut short
     ("manifest.json", b"[1, 2, 3]", "holds a list, not an object"),
-    ("manifest.json", b"[" * 100_000 + b"]" * 100_000, "nests too deeply"),
+    ("manifest.json", b'{"a": ' * 100_000 + b"1" + b"}" * 100_000, "nests too deeply"),
     ("manifest.json", b"\xff\xfe", "not UTF-8"),
 ])
 def test_malformed_result_files_are_bad_input_everywhere(tmp_path, name, content, message):
@@ -253,9 +253,9 @@ def test_malformed_result_files_are_bad_input_everywhere(tmp_path, name, content
         lines = (run / name).read_text().splitlines()
         content = ("\n".join([lines[0], "s,squaring", *lines[1:]]) + "\n").encode()
     (run / name).write_bytes(content)
-    commands = [["compare", run], ["report", tmp_path / "res"]]
-    if "list" not in message:  # diff compares any JSON; a run's readers need an object
-        commands.append(["diff", tmp_path / "res", tmp_path / "res"])
+    # diff reads manifests as objects too (smcsq writes no other JSON)
+    commands = [["compare", run], ["report", tmp_path / "res"],
+                ["diff", tmp_path / "res", tmp_path / "res"]]
     for args in commands:
         result = _invoke(args)
         assert result.exit_code == 2, (args, result.output)

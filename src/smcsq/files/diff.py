@@ -17,8 +17,12 @@ infinity equals an infinity of the same sign. Everything else must be equal exac
 
 from __future__ import annotations
 
+import io
+import json
 import math
-from collections.abc import Sequence
+import os
+import re
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
@@ -174,39 +178,50 @@ class DiffReport:
 # Reading
 
 
-def read_result_csv(path: str | Path) -> pd.DataFrame:
+def read_result_csv(path: str | Path, text: str | None = None) -> pd.DataFrame:
     """Read a result CSV so that every float comes back bit for bit.
 
     Parameters
     ----------
     path
-        The CSV file.
+        The CSV file (named in messages).
+    text
+        Its content, already read (:func:`smcsq.files.readers.read_text`); default: read
+        ``path`` through the same reader.
 
     Returns
     -------
     pandas.DataFrame
         Numeric columns as ``int64``/``float64`` (``""``, ``nan``, ``inf``, ``-inf`` in a
-        numeric column are floats); text columns keep their text exactly, so ``""`` or
-        ``"NA"`` in a text column stays a string.
+        numeric column are floats); every other column keeps its text exactly, so ``""``
+        or ``"NA"`` in a text column stays a string, and ``True`` stays the text it is (a
+        boolean is not the number 1).
 
     Raises
     ------
     InputError
         When the file cannot be read or parsed as CSV.
     """
+    from .readers import read_text
+
     path = Path(path)
+    if text is None:
+        text = read_text(path, what="result CSV")
     try:
         # low_memory=False: infer each column's type from the whole file, not per chunk,
         # so a large column never comes back as a mix of floats and strings.
-        frame = pd.read_csv(path, keep_default_na=False, na_values=_NAN_TOKENS,
+        frame = pd.read_csv(io.StringIO(text), keep_default_na=False, na_values=_NAN_TOKENS,
                             low_memory=False, **_READ_KW)
-        # A text column's missing values were written as "" or "nan": read those columns
-        # again as plain strings so they stay what the file says.
-        text_with_na = [i for i in range(frame.shape[1])
-                        if _kind(frame.iloc[:, i]) != "number" and frame.iloc[:, i].isna().any()]
-        if text_with_na:
-            raw = pd.read_csv(path, usecols=text_with_na, dtype=str, keep_default_na=False)
-            for j, i in enumerate(text_with_na):
+        # A text column's missing values were written as "" or "nan", and pandas reads
+        # True/False as booleans: read those columns again as plain strings so they
+        # stay what the file says.
+        as_text = [i for i in range(frame.shape[1])
+                   if _kind(frame.iloc[:, i]) == "bool" or (
+                       _kind(frame.iloc[:, i]) != "number" and frame.iloc[:, i].isna().any())]
+        if as_text:
+            raw = pd.read_csv(io.StringIO(text), usecols=as_text, dtype=str,
+                              keep_default_na=False)
+            for j, i in enumerate(as_text):
                 frame.isetitem(i, raw.iloc[:, j])
     except (OSError, ValueError) as exc:  # parser and decoding errors are ValueErrors
         raise InputError.single(f"cannot read result CSV: {exc}", file=str(path)) from exc
@@ -526,7 +541,9 @@ def diff_frames(a: pd.DataFrame, b: pd.DataFrame, *, rtol: float, atol: float, n
 
 
 # Manifest fields that legitimately differ between two runs of the same experiment:
-# where and with what it ran, and checksums of files that are compared themselves.
+# where and with what it ran, and checksums of files that are compared themselves. Each
+# is left out where a manifest (or sweep.json) has it: at the top level only, so that a
+# plant's ``inputs`` or a resolved scenario's ``source`` deeper down is compared.
 IGNORED_JSON_KEYS = frozenset({
     "versions", "source", "platform", "git", "command", "command_line", "argv",
     "provenance", "input_files", "input_sha256", "inputs", "file_sha256", "python",
@@ -535,19 +552,26 @@ IGNORED_JSON_KEYS = frozenset({
 
 
 def _result_files(root: Path, only: Sequence[str], ignore: Sequence[str]) -> dict[str, Path]:
-    """Files under ``root`` (hidden ones skipped) by relative POSIX path, kept if they
-    match one of ``only`` (default: all) and none of ``ignore``."""
+    """Entries under ``root`` that are not folders (hidden ones skipped; linked folders
+    not followed, listed by name), by relative POSIX path, kept if they match one of
+    ``only`` (default: all) and none of ``ignore``."""
     from fnmatch import fnmatch
 
-    try:
-        found = [p for p in root.rglob("*") if p.is_file()]
-    except OSError as exc:
-        raise InputError.single(f"cannot list files: {exc}", file=str(root)) from exc
+    found: list[Path] = []
+
+    def fail(exc: OSError) -> None:
+        raise InputError.single(f"cannot list files: {exc.strerror or exc}",
+                                file=str(exc.filename or root))
+
+    for dirpath, dirnames, filenames in os.walk(root, onerror=fail):
+        here = Path(dirpath)
+        linked = [d for d in dirnames if (here / d).is_symlink()]
+        dirnames[:] = sorted(d for d in dirnames if not d.startswith(".") and d not in linked)
+        found += [here / f for f in filenames if not f.startswith(".")]
+        found += [here / d for d in linked if not d.startswith(".")]
     out: dict[str, Path] = {}
     for p in found:
         rel = p.relative_to(root)
-        if any(part.startswith(".") for part in rel.parts):
-            continue
         name = rel.as_posix()
         if only and not any(fnmatch(name, g) or fnmatch(rel.name, g) for g in only):
             continue
@@ -557,18 +581,21 @@ def _result_files(root: Path, only: Sequence[str], ignore: Sequence[str]) -> dic
     return dict(sorted(out.items()))
 
 
-def check_table(path: Path) -> None:
-    """Refuse a CSV whose rows are ragged or whose header repeats a name (pandas would
-    fill or rename them silently), that is not UTF-8 or has an oversized field."""
-    from .readers import csv_rows
+def check_table(path: Path, root: Path | None = None) -> str:
+    """The text of a CSV, refused if its rows are ragged or its header repeats a name
+    (pandas would fill or rename them silently), if it is not UTF-8, has an oversized
+    field or too many columns, or is not a regular file inside ``root``
+    (:mod:`smcsq.files.readers`)."""
+    from .readers import csv_rows, read_text
 
-    for _ in csv_rows(path):
+    text = read_text(path, root=root, what="result CSV")
+    for _ in csv_rows(path, text=text):
         pass
+    return text
 
 
-def _read_checked(path: Path) -> pd.DataFrame:
-    check_table(path)
-    frame = read_result_csv(path)
+def _read_checked(path: Path, root: Path | None = None) -> pd.DataFrame:
+    frame = read_result_csv(path, check_table(path, root))
     if "value" in frame.columns:
         keys = [c for c in frame.columns if c != "value"]
         dup = frame.duplicated(subset=keys, keep=False)
@@ -600,70 +627,156 @@ def record_key(items: list[Any]) -> str | None:
     return None
 
 
-def _flatten(data: Any, prefix: str = "") -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    if isinstance(data, dict):
-        for k, v in data.items():
-            if k in IGNORED_JSON_KEYS:
-                continue
-            out.update(_flatten(v, f"{prefix}.{k}" if prefix else str(k)))
-    elif isinstance(data, list):
-        key = record_key(data)
-        for i, v in enumerate(data):
-            where = f"[{key}={v[key]}]" if key else f"[{i}]"
-            out.update(_flatten(v, f"{prefix}{where}"))
-        if not data:
-            out[prefix] = []
-    else:
-        out[prefix] = data
-    return out
+_PLAIN_KEY = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
+
+
+def _where(path: tuple[str, ...]) -> str:
+    return "".join(path).lstrip(".") or "<root>"
+
+
+def _key_part(key: str) -> str:
+    """A key in a shown path: ``.gamma``, or ``["a.b"]`` for one a dot or bracket in it
+    would make ambiguous."""
+    return f".{key}" if _PLAIN_KEY.fullmatch(key) else f"[{json.dumps(key)}]"
+
+
+def _short(value: Any) -> str:
+    text = json.dumps(value) if isinstance(value, dict | list) else repr(value)
+    return text if len(text) <= 80 else text[:77] + "..."
+
+
+def _leaves(value: Any, path: tuple[str, ...]) -> Iterator[tuple[tuple[str, ...], Any]]:
+    """The fields of ``value`` in key order (an empty list or object is a field of its
+    own)."""
+    stack = [(path, value)]
+    while stack:
+        where, item = stack.pop()
+        if isinstance(item, dict) and item:
+            stack.extend(((*where, _key_part(k)), item[k]) for k in sorted(item, reverse=True))
+        elif isinstance(item, list) and item:
+            stack.extend(((*where, f"[{i}]"), item[i]) for i in range(len(item) - 1, -1, -1))
+        else:
+            yield where, item
+
+
+def _same_leaf(x: Any, y: Any, rtol: float, atol: float) -> bool:
+    """Two fields agree: booleans only with booleans (``true`` is not ``1``), numbers
+    within tolerance as :func:`_numbers_equal` compares them (integers of any length
+    without overflow), anything else equal in type and value."""
+    tx, ty = type(x), type(y)
+    if tx is bool or ty is bool:
+        return tx is ty and x == y
+    if tx in (int, float) and ty in (int, float):
+        if x == y:  # exact, whatever the integers' size
+            return True
+        try:
+            fx, fy = float(x), float(y)
+        except OverflowError:
+            return False
+        if math.isinf(fx) or math.isinf(fy) or fx != fx or fy != fy:
+            return fx == fy or (fx != fx and fy != fy)
+        return abs(fx - fy) <= atol + rtol * abs(fx)
+    return tx is ty and x == y
+
+
+class _JsonDiff:
+    """The walk of two JSON documents side by side (iterative: no recursion limit, no
+    flattened copy of either): counts the fields, keeps the first lines."""
+
+    def __init__(self, name: str, rtol: float, atol: float, max_lines: int):
+        self.name, self.rtol, self.atol, self.max_lines = name, rtol, atol, max_lines
+        self.lines: list[str] = []
+        self.fields = self.changed = self.missing = self.extra = 0
+
+    def _emit(self, text: str) -> None:
+        if len(self.lines) < self.max_lines:
+            self.lines.append(f"{self.name}: {text}")
+
+    def one_side(self, value: Any, path: tuple[str, ...], side: str) -> None:
+        for where, _ in _leaves(value, path):
+            self.fields += 1
+            if side == "A":
+                self.missing += 1
+                self._emit(f"missing field {_where(where)} (in A only)")
+            else:
+                self.extra += 1
+                self._emit(f"extra field {_where(where)} (in B only)")
+
+    def walk(self, a: dict[str, Any], b: dict[str, Any]) -> None:
+        a = {k: v for k, v in a.items() if k not in IGNORED_JSON_KEYS}
+        b = {k: v for k, v in b.items() if k not in IGNORED_JSON_KEYS}
+        # Tasks in the order their lines appear: a pair to compare, or a value that one
+        # side has alone ("A", "B"); children are pushed in reverse.
+        stack: list[tuple[str, tuple[str, ...], Any, Any]] = [("pair", (), a, b)]
+        while stack:
+            task, path, x, y = stack.pop()
+            if task != "pair":
+                self.one_side(x, path, task)
+            elif isinstance(x, dict) and isinstance(y, dict) and (x or y):
+                stack.extend(
+                    ("pair", (*path, _key_part(k)), x[k], y[k]) if k in x and k in y else
+                    ("A", (*path, _key_part(k)), x[k], None) if k in x else
+                    ("B", (*path, _key_part(k)), y[k], None)
+                    for k in sorted(x.keys() | y.keys(), reverse=True))
+            elif isinstance(x, list) and isinstance(y, list) and (x or y):
+                if len(x) == len(y) and not any(isinstance(v, dict | list) for v in x) and \
+                        not any(isinstance(v, dict | list) for v in y):
+                    self._scalars(path, x, y)  # a vector or a matrix row: no tasks
+                else:
+                    stack.extend(reversed(self._pairs(path, x, y)))
+            else:
+                self.fields += 1
+                same = (type(x) is type(y) and not x and not y
+                        if isinstance(x, dict | list) or isinstance(y, dict | list)
+                        else _same_leaf(x, y, self.rtol, self.atol))
+                if not same:
+                    self.changed += 1
+                    self._emit(f"{_where(path)}: {_short(x)} -> {_short(y)}")
+
+    def _scalars(self, path: tuple[str, ...], x: list[Any], y: list[Any]) -> None:
+        self.fields += len(x)
+        rtol, atol = self.rtol, self.atol
+        for i, (u, v) in enumerate(zip(x, y, strict=True)):
+            if not _same_leaf(u, v, rtol, atol):
+                self.changed += 1
+                self._emit(f"{_where((*path, f'[{i}]'))}: {_short(u)} -> {_short(v)}")
+
+    @staticmethod
+    def _pairs(path: tuple[str, ...], x: list[Any], y: list[Any]
+               ) -> list[tuple[str, tuple[str, ...], Any, Any]]:
+        """The tasks of two lists, in order: entries matched by record key where both
+        are lists of records with the same key (sorted by it), else by position."""
+        key = record_key(x) if x else record_key(y)
+        if key is not None and (not x or record_key(x) == key) and (
+                not y or record_key(y) == key):
+            xs, ys = {r[key]: r for r in x}, {r[key]: r for r in y}
+            order = sorted(xs.keys() | ys.keys(), key=lambda k: (str(type(k)), k))
+            return [("pair" if k in xs and k in ys else "A" if k in xs else "B",
+                     (*path, f"[{key}={k}]"), xs[k] if k in xs else ys[k], ys.get(k))
+                    for k in order]
+        n = min(len(x), len(y))
+        return ([("pair", (*path, f"[{i}]"), x[i], y[i]) for i in range(n)]
+                + [("A", (*path, f"[{i}]"), x[i], None) for i in range(n, len(x))]
+                + [("B", (*path, f"[{i}]"), y[i], None) for i in range(n, len(y))])
 
 
 def diff_json(a: Path, b: Path, *, rtol: float, atol: float, name: str,
-              max_lines: int = DEFAULT_MAX_LINES) -> FileDiff:
+              max_lines: int = DEFAULT_MAX_LINES, root_a: Path | None = None,
+              root_b: Path | None = None) -> FileDiff:
     """Two JSON files (manifests): every field compared, numbers within tolerance; the
-    fields of :data:`IGNORED_JSON_KEYS` skipped; lists of records matched by their key
-    (:func:`record_key`), other lists by position."""
-    import json
+    top-level fields of :data:`IGNORED_JSON_KEYS` skipped; lists of records matched by
+    their key (:func:`record_key`), other lists by position. Each file is read by
+    :func:`smcsq.files.readers.json_object` (an object, strict JSON, inside its tree)."""
+    from .readers import json_object
 
-    def load(p: Path) -> dict[str, Any]:
-        try:
-            return _flatten(json.loads(p.read_text(encoding="utf-8")))
-        except RecursionError:
-            raise InputError.single("cannot read JSON: it nests too deeply to parse",
-                                    file=str(p)) from None
-        except UnicodeDecodeError as exc:
-            raise InputError.single(f"cannot read JSON: it is not UTF-8 text ({exc.reason} "
-                                    f"at byte {exc.start})", file=str(p)) from None
-        except (OSError, ValueError) as exc:
-            raise InputError.single(f"cannot read JSON: {exc}", file=str(p)) from None
-
-    fa, fb = load(a), load(b)
-    lines: list[str] = []
-    n = n_missing = n_extra = 0
-    for key in sorted(set(fa) | set(fb)):
-        if key not in fb:
-            line = f"{name}: missing field {key} (in A only)"
-            n_missing += 1
-        elif key not in fa:
-            line = f"{name}: extra field {key} (in B only)"
-            n_extra += 1
-        else:
-            x, y = fa[key], fb[key]
-            numbers = (isinstance(x, int | float) and isinstance(y, int | float)
-                       and not isinstance(x, bool) and not isinstance(y, bool))
-            if numbers and bool(_numbers_equal(np.array([float(x)]), np.array([float(y)]),
-                                               rtol, atol)[0]):
-                continue
-            if not numbers and x == y:
-                continue
-            line = f"{name}: {key}: {x!r} -> {y!r}"
-        n += 1
-        if len(lines) < max_lines:
-            lines.append(line)
-    return FileDiff(path=name, differences=tuple(lines), n_rows_compared=len(set(fa) | set(fb)),
-                    n_differences=n, n_changed_cells=n - n_missing - n_extra,
-                    n_missing_rows=n_missing, n_extra_rows=n_extra, unit="fields")
+    data_a = json_object(a, what="JSON", root=root_a)
+    data_b = json_object(b, what="JSON", root=root_b)
+    walk = _JsonDiff(name, rtol, atol, max(int(max_lines), 0))
+    walk.walk(data_a, data_b)
+    n = walk.changed + walk.missing + walk.extra
+    return FileDiff(path=name, differences=tuple(walk.lines), n_rows_compared=walk.fields,
+                    n_differences=n, n_changed_cells=walk.changed,
+                    n_missing_rows=walk.missing, n_extra_rows=walk.extra, unit="fields")
 
 
 def diff_results(a: str | Path, b: str | Path, *, rtol: float | None = None,
@@ -714,9 +827,11 @@ def diff_results(a: str | Path, b: str | Path, *, rtol: float | None = None,
         stated = tolerance_for(path.resolve())
         return (stated[0] if rtol is None else rtol, stated[1] if atol is None else atol)
 
+    from .readers import check_regular
+
     a, b = Path(a), Path(b)
     for role, p in (("reference (A)", a), ("candidate (B)", b)):
-        if not p.exists():
+        if not os.path.lexists(p):
             raise InputError.single(f"{role} does not exist", file=str(p))
     if a.is_dir() != b.is_dir():
         file_side, dir_side = (a, b) if b.is_dir() else (b, a)
@@ -725,6 +840,8 @@ def diff_results(a: str | Path, b: str | Path, *, rtol: float | None = None,
             "give two directories or two CSV files", file=str(file_side))
 
     if not a.is_dir():
+        for p in (a, b):  # a FIFO or /dev/zero: refused before anything is read
+            check_regular(p, what="result CSV")
         frame_a, frame_b = _read_checked(a), _read_checked(b)
         r, t = tolerances(a)
         return DiffReport(files=(diff_frames(frame_a, frame_b, rtol=r, atol=t,
@@ -738,11 +855,11 @@ def diff_results(a: str | Path, b: str | Path, *, rtol: float | None = None,
         suffix = path_a.suffix.lower()
         r, t = tolerances(path_a)
         if suffix == ".csv":
-            diffs.append(diff_frames(_read_checked(path_a), _read_checked(files_b[rel]),
+            diffs.append(diff_frames(_read_checked(path_a, a), _read_checked(files_b[rel], b),
                                      rtol=r, atol=t, name=rel, max_lines=max_lines))
         elif suffix == ".json":
             diffs.append(diff_json(path_a, files_b[rel], rtol=r, atol=t, name=rel,
-                                   max_lines=max_lines))
+                                   max_lines=max_lines, root_a=a, root_b=b))
     return DiffReport(
         files=tuple(diffs),
         missing_files=tuple(rel for rel in files_a if rel not in files_b),
