@@ -2,9 +2,10 @@
 and the combined outputs (``sweep.csv``, thesis-layout tables, heat maps).
 
 A local worker installs each point's directory itself (its files never travel
-through the pool's pipe); a Dask worker, which may run elsewhere, returns the files as
-bytes and the parent writes them: the same function writes both, so the trees are
-identical. Point directories are the
+through the pool's pipe); so does a Dask worker that shares the parent's file system (it
+sees a probe file the parent made in the points folder), while one elsewhere returns the
+files as bytes and the parent writes them: the same function writes all of them, so the
+trees are identical. Point directories are the
 source of truth: ``sweep.csv`` and the tables are assembled from them, streaming, at
 the end (also after ``--resume``), so nothing holds all points' data in memory.
 """
@@ -61,8 +62,12 @@ class PointTask:
     provenance: dict[str, Any] | None = None  # the sweep's, computed once in the parent
     # Where a worker on this machine installs the point itself (the local and serial
     # executors): its files then never travel back to the parent. None: the files come
-    # back as bytes and the parent installs them (a Dask worker may be elsewhere).
+    # back as bytes and the parent installs them.
     points_dir: str | None = None
+    # A Dask worker may be elsewhere: it installs the point itself only if it sees this
+    # file, which the parent made in ``points_dir`` (the same file system: this machine,
+    # or a folder the cluster shares); otherwise the files come back as bytes.
+    probe: str | None = None
 
 
 @dataclass
@@ -120,11 +125,18 @@ def run_point(task: PointTask) -> PointResult:
                                       **({"provenance": task.provenance}
                                          if task.provenance is not None else {})},
                    "margins": False}  # ~20 ms a law: `smcsq design` reports them
-        if task.points_dir is not None:  # straight into the point's folder
-            _install_point(Path(task.points_dir), task.name,
-                           lambda folder: fill_run(outcome, folder, **options))
-            result.installed = True
-        else:
+        if task.points_dir is not None and (task.probe is None or os.path.exists(
+                os.path.join(task.points_dir, task.probe))):  # straight into its folder
+            try:
+                _install_point(Path(task.points_dir), task.name,
+                               lambda folder: fill_run(outcome, folder, **options))
+                result.installed = True
+            except OSError:
+                if task.probe is None:  # a local worker: its parent could not either
+                    raise
+                # A Dask worker that sees the folder but may not write it (another user):
+                # the parent writes the point.
+        if not result.installed:
             with tempfile.TemporaryDirectory(prefix="smcsq-point-", dir=_scratch()) as tmp:
                 target = Path(tmp) / "point"
                 write_run(outcome, target, **options)
@@ -164,42 +176,23 @@ def execute_serial(tasks: list[PointTask], **_: Any) -> Iterator[PointResult]:
         yield run_batch([task])[0]
 
 
-def _worker_init() -> None:
-    """In each pool worker: :func:`smcsq.base.workers.init_worker` (Ctrl-C is the parent's,
-    a worker ends with its parent, SIGTERM never leaves half a result in the pipe)."""
-    from ..base.workers import init_worker
-
-    init_worker()
-
-
 def _abandon(pool: ProcessPoolExecutor) -> None:
     from ..base.workers import abandon
 
     abandon(pool)
 
 
-def _start_method() -> Any:
-    """Fork the workers on Linux (Python 3.14 makes ``forkserver`` the default there):
-    a forked worker starts in milliseconds with the parent's modules already imported
-    (and the designs it validated, :data:`smcsq.base.sharing.SWEEPS`), where a fresh
-    interpreter imports smcsq again (about 1.5 s a worker). smcsq starts no thread in
-    the parent before the pool. Elsewhere the platform's default."""
-    import multiprocessing
-    import sys
-
-    if sys.platform.startswith("linux") and "fork" in multiprocessing.get_all_start_methods():
-        return multiprocessing.get_context("fork")
-    return None
-
-
 def execute_local(tasks: list[PointTask], *, jobs: int, batch: int, guided: bool = False,
                   **_: Any) -> Iterator[PointResult]:
     """A process pool with a bounded number of batches in flight; on an interrupt the
     workers are stopped, not waited for. ``guided``: see :func:`_batches`."""
+    from ..base.workers import process_pool
+
     batches = _batches(tasks, batch, jobs if guided else 0)
     in_flight: set[Future] = set()
-    with ProcessPoolExecutor(max_workers=jobs, initializer=_worker_init,
-                             mp_context=_start_method()) as pool:
+    # The shared factory: workers ignore Ctrl-C, end with the parent, stop cleanly on
+    # SIGTERM, and are forked on Linux (they start with the designs validated here).
+    with process_pool(jobs) as pool:
         pending = iter(batches)
         try:
             for b in pending:
@@ -219,20 +212,26 @@ def execute_local(tasks: list[PointTask], *, jobs: int, batch: int, guided: bool
 
 def execute_dask(tasks: list[PointTask], *, scheduler: str, batch: int, guided: bool = False,
                  **_: Any) -> Iterator[PointResult]:
-    """The same batches on a ``dask.distributed`` cluster (``pip install smcsq[dask]``)."""
-    try:
-        from dask.distributed import Client, as_completed
-    except ImportError:
-        from ..base.errors import InputError
+    """The same batches on a ``dask.distributed`` cluster (``pip install smcsq[dask]``).
+    A worker that dies loses the batches it held; the scheduler computes them again on
+    another worker, and a point's files do not depend on which worker made them."""
+    from .cluster import client, threads
 
-        raise InputError.single("the dask executor needs dask.distributed: pip install "
-                                "'smcsq[dask]'", ("executor",)) from None
-    with Client(scheduler) as client:
-        workers = len(client.scheduler_info().get("workers", {})) if guided else 0
-        futures = [client.submit(run_batch, b, pure=False)
-                   for b in _batches(tasks, batch, workers)]
-        for future in as_completed(futures):
-            yield from future.result()
+    with client(scheduler) as c:
+        from dask.distributed import as_completed
+
+        workers = threads(c) if guided else 0
+        batches = {c.submit(run_batch, b, pure=False): b
+                   for b in _batches(tasks, batch, workers)}
+        for future in as_completed(list(batches)):
+            try:
+                results = future.result()
+            except Exception as exc:  # e.g. its workers kept dying (dask's KilledWorker)
+                message = f"the cluster could not run this point: {type(exc).__name__}: {exc}"
+                results = [PointResult(t.index, t.name, t.id, error=message)
+                           for t in batches[future]]
+            yield from results
+            future.release()  # its points are installed: the cluster may forget them
 
 
 EXECUTORS: dict[str, Callable[..., Iterator[PointResult]]] = {
@@ -356,11 +355,19 @@ def run_sweep(sweep: LoadedSweep, out: Path, *, executor: str = "local", jobs: i
     skipped = len(valid) - len(todo)
     prov = sweep_provenance(sweep, {"plots": plots, "timeseries": timeseries,
                                     "resume": resume, "format": list(formats)})
+    probe = None
+    if executor == "dask":  # workers that see this file share our file system
+        probe = f"{_PROBE}{os.getpid()}-{uuid.uuid4().hex}"
+        (points_dir / probe).touch()
     tasks = [PointTask(index=p.index, name=p.name, id=p.id, data=p.data,
                        base_dir=str(sweep.base_dir), source=sweep.source.file, values=p.values,
                        plots=plots, timeseries=timeseries, formats=formats, provenance=prov,
-                       points_dir=None if executor == "dask" else str(points_dir))
+                       points_dir=str(points_dir), probe=probe)
              for p in todo]
+    if executor == "local":
+        from ..base.workers import worker_count
+
+        jobs = worker_count(jobs, len(tasks))
     guided = batch is None
     if batch is None:
         workers = jobs if executor != "serial" else 1
@@ -391,6 +398,9 @@ def run_sweep(sweep: LoadedSweep, out: Path, *, executor: str = "local", jobs: i
             results.close()
     finally:
         bar.close()
+        if probe is not None:
+            with contextlib.suppress(OSError):
+                (points_dir / probe).unlink()
     if interrupted:
         # The tables of what is finished (sweep.json lists the rest as incomplete).
         with contextlib.suppress(KeyboardInterrupt):
@@ -415,11 +425,21 @@ def _write_files(folder: Path, files: dict[str, bytes]) -> None:
 _LEFTOVER = re.compile(r"^\..+\.(tmp-(\d+)-[0-9a-f]+|old-.+)$")
 
 
+_PROBE = ".smcsq-shared-"  # then the parent's pid and a random tag
+
+
 def _clean_leftovers(points_dir: Path) -> None:
     """Remove the hidden folders of point writers that did not finish (a killed sweep),
-    once per sweep: one listing of the points folder rather than one a point."""
+    and the probe files of sweeps that were killed, once per sweep: one listing of the
+    points folder rather than one a point."""
     with contextlib.suppress(OSError):
         for entry in os.scandir(points_dir):
+            if entry.name.startswith(_PROBE):
+                pid = entry.name[len(_PROBE):].split("-", 1)[0]
+                if pid.isdigit() and not _alive(int(pid)):
+                    with contextlib.suppress(OSError):
+                        os.unlink(entry.path)
+                continue
             match = _LEFTOVER.match(entry.name)
             if match is None:
                 continue
