@@ -995,6 +995,9 @@ def compare(runs: Annotated[list[Path], typer.Argument(
     if plot is not None and plot.suffix.lower() not in (".png", ".pdf", ".svg"):
         raise typer.BadParameter("the figure must end in .png, .pdf or .svg",
                                  param_hint="--plot")
+    if plot is not None and os.path.lexists(plot) and (plot.is_symlink() or not plot.is_file()):
+        raise typer.BadParameter(f"{plot} exists and is not a regular file (a FIFO, a link or "
+                                 "a folder): the figure is not written there", param_hint="--plot")
     from ..simulation.metrics import METRIC_NAMES
 
     metrics = list(metric or ["rms_error", "control_effort"])

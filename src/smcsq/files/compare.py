@@ -13,6 +13,7 @@ import csv
 import io
 import json
 import math
+import os
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -42,15 +43,22 @@ class Run:
     manifest: Path | None = None  # where it was read from; None: the run has none
 
 
-def _read_metrics(path: Path, run: Run) -> None:
-    rows = csv_rows(path, what="metrics table")
+def _read_metrics(path: Path, run: Run, root: Path | None = None) -> None:
+    rows = csv_rows(path, what="metrics table", root=root)
     _, header = next(rows)
     if not {"controller", "variable", "metric", "value"} <= set(header):
         raise InputError.single("not a metrics table: the header must name "
                                 "controller, variable, metric and value", file=str(path))
     col = {name: i for i, name in enumerate(header)}
+    first: dict[Key, int] = {}
     for line, row in rows:
         key = (row[col["controller"]], row[col["variable"]], row[col["metric"]])
+        if key in first:  # which one is meant? (diff refuses it too)
+            raise InputError.single(
+                f"not a metrics table: line {line} repeats the row of line {first[key]} "
+                f"(controller {key[0][:40]!r}, variable {key[1][:40]!r}, metric "
+                f"{key[2][:40]!r}); a metrics table has one row per key", file=str(path))
+        first[key] = line
         try:
             run.values[key] = float(row[col["value"]])
         except ValueError:
@@ -58,15 +66,14 @@ def _read_metrics(path: Path, run: Run) -> None:
                 f"not a metrics table: line {line} has the value {row[col['value']][:40]!r}, "
                 "not a number", file=str(path)) from None
         run.units[key] = row[col["unit"]] if "unit" in col else ""
-        if key[0] not in run.controllers:
-            run.controllers.append(key[0])
+    run.controllers = list(dict.fromkeys(k[0] for k in first))
 
 
-def _read_manifest(folder: Path, run: Run) -> None:
+def _read_manifest(folder: Path, run: Run, root: Path | None = None) -> None:
     manifest = folder / "manifest.json"
-    if not manifest.is_file():
+    if not os.path.lexists(manifest):
         return
-    data = json_object(manifest, what="the manifest")
+    data = json_object(manifest, what="the manifest", root=root if root is not None else folder)
     resolved = data.get("resolved_scenario")
     tracked = data.get("tracked_states") or []
     if not (resolved is None or isinstance(resolved, dict)) or not isinstance(tracked, list):
@@ -78,26 +85,28 @@ def _read_manifest(folder: Path, run: Run) -> None:
 
 
 def load_runs(paths: Sequence[Path]) -> list[Run]:
-    """Every run named by ``paths`` (a sweep folder gives one run per point)."""
+    """Every run named by ``paths`` (a sweep folder gives one run per point). Files are
+    read through :mod:`smcsq.files.readers`: inside a folder given, only regular files,
+    and links only where they stay inside it."""
     runs: list[Run] = []
     problems: list[InputError] = []
     for p in paths:
         p = Path(p)
         try:
-            if not p.exists():
+            if not os.path.lexists(p):
                 raise InputError.single("does not exist (give a run folder, a sweep folder "
                                         "or a metrics.csv file)", file=str(p))
-            if p.is_file():
+            if not p.is_dir():  # a file named on the command line (a link is followed)
                 run = Run(label=p.parent.name or p.stem, path=p)
                 _read_metrics(p, run)
                 _read_manifest(p.parent, run)
                 runs.append(run)
-            elif (p / "metrics.csv").is_file():
+            elif os.path.lexists(p / "metrics.csv"):
                 run = Run(label=p.name, path=p)
-                _read_metrics(p / "metrics.csv", run)
+                _read_metrics(p / "metrics.csv", run, root=p)
                 _read_manifest(p, run)
                 runs.append(run)
-            elif (p / "sweep.json").is_file():
+            elif os.path.lexists(p / "sweep.json"):
                 runs.extend(_sweep_runs(p))
             else:
                 raise InputError.single("no metrics.csv here (nor sweep.json): not a run "
@@ -111,7 +120,7 @@ def load_runs(paths: Sequence[Path]) -> list[Run]:
 
 
 def _sweep_runs(folder: Path) -> list[Run]:
-    data = json_object(folder / "sweep.json", what="sweep.json")
+    data = json_object(folder / "sweep.json", what="sweep.json", root=folder)
     points = data.get("points", [])
     if not isinstance(points, list) or not all(
             isinstance(p, dict) and isinstance(p.get("name"), str) for p in points):
@@ -124,11 +133,11 @@ def _sweep_runs(folder: Path) -> list[Run]:
             raise InputError.single(f"not a sweep record: point name {name[:60]!r} is not a "
                                     "folder name", file=str(folder / "sweep.json"))
         pdir = folder / "points" / name
-        if not (pdir / "metrics.csv").is_file():
+        if not os.path.lexists(pdir / "metrics.csv"):
             continue
         run = Run(label=f"{folder.name}/{point.get('name')}", path=pdir)
-        _read_metrics(pdir / "metrics.csv", run)
-        _read_manifest(pdir, run)
+        _read_metrics(pdir / "metrics.csv", run, root=folder)
+        _read_manifest(pdir, run, root=folder)
         out.append(run)
     if not out:
         raise InputError.single("the sweep has no complete points", file=str(folder))
@@ -238,30 +247,33 @@ def compare(runs: list[Run], *, metrics: Sequence[str], variables: Sequence[str]
 
 
 def flatten(data: Any, prefix: str = "") -> dict[str, Any]:
-    """``{"design.gamma": 20.0, "controllers.0.law": ...}`` from nested data."""
+    """``{"design.gamma": 20.0, "controllers.0.law": ...}`` from nested data (an empty
+    list is a value of its own; an iterative walk, linear in the size of ``data``)."""
     out: dict[str, Any] = {}
-    if isinstance(data, dict):
-        for k, v in data.items():
-            out.update(flatten(v, f"{prefix}{k}."))
-    elif isinstance(data, list):
-        for i, v in enumerate(data):
-            out.update(flatten(v, f"{prefix}{i}."))
-        if not data:
-            out[prefix[:-1]] = []
-    else:
-        out[prefix[:-1]] = data
+    stack = [(prefix, data)]
+    while stack:
+        where, item = stack.pop()
+        if isinstance(item, dict) and item:
+            stack.extend((f"{where}{k}.", v) for k, v in reversed(item.items()))
+        elif isinstance(item, list) and item:
+            stack.extend((f"{where}{i}.", v) for i, v in reversed(list(enumerate(item))))
+        elif isinstance(item, list):
+            out[where[:-1]] = []
+        elif not isinstance(item, dict):
+            out[where[:-1]] = item
     return out
 
 
 def setting_differences(runs: list[Run]) -> list[tuple[str, list[str]]]:
-    """Dotted settings whose values differ between the runs' resolved scenarios."""
+    """Dotted settings whose values differ between the runs' resolved scenarios (linear
+    in the number of settings: their union is a dict, each value is written once)."""
     flat = [flatten(r.resolved) if r.resolved else None for r in runs]
     known = [f for f in flat if f is not None]
     if len(known) < 2:
         return []
-    paths: list[str] = []
+    paths: dict[str, None] = {}
     for f in known:
-        paths += [p for p in f if p not in paths]
+        paths.update(dict.fromkeys(f))
     out = []
     for p in paths:
         if p.split(".")[0] in IGNORED_SETTINGS:
@@ -270,6 +282,9 @@ def setting_differences(runs: list[Run]) -> list[tuple[str, list[str]]]:
         # set. A run without a manifest is left out (its settings are not known).
         vals = [None if f is None else f.get(p) for f in flat]
         known_vals = [v for v, f in zip(vals, flat, strict=True) if f is not None]
+        first = known_vals[0]
+        if all(type(v) is type(first) and v == first for v in known_vals[1:]):
+            continue
         if len({json.dumps(v, sort_keys=True) for v in known_vals}) > 1:
             out.append((p, ["?" if f is None else "-" if v is None else _show(v)
                             for v, f in zip(vals, flat, strict=True)]))
@@ -421,5 +436,8 @@ def plot(comp: Comparison, metric: str, path: Path) -> None:
                          for r in comp.runs]
         units[label] = row[3]
     what = f"{metric} of {variables[0]}" if len(variables) == 1 else metric
-    write_compare_plot(f"{metric} across runs (linear scale)", [r.label for r in comp.runs],
-                       series, what, path, units=units, metric=metric)
+    from .writers import replace_file
+
+    replace_file(path, lambda tmp: write_compare_plot(
+        f"{metric} across runs (linear scale)", [r.label for r in comp.runs], series, what,
+        tmp, units=units, metric=metric), what="figure", suffix=path.suffix)

@@ -71,7 +71,7 @@ _KINDS = ((stat.S_ISDIR, "a folder"), (stat.S_ISFIFO, "a FIFO (named pipe)"),
           (stat.S_ISSOCK, "a socket"))
 
 
-def _kind(mode: int) -> str:
+def mode_kind(mode: int) -> str:
     return next((name for test, name in _KINDS if test(mode)), "not a regular file")
 
 
@@ -79,7 +79,7 @@ def _refuse(message: str, path: Path | str) -> InputError:
     return InputError.single(message, file=str(path))
 
 
-def _inside(path: Path, root: Path) -> bool:
+def inside(path: Path, root: Path) -> bool:
     """``path``, with every link resolved, lies inside ``root`` (resolved too)."""
     try:
         real, top = os.path.realpath(path), os.path.realpath(root)
@@ -97,12 +97,12 @@ def check_regular(path: Path | str, *, root: Path | str | None = None,
     try:
         info = os.lstat(path)
         if stat.S_ISLNK(info.st_mode):
-            if root is not None and not _inside(path, root):
+            if root is not None and not inside(path, root):
                 raise _refuse(f"cannot read {what}: it is a symbolic link to "
                               f"{os.path.realpath(path)}, outside {root}; smcsq reads no "
                               "file outside the folder it was given", path)
             info = os.stat(path)
-        elif root is not None and not _inside(path, root):  # a linked folder on the way
+        elif root is not None and not inside(path, root):  # a linked folder on the way
             raise _refuse(f"cannot read {what}: it lies in a linked folder outside {root} "
                           f"(it resolves to {os.path.realpath(path)})", path)
     except FileNotFoundError:
@@ -110,7 +110,7 @@ def check_regular(path: Path | str, *, root: Path | str | None = None,
     except OSError as exc:
         raise _refuse(f"cannot read {what}: {exc.strerror or exc}", path) from None
     if not stat.S_ISREG(info.st_mode):
-        raise _refuse(f"cannot read {what}: it is {_kind(info.st_mode)}, not a regular "
+        raise _refuse(f"cannot read {what}: it is {mode_kind(info.st_mode)}, not a regular "
                       "file", path)
     _check_size(info.st_size, max_bytes, path, what)
     return info
@@ -138,7 +138,7 @@ def read_bytes(path: Path | str, *, root: Path | str | None = None,
     try:
         info = os.fstat(fd)  # what was opened, which may not be what was checked
         if not stat.S_ISREG(info.st_mode):
-            raise _refuse(f"cannot read {what}: it is {_kind(info.st_mode)}, not a "
+            raise _refuse(f"cannot read {what}: it is {mode_kind(info.st_mode)}, not a "
                           "regular file", path)
         _check_size(info.st_size, max_bytes, path, what)
         chunks, size = [], 0
@@ -320,6 +320,20 @@ def csv_rows(path: Path | str, *, what: str = "result CSV", root: Path | str | N
         raise _refuse(f"cannot read {what}: {exc}", path) from None
 
 
-__all__ = ["MAX_CSV_COLUMNS", "MAX_JSON_DEPTH", "MAX_NUMBER_DIGITS", "MAX_PLANT_FILE_BYTES",
-           "MAX_RESULT_BYTES", "MAX_YAML_BYTES", "check_regular", "csv_rows", "decode",
-           "json_object", "loads_strict", "read_bytes", "read_head", "read_text"]
+__all__ = [
+    "MAX_CSV_COLUMNS",
+    "MAX_JSON_DEPTH",
+    "MAX_NUMBER_DIGITS",
+    "MAX_PLANT_FILE_BYTES",
+    "MAX_RESULT_BYTES",
+    "MAX_YAML_BYTES",
+    "check_regular",
+    "csv_rows",
+    "decode",
+    "json_object",
+    "loads_strict",
+    "mode_kind",
+    "read_bytes",
+    "read_head",
+    "read_text",
+]

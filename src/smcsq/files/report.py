@@ -27,7 +27,7 @@ from typing import Any
 from urllib.parse import quote
 
 from ..base.errors import InputError
-from .readers import csv_rows, json_object
+from .readers import check_regular, csv_rows, inside, json_object, read_head
 
 FIGURE_SUFFIXES = (".png", ".svg")
 #: Rows of a CSV shown on a page (the rest is in the linked file); the tables scroll in
@@ -96,10 +96,11 @@ def _cell(text: str) -> str:
     return f"{v:.4g}"
 
 
-def read_table(path: Path, limit: int = MAX_ROWS) -> Table:
-    """The first ``limit`` rows of a CSV (and how many more there are); a malformed file
-    raises InputError naming it (:func:`smcsq.files.readers.csv_rows`)."""
-    rows_in = csv_rows(path)
+def read_table(path: Path, limit: int = MAX_ROWS, root: Path | None = None) -> Table:
+    """The first ``limit`` rows of a CSV (and how many more there are); a malformed file,
+    or one that is no regular file inside ``root``, raises InputError naming it
+    (:func:`smcsq.files.readers.csv_rows`)."""
+    rows_in = csv_rows(path, root=root)
     _, header = next(rows_in)
     rows, extra = [], 0
     for _, row in rows_in:
@@ -110,8 +111,9 @@ def read_table(path: Path, limit: int = MAX_ROWS) -> Table:
     return Table(header, rows, extra)
 
 
-def _metrics(path: Path) -> dict[tuple[str, str, str], tuple[str, str]]:
-    rows = csv_rows(path, what="metrics table")
+def _metrics(path: Path, root: Path | None = None
+             ) -> dict[tuple[str, str, str], tuple[str, str]]:
+    rows = csv_rows(path, what="metrics table", root=root)
     _, header = next(rows)
     col = {name: i for i, name in enumerate(header)}
     if not {"controller", "variable", "metric", "value"} <= set(col):
@@ -121,14 +123,22 @@ def _metrics(path: Path) -> dict[tuple[str, str, str], tuple[str, str]]:
     def get(row: list[str], name: str) -> str:
         return row[col[name]] if name in col else ""
 
-    return {(get(r, "controller"), get(r, "variable"), get(r, "metric")):
-            (get(r, "value"), get(r, "unit")) for _, r in rows}
+    out: dict[tuple[str, str, str], tuple[str, str]] = {}
+    for line, r in rows:
+        key = (get(r, "controller"), get(r, "variable"), get(r, "metric"))
+        if key in out:  # which value would the page show? (compare and diff refuse it)
+            raise InputError.single(f"not a metrics table: line {line} repeats the key of an "
+                                    f"earlier row ({', '.join(k[:40] for k in key)})",
+                                    file=str(path))
+        out[key] = (get(r, "value"), get(r, "unit"))
+    return out
 
 
-def run_summary(metrics_csv: Path, manifest: dict[str, Any]) -> Table:
+def run_summary(metrics_csv: Path, manifest: dict[str, Any], root: Path | None = None
+                ) -> Table:
     """Per controller: the tracked states' RMS error, each input's and the total
     control effort, and whether it diverged."""
-    values = _metrics(metrics_csv)
+    values = _metrics(metrics_csv, root)
     controllers = list(dict.fromkeys(c for c, _, _ in values))
     tracked = _strings(manifest.get("tracked_states"))
     inputs = _strings(_mapping(manifest.get("plant")).get("inputs"))
@@ -153,11 +163,12 @@ def run_summary(metrics_csv: Path, manifest: dict[str, Any]) -> Table:
     return Table(header, rows)
 
 
-def monte_carlo_summary(path: Path, manifest: dict[str, Any]) -> Table:
+def monte_carlo_summary(path: Path, manifest: dict[str, Any], root: Path | None = None
+                        ) -> Table:
     """Per controller: mean and 95th percentile over the realisations of each tracked
     state's RMS error and of the total control effort, and how many realisations
     diverged (``montecarlo_summary.csv`` has every metric)."""
-    rows = csv_rows(path, what="Monte Carlo summary")
+    rows = csv_rows(path, what="Monte Carlo summary", root=root)
     _, header = next(rows)
     col = {name: i for i, name in enumerate(header)}
     need = {"controller", "variable", "metric", "mean", "p95"}
@@ -212,10 +223,10 @@ def diverged_text(manifest: dict[str, Any]) -> str:
     return ", ".join(f"{name} {n}{of}" for name, n in counts.items()) or "none recorded"
 
 
-def tune_trials(path: Path, manifest: dict[str, Any]) -> Table:
+def tune_trials(path: Path, manifest: dict[str, Any], root: Path | None = None) -> Table:
     """``trials.csv`` with each trial's result in words (``feasible``, ``infeasible``:
     a constraint violated, ``failed``) and the chosen trial (``best.yaml``) highlighted."""
-    table = read_table(path)
+    table = read_table(path, root=root)
     col = {name: i for i, name in enumerate(table.header)}
     chosen = _mapping(manifest.get("chosen")).get("number")
     if "state" in col:
@@ -238,12 +249,12 @@ def tune_trials(path: Path, manifest: dict[str, Any]) -> Table:
     return table
 
 
-def _read_json(path: Path) -> dict[str, Any]:
-    """The object in ``path``, ``{}`` when there is no such file; a malformed file raises
-    InputError naming it."""
-    if not path.is_file():
+def _read_json(path: Path, root: Path) -> dict[str, Any]:
+    """The object in ``path``, ``{}`` when there is no such file; a malformed file, or one
+    that is no regular file inside ``root``, raises InputError naming it."""
+    if not os.path.lexists(path):
         return {}
-    return json_object(path, what=path.name)
+    return json_object(path, what=path.name, root=root)
 
 
 def _strings(value: Any) -> list[str]:
@@ -255,20 +266,31 @@ def _mapping(value: Any) -> dict[str, Any]:
     return value if isinstance(value, dict) else {}
 
 
-def _figures(folder: Path, order: list[str] | None = None) -> list[tuple[str, Path]]:
+def _linkable(path: Path, root: Path) -> bool:
+    """A file a page may link to: a regular file inside ``root`` (a link leaving it would
+    show content from outside the results in the page)."""
+    try:
+        check_regular(path, root=root)
+    except InputError:
+        return False
+    return True
+
+
+def _figures(folder: Path, root: Path, order: list[str] | None = None
+             ) -> list[tuple[str, Path]]:
     """Pictures of a folder, in the order the run wrote them (then by name)."""
     rank = {name: k for k, name in enumerate(order or [])}
     out = []
     for p in sorted(folder.iterdir(), key=lambda p: (rank.get(p.name, len(rank)), p.name)):
-        if p.suffix.lower() in FIGURE_SUFFIXES and p.is_file():
-            if p.suffix.lower() == ".svg" and p.with_suffix(".png").is_file():
+        if p.suffix.lower() in FIGURE_SUFFIXES and _linkable(p, root):
+            if p.suffix.lower() == ".svg" and _linkable(p.with_suffix(".png"), root):
                 continue  # one picture per figure
             out.append((p.stem.replace("_", " "), p))
     return out
 
 
-def _files(folder: Path, names: tuple[str, ...]) -> list[tuple[str, Path]]:
-    return [(n, folder / n) for n in names if (folder / n).is_file()]
+def _files(folder: Path, root: Path, names: tuple[str, ...]) -> list[tuple[str, Path]]:
+    return [(n, folder / n) for n in names if _linkable(folder / n, root)]
 
 
 def _entry(root: Path, folder: Path, kind: str, name: str) -> Entry:
@@ -276,13 +298,23 @@ def _entry(root: Path, folder: Path, kind: str, name: str) -> Entry:
     return Entry(kind=kind, name=name, folder=rel, path=folder)
 
 
-def has_rows(path: Path) -> bool:
+def has_rows(path: Path, root: Path | None = None) -> bool:
     """A CSV file with at least one row below its header."""
-    if not path.is_file():
+    if not os.path.lexists(path):
         return False
-    rows = csv_rows(path)
+    rows = csv_rows(path, root=root)
     next(rows, None)
     return next(rows, None) is not None
+
+
+def _folder(path: Path, root: Path) -> bool:
+    """``path`` is a folder inside ``root``; a link to a folder outside it is bad input
+    (its files would be shown on a page), as a linked file is."""
+    if path.is_symlink() and not inside(path, root):
+        raise InputError.single(f"cannot read the folder: it is a symbolic link to "
+                                f"{os.path.realpath(path)}, outside {root}; smcsq reads no "
+                                "file outside the folder it was given", file=str(path))
+    return path.is_dir()
 
 
 def discover(root: Path) -> Iterator[tuple[str, Path]]:
@@ -295,7 +327,7 @@ def discover(root: Path) -> Iterator[tuple[str, Path]]:
                              and not (Path(dirpath) == root and d == PAGES))
         here = Path(dirpath)
         names = set(filenames)
-        if "sweep.json" in names or "sweep.csv" in names or (here / "tables").is_dir():
+        if "sweep.json" in names or "sweep.csv" in names or _folder(here / "tables", root):
             yield "sweep", here
             dirnames[:] = [d for d in dirnames if d != "points"]
         elif "montecarlo.csv" in names:
@@ -310,7 +342,7 @@ def build_entries(root: Path) -> list[Entry]:
     entries = []
     for kind, folder in discover(root):
         if kind == "run":
-            manifest = _read_json(folder / "manifest.json")
+            manifest = _read_json(folder / "manifest.json", root)
             e = _entry(root, folder, kind, folder.name)
             resolved = _mapping(manifest.get("resolved_scenario"))
             e.description = str(resolved.get("description") or "")
@@ -319,20 +351,20 @@ def build_entries(root: Path) -> list[Entry]:
             plant = _mapping(manifest.get("plant"))
             e.facts += [("plant", str(plant.get("name", ""))),
                         ("tracked", ", ".join(_strings(manifest.get("tracked_states"))))]
-            summary = run_summary(folder / "metrics.csv", manifest)
+            summary = run_summary(folder / "metrics.csv", manifest, root)
             e.tables.append(("summary", summary))
             e.controllers = [row[0] for row in summary.rows]
             diverged = [row[0] for row in summary.rows if row[-1] != "no"]
             if diverged:
                 e.facts.append(("diverged", ", ".join(diverged)))
-            e.figures = _figures(folder, _strings(manifest.get("files")))
-            e.files = _files(folder, ("metrics.csv", "timeseries.csv", "manifest.json"))
+            e.figures = _figures(folder, root, _strings(manifest.get("files")))
+            e.files = _files(folder, root, ("metrics.csv", "timeseries.csv", "manifest.json"))
             e.warnings = _strings(manifest.get("warnings"))
             e.manifest = json.dumps(manifest, indent=2) if manifest else None
             if not manifest:
                 e.facts = [("manifest", "none in this folder (metrics only)")]
         elif kind == "sweep":
-            data = _read_json(folder / "sweep.json")
+            data = _read_json(folder / "sweep.json", root)
             e = _entry(root, folder, kind, str(data.get("sweep") or folder.name))
             axes = [a for a in data.get("axes") or [] if isinstance(a, dict)]
             e.facts = [("axes", ", ".join(
@@ -342,46 +374,48 @@ def build_entries(root: Path) -> list[Entry]:
             if incomplete:
                 n = len(incomplete) if isinstance(incomplete, list) else 1
                 e.warnings.append(f"{n} incomplete point{'s' if n != 1 else ''}")
-            for t in sorted((folder / "tables").glob("*.csv")):
-                e.tables.append((f"tables/{t.name}", read_table(t)))
+            tables = folder / "tables"
+            for t in sorted(tables.iterdir()) if _folder(tables, root) else []:
+                if t.suffix == ".csv":
+                    e.tables.append((f"tables/{t.name}", read_table(t, root=root)))
             failures = folder / "failures.csv"
-            if has_rows(failures):  # the file is always written; a header alone: none
-                table = read_table(failures)
+            if has_rows(failures, root):  # always written; a header alone: none failed
+                table = read_table(failures, root=root)
                 count = len(table.rows) + table.truncated
                 e.tables.append(("failures.csv", table))
                 verb = "point failed or was" if count == 1 else "points failed or were"
                 e.warnings.append(f"{count} {verb} invalid: see failures.csv")
-            e.figures = _figures(folder)
-            e.files = _files(folder, ("sweep.csv", "sweep.json", "failures.csv"))
+            e.figures = _figures(folder, root)
+            e.files = _files(folder, root, ("sweep.csv", "sweep.json", "failures.csv"))
             e.manifest = json.dumps(data, indent=2)
         elif kind == "montecarlo":
-            manifest = _read_json(folder / "manifest.json")
+            manifest = _read_json(folder / "manifest.json", root)
             e = _entry(root, folder, kind, folder.name)
             mc = _mapping(manifest.get("monte_carlo"))
             e.facts = [("realisations", str(mc.get("realisations", ""))),
                        ("base seed", str(mc.get("base_seed", ""))),
                        ("diverged", diverged_text(manifest))]
-            if (folder / "montecarlo_summary.csv").is_file():
-                table = monte_carlo_summary(folder / "montecarlo_summary.csv", manifest)
+            if os.path.lexists(folder / "montecarlo_summary.csv"):
+                table = monte_carlo_summary(folder / "montecarlo_summary.csv", manifest, root)
                 table.note = "every metric's statistics: montecarlo_summary.csv"
                 e.tables.append(("summary per controller", table))
                 e.controllers = [row[0] for row in table.rows]
-            e.figures = _figures(folder)
-            e.files = _files(folder, ("montecarlo.csv", "montecarlo_summary.csv",
+            e.figures = _figures(folder, root)
+            e.files = _files(folder, root, ("montecarlo.csv", "montecarlo_summary.csv",
                                       "montecarlo_distributions.csv", "manifest.json"))
             e.warnings = _strings(manifest.get("warnings"))
             e.manifest = json.dumps(manifest, indent=2) if manifest else None
         else:
             e = _entry(root, folder, kind, folder.name)
-            manifest = _read_json(folder / "manifest.json")
-            if (folder / "trials.csv").is_file():
-                table = tune_trials(folder / "trials.csv", manifest)
+            manifest = _read_json(folder / "manifest.json", root)
+            if os.path.lexists(folder / "trials.csv"):
+                table = tune_trials(folder / "trials.csv", manifest, root)
                 e.tables.append(("trials.csv", table))
                 chosen = _mapping(manifest.get("chosen")).get("number")
                 if chosen is not None:
                     e.facts.append(("best trial", f"{chosen} (best.yaml)"))
-            e.figures = _figures(folder)
-            e.files = _files(folder, ("trials.csv", "study.db", "best.yaml",
+            e.figures = _figures(folder, root)
+            e.files = _files(folder, root, ("trials.csv", "study.db", "best.yaml",
                                       "manifest.json"))
             e.manifest = json.dumps(manifest, indent=2) if manifest else None
         entries.append(e)
@@ -432,31 +466,36 @@ GENERATOR = '<meta name="generator" content="smcsq report">'
 
 def _ours(path: Path) -> bool:
     """``path`` is a regular file that ``smcsq report`` wrote (its generator tag, or the
-    title of the pages written before the tag was added)."""
-    if path.is_symlink() or not path.is_file():
-        return False
-    try:
-        with open(path, encoding="utf-8", errors="replace") as fh:
-            head = fh.read(4096)
-    except OSError:
-        return False
-    return GENERATOR in head or "<title>smcsq results: " in head
+    title of the pages written before the tag was added); a link or a FIFO is not (and
+    is neither followed nor waited for)."""
+    head = read_head(path, 4096)
+    return head is not None and (GENERATOR in head or "<title>smcsq results: " in head)
 
 
-def _write(path: Path, text: str) -> None:
-    """Write ``path`` through a temporary file, never over a file we did not write."""
-    if (path.exists() or path.is_symlink()) and not _ours(path):
+def _check_replaceable(path: Path) -> None:
+    """Never replace what another command (a run named index.html) or a person put
+    there: only a page this command wrote, or nothing."""
+    if os.path.lexists(path) and not _ours(path):
         raise InputError.single(
             "is not a page smcsq report wrote, so it is not replaced; move it away or "
             "report on another folder", file=str(path))
-    tmp = path.parent / f".{path.name}.tmp"
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp.write_text(text, encoding="utf-8")
-        os.replace(tmp, path)
-    except OSError as exc:
-        raise InputError.single(f"cannot write the page: {exc.strerror or exc}",
-                                file=str(path)) from None
+
+
+def _page_folder(root: Path, page: Path) -> None:
+    """Create the folders of ``page`` under ``root/_report`` one by one, none of them a
+    link (a planted link would lead the page outside DIR)."""
+    here = root
+    for part in page.parent.relative_to(root).parts:
+        here = here / part
+        if here.is_symlink() or (os.path.lexists(here) and not here.is_dir()):
+            raise InputError.single("is not a folder of the report's pages (a link or a "
+                                    "file), so nothing is written into it; move it away",
+                                    file=str(here))
+        try:
+            here.mkdir(exist_ok=True)
+        except OSError as exc:
+            raise InputError.single(f"cannot create the folder: {exc.strerror or exc}",
+                                    file=str(here)) from None
 
 
 def _remove_stale(root: Path, keep: set[Path]) -> None:
@@ -476,27 +515,39 @@ def _remove_stale(root: Path, keep: set[Path]) -> None:
 
 def write_report(root: Path) -> tuple[Path, int]:
     """Write ``root/index.html`` and a page per study under ``root/_report/``; returns
-    the index's path and the number of studies listed."""
+    the index's path and the number of studies listed.
+
+    Every file under ``root`` is read (:mod:`smcsq.files.readers`: regular files, links
+    only inside ``root``) and every page rendered and checked before the first one is
+    written; each page is then put in place whole (:mod:`smcsq.files.writers`), so a
+    reader -- or a kill -- sees the old page or the new one, never half of one."""
+    from .writers import clean_leftovers, write_bytes
+
     root = Path(root)
     if not root.is_dir():
         raise InputError.single("is not a folder (give the results folder to report on)",
                                 file=str(root))
-    entries = build_entries(root)
     target = root / "index.html"
-    # Never replace what another command (a run named index.html) or a person put there.
-    if (target.exists() or target.is_symlink()) and not _ours(target):
-        raise InputError.single(
-            "is not a page smcsq report wrote, so it is not replaced; move it away or "
-            "report on another folder", file=str(target))
+    _check_replaceable(target)
     pages = root / PAGES
-    if pages.is_symlink() or (pages.exists() and not pages.is_dir()):
+    if pages.is_symlink() or (os.path.lexists(pages) and not pages.is_dir()):
         raise InputError.single("is not the report's folder of pages, so it is not "
                                 "written into; move it away", file=str(pages))
-    written = set()
-    for e in entries:
-        path = root / e.page
-        _write(path, render_page(root, e))
-        written.add(path)
-    _remove_stale(root, written)
-    _write(target, render_index(root, entries))
+    entries = build_entries(root)
+    texts = [(root / e.page, render_page(root, e)) for e in entries]
+    texts.append((target, render_index(root, entries)))
+    encoded = []
+    for path, text in texts:
+        _check_replaceable(path)
+        try:
+            encoded.append((path, text.encode("utf-8")))
+        except UnicodeEncodeError as exc:
+            raise InputError.single(f"cannot write the page: its text holds "
+                                    f"{exc.object[exc.start]!r}, which UTF-8 cannot hold",
+                                    file=str(path)) from None
+    for path, data in encoded:
+        _page_folder(root, path)
+        clean_leftovers(path)  # of a report killed before its rename
+        write_bytes(path, data, what="page")
+    _remove_stale(root, {path for path, _ in encoded[:-1]})
     return target, len(entries)

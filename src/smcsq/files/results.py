@@ -603,10 +603,6 @@ def _clean_leftovers(target: Path) -> None:
 
 
 def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
+    from .writers import alive
+
+    return alive(pid)
