@@ -186,7 +186,9 @@ def manifest(prepared: Prepared, trajectories: dict[str, Trajectory], resolved: 
             "path": tr.path, "internal_step": tr.step, "mode_switches": tr.switches,
             "diverged": tr.diverged, "divergence_time": tr.divergence_time,
             "divergence_state": tr.divergence_state,
-            **({"divergence_reason": tr.divergence_reason} if tr.divergence_reason else {})}
+            **({"divergence_reason": tr.divergence_reason} if tr.divergence_reason else
+               {"divergence_reason": tr.unresolved}
+               if getattr(tr, "unresolved", None) else {})}
         controllers[c.name] = {"law": c.law, "design": facts, "simulation": sim,
                                "reaching": None if c.reaching is None else vars(c.reaching),
                                "filter_cutoff_hz": c.filter_cutoff_hz,
@@ -456,21 +458,45 @@ def dumps_json(data: Any, *, nonfinite_as_text: bool = False) -> str:
 
 def file_checksums(folder: Path, names: Sequence[str]) -> dict[str, str]:
     """sha256 of each named file of ``folder`` (a point of a resumed sweep is complete
-    only if its files still match)."""
+    only if its files still match). Each name must be a plain entry of ``folder`` and a
+    regular file there (:mod:`smcsq.files.readers`): a manifest edited to list
+    ``/dev/zero`` or ``../x`` raises InputError rather than reading it."""
     import hashlib
 
-    return {name: hashlib.sha256((folder / name).read_bytes()).hexdigest() for name in names}
+    from ..base.errors import InputError
+    from .readers import read_bytes
+
+    out = {}
+    for name in names:
+        if not isinstance(name, str) or name in ("", ".", "..") or "/" in name or "\\" in name:
+            raise InputError.single(f"not a file of this folder: {str(name)[:80]!r}",
+                                    file=str(folder))
+        out[name] = hashlib.sha256(read_bytes(folder / name, root=folder)).hexdigest()
+    return out
 
 
 _RUN_FILES = frozenset({"metrics.csv", "timeseries.csv", "manifest.json"})
+_FIGURE_SUFFIXES = ("png", "pdf", "svg")
+
+
+def _manifest(folder: Path) -> dict[str, Any] | None:
+    """``folder/manifest.json`` read through the one reader (a regular file inside the
+    folder, size-capped, strict JSON), None if it is not that."""
+    from ..base.errors import InputError
+    from .readers import json_object
+
+    try:
+        return json_object(folder / "manifest.json", what="the manifest", root=folder)
+    except InputError:
+        return None
 
 
 def folder_kind(folder: Path) -> str | None:
     """What an existing results folder holds: ``run``, ``montecarlo`` (from its
-    manifest), ``empty``, or None for anything else (a sweep tree, a tune study, files
-    smcsq did not write)."""
-    if not folder.is_dir():
-        return "empty" if not folder.exists() else None
+    manifest), ``empty``, or None for anything else (a sweep tree, a tune study, a link,
+    files smcsq did not write)."""
+    if os.path.islink(folder) or not folder.is_dir():
+        return "empty" if not os.path.lexists(folder) else None
     try:
         entries = [p.name for p in folder.iterdir()]
     except OSError:
@@ -478,31 +504,73 @@ def folder_kind(folder: Path) -> str | None:
     if not entries:
         return "empty"
     if "manifest.json" not in entries and "metrics.csv" in entries and all(
-            name in _RUN_FILES or name.rsplit(".", 1)[-1] in ("png", "pdf", "svg")
+            name in _RUN_FILES or name.rsplit(".", 1)[-1] in _FIGURE_SUFFIXES
             for name in entries):
         return "run"  # a committed golden run keeps only its metrics.csv (results/)
     if "manifest.json" not in entries or "sweep.json" in entries:
         return None
-    try:
-        data = json.loads((folder / "manifest.json").read_text())
-    except (OSError, ValueError):
-        return None
-    if not isinstance(data, dict) or "scenario" not in data:
+    data = _manifest(folder)
+    if data is None or "scenario" not in data:
         return None
     return str(data.get("kind", "montecarlo" if "monte_carlo" in data else "run"))
 
 
+def foreign_entries(folder: Path, figures: bool = False) -> list[str]:
+    """The entries of a run or Monte Carlo ``folder`` that smcsq did not write there:
+    anything its own manifest's ``files`` does not list (a folder never is listed), or,
+    for a golden folder without a (readable) manifest, anything but ``metrics.csv``,
+    ``timeseries.csv`` and ``manifest.json`` (``figures``: and figure files, a sweep point
+    whose manifest was damaged). A rerun replaces the folder whole, so these would be deleted."""
+    data = _manifest(folder) if os.path.lexists(folder / "manifest.json") else None
+    listed = data.get("files") if data is not None else None
+    if isinstance(listed, list) and all(isinstance(n, str) for n in listed):
+        allowed = {*listed, "manifest.json"}
+    else:
+        allowed = set(_RUN_FILES)  # (a manifest that is unreadable is still the run's)
+    out = []
+    with os.scandir(folder) as it:
+        for entry in it:
+            if figures and data is None and entry.name.rsplit(".", 1)[-1] in _FIGURE_SUFFIXES:
+                continue
+            if entry.name not in allowed or entry.is_dir(follow_symlinks=False):
+                out.append(entry.name + ("/" if entry.is_dir(follow_symlinks=False) else ""))
+    return sorted(out)
+
+
 def check_replaceable(target: Path, kind: str) -> None:
     """Refuse to replace ``target`` unless it is absent, empty or a folder of the same
-    ``kind``: one command must never delete another command's results."""
-    found = folder_kind(Path(target))
-    if found not in ("empty", kind):
-        from ..base.errors import InputError
+    ``kind`` that holds only what smcsq wrote there (see :func:`foreign_entries`): one
+    command must never delete another command's results, nor a person's files."""
+    from ..base.errors import InputError
 
+    target = Path(target)
+    if os.path.islink(target):
+        raise InputError.single(
+            f"{target} is a symbolic link; a {kind} replaces its folder whole, and does not "
+            "do so through a link: give the folder itself as --out, or remove the link",
+            file=str(target))
+    found = folder_kind(target)
+    if found not in ("empty", kind):
         what = "files smcsq did not write as a " + kind if found is None else f"a {found}"
         raise InputError.single(
             f"{target} exists and holds {what}; writing the {kind} there would delete it: "
             "choose another --out or --name", file=str(target))
+    if found == kind:
+        try:
+            foreign = foreign_entries(target)
+        except OSError as exc:
+            raise InputError.single(f"cannot read the folder: {exc.strerror or exc}",
+                                    file=str(target)) from None
+        if foreign:
+            shown = ", ".join(foreign[:8]) + (f" and {len(foreign) - 8} more"
+                                              if len(foreign) > 8 else "")
+            raise InputError.single(
+                f"{target} holds {shown}, which smcsq did not write there (its manifest "
+                f"does not list {'it' if len(foreign) == 1 else 'them'}); writing the "
+                f"{kind} replaces the folder whole and would delete "
+                f"{'it' if len(foreign) == 1 else 'them'}: move "
+                f"{'it' if len(foreign) == 1 else 'them'} away, or choose another --out "
+                "or --name", file=str(target))
 
 
 def atomic_directory(target: Path, fill: Callable[[Path], None],

@@ -20,13 +20,13 @@ import contextlib
 import os
 import stat
 import tempfile
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 from ..base.errors import InputError
 
-__all__ = ["alive", "check_target", "clean_leftovers", "replace_file", "temporary_name",
-           "write_bytes", "write_text"]
+__all__ = ["alive", "check_target", "clean_leftovers", "removed_on_error", "replace_file",
+           "temporary_file", "temporary_name", "write_bytes", "write_text"]
 
 
 def temporary_name(path: Path) -> str:
@@ -64,6 +64,25 @@ def clean_leftovers(path: Path) -> None:
             with contextlib.suppress(OSError):
                 if entry.is_symlink() or entry.is_file(follow_symlinks=False):
                     os.unlink(entry.path)
+
+
+@contextlib.contextmanager
+def removed_on_error(tmp: Path) -> Iterator[None]:
+    """Remove the temporary file ``tmp`` if the block raises (an interrupt included)."""
+    try:
+        yield
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
+
+
+def temporary_file(path: Path) -> tuple[int, Path]:
+    """A new, empty temporary file beside ``path`` (exclusive creation under a unique
+    name: nothing planted can stand in for it) and its open descriptor."""
+    check_target(Path(path))
+    fd, tmp = tempfile.mkstemp(prefix=temporary_name(Path(path)), dir=Path(path).parent)
+    return fd, Path(tmp)
 
 
 def check_target(path: Path, what: str = "file") -> None:

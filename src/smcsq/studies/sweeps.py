@@ -20,6 +20,7 @@ import math
 import os
 import re
 import shutil
+import stat
 import tempfile
 import time
 import traceback
@@ -34,6 +35,7 @@ from ..base.progress import Interrupted, Progress
 from ..files.config.sweep import LoadedSweep, Point
 from ..files.precision import install, tolerance
 from ..files.results import atomic_directory, file_checksums, fmt, write_csv, write_json
+from ..files.writers import replace_file
 
 __all__ = ["Interrupted", "Progress", "SweepOutcome", "assemble", "run_sweep"]
 
@@ -256,10 +258,16 @@ def _read_complete(folder: Path, point: Point) -> tuple[dict[str, Any], str] | N
     read once."""
     import hashlib
 
-    try:
-        data = _loads((folder / "manifest.json").read_bytes())
-        metrics = (folder / "metrics.csv").read_bytes()
-    except (OSError, ValueError):
+    from ..base.errors import InputError
+    from ..files.readers import MAX_RESULT_BYTES, read_bytes
+
+    if not _real_folder(folder):  # a link or a file where the point was: recomputed
+        return None
+    try:  # regular files inside the point's folder, size-capped (no FIFO waited for)
+        data = _loads(read_bytes(folder / "manifest.json", root=folder,
+                                 max_bytes=MAX_RESULT_BYTES))
+        metrics = read_bytes(folder / "metrics.csv", root=folder)
+    except (InputError, OSError, ValueError, RecursionError):
         return None
     entry = data.get("sweep_point") if isinstance(data, dict) else None
     if not isinstance(entry, dict) or entry.get("id") != point.id:
@@ -269,7 +277,7 @@ def _read_complete(folder: Path, point: Point) -> tuple[dict[str, Any], str] | N
         return None
     try:
         others = file_checksums(folder, [n for n in sums if n != "metrics.csv"])
-    except OSError:
+    except (InputError, OSError):  # a listed file gone, or one that is not the point's
         return None
     if others != {n: v for n, v in sums.items() if n != "metrics.csv"} or (
             hashlib.sha256(metrics).hexdigest() != sums["metrics.csv"]):
@@ -278,6 +286,61 @@ def _read_complete(folder: Path, point: Point) -> tuple[dict[str, Any], str] | N
         return data, metrics.decode("utf-8")
     except UnicodeDecodeError:
         return None
+
+
+def _real_folder(path: Path) -> bool:
+    """``path`` is a folder itself, not a link to one."""
+    try:
+        return stat.S_ISDIR(os.lstat(path).st_mode)
+    except OSError:
+        return False
+
+
+def check_sweep_folder(root: Path, points: Iterable[Point]) -> None:
+    """Before any point runs: the sweep's folder, its ``points`` folder and the files
+    the sweep writes there are what a sweep writes (no link, no FIFO or folder where a
+    table goes), and no point folder to be replaced holds files smcsq did not write
+    there. Raises InputError naming every problem (nothing has been written)."""
+    from ..base.errors import InputError
+    from ..files.results import foreign_entries
+    from ..files.writers import check_target
+
+    problems: list[InputError] = []
+    for path in (root, root / POINTS_DIR, root / "tables"):
+        if os.path.islink(path):
+            problems.append(InputError.single(
+                "is a symbolic link; a sweep writes into folders of its own, never through "
+                "a link: remove the link, or choose another --out or --name", file=str(path)))
+        elif os.path.lexists(path) and not path.is_dir():
+            problems.append(InputError.single(
+                "exists and is not a folder, so the sweep cannot write there: move it "
+                "away, or choose another --out or --name", file=str(path)))
+    if problems:
+        raise InputError.merge(problems)
+    for name in ("sweep.csv", "sweep.json", "failures.csv"):
+        try:
+            check_target(root / name, "sweep's table")
+        except InputError as exc:
+            problems.append(exc)
+    for p in points:
+        folder = root / POINTS_DIR / p.name
+        if not _real_folder(folder):
+            continue  # absent, or a link or file where the point was: replaced (the link
+            # is removed, not followed)
+        try:
+            foreign = foreign_entries(folder, figures=True)
+        except OSError as exc:
+            foreign = [f"(unreadable: {exc.strerror})"]
+        if foreign:
+            problems.append(InputError.single(
+                f"holds {', '.join(foreign[:8])}{' ...' if len(foreign) > 8 else ''}, which "
+                "smcsq did not write there (the point's manifest does not list it); "
+                "rerunning the point replaces its folder whole and would delete it: move it "
+                "away (--resume keeps complete points as they are)", file=str(folder)))
+        if len(problems) >= 20:
+            break
+    if problems:
+        raise InputError.merge(problems)
 
 
 def _complete(folder: Path, point: Point) -> bool:
@@ -345,13 +408,15 @@ def run_sweep(sweep: LoadedSweep, out: Path, *, executor: str = "local", jobs: i
     raises :class:`~smcsq.base.progress.Interrupted` (``--resume`` continues)."""
     root = out / sweep.name
     points_dir = root / POINTS_DIR
-    points_dir.mkdir(parents=True, exist_ok=True)
-    _clean_leftovers(points_dir)
+    check_sweep_folder(root, ())
     plots = sweep.model.output.plots if plots is None else plots
     timeseries = sweep.model.output.timeseries if timeseries is None else timeseries
     valid = sweep.valid_points
     invalid = [(p.name, p.error or "") for p in sweep.invalid_points]
     todo = [p for p in valid if not (resume and _complete(points_dir / p.name, p))]
+    check_sweep_folder(root, todo)
+    points_dir.mkdir(parents=True, exist_ok=True)
+    _clean_leftovers(points_dir)
     skipped = len(valid) - len(todo)
     prov = sweep_provenance(sweep, {"plots": plots, "timeseries": timeseries,
                                     "resume": resume, "format": list(formats)})
@@ -471,6 +536,8 @@ def _install_point(points_dir: Path, name: str,
         else:
             _write_files(folder, files)
 
+    if os.path.lexists(target) and not _real_folder(target):
+        os.unlink(target)  # a link or a file where the point was (the link not followed)
     if not os.path.lexists(target):
         tmp = points_dir / f".{name}.tmp-{os.getpid()}-{uuid.uuid4().hex[:8]}"
         os.mkdir(tmp)
@@ -543,44 +610,48 @@ def assemble(sweep: LoadedSweep, root: Path, failed: list[tuple[str, str]] | Non
     files = ["sweep.csv", "sweep.json"]
     header = ["point", "point_id", *axes, "scenario", "controller", "variable", "metric",
               "value", "unit"]
-    tmp = root / ".sweep.csv.tmp"
-    with open(tmp, "w", encoding="utf-8", newline="") as fh:
-        fh.write(",".join(header) + "\n")
-        for p in sweep.points:
-            if p.error is not None:
-                continue
-            found = _read_complete(points_dir / p.name, p)
-            if found is None:
-                missing.append(p.name)
-                continue
-            manifest, text = found
-            first_manifest = first_manifest or manifest
-            tracked = manifest.get("tracked_states")
-            tracked_state = tracked[0] if tracked else None
-            prefix = ",".join([fmt(p.name), p.id, *(fmt(p.values[a]) for a in axes)]) + ","
-            plain = _plain_rows(text)
-            if plain is not None:  # smcsq's own rows, taken as written
-                if plain:
-                    fh.write(prefix + ("\n" + prefix).join(plain) + "\n")
-                rows: Iterable[list[str]] = (line.split(",") for line in plain)
-            else:
-                lines = []
-                rows = []
-                for line, row in _metric_lines(text):
-                    lines.append(prefix + line + "\n")
-                    rows.append(row)
-                fh.write("".join(lines))
-            for row in rows:
-                _, controller, variable, metric, value, unit = row[:6]
-                if controller not in controllers:
-                    controllers.append(controller)
-                if metric in wanted_all:
-                    key_variable = "total" if metric in TOTAL_METRICS else tracked_state
-                    if variable == key_variable:
-                        cells[(p.index, controller, metric)] = float(value)
-                        units.setdefault(metric, unit)
-                        point_units[(p.index, metric)] = unit
-    install(tmp, root / "sweep.csv", tolerance(sweep.name))
+    from ..files.writers import clean_leftovers, removed_on_error, temporary_file
+
+    clean_leftovers(root / "sweep.csv")  # of a sweep killed while writing it
+    fd, tmp = temporary_file(root / "sweep.csv")
+    with removed_on_error(tmp):
+        with os.fdopen(fd, "w", encoding="utf-8", newline="") as fh:
+            fh.write(",".join(header) + "\n")
+            for p in sweep.points:
+                if p.error is not None:
+                    continue
+                found = _read_complete(points_dir / p.name, p)
+                if found is None:
+                    missing.append(p.name)
+                    continue
+                manifest, text = found
+                first_manifest = first_manifest or manifest
+                tracked = manifest.get("tracked_states")
+                tracked_state = tracked[0] if tracked else None
+                prefix = ",".join([fmt(p.name), p.id, *(fmt(p.values[a]) for a in axes)]) + ","
+                plain = _plain_rows(text)
+                if plain is not None:  # smcsq's own rows, taken as written
+                    if plain:
+                        fh.write(prefix + ("\n" + prefix).join(plain) + "\n")
+                    rows: Iterable[list[str]] = (line.split(",") for line in plain)
+                else:
+                    lines = []
+                    rows = []
+                    for line, row in _metric_lines(text):
+                        lines.append(prefix + line + "\n")
+                        rows.append(row)
+                    fh.write("".join(lines))
+                for row in rows:
+                    _, controller, variable, metric, value, unit = row[:6]
+                    if controller not in controllers:
+                        controllers.append(controller)
+                    if metric in wanted_all:
+                        key_variable = "total" if metric in TOTAL_METRICS else tracked_state
+                        if variable == key_variable:
+                            cells[(p.index, controller, metric)] = float(value)
+                            units.setdefault(metric, unit)
+                            point_units[(p.index, metric)] = unit
+        install(tmp, root / "sweep.csv", tolerance(sweep.name))
     if sweep.model.tables is not None and table_axis is not None:
         files += _write_tables(sweep, root, cells, controllers, table_axis,
                                sorted(wanted | {"diverged"}))
@@ -592,9 +663,10 @@ def assemble(sweep: LoadedSweep, root: Path, failed: list[tuple[str, str]] | Non
     rows = [(p.name, p.id, "validation", p.error) for p in sweep.invalid_points]
     rows += [(name, by_name[name].id if name in by_name else "", "run", error)
              for name, error in failed or []]
-    write_csv(root / "failures.csv", FAILURE_COLUMNS, rows)
+    replace_file(root / "failures.csv", lambda tmp: write_csv(tmp, FAILURE_COLUMNS, rows),
+                 what="sweep's table")
     files.append("failures.csv")
-    write_json(root / "sweep.json", {
+    record = {
         "sweep": sweep.name, "source": sweep.source.file, "mode": sweep.model.mode,
         "overrides": [o.text if o.option != "--name" else f"name={o.text}"
                       for o in sweep.overrides],
@@ -604,7 +676,8 @@ def assemble(sweep: LoadedSweep, root: Path, failed: list[tuple[str, str]] | Non
                     **({"error": p.error} if p.error is not None else {})}
                    for p in sweep.points],
         "invalid_points": [p.name for p in sweep.invalid_points],
-        "incomplete_points": missing, "files": files})
+        "incomplete_points": missing, "files": files}
+    replace_file(root / "sweep.json", lambda tmp: write_json(tmp, record), what="sweep record")
     return files
 
 
@@ -687,6 +760,8 @@ def _write_tables(sweep: LoadedSweep, root: Path, cells: dict, controllers: list
                   rows_axis: str, metrics: Iterable[str]) -> list[str]:
     """Thesis layout: one row per point (the rows axis last among the axis columns),
     one column per controller."""
+    from ..files.writers import clean_leftovers, removed_on_error, temporary_file
+
     tables = root / "tables"
     tables.mkdir(exist_ok=True)
     others = [a for a in sweep.axis_names if a != rows_axis]
@@ -701,8 +776,11 @@ def _write_tables(sweep: LoadedSweep, root: Path, cells: dict, controllers: list
                          *(cells.get((p.index, c, metric), math.nan)
                            if metric == "diverged" or not cells.get((p.index, c, "diverged"))
                            else math.nan for c in controllers)])
-        tmp = tables / f".{metric}.csv.tmp"
-        write_csv(tmp, header, rows)
-        install(tmp, tables / f"{metric}.csv", tolerance(sweep.name))
+        clean_leftovers(tables / f"{metric}.csv")
+        fd, tmp = temporary_file(tables / f"{metric}.csv")
+        os.close(fd)
+        with removed_on_error(tmp):
+            write_csv(tmp, header, rows)
+            install(tmp, tables / f"{metric}.csv", tolerance(sweep.name))
         written.append(f"tables/{metric}.csv")
     return written
