@@ -355,6 +355,7 @@ LIMITS = [
     ("a Monte Carlo", "400 bytes a row", "MC_BYTES_PER_ROW", 400),
     ("tune files", "at most 100 dimensions", "MAX_DIMENSIONS", 100),
     ("tune files", "1000 values per `choice`", "MAX_CHOICES", 1000),
+    ("tune files", "1200 values to validate in all", "MAX_PROBES", 1200),
     ("result files", "above 256 MiB", "MAX_RESULT_BYTES", 256 * 2 ** 20),
     ("numerics", "`gamma` ≤ 1e9", "MAX_GAMMA", 1e9),
     ("numerics", "≥ 1e-6 internal steps", "MIN_LAG_STEPS", 1e-6),

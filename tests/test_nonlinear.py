@@ -281,8 +281,10 @@ def test_thesis_references_leave_the_data_range_at_once(tmp_path):
     assert result.exit_code == 0, result.output
     text = " ".join(result.output.split())  # the notes are wrapped
     assert "squaring 1 2.973e+05 339 2.976e+05 STOPPED" in text
-    assert ("squaring: stopped: left the data range at t = 0 s: elevator = 1.70324e+07 deg "
-            "> 25 deg" in text)
+    # by the first output sample after the start (the manifest's divergence_time), at
+    # the start itself
+    assert ("squaring: stopped: left the data range by t = 0.001 s (at t = 0 s): elevator = "
+            "1.70324e+07 deg > 25 deg" in text)
     assert ("pseudo_inverse: stopped: left the data range at t = 0.815 s: throttle = 1.00053 "
             "> 1" in text)
     run = out / "aircraft_nonlinear_flight_path"

@@ -68,3 +68,17 @@ def whole_ratio(a: float, b: float, rtol: float = REL_TOL) -> int | None:
         return None
     k = round(r)
     return int(k) if abs(r - k) <= rtol * max(1.0, abs(r)) else None
+
+
+def shown_beyond(value: float, *bounds: float) -> str:
+    """``value`` as a message shows it next to the ``bounds`` it violates: with six
+    significant digits, or as many more as it takes not to read as a bound
+    (``50000.00001``, not ``50000``: a value rounded onto the bound it violates reads as
+    if it were inside the range)."""
+    if not math.isfinite(value):
+        return repr(value)
+    for digits in range(6, 18):
+        text = f"{value:.{digits}g}"
+        if all(text != f"{b:.{digits}g}" for b in bounds):
+            return text
+    return f"{value:g}"

@@ -81,6 +81,8 @@ def summary(outcome: RunOutcome, target: str | None, style: Style = plain,
         if stopped:
             parts.append(f"stopped: {stopped}; its metrics cover the run up to then "
                          "(metrics.csv: diverged = 1, left_data_range = 1)")
+        elif getattr(tr, "unresolved", None):
+            parts.append(f"diverged: {tr.unresolved}")
         elif tr.diverged:
             where = f" in {tr.divergence_state}" if tr.divergence_state else ""
             parts.append(f"diverged at t = {tr.divergence_time:.4g} s{where}; its metrics "

@@ -60,6 +60,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ..base.errors import InputError
+from ..base.thresholds import shown_beyond
 from . import atmosphere, engine, tables
 
 Array = NDArray[np.float64]
@@ -117,7 +118,8 @@ class F16Parameters:
         lo, hi = XCG_RANGE
         if not (math.isfinite(self.xcg) and lo <= self.xcg <= hi):
             raise InputError.single(
-                f"xcg = {self.xcg:g} is outside the model's range {lo:g} to {hi:g} "
+                f"xcg = {shown_beyond(self.xcg, lo, hi)} is outside the model's range "
+                f"{lo:g} to {hi:g} "
                 "(fraction of the mean aerodynamic chord; the book's nominal is 0.35)",
                 ("xcg",))
         for name in ("mass", "iyy", "wing_area", "chord", "gravity"):

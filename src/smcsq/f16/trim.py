@@ -43,6 +43,7 @@ from numpy.typing import NDArray
 from scipy.optimize import least_squares
 
 from ..base.errors import InputError
+from ..base.thresholds import shown_beyond
 from . import atmosphere, engine, tables
 from .model import (
     ALPHA,
@@ -140,7 +141,8 @@ def _check_request(vt: float, altitude: float, gamma: float) -> None:
     lo, hi = engine.ALTITUDE_RANGE_FT
     if not (math.isfinite(altitude) and lo <= altitude <= hi):
         raise InputError.single(
-            f"altitude {altitude:g} ft is outside the thrust tables' range {lo:g} to "
+            f"altitude {shown_beyond(altitude, lo, hi)} ft is outside the thrust tables' "
+            f"range {lo:g} to "
             f"{hi:g} ft", ("altitude",))
     mach = vt / float(atmosphere.speed_of_sound(altitude))
     if mach > engine.MACH_RANGE[1]:
@@ -150,7 +152,7 @@ def _check_request(vt: float, altitude: float, gamma: float) -> None:
     if not (math.isfinite(gamma) and abs(gamma) < math.pi / 2):
         raise InputError.single(
             f"flight-path angle must be finite and between -90 and 90 deg, got "
-            f"{gamma * RAD_TO_DEG:g} deg", ("gamma",))
+            f"{shown_beyond(gamma * RAD_TO_DEG, -90.0, 90.0)} deg", ("gamma",))
 
 
 def _check_lift(vt: float, h: float, gamma: float, params: F16Parameters) -> None:

@@ -165,9 +165,20 @@ class EnvelopeExit:
 
     @property
     def reason(self) -> str:
+        return self.reason_by(None)
+
+    def reason_by(self, sample: float | None) -> str:
+        """The reason, in words; ``sample``: the output sample the run's
+        ``divergence_time`` gives (the first one not kept), named first when the crossing
+        lies before it, so that the reason and the manifest give the same time."""
+        when = f"at t = {self.time:.6g} s"
+        if sample is not None and f"{sample:.6g}" != f"{self.time:.6g}":
+            when = f"by t = {sample:.6g} s (at t = {self.time:.6g} s)"
+        if not math.isfinite(self.value):  # not a comparison with a bound: "nan > inf"
+            return f"left the data range {when}: {self.variable} is {self.value} (not finite)"
         rel = ">" if self.above else "<"
         unit = f" {self.unit}" if self.unit else ""
-        return (f"left the data range at t = {self.time:.6g} s: {self.variable} = "
+        return (f"left the data range {when}: {self.variable} = "
                 f"{self.value:.6g}{unit} {rel} {self.bound:g}{unit}")
 
 

@@ -297,7 +297,8 @@ def _trajectory(loop: ClosedLoop, name: str, sol: Solution, b: int, times: Array
         channel_names=tuple(c.name for c in loop.channels),
         channel_units=tuple(c.unit for c in loop.channels),
         alpha_airspeed=None if spec.gust is None else spec.gust.parameters.airspeed,
-        divergence_reason=None if stop is None else stop.reason)
+        divergence_reason=None if stop is None else stop.reason_by(
+            float(times[length]) if diverged else None))
 
 
 def run_controller(prepared: Prepared, name: str, seeds: Sequence[int] | None = None,
@@ -363,7 +364,41 @@ def trajectory_rows(spec: ScenarioSpec, tr: Trajectory, cache: object | None = N
                         tr.divergence_time, tr.error, cache)
     if tr.divergence_reason is not None:
         rows.append(("total", "left_data_range", 1.0))
+    if not tr.diverged:
+        rows = _unresolved(tr, rows)
     return rows
+
+
+def _unresolved(tr: Trajectory, rows: list[tuple[str, str, float]]
+                ) -> list[tuple[str, str, float]]:
+    """A NaN metric (or an infinite one other than a time never reached) of a run the
+    divergence check passed is never a finished result: the run is marked diverged, at
+    the first sample where a signal of the loop is not finite, with a reason
+    (``tr.unresolved``) -- a signal beyond what the numerics resolve."""
+    bad = next(((v, m) for v, m, x in rows if math.isnan(x) or (
+        math.isinf(x) and not m.startswith("reaching_time"))), None)
+    if bad is None:
+        return rows
+    first = tr.t.size
+    with np.errstate(all="ignore"):
+        for name in ("x_ref", "y", "u_cmd", "u_applied", "s"):
+            try:
+                values = getattr(tr, name)
+            except (AttributeError, KeyError, ValueError):
+                continue
+            if values is None or not np.size(values):
+                continue
+            finite = np.isfinite(np.asarray(values).reshape(len(tr.t), -1)).all(axis=1)
+            if not finite.all():
+                first = min(first, int(np.argmin(finite)))
+    at = float(tr.t[min(first, tr.t.size - 1)]) if tr.t.size else 0.0
+    tr.diverged = True
+    tr.divergence_time = at
+    tr.unresolved = (f"not resolved: {bad[1]} of {bad[0]} is not finite (a signal of the "
+                     f"loop is not finite from t = {at:g} s: beyond what the numerics "
+                     "resolve)")
+    out = [r for r in rows if r[1] not in ("diverged", "divergence_time")]
+    return [*out, ("total", "diverged", 1.0), ("total", "divergence_time", at)]
 
 
 def _batch_signals(loop: ClosedLoop, z: Array, segments: Array) -> tuple[dict[str, Array],

@@ -185,6 +185,9 @@ class Trajectory:
         # leaving its data range, smcsq.simulation.nonlinear: "left the data range at t = 0.815 s:
         # throttle = 1.00053 > 1").
         self.divergence_reason = divergence_reason
+        # Why a run the divergence check passed counts as diverged: a metric that is not
+        # finite (smcsq.simulation.runner: "not resolved: ...").
+        self.unresolved: str | None = None
         self._cache: dict[str, object] = {}
 
     def at(self, index: Array) -> Trajectory:

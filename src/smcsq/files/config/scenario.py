@@ -16,6 +16,7 @@ from typing import Annotated, Any, Literal
 
 import numpy as np
 from pydantic import (
+    AfterValidator,
     BaseModel,
     BeforeValidator,
     ConfigDict,
@@ -88,6 +89,40 @@ Flag = Annotated[bool, BeforeValidator(_only_bool)]
 Finite = Annotated[Number, Field(allow_inf_nan=False)]
 Positive = Annotated[Number, Field(gt=0, allow_inf_nan=False)]
 NonNegative = Annotated[Number, Field(ge=0, allow_inf_nan=False)]
+
+#: The largest magnitude of a value that enters the loop (a reference, a disturbance, an
+#: initial state, a switching gain): the plant's own rule (``plants.MAX_ENTRY``). Beyond
+#: it the loop's matrix functions lose the signal (a sine of amplitude 1e100 came out with
+#: a relative error of 1, one of 1e200 as NaN) long before anything overflows.
+MAX_SIGNAL = plants.MAX_ENTRY
+#: The narrowest boundary layer: a narrower one is the sign function, numerically
+#: (``s / 1e-310`` overflows).
+MIN_BOUNDARY_LAYER = 1e-12
+
+
+def _signal_bound(value: float) -> float:
+    if abs(value) > MAX_SIGNAL:
+        raise PydanticCustomError(
+            "signal_too_large", "{v} is beyond {m} in magnitude, the limit on a value "
+            "that enters the loop (as on the plant's entries): the numerics do not resolve "
+            "such a signal; state it in larger units", {"v": repr(value),
+                                                        "m": f"{MAX_SIGNAL:g}"})
+    return value
+
+
+def _layer_bound(value: float) -> float:
+    if value < MIN_BOUNDARY_LAYER:
+        raise PydanticCustomError(
+            "layer_too_narrow", "{v} is narrower than {m}, the narrowest boundary layer "
+            "the numerics resolve (s / width overflows); such a layer is the sign "
+            "function: use function: sign", {"v": repr(value),
+                                             "m": f"{MIN_BOUNDARY_LAYER:g}"})
+    return value
+
+
+LoopValue = Annotated[Finite, AfterValidator(_signal_bound)]
+PositiveLoopValue = Annotated[Positive, AfterValidator(_signal_bound)]
+NonNegativeLoopValue = Annotated[NonNegative, AfterValidator(_signal_bound)]
 
 
 class Strict(BaseModel):
@@ -241,8 +276,9 @@ class ReachingModel(Strict):
     function: Literal["sign", "sat", "tanh"] = Field(
         description="phi: sign (discontinuous, held over each internal step), sat "
                     "(boundary layer) or tanh")
-    eta: NonNegative = Field(description="switching gain, in the units of s per second")
-    boundary_layer: Positive | None = Field(
+    eta: NonNegativeLoopValue = Field(description="switching gain, in the units of s per "
+                                               "second")
+    boundary_layer: Annotated[Positive, AfterValidator(_layer_bound)] | None = Field(
         None, description="width of the sat/tanh layer (required for those, not used by "
                           "sign)")
 
@@ -324,17 +360,17 @@ class Constant(Strict):
     """x_d = value."""
 
     type: Literal["constant"] = Field(description="signal type")
-    value: Finite = Field(0.0, description="constant value, in the state's unit")
+    value: LoopValue = Field(0.0, description="constant value, in the state's unit")
 
 
 class Harmonic(Strict):
     """``amplitude * sin(frequency t + phase) + offset`` (or cos)."""
 
     type: Literal["sine", "cosine"] = Field(description="signal type")
-    amplitude: Finite = Field(1.0, description="in the state's unit")
+    amplitude: LoopValue = Field(1.0, description="in the state's unit")
     frequency: NonNegative = Field(1.0, description="rad/s")
     phase: Finite = Field(0.0, description="rad")
-    offset: Finite = Field(0.0, description="in the state's unit")
+    offset: LoopValue = Field(0.0, description="in the state's unit")
 
 
 class Step(Strict):
@@ -342,8 +378,8 @@ class Step(Strict):
 
     type: Literal["step"] = Field(description="signal type")
     time: NonNegative = Field(0.0, description="s, when the step happens")
-    value: Finite = Field(1.0, description="value after the step")
-    initial: Finite = Field(0.0, description="value before the step")
+    value: LoopValue = Field(1.0, description="value after the step")
+    initial: LoopValue = Field(0.0, description="value before the step")
 
 
 SignalModel = Annotated[Zero | Constant | Harmonic | Step, Field(discriminator="type")]
@@ -422,13 +458,13 @@ class DisturbanceModel(Strict):
     channel: str = Field(description="input name (target input) or state name")
     type: Literal["sine", "cosine", "constant", "step", "white_noise"] = Field(
         description="signal type; each reads its own fields")
-    amplitude: Finite = Field(1.0, description="sine/cosine amplitude")
+    amplitude: LoopValue = Field(1.0, description="sine/cosine amplitude")
     frequency: NonNegative = Field(1.0, description="sine/cosine frequency, rad/s")
     phase: Finite = Field(0.0, description="sine/cosine phase, rad")
-    offset: Finite = Field(0.0, description="sine/cosine offset")
-    value: Finite = Field(0.0, description="constant value, or step value after time")
+    offset: LoopValue = Field(0.0, description="sine/cosine offset")
+    value: LoopValue = Field(0.0, description="constant value, or step value after time")
     time: NonNegative = Field(0.0, description="step time, s")
-    intensity: Positive | None = Field(None, description="white noise PSD (units^2 s)")
+    intensity: PositiveLoopValue | None = Field(None, description="white noise PSD (units^2 s)")
     sample_time: Positive | None = Field(None, description="white noise hold, s")
 
     @model_validator(mode="after")
@@ -484,6 +520,11 @@ class SimulationModel(Strict):
             raise PydanticCustomError(
                 "grid", "t_final ({t}) must be a whole multiple of dt ({dt})",
                 {"t": self.t_final, "dt": self.dt})
+        if samples < 1:  # t_final 1e-310 is 0 multiples of dt 0.01 (and the metrics need
+            # two output samples: t = 0 and t = dt at least)
+            raise PydanticCustomError(
+                "grid", "t_final ({t}) is shorter than one step dt ({dt}): a run needs at "
+                "least two output samples", {"t": repr(self.t_final), "dt": repr(self.dt)})
         if samples > 5e6:
             raise PydanticCustomError("grid", "t_final/dt = {r} samples is too many (max 5e6); "
                                       "use a larger dt", {"r": f"{samples}"})
@@ -645,7 +686,7 @@ class Scenario(Strict):
     references: dict[str, SignalModel] = Field(
         default_factory=dict, description="desired trajectory per state name; unlisted "
                                           "states: zero")
-    initial_state: dict[str, Finite] | list[Finite] = Field(
+    initial_state: dict[str, LoopValue] | list[LoopValue] = Field(
         default_factory=dict, description="by state name, or a list of n values; default "
                                           "zero")
     actuators: dict[str, ActuatorModel] = Field(
@@ -944,13 +985,20 @@ def _resolvable(actuators: tuple[Actuator, ...], plant: Plant, h: float) -> list
 # steps: 41 s, 2.2e6 equivalents; 4 carts, 1e5 steps: 2 s; the F-16, 2 x 2e5 steps: 18 s).
 MAX_WORK = 5e7
 WORK_NONLINEAR = 2.5
+# Each delay ring (the input delay, an actuator's or a sensor's) adds about 1.5 of those
+# steps per internal step on the stepped path, whatever its length: the 4-cart loop at dt
+# 1e-4 with a limit, 2 s, medians of 5 interleaved runs on the loaded 2-core machine:
+# 0.65 s without a delay, 1.5 s with a 30 ms input delay, 1.4 s with 0.3 s, 1.8 s with a
+# 30 ms sensor delay (issue 31).
+WORK_RING = 1.5
 MAX_CONTROLLERS = 100
 MAX_WINDOWS = 100
 
 
-def run_work(n: int, steps: int, controllers: int, nonlinear: bool) -> float:
-    """Work estimate of a run (see :data:`MAX_WORK`)."""
-    per_step = 1.0 + (2 * n + 16) ** 2 / 32000.0
+def run_work(n: int, steps: int, controllers: int, nonlinear: bool, rings: int = 0) -> float:
+    """Work estimate of a run (see :data:`MAX_WORK`); ``rings``: its delay rings
+    (:data:`WORK_RING`)."""
+    per_step = 1.0 + (2 * n + 16) ** 2 / 32000.0 + WORK_RING * rings
     return controllers * steps * per_step * (WORK_NONLINEAR if nonlinear else 1.0)
 
 
@@ -970,6 +1018,27 @@ def _counts(model: Scenario) -> None:
             f"the limit of {MAX_WINDOWS}", ("metrics",)))
     if problems:
         raise InputError(problems)
+
+
+def _delay_problems(model: Scenario) -> list[Problem]:
+    """Each delay not shorter than the run, at its own field (so that a ``--set`` is
+    named): checked before the memory and work estimates."""
+    t_final = model.simulation.t_final
+    out = []
+    if model.input_delay >= t_final:
+        out.append(Problem(f"input_delay {model.input_delay!r} s is not shorter than the run "
+                           f"({t_final!r} s)", ("input_delay",)))
+    for name, a in model.actuators.items():
+        delay = model.input_delay + a.delay
+        if a.delay > 0 and reaches(delay, t_final):
+            out.append(Problem(f"the delay of {name} ({delay!r} s, with input_delay) is not "
+                               f"shorter than the run ({t_final!r} s)",
+                               ("actuators", name, "delay")))
+    for state, sensor in model.sensors.items():
+        if sensor.delay >= t_final:
+            out.append(Problem(f"delay {sensor.delay!r} s is not shorter than the run "
+                               f"({t_final!r} s)", ("sensors", state, "delay")))
+    return out
 
 
 def _work(model: Scenario, plant: Plant, settings: SimulationSettings) -> list[Problem]:
@@ -1001,12 +1070,14 @@ def _work(model: Scenario, plant: Plant, settings: SimulationSettings) -> list[P
             "t_final" + (", or shorter delays" if ring_bytes else ""), ("simulation",)))
     count = len(model.controllers)
     nonlinear = isinstance(model.plant, F16Nonlinear) and model.plant.simulate == "nonlinear"
-    work = run_work(plant.n, steps, count, nonlinear)
+    work = run_work(plant.n, steps, count, nonlinear, len(rings))
     if work > MAX_WORK:
+        delayed = f" with {len(rings)} delay ring{'s' if len(rings) != 1 else ''}" if rings else ""
         out.append(Problem(
             f"the run's work estimate is {work:.3g} step equivalents ({count} controller(s) x "
             f"{steps:,} internal steps of {h:g} s x {work / max(count * steps, 1):.3g} for "
-            f"{plant.n} states{' on the nonlinear F-16' if nonlinear else ''}), above the "
+            f"{plant.n} states{delayed}{' on the nonlinear F-16' if nonlinear else ''}), "
+            "above the "
             f"limit of {MAX_WORK:g} (about a quarter of an hour); use a larger dt or "
             "max_step, delays that are whole multiples of dt, a shorter t_final or fewer "
             "controllers", ("simulation",)))
@@ -1565,6 +1636,9 @@ def to_spec(model: Scenario, *, name: str, base_dir: Path) -> ScenarioSpec:
         plant = _plant(model.plant, base_dir)
     problems = _Problems()
     settings = _settings(model, plant, problems)
+    delays = _delay_problems(model)
+    if delays:  # before the estimates, whose rings such a delay would make absurd
+        raise InputError(problems.items + delays)
     work = _work(model, plant, settings)
     if work:  # refuse before the designs, which cost most of a big plant's validation
         raise InputError(problems.items + work)

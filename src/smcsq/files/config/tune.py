@@ -52,6 +52,12 @@ Bounds = Annotated[list[Annotated[float, Field(allow_inf_nan=False)]],
 # starts (README, "Limits"): these caps bound that work.
 MAX_CHOICES = 1000
 MAX_DIMENSIONS = 100
+# ... and the number of values validated in all (each dimension's two bounds, each
+# choice): each builds and designs the whole scenario, about 4.7 ms of CPU on the shared
+# 2-core machine (two dimensions of 1,000 choices: 9.4 s), so the cap keeps the check near
+# 5 s (12 dimensions of 1,000 choices took over a minute, the caps above alone allow six).
+# One choice list of the longest kind fits, with every other dimension's bounds.
+MAX_PROBES = 1200
 
 
 class Dimension(_Strict):
@@ -615,7 +621,15 @@ def load_tune(path: Path | str) -> LoadedTune:
                       robust_seed=model.robust.seed if model.robust.seed is not None
                       else spec.seed, sampler=sampler, sampler_options=options,
                       warnings=tuple(warnings))
-    if not overlap:  # independent of the objectives' problems: report both together
+    probes = sum(len(d.probes()) for d in dims)
+    if probes > MAX_PROBES:  # refused before the first probe is built
+        problems.append(Problem(
+            f"the space has {probes:,} values to validate (each dimension's bounds and "
+            f"every choice), more than the limit of {MAX_PROBES:,}: each is checked by "
+            "building and designing the scenario before the study starts; give long lists "
+            "of numbers as a range (uniform, log_uniform or int) instead", ("space",),
+            source.line(("space",))))
+    elif not overlap:  # independent of the objectives' problems: report both together
         problems.extend(_probe_space(tune, design_controllers))
     if problems:
         raise InputError(problems, source.file)
