@@ -484,13 +484,24 @@ def run_tune(tune: LoadedTune, out: Path, *, storage: str | None = None, resume:
         st.probe(where)
     target = trials if trials is not None else tune.model.trials
     _check_writable(directory)
+    # What this call creates, removed again if it stops before the study holds a trial
+    # (bad input found late, Ctrl-C or SIGTERM): "nothing written" is then true.
+    fresh_folders = []  # the folders _make_folder will create, deepest first
+    here = directory
+    while not os.path.lexists(here) and here != here.parent:
+        fresh_folders.append(here)
+        here = here.parent
+    fresh_db = storage is None and not where.exists
     lock = st.ClaimLock(where, tune.name)
     evaluator = Evaluator(tune, jobs, scheduler)
     interrupted = False
     ran = 0
     start = time.perf_counter()
     rdb = None
+    study = None
+    terminate = _TermAsInterrupt()
     try:
+        terminate.__enter__()
         if where.exists:
             with lock:
                 rdb = st.open_storage(where)
@@ -536,8 +547,14 @@ def run_tune(tune: LoadedTune, out: Path, *, storage: str | None = None, resume:
         interrupted = interrupted or stop.requested
     except BaseException:  # bad input, Ctrl-C before the study: the workers stop now
         evaluator.close(now=True)
+        lock.close()
+        if rdb is not None:
+            with contextlib.suppress(Exception):
+                rdb.engine.dispose()
+        _undo_fresh(directory, fresh_folders, fresh_db, study)
         raise
     finally:
+        terminate.__exit__()
         evaluator.close()
         lock.close()
     outcome = TuneOutcome(directory=directory, storage=where.given, study=study,
@@ -668,6 +685,50 @@ class _GracefulStop:
         for sig, previous in self.previous.items():
             signal.signal(sig, previous)
         self.previous = {}
+
+
+class _TermAsInterrupt:
+    """SIGTERM handled as Ctrl-C for the whole of :func:`run_tune` (inside the session
+    :class:`_GracefulStop` takes over): killed by ``timeout`` or a CI runner before the
+    first trial, tune still cleans up after itself."""
+
+    def __init__(self) -> None:
+        self.previous: Any = None
+
+    @staticmethod
+    def _handler(signum: int, frame: Any) -> None:
+        raise KeyboardInterrupt
+
+    def __enter__(self) -> _TermAsInterrupt:
+        if threading.current_thread() is threading.main_thread():
+            self.previous = signal.signal(signal.SIGTERM, self._handler)
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self.previous is not None:
+            signal.signal(signal.SIGTERM, self.previous)
+            self.previous = None
+
+
+def _undo_fresh(directory: Path, fresh_folders: list[Path], fresh_db: bool,
+                study: optuna.Study | None) -> None:
+    """Remove the study database this call created (when it holds no trial) and the
+    folders it created (``--out`` included; each only when nothing else is in it)."""
+    if not fresh_db:
+        return
+    try:
+        if study is not None and study.get_trials(deepcopy=False):
+            return  # trials are results: kept for --resume
+    except Exception:  # an unreadable database of our own making: removed all the same
+        pass
+    for name in DATABASE_FILES:
+        with contextlib.suppress(OSError):
+            (directory / name).unlink()
+    for folder in fresh_folders:
+        try:
+            folder.rmdir()  # only if empty
+        except OSError:
+            break
 
 
 def _fail_interrupted(study: optuna.Study, started: set[int]) -> None:
