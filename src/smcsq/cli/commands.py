@@ -136,6 +136,17 @@ def _style(text: str, role: str) -> str:
     return typer.style(text, **colours.get(role, {}))  # type: ignore[arg-type]
 
 
+def _out_path(text: str | Path) -> Path:
+    """``--out``'s value: a path, never the empty one (which would be the current folder,
+    silently)."""
+    if isinstance(text, Path):  # the default
+        return text
+    if not text.strip():
+        raise typer.BadParameter("an empty path is no output folder (give . for the "
+                                 "current one)")
+    return Path(text)
+
+
 def _output_root(out: Path) -> None:
     """Check, before anything is simulated, that ``out`` is or can be made a writable
     directory: a path that cannot is bad input. Nothing is created here (the writers make
@@ -318,7 +329,7 @@ def _golden_sweep(root: Path) -> bool:
 
 @command()
 def run(files: ScenarioFiles,
-        out: Annotated[Path, typer.Option("--out", "-o", file_okay=False,
+        out: Annotated[Path, typer.Option("--out", "-o", parser=_out_path, metavar="DIRECTORY",
                                           help="Results root; each scenario writes "
                                                "OUT/<scenario>/.")] = Path("results"),
         sets: SetOption = None,
@@ -401,8 +412,8 @@ def _run(files: list[Path], out: Path, sets: list[str] | None, name: str | None,
     _check_targets([(out / item.spec.name, "run") for item, _ in single]
                    + [(out / f"{item.spec.name}_montecarlo", "montecarlo")
                       for (item, _), _n in many])
-    any_diverged = _monte_carlo(many, out, seed, plots, formats, overrides,
-                                jobs, scheduler) if many else False
+    any_diverged = _monte_carlo(many, out, seed, plots, formats, overrides, jobs, scheduler,
+                                from_option=monte_carlo is not None) if many else False
     done = 0
     try:
         for item, prepared in single:
@@ -448,8 +459,11 @@ def _provenance(item: Any, resolved: dict, overrides: dict) -> dict:
 
 def _monte_carlo(items: list, out: Path, seed: int | None, plots: bool,
                  formats: tuple[str, ...] = ("png",), overrides: dict | None = None,
-                 jobs: int | None = None, scheduler: str | None = None) -> bool:
-    """Run and write each ``((loaded, prepared), count)``; True if anything diverged."""
+                 jobs: int | None = None, scheduler: str | None = None,
+                 from_option: bool = False) -> bool:
+    """Run and write each ``((loaded, prepared), count)``; True if anything diverged.
+    ``from_option``: the counts are ``--monte-carlo``'s (a problem with one names it)."""
+    from ..base.errors import Problem
     from ..base.progress import Progress
     from ..studies.montecarlo import run_monte_carlo
     from ..studies.runs import with_seed, write_monte_carlo
@@ -467,6 +481,9 @@ def _monte_carlo(items: list, out: Path, seed: int | None, plots: bool,
                                f"{spec.name} done; nothing written for it") from None
         except InputError as exc:  # a set too large, found after its first realisations
             bar.close()
+            if from_option:  # the count is the option's, not the file's field
+                raise _fail(InputError([Problem(p.message, file=f"--monte-carlo {count}")
+                                        for p in exc.problems])) from None
             raise _fail(InputError(exc.problems, item.source.file)) from None
         bar.close()
         target = out / f"{spec.name}_montecarlo"
@@ -564,7 +581,16 @@ def validate(files: Annotated[list[Path], typer.Argument(
 
 def _load_tune(file: Path, overrides: tuple) -> tuple[Path, str]:
     """Hook for tune files: validated by ``smcsq.files.config.tune.load_tune`` where this
-    version has it. (``--set`` is not applied to tune files here.)"""
+    version has it. ``--set`` and ``--name`` do not apply to a tune file (``smcsq tune``
+    takes neither; its base scenario's overrides are the file's ``set:``): given with
+    one, they are bad input rather than silently ignored."""
+    if overrides:
+        options = sorted({getattr(o, "option", "--set") for o in overrides})
+        raise InputError.single(
+            f"{' and '.join(options)} do{'es' if len(options) == 1 else ''} not apply to a "
+            "tune file (smcsq tune takes no such option): put overrides of its base "
+            "scenario under set: in the file, or validate the base scenario itself",
+            file=str(file))
     try:
         from ..files.config.tune import load_tune  # type: ignore[import-not-found]
     except ImportError:
@@ -686,7 +712,7 @@ def schema(sweep: Annotated[bool, typer.Option("--sweep", help="Schema of sweep 
 @command()
 def sweep(file: Annotated[Path, typer.Argument(exists=True, dir_okay=False, metavar="FILE",
                                                help="Sweep YAML file.")],
-          out: Annotated[Path, typer.Option("--out", "-o", file_okay=False,
+          out: Annotated[Path, typer.Option("--out", "-o", parser=_out_path, metavar="DIRECTORY",
                                             help="Results root; the sweep writes "
                                                  "OUT/<sweep>/.")] = Path("results/sweeps"),
           sets: SetOption = None,
@@ -788,7 +814,7 @@ def sweep(file: Annotated[Path, typer.Argument(exists=True, dir_okay=False, meta
 @command()
 def tune(file: Annotated[Path, typer.Argument(exists=True, dir_okay=False, metavar="FILE",
                                               help="Tune YAML file.")],
-         out: Annotated[Path, typer.Option("--out", "-o", file_okay=False,
+         out: Annotated[Path, typer.Option("--out", "-o", parser=_out_path, metavar="DIRECTORY",
                                            help="Results root; the study writes "
                                                 "OUT/<name>/.")] = Path("results/tune"),
          trials: Annotated[int | None, typer.Option(min=1, help="Trials the study should "
@@ -1042,7 +1068,16 @@ def report(folder: Annotated[Path, typer.Argument(
 
 def main() -> None:
     """Console entry point: the typer app, with any bad input that escaped a command
-    still reported as a message and exit status 2 rather than a traceback."""
+    still reported as a message and exit status 2 rather than a traceback.
+
+    Floating-point RuntimeWarnings (an overflow in numpy or in scipy's ``expm``) are not
+    shown: each run's result is checked instead -- a diverging state stops it, a metric
+    that is not finite marks it diverged with a reason (:mod:`smcsq.simulation.runner`) --
+    and a warning with a source path tells the user nothing they can act on."""
+    import warnings
+
+    warnings.filterwarnings("ignore", category=RuntimeWarning,
+                            module=r"(numpy|scipy|smcsq)(\.|$)")
     try:
         app()
     except InputError as exc:

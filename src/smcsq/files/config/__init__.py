@@ -258,6 +258,27 @@ def file_kind(data: Any) -> str:
     return "scenario"
 
 
+# A numeric field's bounds as JSON Schema names them. Pydantic leaves them under its own
+# names (ge, le, gt, lt) when the number's type carries a validator of its own (the
+# check that true and false are not numbers, config.scenario.Number and Integer): the
+# bounds then reach the schema as keys no JSON Schema tool knows.
+_BOUND_KEYWORDS = {"ge": "minimum", "le": "maximum", "gt": "exclusiveMinimum",
+                   "lt": "exclusiveMaximum"}
+
+
+def _json_bounds(node: Any) -> Any:
+    if isinstance(node, dict):
+        out = {k: _json_bounds(v) for k, v in node.items()}
+        if out.get("type") in ("integer", "number"):
+            for ours, theirs in _BOUND_KEYWORDS.items():
+                if ours in out and theirs not in out:
+                    out[theirs] = out.pop(ours)
+        return out
+    if isinstance(node, list):
+        return [_json_bounds(v) for v in node]
+    return node
+
+
 def schema(model: type[BaseModel] = Scenario) -> str:
     """JSON schema of the scenario (or sweep) format."""
-    return json.dumps(model.model_json_schema(), indent=2)
+    return json.dumps(_json_bounds(model.model_json_schema()), indent=2)
