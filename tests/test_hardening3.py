@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 import os
 import signal
+import stat
 import subprocess
 import sys
 import textwrap
@@ -570,3 +571,15 @@ def test_a_tune_stopped_before_its_first_trial_leaves_nothing(tmp_path, sig):
     assert proc.returncode == 130, err
     assert "nothing written" in err and "Traceback" not in err
     assert not out.exists()  # the study database it had created is gone with its folder
+
+
+def test_files_put_in_place_have_the_ordinary_mode(tmp_path):
+    # mkstemp creates 0600: a report page, sweep.csv or tune's trials.csv written through
+    # it was unreadable to the rest of a group sharing the results.
+    from smcsq.files.writers import UMASK
+
+    root = _sweep(tmp_path)
+    assert _invoke(["report", tmp_path / "res"]).exit_code == 0
+    for path in (root / "sweep.csv", root / "failures.csv", root / "sweep.json",
+                 root / "tables" / "rms_error.csv", tmp_path / "res" / "index.html"):
+        assert stat.S_IMODE(path.stat().st_mode) == 0o666 & ~UMASK, path

@@ -25,8 +25,26 @@ from pathlib import Path
 
 from ..base.errors import InputError
 
-__all__ = ["alive", "check_target", "clean_leftovers", "removed_on_error", "replace_file",
-           "temporary_file", "temporary_name", "write_bytes", "write_text"]
+__all__ = ["UMASK", "alive", "check_target", "clean_leftovers", "make_ordinary",
+           "removed_on_error", "replace_file", "temporary_file", "temporary_name",
+           "write_bytes", "write_text"]
+
+
+def _umask() -> int:
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+#: The process's umask, read once: a temporary file is created 0600 (``mkstemp``), and
+#: the file put in place from it gets the mode a plain ``open`` would have given it.
+UMASK = _umask()
+
+
+def make_ordinary(fd: int) -> None:
+    """Give the temporary file ``fd`` the mode of a file created the ordinary way
+    (0666 less the umask), not ``mkstemp``'s 0600: results are shared."""
+    os.fchmod(fd, 0o666 & ~UMASK)
 
 
 def temporary_name(path: Path) -> str:
@@ -82,6 +100,7 @@ def temporary_file(path: Path) -> tuple[int, Path]:
     name: nothing planted can stand in for it) and its open descriptor."""
     check_target(Path(path))
     fd, tmp = tempfile.mkstemp(prefix=temporary_name(Path(path)), dir=Path(path).parent)
+    make_ordinary(fd)
     return fd, Path(tmp)
 
 
@@ -112,7 +131,10 @@ def replace_file(path: Path, write: Callable[[Path], None], *, what: str = "file
     tmp: str | None = None
     try:
         fd, tmp = tempfile.mkstemp(prefix=temporary_name(path), suffix=suffix, dir=path.parent)
-        os.close(fd)
+        try:
+            make_ordinary(fd)
+        finally:
+            os.close(fd)
         write(Path(tmp))
         os.replace(tmp, path)
         tmp = None
@@ -133,6 +155,7 @@ def write_bytes(path: Path, data: bytes, *, what: str = "file") -> None:
     try:
         fd, tmp = tempfile.mkstemp(prefix=temporary_name(path), dir=path.parent)
         with os.fdopen(fd, "wb") as fh:
+            make_ordinary(fd)
             fh.write(data)
         os.replace(tmp, path)
         tmp = None

@@ -847,9 +847,14 @@ def study_folder(directory: Path, tune: LoadedTune) -> set[str]:
 def _temporary(path: Path) -> Path:
     """A new, empty file beside ``path`` that nobody else can have made (exclusive
     creation: a planted symbolic link is never followed), ending in ``path``'s name."""
+    from ..files.writers import make_ordinary
+
     fd, name = tempfile.mkstemp(prefix=f".tmp-{os.getpid()}-", suffix=f"-{path.name}",
                                 dir=path.parent)
-    os.close(fd)
+    try:
+        make_ordinary(fd)  # the study's files get the ordinary mode, not mkstemp's 0600
+    finally:
+        os.close(fd)
     return Path(name)
 
 
