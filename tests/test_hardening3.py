@@ -583,3 +583,36 @@ def test_files_put_in_place_have_the_ordinary_mode(tmp_path):
     for path in (root / "sweep.csv", root / "failures.csv", root / "sweep.json",
                  root / "tables" / "rms_error.csv", tmp_path / "res" / "index.html"):
         assert stat.S_IMODE(path.stat().st_mode) == 0o666 & ~UMASK, path
+
+
+def test_a_nan_metric_on_the_batched_monte_carlo_path_is_scored_alone(tmp_path, monkeypatch):
+    # The realisations that run to the end are scored together (metrics.batch_rows); one
+    # whose metrics come out NaN there is scored again alone, through trajectory_rows,
+    # where a NaN that remains is a divergence with a reason (the test above).
+    from smcsq.files.config import load_scenario
+    from smcsq.simulation import metrics, runner
+
+    path = tmp_path / "s.yaml"
+    path.write_text(BASE + "disturbances: [{name: n, target: sensor, channel: cart3_pos, "
+                    "type: white_noise, intensity: 1e-6, sample_time: 0.01}]\n")
+    prepared = runner.prepare(load_scenario(path).spec)
+    clean = runner.score_controller(prepared, "squaring", [1, 2, 3])
+    original, real_rows, alone = metrics.batch_rows, runner.trajectory_rows, []
+
+    def poisoned(*args, **kwargs):
+        out = original(*args, **kwargs)
+        out[1] = [(v, m, float("nan") if m == "rms_error" else x) for v, m, x in out[1]]
+        return out
+
+    def traced(spec, tr, cache=None):
+        alone.append(tr)
+        return real_rows(spec, tr, cache)
+
+    monkeypatch.setattr(metrics, "batch_rows", poisoned)
+    monkeypatch.setattr(runner, "trajectory_rows", traced)
+    rows = runner.score_controller(prepared, "squaring", [1, 2, 3])
+    assert len(alone) == 1  # the poisoned realisation only
+    assert rows[0] == clean[0] and rows[2] == clean[2]
+    again = dict(((v, m), x) for v, m, x in rows[1])
+    assert again[("cart3_pos", "rms_error")] == pytest.approx(
+        dict(((v, m), x) for v, m, x in clean[1])[("cart3_pos", "rms_error")], rel=1e-9)

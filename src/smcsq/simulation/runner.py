@@ -369,14 +369,20 @@ def trajectory_rows(spec: ScenarioSpec, tr: Trajectory, cache: object | None = N
     return rows
 
 
+def _first_unresolved(rows: list[tuple[str, str, float]]) -> tuple[str, str] | None:
+    """``(variable, metric)`` of the first row that is no finished result: NaN, or
+    infinite other than a reaching time never reached."""
+    return next(((v, m) for v, m, x in rows if math.isnan(x) or (
+        math.isinf(x) and not m.startswith("reaching_time"))), None)
+
+
 def _unresolved(tr: Trajectory, rows: list[tuple[str, str, float]]
                 ) -> list[tuple[str, str, float]]:
     """A NaN metric (or an infinite one other than a time never reached) of a run the
     divergence check passed is never a finished result: the run is marked diverged, at
     the first sample where a signal of the loop is not finite, with a reason
     (``tr.unresolved``) -- a signal beyond what the numerics resolve."""
-    bad = next(((v, m) for v, m, x in rows if math.isnan(x) or (
-        math.isinf(x) and not m.startswith("reaching_time"))), None)
+    bad = _first_unresolved(rows)
     if bad is None:
         return rows
     first = tr.t.size
@@ -460,6 +466,7 @@ def score_controller(prepared: Prepared, name: str, seeds: Sequence[int],
     # A nonlinear plant brings its own integrator (one realisation at a time).
     if loop.system.hybrid or exogenous is None or loop.integrator is not None:
         return [one(tr) for tr in run_controller(prepared, name, seeds, exogenous)]
+    events = prepared.events.get(name, ())
     z0 = np.repeat(loop.z0[None], len(seeds), axis=0)
     sol = simulate(loop.system, z0, sim.t_final, sim.dt, step=prepared.step,
                    exogenous=exogenous, threshold=sim.divergence_bound)
@@ -474,8 +481,9 @@ def score_controller(prepared: Prepared, name: str, seeds: Sequence[int],
                             signals.get("s"), plant.state_names, plant.input_names,
                             spec.metrics)
         for b, rows in zip(full, scored, strict=True):
-            out[b] = rows
-    events = prepared.events.get(name, ())
+            # a NaN metric: scored alone, where it becomes a divergence with a reason
+            out[b] = rows if _first_unresolved(rows) is None else one(
+                _trajectory(loop, name, sol, int(b), times, spec, events))
     for b in np.flatnonzero(sol.length < times.size):
         out[b] = one(_trajectory(loop, name, sol, int(b), times, spec, events))
     return out
