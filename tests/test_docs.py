@@ -432,7 +432,8 @@ def slow_tests() -> list[str]:
     return found
 
 
-NUMBER_WORDS = {3: "Three", 4: "Four", 5: "Five", 6: "Six", 7: "Seven", 8: "Eight"}
+NUMBER_WORDS = {3: "Three", 4: "Four", 5: "Five", 6: "Six", 7: "Seven", 8: "Eight", 9: "Nine",
+                10: "Ten"}
 
 
 def test_the_number_of_slow_tests_is_the_one_stated():
