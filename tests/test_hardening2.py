@@ -315,8 +315,15 @@ def test_a_monte_carlo_too_large_for_memory_is_refused_before_it_runs(tmp_path):
     result = _invoke(["run", path, "--out", tmp_path / "out", "--monte-carlo", 1_000_000])
     assert result.exit_code == 2, result.output
     assert f"1,000,000 realisations of {rows} metric rows each" in result.output
-    assert "field 'monte_carlo.realisations'" in result.output and "mc.yaml" in result.output
+    # the count is the option's, so the option is named (issue 31: it named the file's
+    # field, which the file did not have)
+    assert result.output.startswith("error: --monte-carlo 1000000: ")
     assert not list((tmp_path / "out").rglob("*"))  # the checked --out folder, empty
+    # a count from the file names the file's field
+    path.write_text(path.read_text() + "monte_carlo: {realisations: 1000000}\n")
+    result = _invoke(["run", path, "--out", tmp_path / "out"])
+    assert result.exit_code == 2, result.output
+    assert "field 'monte_carlo.realisations'" in result.output and "mc.yaml" in result.output
 
 
 def test_a_controller_name_longer_than_a_scenario_name_is_refused(tmp_path):

@@ -1189,6 +1189,8 @@ def _delay_problems(model: Scenario) -> list[Problem]:
         out.append(Problem(f"input_delay {model.input_delay!r} s is not shorter than the run "
                            f"({t_final!r} s)", ("input_delay",)))
     for name, a in model.actuators.items():
+        if not isinstance(a, ActuatorModel):  # a preset's name (its servos have no delay)
+            continue
         delay = model.input_delay + a.delay
         if a.delay > 0 and reaches(delay, t_final):
             out.append(Problem(f"the delay of {name} ({delay!r} s, with input_delay) is not "
