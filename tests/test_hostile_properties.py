@@ -122,9 +122,22 @@ def damage(draw, names: list[str]):
     return out
 
 
+def _inside_real_folders(root: Path, target: Path) -> bool:
+    """Every folder between ``root`` and ``target`` is a folder, not a link (a step never
+    damages anything through a link an earlier step planted)."""
+    here = root
+    for part in target.relative_to(root).parts[:-1]:
+        here = here / part
+        if here.is_symlink() or not here.is_dir():
+            return False
+    return True
+
+
 def _apply(root: Path, outside: Path, steps) -> None:
     for action, name, payload in steps:
         target = root / name
+        if not _inside_real_folders(root, target):
+            continue
         if action == "plant_tmp_link":
             target = target.parent / f".{target.name}.tmp"
             if not os.path.lexists(target):
