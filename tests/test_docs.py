@@ -355,6 +355,7 @@ LIMITS = [
     ("a Monte Carlo", "400 bytes a row", "MC_BYTES_PER_ROW", 400),
     ("tune files", "at most 100 dimensions", "MAX_DIMENSIONS", 100),
     ("tune files", "1000 values per `choice`", "MAX_CHOICES", 1000),
+    ("tune files", "1200 values to validate in all", "MAX_PROBES", 1200),
     ("result files", "above 256 MiB", "MAX_RESULT_BYTES", 256 * 2 ** 20),
     ("numerics", "`gamma` ≤ 1e9", "MAX_GAMMA", 1e9),
     ("numerics", "≥ 1e-6 internal steps", "MIN_LAG_STEPS", 1e-6),
@@ -431,7 +432,8 @@ def slow_tests() -> list[str]:
     return found
 
 
-NUMBER_WORDS = {3: "Three", 4: "Four", 5: "Five", 6: "Six", 7: "Seven", 8: "Eight"}
+NUMBER_WORDS = {3: "Three", 4: "Four", 5: "Five", 6: "Six", 7: "Seven", 8: "Eight", 9: "Nine",
+                10: "Ten"}
 
 
 def test_the_number_of_slow_tests_is_the_one_stated():
@@ -619,3 +621,145 @@ def test_the_readme_links_point_at_files():
     missing = [link for link in links if not link.startswith(("http:", "https:"))
                and not (ROOT / link).exists()]
     assert not missing, missing
+
+
+# The numbers of docs/realistic.md (issue 27): (run, controller, variable, metric, shown).
+REALISTIC_CELLS = [
+    ("aircraft_flight_path", "squaring", "gamma_fp", "rms_error", "0.04803 rad"),
+    ("aircraft_flight_path", "squaring", "elevator", "peak_input", "2.716e4 rad"),
+    ("realistic_flight_path", "squaring", "gamma_fp", "rms_error", "0.000776 rad"),
+    ("realistic_flight_path", "squaring", "elevator", "peak_input", "0.0784 rad"),
+    ("realistic_flight_path", "squaring_thesis_design", "gamma_fp", "rms_error", "0.1493 rad"),
+    ("realistic_flight_path", "squaring_thesis_design", "elevator", "peak_input",
+     "1.843e4 rad"),
+    ("realistic_nonlinear_flight_path", "squaring_thesis_design", "total", "divergence_time",
+     "t = 2.62 s"),
+    ("realistic_nonlinear_flight_path", "squaring_thesis_design", "elevator", "peak_input",
+     "7.029e4 rad"),
+    ("realistic_nonlinear_flight_path", "squaring", "gamma_fp", "rms_error", "0.001091 rad"),
+    ("realistic_nonlinear_flight_path", "squaring", "elevator", "peak_input", "0.0853 rad"),
+    ("aircraft_flight_path", "pseudo_inverse", "total", "control_effort", "747.4"),
+    ("aircraft_flight_path", "squaring", "total", "control_effort", "51.32"),
+    ("aircraft_flight_path", "pseudo_inverse", "gamma_fp", "rms_error", "11.81 rad"),
+    ("realistic_flight_path", "pseudo_inverse", "total", "control_effort", "27.31"),
+    ("realistic_flight_path", "squaring", "total", "control_effort", "0.267"),
+    ("realistic_flight_path", "pseudo_inverse", "gamma_fp", "rms_error", "0.05412 rad"),
+    ("realistic_nonlinear_flight_path", "pseudo_inverse", "total", "control_effort", "0.04578"),
+    ("realistic_nonlinear_flight_path", "squaring", "total", "control_effort", "0.07571"),
+    ("realistic_nonlinear_flight_path", "pseudo_inverse", "gamma_fp", "rms_error", "0.0243 rad"),
+    ("aircraft_gust", "squaring", "gamma_fp", "rms_error", "0.04793 rad"),
+    ("realistic_gust", "squaring_flight_path_design", "gamma_fp", "rms_error", "0.4594 rad"),
+    ("realistic_gust", "squaring_flight_path_design", "total", "control_effort", "77.77"),
+    ("realistic_gust", "squaring", "gamma_fp", "rms_error", "0.01038 rad"),
+    ("realistic_nonlinear_gust", "squaring", "gamma_fp", "rms_error", "0.002288 rad"),
+    ("aircraft_throttle_only", "squaring", "gamma_fp", "rms_error", "0.03375 rad"),
+    ("aircraft_throttle_only", "squaring", "throttle", "peak_input", "3.16e5"),
+    ("realistic_throttle_only", "squaring", "gamma_fp", "rms_error", "0.03747 rad"),
+    ("realistic_throttle_only", "squaring", "throttle", "peak_input", "1.741"),
+    ("realistic_nonlinear_throttle_only", "squaring", "gamma_fp", "rms_error", "0.05955 rad"),
+    ("realistic_nonlinear_throttle_only", "squaring", "throttle", "peak_input", "2.285"),
+    ("realistic_throttle_only", "squaring_sat", "gamma_fp", "rms_error", "0.05487 rad"),
+    ("realistic_throttle_only", "squaring_sat_conditional", "gamma_fp", "rms_error",
+     "0.04587 rad"),
+    ("realistic_throttle_only", "squaring_sat_back", "gamma_fp", "rms_error", "0.04487 rad"),
+    ("aircraft_elevator_failure", "nominal", "gamma_fp", "rms_error@after_failure",
+     "0.02572 rad"),
+    ("aircraft_elevator_failure", "reconfigured", "gamma_fp", "rms_error@after_failure",
+     "0.02795 rad"),
+    ("aircraft_elevator_failure", "throttle_only", "gamma_fp", "rms_error@after_failure",
+     "0.03393 rad"),
+    ("realistic_elevator_failure", "nominal", "gamma_fp", "rms_error@after_failure",
+     "0.04557 rad"),
+    ("realistic_elevator_failure", "reconfigured", "gamma_fp", "rms_error@after_failure",
+     "0.04567 rad"),
+    ("realistic_elevator_failure", "throttle_only", "gamma_fp", "rms_error@after_failure",
+     "0.08099 rad"),
+    ("realistic_elevator_failure", "nominal", "gamma_fp", "rms_error@before_failure",
+     "0.0008018 rad"),
+    ("realistic_nonlinear_elevator_failure", "nominal", "gamma_fp", "rms_error@after_failure",
+     "0.04111 rad"),
+    ("realistic_nonlinear_elevator_failure", "reconfigured", "gamma_fp",
+     "rms_error@after_failure", "0.05011 rad"),
+    ("realistic_nonlinear_elevator_failure", "throttle_only", "gamma_fp",
+     "rms_error@after_failure", "0.04474 rad"),
+]
+
+
+@pytest.mark.parametrize("run, controller, variable, metric, shown", REALISTIC_CELLS)
+def test_the_realistic_claims_are_the_committed_results(run, controller, variable, metric,
+                                                        shown):
+    page = flat("docs/realistic.md")
+    assert f"`{run}`" in page and shown in page, (run, shown)
+    number = shown.split()[-2] if shown.startswith("t = ") else shown.split()[0]
+    assert printed(golden(run)[(controller, variable, metric)], number), (run, controller)
+
+
+def test_the_realistic_percentages_and_ratios_are_the_committed_results():
+    page = flat("docs/realistic.md")
+    amplitude = 0.05236
+    for run, controller, shown in (("realistic_flight_path", "squaring", "1.5 %"),
+                                   ("realistic_nonlinear_flight_path", "squaring", "2.1 %"),
+                                   ("realistic_throttle_only", "squaring", "72 %"),
+                                   ("realistic_nonlinear_throttle_only", "squaring", "114 %")):
+        value = golden(run)[(controller, "gamma_fp", "rms_error")] / amplitude
+        assert f"| {shown} |" in page and printed(100 * value, shown.split()[0]), run
+    fp = golden("aircraft_flight_path")
+    assert "| 4.8 % |" in page and printed(100 * fp[("squaring", "gamma_fp", "rms_error")], "4.8")
+    to = golden("aircraft_throttle_only")
+    assert "| 3.4 % |" in page and printed(100 * to[("squaring", "gamma_fp", "rms_error")], "3.4")
+    nl = golden("realistic_nonlinear_flight_path")
+    ratio = nl[("pseudo_inverse", "gamma_fp", "rms_error")] / nl[("squaring", "gamma_fp",
+                                                                   "rms_error")]
+    assert "tracks 22× worse" in page and round(ratio) == 22
+    gust = golden("realistic_gust")[("squaring", "gamma_fp", "rms_error")] / amplitude
+    assert "within 20 % of the amplitude" in page and gust < 0.2
+    # the thesis's design at 3 deg
+    fp = golden("realistic_flight_path")
+    assert "| 285 % |" in page and printed(
+        100 * fp[("squaring_thesis_design", "gamma_fp", "rms_error")] / amplitude, "285")
+
+
+def test_the_realistic_map_statements_are_the_committed_maps():
+    page = flat("docs/realistic.md")
+    path = ROOT / "results" / "sweeps" / "realistic_flight_path_amplitude" / "map.csv"
+    rows = list(csv.DictReader(path.open(encoding="utf-8")))
+    cls = {(r["controller"], float(r["scale"]), float(r["weight"])): r["class"] for r in rows}
+    assert "only up to 1.8 times the realistic amplitude (5.4°)" in page
+    tracking = {k for k, v in cls.items() if v.startswith("tracks")}
+    assert {(k[1], k[2]) for k in tracking} == {(1.0, 3e7), (1.80385708176, 3e7)}
+    assert "at the thesis's 1 rad none tracks" in page
+    assert not any(k[1] > 3 for k in tracking)
+    assert cls[("squaring", 1.0, 3e7)] == "tracks, saturated"
+    assert all(cls[(c, 1.0, 3e7)] == "tracks, linear" for c in (
+        "squaring_sat", "squaring_sat_conditional", "squaring_sat_back"))
+
+
+def test_the_realistic_gust_map_statement_is_the_committed_map():
+    page = flat("docs/realistic.md")
+    path = ROOT / "results" / "sweeps" / "realistic_gust_amplitude" / "map.csv"
+    rows = [r for r in csv.DictReader(path.open(encoding="utf-8"))
+            if r["controller"] == "squaring" and float(r["weight"]) == 3.981e5]
+    tracks = sorted(float(r["scale"]) for r in rows if r["class"].startswith("tracks"))
+    assert "tracks from 1.8 to 10.6 times" in page
+    assert [f"{s:.3g}" for s in tracks] == ["1.8", "3.25", "5.87", "10.6"]
+    at_one = next(r for r in rows if float(r["scale"]) == 1.0)
+    assert "(0.28)" in page and printed(float(at_one["nrms_error"]), "0.28")
+
+
+def test_the_realistic_nonlinear_map_statement_is_the_committed_map():
+    page = flat("docs/realistic.md")
+    path = ROOT / "results" / "sweeps" / "realistic_nonlinear_flight_path_amplitude" / "map.csv"
+    rows = list(csv.DictReader(path.open(encoding="utf-8")))
+    assert "from 5.87 times (17.6°) on every law takes the aircraft out of its tables" in page
+    assert all(r["class"] == "diverged" for r in rows if float(r["scale"]) > 5)
+    assert all(r["class"] == "diverged" for r in rows
+               if r["controller"] == "squaring_thesis_design")
+    soft = {f"{float(r['scale']):.3g}": r for r in rows
+            if r["controller"] == "squaring" and float(r["weight"]) == 1e5}
+    assert "tracks up to 3.25 times (9.8°) at about 0.17" in page
+    assert soft["3.25"]["class"].startswith("tracks") and printed(
+        float(soft["3.25"]["nrms_error"]), "0.17")
+    tuned = {f"{float(r['scale']):.3g}": r["class"] for r in rows
+             if r["controller"] == "squaring" and float(r["weight"]) == 3e7}
+    assert "The retuned weight tracks at 3° only" in page
+    assert tuned["1"].startswith("tracks") and not tuned["1.8"].startswith("tracks")

@@ -179,10 +179,11 @@ def prepare(spec: ScenarioSpec,
         for law in (designs[c.name], *(st.law for st in later)):
             warnings.extend(_step_warnings(spec, c, law, step))
     warnings.extend(design_warnings)
-    from .checks import gain_warnings, reference_warnings
+    from .checks import authority_warnings, gain_warnings, reference_warnings
 
     warnings.extend(reference_warnings(spec))
     warnings.extend(gain_warnings(spec, designs))
+    warnings.extend(authority_warnings(spec, designs))
     return Prepared(spec=spec, designs=designs, loops=loops, channels=channels, step=step,
                     warnings=warnings, stages=stages, events=events, estimators=estimators,
                     detectors=detectors)
@@ -382,7 +383,8 @@ def _trajectory(loop: ClosedLoop, name: str, sol: Solution, b: int, times: Array
         channel_names=tuple(c.name for c in loop.channels),
         channel_units=tuple(c.unit for c in loop.channels),
         alpha_airspeed=None if spec.gust is None else spec.gust.parameters.airspeed,
-        divergence_reason=None if stop is None else stop.reason)
+        divergence_reason=None if stop is None else stop.reason_by(
+            float(times[length]) if diverged else None))
 
 
 def run_controller(prepared: Prepared, name: str, seeds: Sequence[int] | None = None,
@@ -459,6 +461,8 @@ def trajectory_rows(spec: ScenarioSpec, tr: Trajectory, cache: object | None = N
 
         rows += estimation_rows(tr.t, readout.signal("x", "x_hat"), plant.state_names,
                                 spec.metrics)
+    if not tr.diverged:
+        rows = _unresolved(tr, rows)
     return rows
 
 
@@ -478,6 +482,44 @@ def _failed_inputs(spec: ScenarioSpec) -> tuple[int, ...]:
     """The inputs that fail in the scenario (an effectiveness other than 1, stuck)."""
     return tuple(j for j, a in enumerate(spec.actuators)
                  if a.effectiveness != 1.0 or a.stuck_onset is not None)
+
+
+def _first_unresolved(rows: list[tuple[str, str, float]]) -> tuple[str, str] | None:
+    """``(variable, metric)`` of the first row that is no finished result: NaN, or
+    infinite other than a reaching time never reached."""
+    return next(((v, m) for v, m, x in rows if math.isnan(x) or (
+        math.isinf(x) and not m.startswith("reaching_time"))), None)
+
+
+def _unresolved(tr: Trajectory, rows: list[tuple[str, str, float]]
+                ) -> list[tuple[str, str, float]]:
+    """A NaN metric (or an infinite one other than a time never reached) of a run the
+    divergence check passed is never a finished result: the run is marked diverged, at
+    the first sample where a signal of the loop is not finite, with a reason
+    (``tr.unresolved``) -- a signal beyond what the numerics resolve."""
+    bad = _first_unresolved(rows)
+    if bad is None:
+        return rows
+    first = tr.t.size
+    with np.errstate(all="ignore"):
+        for name in ("x_ref", "y", "u_cmd", "u_applied", "s"):
+            try:
+                values = getattr(tr, name)
+            except (AttributeError, KeyError, ValueError):
+                continue
+            if values is None or not np.size(values):
+                continue
+            finite = np.isfinite(np.asarray(values).reshape(len(tr.t), -1)).all(axis=1)
+            if not finite.all():
+                first = min(first, int(np.argmin(finite)))
+    at = float(tr.t[min(first, tr.t.size - 1)]) if tr.t.size else 0.0
+    tr.diverged = True
+    tr.divergence_time = at
+    tr.unresolved = (f"not resolved: {bad[1]} of {bad[0]} is not finite (a signal of the "
+                     f"loop is not finite from t = {at:g} s: beyond what the numerics "
+                     "resolve)")
+    out = [r for r in rows if r[1] not in ("diverged", "divergence_time")]
+    return [*out, ("total", "diverged", 1.0), ("total", "divergence_time", at)]
 
 
 def _batch_signals(loop: ClosedLoop, z: Array, segments: Array) -> tuple[dict[str, Array],
@@ -539,6 +581,7 @@ def score_controller(prepared: Prepared, name: str, seeds: Sequence[int],
     # A nonlinear plant brings its own integrator (one realisation at a time).
     if loop.system.hybrid or exogenous is None or loop.integrator is not None:
         return [one(tr) for tr in run_controller(prepared, name, seeds, exogenous)]
+    events = prepared.events.get(name, ())
     z0 = np.repeat(loop.z0[None], len(seeds), axis=0)
     sol = simulate(loop.system, z0, sim.t_final, sim.dt, step=prepared.step,
                    exogenous=exogenous, threshold=sim.divergence_bound)
@@ -552,17 +595,20 @@ def score_controller(prepared: Prepared, name: str, seeds: Sequence[int],
         scored = batch_rows(times, signals["y"], x_ref, u_cmd, signals.get("u_applied", u_cmd),
                             signals.get("s"), plant.state_names, plant.input_names,
                             spec.metrics)
-        for b, rows in zip(full, scored, strict=True):
-            out[b] = rows
         first = loop.rows(0, None)
-        if "x_hat" in first:  # the estimator's states: the same rows in every segment
-            from .metrics import estimation_rows
+        # the estimator's states: the same rows in every segment
+        E = first["x"] - first["x_hat"] if "x_hat" in first else None
+        for b, rows in zip(full, scored, strict=True):
+            if _first_unresolved(rows) is not None:
+                # a NaN metric: scored alone, where it becomes a divergence with a reason
+                out[b] = one(_trajectory(loop, name, sol, int(b), times, spec, events))
+                continue
+            out[b] = rows
+            if E is not None:
+                from .metrics import estimation_rows
 
-            E = first["x"] - first["x_hat"]
-            for b in full:
                 out[b] += estimation_rows(times, sol.z[b] @ E.T, plant.state_names,
                                           spec.metrics)
-    events = prepared.events.get(name, ())
     for b in np.flatnonzero(sol.length < times.size):
         out[b] = one(_trajectory(loop, name, sol, int(b), times, spec, events))
     return out

@@ -16,6 +16,7 @@ from typing import Annotated, Any, Literal
 
 import numpy as np
 from pydantic import (
+    AfterValidator,
     BaseModel,
     BeforeValidator,
     ConfigDict,
@@ -30,6 +31,7 @@ from ...base.errors import FieldPath, InputError, Problem
 from ...base.spec import (
     MAX_STEP_DIVISOR,
     Actuator,
+    AntiWindup,
     ChainParameters,
     ControllerSpec,
     Design,
@@ -68,10 +70,63 @@ def _not_bool(value: Any) -> Any:
     return value
 
 
+def _int_not_bool(value: Any) -> Any:
+    """YAML's true/false are not integers either (pydantic's lax mode reads them as 1 and
+    0: ``seed: true`` was seed 1)."""
+    if isinstance(value, bool):
+        raise PydanticCustomError("bool_integer", "expected an integer, got {v}",
+                                  {"v": str(value).lower()})
+    return value
+
+
+def _only_bool(value: Any) -> Any:
+    """A flag is true or false (pydantic's lax mode reads 1, 0, "yes" and "off" too)."""
+    if not isinstance(value, bool):
+        raise PydanticCustomError("not_bool", "expected true or false, got {v}",
+                                  {"v": repr(value)})
+    return value
+
+
 Number = Annotated[float, BeforeValidator(_not_bool)]
+Integer = Annotated[int, BeforeValidator(_int_not_bool)]
+Flag = Annotated[bool, BeforeValidator(_only_bool)]
 Finite = Annotated[Number, Field(allow_inf_nan=False)]
 Positive = Annotated[Number, Field(gt=0, allow_inf_nan=False)]
 NonNegative = Annotated[Number, Field(ge=0, allow_inf_nan=False)]
+
+#: The largest magnitude of a value that enters the loop (a reference, a disturbance, an
+#: initial state, a switching gain): the plant's own rule (``plants.MAX_ENTRY``). Beyond
+#: it the loop's matrix functions lose the signal (a sine of amplitude 1e100 came out with
+#: a relative error of 1, one of 1e200 as NaN) long before anything overflows.
+MAX_SIGNAL = plants.MAX_ENTRY
+#: The narrowest boundary layer: a narrower one is the sign function, numerically
+#: (``s / 1e-310`` overflows).
+MIN_BOUNDARY_LAYER = 1e-12
+
+
+def _signal_bound(value: float) -> float:
+    if abs(value) > MAX_SIGNAL:
+        raise PydanticCustomError(
+            "signal_too_large", "{v} is beyond {m} in magnitude, the limit on a value "
+            "that enters the loop (as on the plant's entries): the numerics do not resolve "
+            "such a signal; state it in larger units", {"v": repr(value),
+                                                        "m": f"{MAX_SIGNAL:g}"})
+    return value
+
+
+def _layer_bound(value: float) -> float:
+    if value < MIN_BOUNDARY_LAYER:
+        raise PydanticCustomError(
+            "layer_too_narrow", "{v} is narrower than {m}, the narrowest boundary layer "
+            "the numerics resolve (s / width overflows); such a layer is the sign "
+            "function: use function: sign", {"v": repr(value),
+                                             "m": f"{MIN_BOUNDARY_LAYER:g}"})
+    return value
+
+
+LoopValue = Annotated[Finite, AfterValidator(_signal_bound)]
+PositiveLoopValue = Annotated[Positive, AfterValidator(_signal_bound)]
+NonNegativeLoopValue = Annotated[NonNegative, AfterValidator(_signal_bound)]
 
 
 class Strict(BaseModel):
@@ -86,8 +141,8 @@ class MassSpringDamper(Strict):
     """The N-cart chain of thesis section 4.1 (springs and dampers between carts)."""
 
     model: Literal["mass_spring_damper"] = Field(description="plant type")
-    carts: Annotated[int, Field(ge=2, le=200)] = Field(4, description="number of carts N")
-    actuated_carts: list[int] = Field(default_factory=lambda: [1, 4],
+    carts: Annotated[Integer, Field(ge=2, le=200)] = Field(4, description="number of carts N")
+    actuated_carts: list[Integer] = Field(default_factory=lambda: [1, 4],
                                       description="1-based carts carrying a force input, in "
                                                   "input order (inputs u1, u2, ...)")
     mass: Positive | list[Positive] = Field(1.0, description="cart mass, kg: one value or N")
@@ -254,8 +309,9 @@ class ReachingModel(Strict):
     function: Literal["sign", "sat", "tanh"] = Field(
         description="phi: sign (discontinuous, held over each internal step), sat "
                     "(boundary layer) or tanh")
-    eta: NonNegative = Field(description="switching gain, in the units of s per second")
-    boundary_layer: Positive | None = Field(
+    eta: NonNegativeLoopValue = Field(description="switching gain, in the units of s per "
+                                               "second")
+    boundary_layer: Annotated[Positive, AfterValidator(_layer_bound)] | None = Field(
         None, description="width of the sat/tanh layer (required for those, not used by "
                           "sign)")
 
@@ -305,7 +361,7 @@ class ReconfigureModel(Strict):
         None, description="or: the controller detects the failure and isolates the input "
                           "itself")
     design: DesignModel | None = Field(None, description="the new Q, R and gamma")
-    auto: bool = Field(False, description="redesign on the believed plant")
+    auto: Flag = Field(False, description="redesign on the believed plant")
 
     @model_validator(mode="after")
     def _one(self) -> ReconfigureModel:
@@ -352,6 +408,40 @@ class EstimatorModel(Strict):
         return self
 
 
+class AntiWindupModel(Strict):
+    """Anti-windup of the error integral ``xi' = W e`` while the surfaces fall short of
+    the command (a bare rule name is short for ``{rule: <name>}``; the rule is stated in
+    smcsq.simulation.blocks.antiwindup and docs/realistic.md)."""
+
+    rule: Literal["none", "conditional", "back_calculation"] = Field(
+        description="none (the integral runs on, as in the thesis), conditional (it "
+                    "stops while an input falls short) or back_calculation (it is driven "
+                    "back by gain times the shortfall)")
+    gain: Positive | None = Field(
+        None, description="back_calculation only, 1/s (default 1): inside the boundary "
+                          "layer the command approaches the delivered input at this rate "
+                          "(tracking time constant 1/gain)")
+
+    @model_validator(mode="before")
+    @classmethod
+    def _from_rule(cls, data: Any) -> Any:
+        return {"rule": data} if isinstance(data, str) else data
+
+    @model_validator(mode="after")
+    def _gain(self) -> AntiWindupModel:
+        if self.gain is not None and self.rule != "back_calculation":
+            raise PydanticCustomError(
+                "unused_gain", "gain applies to the back_calculation rule only (the {r} "
+                "rule has none)", {"r": self.rule})
+        return self
+
+    def to_spec(self) -> AntiWindup | None:
+        """``None`` for ``none``: the loop is built exactly as without the field."""
+        if self.rule == "none":
+            return None
+        return AntiWindup(self.rule, 1.0 if self.gain is None else float(self.gain))
+
+
 class ControllerModel(Strict):
     """One controller to compare (a bare law name is short for ``{law: <name>}``)."""
 
@@ -373,6 +463,9 @@ class ControllerModel(Strict):
                           "design)")
     reconfigure: ReconfigureModel | None = Field(
         None, description="switch to a new design once an actuator failure is detected")
+    antiwindup: AntiWindupModel | None = Field(
+        None, description="anti-windup of the error integral: none (default), "
+                          "conditional or {rule: back_calculation, gain: 1}")
     estimator: EstimatorModel | None = Field(
         None, description="feed back a state estimate (kalman or luenberger) instead of "
                           "the measurement; needed when the sensors measure fewer than "
@@ -396,17 +489,17 @@ class Constant(Strict):
     """x_d = value."""
 
     type: Literal["constant"] = Field(description="signal type")
-    value: Finite = Field(0.0, description="constant value, in the state's unit")
+    value: LoopValue = Field(0.0, description="constant value, in the state's unit")
 
 
 class Harmonic(Strict):
     """``amplitude * sin(frequency t + phase) + offset`` (or cos)."""
 
     type: Literal["sine", "cosine"] = Field(description="signal type")
-    amplitude: Finite = Field(1.0, description="in the state's unit")
+    amplitude: LoopValue = Field(1.0, description="in the state's unit")
     frequency: NonNegative = Field(1.0, description="rad/s")
     phase: Finite = Field(0.0, description="rad")
-    offset: Finite = Field(0.0, description="in the state's unit")
+    offset: LoopValue = Field(0.0, description="in the state's unit")
 
 
 class Step(Strict):
@@ -414,8 +507,8 @@ class Step(Strict):
 
     type: Literal["step"] = Field(description="signal type")
     time: NonNegative = Field(0.0, description="s, when the step happens")
-    value: Finite = Field(1.0, description="value after the step")
-    initial: Finite = Field(0.0, description="value before the step")
+    value: LoopValue = Field(1.0, description="value after the step")
+    initial: LoopValue = Field(0.0, description="value before the step")
 
 
 SignalModel = Annotated[Zero | Constant | Harmonic | Step, Field(discriminator="type")]
@@ -494,13 +587,13 @@ class DisturbanceModel(Strict):
     channel: str = Field(description="input name (target input) or state name")
     type: Literal["sine", "cosine", "constant", "step", "white_noise"] = Field(
         description="signal type; each reads its own fields")
-    amplitude: Finite = Field(1.0, description="sine/cosine amplitude")
+    amplitude: LoopValue = Field(1.0, description="sine/cosine amplitude")
     frequency: NonNegative = Field(1.0, description="sine/cosine frequency, rad/s")
     phase: Finite = Field(0.0, description="sine/cosine phase, rad")
-    offset: Finite = Field(0.0, description="sine/cosine offset")
-    value: Finite = Field(0.0, description="constant value, or step value after time")
+    offset: LoopValue = Field(0.0, description="sine/cosine offset")
+    value: LoopValue = Field(0.0, description="constant value, or step value after time")
     time: NonNegative = Field(0.0, description="step time, s")
-    intensity: Positive | None = Field(None, description="white noise PSD (units^2 s)")
+    intensity: PositiveLoopValue | None = Field(None, description="white noise PSD (units^2 s)")
     sample_time: Positive | None = Field(None, description="white noise hold, s")
 
     @model_validator(mode="after")
@@ -519,7 +612,7 @@ class DisturbanceModel(Strict):
 class GustModel(Strict):
     """Dryden turbulence (MIL-F-8785C / MIL-HDBK-1797)."""
 
-    enabled: bool = Field(True, description="false: no gust (keeps the settings)")
+    enabled: Flag = Field(True, description="false: no gust (keeps the settings)")
     altitude: Finite = Field(description="ft")
     airspeed: Finite | None = Field(None, description="ft/s; default the plant's trim")
     intensity: str | None = Field(None, description="light, moderate or severe")
@@ -559,6 +652,11 @@ class SimulationModel(Strict):
             raise PydanticCustomError(
                 "grid", "t_final ({t}) must be a whole multiple of dt ({dt})",
                 {"t": self.t_final, "dt": self.dt})
+        if samples < 1:  # t_final 1e-310 is 0 multiples of dt 0.01 (and the metrics need
+            # two output samples: t = 0 and t = dt at least)
+            raise PydanticCustomError(
+                "grid", "t_final ({t}) is shorter than one step dt ({dt}): a run needs at "
+                "least two output samples", {"t": repr(self.t_final), "dt": repr(self.dt)})
         if samples > 5e6:
             raise PydanticCustomError("grid", "t_final/dt = {r} samples is too many (max 5e6); "
                                       "use a larger dt", {"r": f"{samples}"})
@@ -628,9 +726,9 @@ class MeasuredOutputModel(Strict):
 class OutputModel(Strict):
     """What a run writes besides metrics.csv and manifest.json."""
 
-    plots: bool = Field(True, description="write PNG plots")
-    timeseries: bool = Field(True, description="write timeseries.csv")
-    timeseries_stride: Annotated[int, Field(ge=1)] = Field(
+    plots: Flag = Field(True, description="write PNG plots")
+    timeseries: Flag = Field(True, description="write timeseries.csv")
+    timeseries_stride: Annotated[Integer, Field(ge=1)] = Field(
         10, description="write every k-th sample to timeseries.csv")
 
 
@@ -667,7 +765,7 @@ class UncertainParameterModel(Strict):
         description="mass (per cart), stiffness or damping (per link) of a "
                     "mass_spring_damper plant; an entry of A or B; an input's actuator "
                     "effectiveness")
-    index: Annotated[int, Field(ge=1)] | list[Annotated[int, Field(ge=1)]] | None = Field(
+    index: Annotated[Integer, Field(ge=1)] | list[Annotated[Integer, Field(ge=1)]] | None = Field(
         None, description="mass: 1-based cart number(s); stiffness, damping: 1-based link "
                           "number(s) (link i joins carts i and i+1); default: every one")
     entry: EntryModel | None = Field(
@@ -678,7 +776,7 @@ class UncertainParameterModel(Strict):
                           "for all with shared: true)")
     input: str | list[str] | None = Field(
         None, description="effectiveness: input name(s); default: every input")
-    shared: bool = Field(False, description="one draw for every index of this item "
+    shared: Flag = Field(False, description="one draw for every index of this item "
                                             "(default: an independent draw each)")
     relative: NonNegative | None = Field(
         None, description="half-width r of a uniform relative change: v * U(1 - r, 1 + r)")
@@ -726,7 +824,7 @@ class UncertainParameterModel(Strict):
 class MonteCarloModel(Strict):
     """Monte Carlo defaults of the scenario."""
 
-    realisations: Annotated[int, Field(ge=1, le=1_000_000)] = Field(
+    realisations: Annotated[Integer, Field(ge=1, le=1_000_000)] = Field(
         description="realisations `smcsq run` simulates (drawn plants and disturbance "
                     "seeds spawned from `seed`); the --monte-carlo option overrides it")
 
@@ -748,9 +846,13 @@ class Scenario(Strict):
     references: dict[str, SignalModel] = Field(
         default_factory=dict, description="desired trajectory per state name; unlisted "
                                           "states: zero")
-    initial_state: dict[str, Finite] | list[Finite] = Field(
+    initial_state: dict[str, LoopValue] | list[LoopValue] = Field(
         default_factory=dict, description="by state name, or a list of n values; default "
                                           "zero")
+    reference_scale: Positive = Field(
+        1.0, description="the size of the experiment: every reference (amplitude, offset, "
+                         "step values) and the initial state times this factor (a sweep "
+                         "axis from a realistic amplitude up to the thesis's)")
     actuators: dict[str, ActuatorModel | Literal["f16_servos"]] = Field(
         default_factory=dict, description="per input name: degradation, failure, limits, "
                                           "lag, delay (the controller is not told); "
@@ -771,7 +873,7 @@ class Scenario(Strict):
                                   description="metric settings and windows")
     output: OutputModel = Field(default_factory=OutputModel,
                                 description="files besides metrics.csv and manifest.json")
-    seed: Annotated[int, Field(ge=0, lt=2**63)] = Field(
+    seed: Annotated[Integer, Field(ge=0, lt=2**63)] = Field(
         0, description="seed of the random disturbances (gusts, white noise) and of the "
                        "plant draws of an uncertain scenario")
     design_plant: PlantModel | None = Field(
@@ -1039,10 +1141,11 @@ def _controllers(models: list[ControllerModel], plant: Plant,
             if c.law == "lqr":
                 raise InputError.single("the lqr law has no sliding variable, so it takes no "
                                         "reaching law", ("controllers", i, "reaching"))
+        antiwindup = _antiwindup(c, i)
         out.append(ControllerSpec(name=name, law=c.law, reaching=reach,
                                   filter_cutoff_hz=None if c.output_filter is None
                                   else c.output_filter.cutoff_hz, sample_time=c.sample_time,
-                                  design=own, reconfigure=reconf))
+                                  design=own, reconfigure=reconf, antiwindup=antiwindup))
     names = [c.name for c in out]
     for i, name in enumerate(names):
         if names.index(name) != i:
@@ -1050,6 +1153,33 @@ def _controllers(models: list[ControllerModel], plant: Plant,
                                     "distinct 'name'", ("controllers", i, "name"))
     assert set(c.law for c in out) <= set(LAWS)
     return tuple(out)
+
+
+def _antiwindup(c: ControllerModel, i: int) -> AntiWindup | None:
+    """The controller's anti-windup; refused where there is no integral to wind up."""
+    if c.antiwindup is None:
+        return None
+    spec = c.antiwindup.to_spec()
+    if spec is None:
+        return None
+    path = ("controllers", i, "antiwindup")
+    if c.law == "lqr":
+        raise InputError.single(
+            "the lqr law has no sliding variable and so no error integral to wind up; "
+            "anti-windup applies to pseudo_inverse, squaring and squaring_exact (with a "
+            "reaching law)", path)
+    if c.reaching is None:
+        raise InputError.single(
+            f"the {c.law} law without a reaching law has no integral in its command (the "
+            "equivalent control u_eq has no integral term; gamma int W e enters only s, "
+            "which only the switching term reads): add a reaching law or drop "
+            "antiwindup", path)
+    if spec.rule == "back_calculation" and c.reaching.function == "sign":
+        raise InputError.single(
+            "back_calculation needs a boundary layer (reaching function sat or tanh): the "
+            "sign law's command has no slope in s to track the delivered input with; use "
+            "rule conditional", path)
+    return spec
 
 
 # The book's servos for the F-16 (Stevens & Lewis, section 3.8; issue 25): a first-order
@@ -1134,6 +1264,13 @@ def _actuators(models: dict[str, ActuatorModel | str], plant: Plant, t_final: fl
         eff = a.effectiveness
         scale, onset = (eff, 0.0) if isinstance(eff, float | int) else (eff.scale, eff.onset)
         lower, upper = (-math.inf, math.inf) if a.limits is None else a.limits
+        if not lower <= 0.0 <= upper:
+            side = "lower" if lower > 0 else "upper"
+            raise InputError.single(
+                f"limits [{lower:g}, {upper:g}] leave out the trim: the {side} limit is "
+                f"{'above' if lower > 0 else 'below'} 0, and the inputs are deviations from "
+                "the trim, so the surface could not even hold it; valid limits have lower "
+                "<= 0 <= upper", ("actuators", name, "limits"))
         for label, t in (("effectiveness", onset),
                          ("stuck", None if a.stuck is None else a.stuck.onset)):
             if t is not None and t > t_final:
@@ -1200,13 +1337,20 @@ def _resolvable(actuators: tuple[Actuator, ...], plant: Plant, h: float) -> list
 # steps: 41 s, 2.2e6 equivalents; 4 carts, 1e5 steps: 2 s; the F-16, 2 x 2e5 steps: 18 s).
 MAX_WORK = 5e7
 WORK_NONLINEAR = 2.5
+# Each delay ring (the input delay, an actuator's or a sensor's) adds about 1.5 of those
+# steps per internal step on the stepped path, whatever its length: the 4-cart loop at dt
+# 1e-4 with a limit, 2 s, medians of 5 interleaved runs on the loaded 2-core machine:
+# 0.65 s without a delay, 1.5 s with a 30 ms input delay, 1.4 s with 0.3 s, 1.8 s with a
+# 30 ms sensor delay (issue 31).
+WORK_RING = 1.5
 MAX_CONTROLLERS = 100
 MAX_WINDOWS = 100
 
 
-def run_work(n: int, steps: int, controllers: int, nonlinear: bool) -> float:
-    """Work estimate of a run (see :data:`MAX_WORK`)."""
-    per_step = 1.0 + (2 * n + 16) ** 2 / 32000.0
+def run_work(n: int, steps: int, controllers: int, nonlinear: bool, rings: int = 0) -> float:
+    """Work estimate of a run (see :data:`MAX_WORK`); ``rings``: its delay rings
+    (:data:`WORK_RING`)."""
+    per_step = 1.0 + (2 * n + 16) ** 2 / 32000.0 + WORK_RING * rings
     return controllers * steps * per_step * (WORK_NONLINEAR if nonlinear else 1.0)
 
 
@@ -1226,6 +1370,29 @@ def _counts(model: Scenario) -> None:
             f"the limit of {MAX_WINDOWS}", ("metrics",)))
     if problems:
         raise InputError(problems)
+
+
+def _delay_problems(model: Scenario) -> list[Problem]:
+    """Each delay not shorter than the run, at its own field (so that a ``--set`` is
+    named): checked before the memory and work estimates."""
+    t_final = model.simulation.t_final
+    out = []
+    if model.input_delay >= t_final:
+        out.append(Problem(f"input_delay {model.input_delay!r} s is not shorter than the run "
+                           f"({t_final!r} s)", ("input_delay",)))
+    for name, a in model.actuators.items():
+        if not isinstance(a, ActuatorModel):  # a preset's name (its servos have no delay)
+            continue
+        delay = model.input_delay + a.delay
+        if a.delay > 0 and reaches(delay, t_final):
+            out.append(Problem(f"the delay of {name} ({delay!r} s, with input_delay) is not "
+                               f"shorter than the run ({t_final!r} s)",
+                               ("actuators", name, "delay")))
+    for state, sensor in model.sensors.items():
+        if sensor.delay >= t_final:
+            out.append(Problem(f"delay {sensor.delay!r} s is not shorter than the run "
+                               f"({t_final!r} s)", ("sensors", state, "delay")))
+    return out
 
 
 def _work(model: Scenario, plant: Plant, settings: SimulationSettings) -> list[Problem]:
@@ -1258,12 +1425,14 @@ def _work(model: Scenario, plant: Plant, settings: SimulationSettings) -> list[P
             "t_final" + (", or shorter delays" if ring_bytes else ""), ("simulation",)))
     count = len(model.controllers)
     nonlinear = isinstance(model.plant, F16Nonlinear) and model.plant.simulate == "nonlinear"
-    work = run_work(plant.n, steps, count, nonlinear)
+    work = run_work(plant.n, steps, count, nonlinear, len(rings))
     if work > MAX_WORK:
+        delayed = f" with {len(rings)} delay ring{'s' if len(rings) != 1 else ''}" if rings else ""
         out.append(Problem(
             f"the run's work estimate is {work:.3g} step equivalents ({count} controller(s) x "
             f"{steps:,} internal steps of {h:g} s x {work / max(count * steps, 1):.3g} for "
-            f"{plant.n} states{' on the nonlinear F-16' if nonlinear else ''}), above the "
+            f"{plant.n} states{delayed}{' on the nonlinear F-16' if nonlinear else ''}), "
+            "above the "
             f"limit of {MAX_WORK:g} (about a quarter of an hour); use a larger dt or "
             "max_step, delays that are whole multiples of dt, a shorter t_final or fewer "
             "controllers", ("simulation",)))
@@ -1459,11 +1628,19 @@ def _references(model: Scenario, plant: Plant, problems: _Problems) -> list[Sign
         i = problems.attempt(_state, plant, state, ("references", state))
         if i is None:
             continue
-        refs[i] = to_signal(sig)
+        refs[i] = _scaled(to_signal(sig), model.reference_scale)
         if refs[i].kind == "step" and refs[i].time > model.simulation.t_final:
             problems.items.append(Problem(f"step time {refs[i].time} s is after the end of "
                                           "the run", ("references", state, "time")))
     return refs
+
+
+def _scaled(sig: Signal, k: float) -> Signal:
+    """``sig`` times ``k`` (its values, not its times or frequency); ``k = 1`` returns it."""
+    if k == 1.0:
+        return sig
+    return dataclasses.replace(sig, amplitude=k * sig.amplitude, offset=k * sig.offset,
+                               value=k * sig.value, initial=k * sig.initial)
 
 
 def _initial_state(model: Scenario, plant: Plant, problems: _Problems) -> np.ndarray:
@@ -1480,6 +1657,7 @@ def _initial_state(model: Scenario, plant: Plant, problems: _Problems) -> np.nda
             i = problems.attempt(_state, plant, state, ("initial_state", state))
             if i is not None:
                 x0[i] = value
+    x0 = x0 * model.reference_scale if model.reference_scale != 1.0 else x0
     # As the integrators judge divergence (SimulationSettings.divergence_bound).
     if exceeds(float(np.max(np.abs(x0), initial=0.0)), model.simulation.divergence_threshold):
         problems.items.append(Problem("initial_state exceeds simulation.divergence_threshold",
@@ -2002,6 +2180,9 @@ def to_spec(model: Scenario, *, name: str, base_dir: Path) -> ScenarioSpec:
         plant = _plant(model.plant, base_dir)
     problems = _Problems()
     settings = _settings(model, plant, problems)
+    delays = _delay_problems(model)
+    if delays:  # before the estimates, whose rings such a delay would make absurd
+        raise InputError(problems.items + delays)
     work = _work(model, plant, settings)
     if work:  # refuse before the designs, which cost most of a big plant's validation
         raise InputError(problems.items + work)

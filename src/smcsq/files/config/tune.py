@@ -9,7 +9,6 @@ reported with the tune file's line (or the base file's, for the base itself).
 
 from __future__ import annotations
 
-import builtins
 import copy
 import hashlib
 import json
@@ -24,11 +23,11 @@ from pydantic_core import PydanticCustomError
 
 from ...base.errors import FieldPath, InputError, Problem, format_path
 from ...simulation.scenario import ScenarioSpec
-from .scenario import NAME_PATTERN
+from .paths import PATH_PATTERN
+from .scenario import NAME_PATTERN, Flag, Integer
 from .sweep import set_path
 from .yamlio import Source, load_yaml
 
-PATH_PATTERN = r"^[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z0-9_]+)*$"
 Aggregate = Literal["mean", "median", "p95", "worst"]
 Scalar = str | int | float | bool
 
@@ -53,6 +52,12 @@ Bounds = Annotated[list[Annotated[float, Field(allow_inf_nan=False)]],
 # starts (README, "Limits"): these caps bound that work.
 MAX_CHOICES = 1000
 MAX_DIMENSIONS = 100
+# ... and the number of values validated in all (each dimension's two bounds, each
+# choice): each builds and designs the whole scenario, about 4.7 ms of CPU on the shared
+# 2-core machine (two dimensions of 1,000 choices: 9.4 s), so the cap keeps the check near
+# 5 s (12 dimensions of 1,000 choices took over a minute, the caps above alone allow six).
+# One choice list of the longest kind fits, with every other dimension's bounds.
+MAX_PROBES = 1200
 
 
 class Dimension(_Strict):
@@ -61,7 +66,7 @@ class Dimension(_Strict):
     uniform: Bounds | None = Field(None, description="[low, high]: a float, uniformly")
     log_uniform: Bounds | None = Field(
         None, description="[low, high], both > 0: a float, uniformly in its logarithm")
-    int: Annotated[list[builtins.int], Field(min_length=2, max_length=2)] | None = Field(
+    int: Annotated[list[Integer], Field(min_length=2, max_length=2)] | None = Field(
         None, description="[low, high]: an integer, inclusive")
     choice: Annotated[list[Scalar], Field(min_length=1, max_length=MAX_CHOICES)] | None = Field(
         None, description=f"one of these values (numbers, strings or booleans; at most "
@@ -126,7 +131,7 @@ class Constraint(_Strict):
         1.0, description="multiplies the base value where a bound is 'base'")
     aggregate: Aggregate | None = Field(
         None, description="how the metric is aggregated (default: robust.aggregate)")
-    within_limits: bool = Field(
+    within_limits: Flag = Field(
         False, description="instead of a metric: the peak command of every input with "
                            "position limits stays within them")
 
@@ -148,11 +153,11 @@ class Robust(_Strict):
     """How a trial is scored: over a fixed Monte Carlo set of drawn plants and
     disturbance seeds (the same set for every trial)."""
 
-    realisations: Annotated[int, Field(ge=1, le=100_000)] = Field(
+    realisations: Annotated[Integer, Field(ge=1, le=100_000)] = Field(
         1, description="realisations per trial (1 for a deterministic, exact scenario)")
     aggregate: Aggregate = Field("mean", description="default aggregate of objectives and "
                                                      "constraints")
-    seed: Annotated[int, Field(ge=0, lt=2**63)] | None = Field(
+    seed: Annotated[Integer, Field(ge=0, lt=2**63)] | None = Field(
         None, description="base seed of the set (default: the base scenario's seed)")
 
 
@@ -160,9 +165,9 @@ class SamplerModel(_Strict):
     """An optuna sampler and its options."""
 
     type: Literal["tpe", "nsga2", "random"] = Field(description="tpe, nsga2 or random")
-    n_startup_trials: Annotated[int, Field(ge=1)] | None = Field(
+    n_startup_trials: Annotated[Integer, Field(ge=1)] | None = Field(
         None, description="tpe: random trials before the model is used (default 10)")
-    population_size: Annotated[int, Field(ge=2)] | None = Field(
+    population_size: Annotated[Integer, Field(ge=2)] | None = Field(
         None, description="nsga2: individuals per generation (default 50)")
 
 
@@ -189,11 +194,11 @@ class TuneModel(_Strict):
     robust: Robust = Field(default_factory=Robust, description="the Monte Carlo set")
     sampler: Literal["tpe", "nsga2", "random"] | SamplerModel | None = Field(
         None, description="default: tpe for one objective, nsga2 for several")
-    seed: Annotated[int, Field(ge=0, lt=2**63)] = Field(0, description="sampler seed")
-    start_from_base: bool = Field(
+    seed: Annotated[Integer, Field(ge=0, lt=2**63)] = Field(0, description="sampler seed")
+    start_from_base: Flag = Field(
         True, description="make the base scenario's own values (where every dimension has "
                           "one inside its range) the study's first trial")
-    trials: Annotated[int, Field(ge=1, le=1_000_000)] = Field(
+    trials: Annotated[Integer, Field(ge=1, le=1_000_000)] = Field(
         100, description="finished trials the study should hold (--trials overrides)")
 
 
@@ -616,7 +621,15 @@ def load_tune(path: Path | str) -> LoadedTune:
                       robust_seed=model.robust.seed if model.robust.seed is not None
                       else spec.seed, sampler=sampler, sampler_options=options,
                       warnings=tuple(warnings))
-    if not overlap:  # independent of the objectives' problems: report both together
+    probes = sum(len(d.probes()) for d in dims)
+    if probes > MAX_PROBES:  # refused before the first probe is built
+        problems.append(Problem(
+            f"the space has {probes:,} values to validate (each dimension's bounds and "
+            f"every choice), more than the limit of {MAX_PROBES:,}: each is checked by "
+            "building and designing the scenario before the study starts; give long lists "
+            "of numbers as a range (uniform, log_uniform or int) instead", ("space",),
+            source.line(("space",))))
+    elif not overlap:  # independent of the objectives' problems: report both together
         problems.extend(_probe_space(tune, design_controllers))
     if problems:
         raise InputError(problems, source.file)
