@@ -309,10 +309,13 @@ def test_rings_far_larger_than_the_samples_are_added_to_them():
     rings = 200 * 1_990_000
     gib = (2001 * (2 * 400 + 16) * 8 * 2 + rings * 8) / 2 ** 30
     assert f"{gib:.1f}" == "3.0"
-    assert [p.message for p in info.value.problems] == [
+    messages = [p.message for p in info.value.problems]
+    assert messages[0] == (
         f"a run of 2,001 samples of 400 states with delay rings of {rings:,} samples "
         f"(internal step 0.0001 s) needs about {gib:.1f} GiB per controller, above the 1 GiB "
-        "limit; use a larger dt or a shorter t_final, or shorter delays"]
+        "limit; use a larger dt or a shorter t_final, or shorter delays")
+    # and the rings' cost per step puts the work over its limit too (1.5 a ring a step)
+    assert len(messages) == 2 and messages[1].startswith("the run's work estimate is ")
 
 
 def test_the_nonlinear_f16_counts_two_and_a_half_times_the_work():

@@ -127,9 +127,9 @@ def test_parsing_overrides():
     assert messages[0] == ("the value is not valid YAML (expected ',' or ']', but got "
                            "'<stream end>')" + hint)
     assert messages[2] == "the value is not valid YAML (mapping values are not allowed here)" + hint
-    # A reader error has no 'problem': its whole text is shown.
-    assert messages[3].startswith("the value is not valid YAML (unacceptable character "
-                                  "#x0007: special characters are not allowed")
+    # A control character is refused by the one reader before YAML sees it, at its column.
+    assert messages[3] == ("column 1: a control character (U+0007) is not allowed in a YAML "
+                           "file (only printable text, tabs and line breaks)")
 
 
 def test_api_overrides_with_a_bad_path_are_refused(small):

@@ -18,6 +18,7 @@ import pytest
 from typer.testing import CliRunner
 
 from smcsq.cli.commands import app
+from smcsq.studies import storage
 from smcsq.studies.tune import pareto_front, utopia_closest
 
 from .conftest import ROOT
@@ -165,9 +166,14 @@ def _smcsq(*args: str) -> subprocess.Popen:
 
 
 def _load(folder: Path, name: str):
+    """The study, opened under its claim lock as smcsq opens it: a bare load_study while a
+    tune process creates the tables races it to stamp the schema (IntegrityError on
+    alembic_version, in the polling loop of the Ctrl-C test)."""
     import optuna
 
-    return optuna.load_study(study_name=name, storage=f"sqlite:///{folder / 'study.db'}")
+    url = f"sqlite:///{folder / 'study.db'}"
+    with storage.ClaimLock(storage.parse(url), name):
+        return optuna.load_study(study_name=name, storage=url)
 
 
 def test_two_processes_share_one_sqlite_study(tmp_path):

@@ -1388,10 +1388,10 @@ def _delay_problems(model: Scenario) -> list[Problem]:
             out.append(Problem(f"the delay of {name} ({delay!r} s, with input_delay) is not "
                                f"shorter than the run ({t_final!r} s)",
                                ("actuators", name, "delay")))
-    for state, sensor in model.sensors.items():
-        if sensor.delay >= t_final:
-            out.append(Problem(f"delay {sensor.delay!r} s is not shorter than the run "
-                               f"({t_final!r} s)", ("sensors", state, "delay")))
+    for delay, where in _sensor_delay_items(model):  # either form of sensors:
+        if delay >= t_final:
+            out.append(Problem(f"delay {delay!r} s is not shorter than the run "
+                               f"({t_final!r} s)", where))
     return out
 
 

@@ -222,6 +222,42 @@ def _state_order(blocks: list[Block]) -> list[Block]:
     return first + [b for b in blocks if b not in first]
 
 
+def _sensing_blocks(plant: Plant, x0: Array, random: tuple[Channel, ...],
+                    sensor_delays: tuple[float, ...], measurement: Measurement | None,
+                    estimator: EstimatorDesign | None
+                    ) -> tuple[list[Block], list[Block], str, str]:
+    """What the controller sees: the sensors' rows and noise, their delays, and the
+    estimator (or the full state rebuilt from a complete sensor set). The blocks, the
+    discrete estimator's update blocks (they follow the controller's), the signal the law
+    feeds back, and what the sensors deliver after their delays (the detector's input)."""
+    blocks: list[Block] = []
+    measure = "y_meas"
+    if measurement is not None:
+        noise_names = [c.name for c in random]
+        noise = tuple((i, noise_names.index(f"{name}_noise"))
+                      for i, name in enumerate(measurement.names)
+                      if measurement.noise_intensity[i] > 0)
+        blocks.append(MeasurementBlock(measurement.C, noise))
+        measure = "y_sens"
+        sensor_delays = measurement.delays
+    if any(t > 0 for t in sensor_delays):
+        blocks.append(Delay(measure, "y_ctrl", sensor_delays, foh=True))
+        measure = "y_ctrl"
+    update: list[Block] = []
+    sensed = measure
+    if estimator is not None:
+        kind = Estimator if estimator.sample_time is None else DiscreteEstimator
+        est = kind(estimator, measure, plant.n, x0)
+        blocks.append(est)
+        if isinstance(est, DiscreteEstimator):
+            update.append(EstimatorUpdate(est))
+        measure = "y_hat"
+    elif measurement is not None:
+        blocks.append(FullState(measurement.C, measure))
+        measure = "y_full"
+    return blocks, update, measure, sensed
+
+
 def build(plant: Plant, law: LawDesign, controller: ControllerSpec,
           references: tuple[Signal, ...], x0: Array, actuators: tuple[Actuator, ...],
           channels: tuple[Channel, ...] = (), gamma: float = 1.0, *,
@@ -243,30 +279,9 @@ def build(plant: Plant, law: LawDesign, controller: ControllerSpec,
         PlantBlock(plant),
         Exosystem(references, tuple(c.signal for c in channels if c.signal is not None)),
         exo_in, Routing(channels, plant.n)]
-    measure = "y_meas"
-    if measurement is not None:
-        noise_names = [c.name for c in random]
-        noise = tuple((i, noise_names.index(f"{name}_noise"))
-                      for i, name in enumerate(measurement.names)
-                      if measurement.noise_intensity[i] > 0)
-        blocks.append(MeasurementBlock(measurement.C, noise))
-        measure = "y_sens"
-        sensor_delays = measurement.delays
-    if any(t > 0 for t in sensor_delays):
-        blocks.append(Delay(measure, "y_ctrl", sensor_delays, foh=True))
-        measure = "y_ctrl"
-    update: list[Block] = []
-    sensed = measure  # what the sensors deliver (after their delays): the detector's input
-    if estimator is not None:
-        kind = Estimator if estimator.sample_time is None else DiscreteEstimator
-        est = kind(estimator, measure, plant.n, x0)
-        blocks.append(est)
-        if isinstance(est, DiscreteEstimator):
-            update.append(EstimatorUpdate(est))
-        measure = "y_hat"
-    elif measurement is not None:
-        blocks.append(FullState(measurement.C, measure))
-        measure = "y_full"
+    measured, update, measure, sensed = _sensing_blocks(
+        plant, x0, random, sensor_delays, measurement, estimator)
+    blocks += measured
     stages = (LawStage(0.0, law, gamma), *later_laws)
     blocks += _controller_blocks(stages, controller, plant.m, measure, detector, sensed, x0)
     blocks += update
