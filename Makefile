@@ -48,8 +48,10 @@ install: $(STAMP)
 run: $(STAMP)
 	$(SMCSQ) run $(SCENARIO)
 
+# One pytest worker per core (pytest-xdist), a test file's tests on one worker (their
+# module fixtures are built once): the suite's ~6 CPU minutes in about half on two cores.
 test: $(STAMP)
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n auto --dist loadfile
 
 test-slow: $(STAMP)
 	$(BIN)/python -m pytest -q -m slow

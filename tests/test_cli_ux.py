@@ -91,7 +91,9 @@ def test_summary_fits_80_columns_and_colours_only_on_request(tmp_path, small):
     assert plain.exit_code == 0
     assert "\x1b[" not in plain.output
     lines = plain.output.splitlines()
-    assert all(len(line) <= 80 for line in lines), [line for line in lines if len(line) > 80]
+    # The output folder's own path is the user's (pytest-xdist's is longer): not counted.
+    wide = [line for line in lines if len(line.replace(str(tmp_path), "OUT")) > 80]
+    assert not wide, wide
     row = next(line for line in lines if line.lstrip().startswith("squaring_exact "))
     assert row.rstrip().endswith("DIVERGED")
     note = " ".join(line.strip() for line in lines[lines.index(row) + 1:])
