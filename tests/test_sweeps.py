@@ -768,3 +768,32 @@ def test_points_validated_in_forked_processes_equal_those_validated_here(tmp_pat
         load_sweep(bad)
     assert str(forked_error.value) == str(here_error.value)
     assert "every point: design.R" in str(here_error.value)
+
+
+def test_every_committed_sweep_folder_is_one_make_sweep_may_replace(tmp_path):
+    # What git holds of each results/sweeps/<name>/ (a fresh clone's folder) must be
+    # taken for a sweep's, or `make reproduce` refuses it on a fresh clone (it did, once
+    # the realistic sweeps' map.csv was committed beside their tables).
+    import shutil
+    import subprocess
+
+    from smcsq.cli.commands import _golden_sweep
+
+    from .conftest import ROOT
+
+    listed = subprocess.run(["git", "ls-files", "results/sweeps"], cwd=ROOT, text=True,
+                            capture_output=True, check=True).stdout.split()
+    if not listed:
+        pytest.skip("not a git checkout")
+    folders: dict[str, list[str]] = {}
+    for path in listed:
+        parts = path.split("/")
+        if len(parts) > 3:
+            folders.setdefault(parts[2], []).append(path)
+    assert len(folders) >= 10
+    for name, paths in folders.items():
+        for path in paths:
+            dest = tmp_path / path
+            dest.parent.mkdir(parents=True, exist_ok=True)
+            shutil.copyfile(ROOT / path, dest)
+        assert _golden_sweep(tmp_path / "results" / "sweeps" / name), (name, paths)

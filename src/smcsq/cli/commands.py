@@ -316,14 +316,15 @@ def _one_name(name: str | None, files: list[Path]) -> None:
 # --- Commands --------------------------------------------------------------------------
 
 def _golden_sweep(root: Path) -> bool:
-    """``root`` holds what results/ commits of a sweep: ``sweep.csv`` and ``tables/``
-    of CSV files, nothing else (a fresh clone's ``make sweep`` replaces it)."""
+    """``root`` holds what results/ commits of a sweep: ``sweep.csv``, ``tables/`` of CSV
+    files and the realistic sweeps' ``map.csv`` (``tools/realistic_map.py``), nothing
+    else (a fresh clone's ``make sweep`` replaces it)."""
     try:
         entries = {p.name for p in root.iterdir()}
         tables = list((root / "tables").iterdir()) if "tables" in entries else []
     except OSError:
         return False
-    return bool(entries) and entries <= {"sweep.csv", "tables"} and all(
+    return bool(entries) and entries <= {"sweep.csv", "tables", "map.csv"} and all(
         t.is_file() and t.suffix == ".csv" for t in tables)
 
 
