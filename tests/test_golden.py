@@ -70,13 +70,19 @@ def test_committed_sweep_tables_are_reproduced(tmp_path):
 def test_every_golden_file_has_a_justified_tolerance():
     # A new canonical scenario or sweep needs its entry in precision.TOLERANCES (measured
     # with benchmarks/golden_tolerances.py); entries of removed files go too.
+    # (the realistic sweeps too: make reproduce runs them, their tables are committed)
     names = {p.stem for p in golden.canonical_configs()} | {
-        p.stem for p in golden.canonical_sweeps()}
+        p.stem for p in golden.canonical_sweeps()} | {
+        p.stem for p in (golden.CONFIGS / "sweeps" / "realistic").glob("*.yaml")}
     assert names == set(TOLERANCES)
-    # One file may be looser: its chattering carries 7e-5 of rounding (precision.py).
+    # Three files may be looser: a chattering law's 7e-5 of rounding, and the two
+    # realistic sweeps whose points beyond the surfaces' authority ride the stops
+    # (6.4e-4 and 9.8e-5 across CPUs; precision.py).
     loose = {name for name, r in TOLERANCES.items() if r > 1e-5}
-    assert loose <= {"aircraft_nonlinear_gust_small"} and TOLERANCES[
-        "aircraft_nonlinear_gust_small"] <= 1e-4
+    assert loose <= {"aircraft_nonlinear_gust_small", "realistic_flight_path_amplitude",
+                     "realistic_elevator_failure_amplitude"}
+    assert TOLERANCES["aircraft_nonlinear_gust_small"] <= 1e-4
+    assert all(TOLERANCES[n] <= 5e-3 for n in loose)
     assert all(r >= 1e-10 for r in TOLERANCES.values())
 
 

@@ -187,8 +187,9 @@ def test_diff_compares_at_the_stated_precision_by_default(tmp_path):
         for root, factor in ((committed, 1.0), (moved, 1 + 0.5 * tolerance(name)[0])):
             (root / name).mkdir(parents=True)
             _scaled(path, root / name / "metrics.csv", factor)
-    assert len(list(moved.glob("*/metrics.csv"))) == len(TOLERANCES) - len(
-        golden.canonical_sweeps())  # the sweeps have tables, not metrics.csv
+    sweeps = {path.stem for path in (golden.CONFIGS / "sweeps").rglob("*.yaml")}
+    assert len(list(moved.glob("*/metrics.csv"))) == len(
+        set(TOLERANCES) - sweeps)  # the sweeps have tables, not metrics.csv
     same = runner.invoke(app, ["diff", str(committed), str(moved), "--only", "metrics.csv"])
     assert same.exit_code == 0, same.output
     tight = runner.invoke(app, ["diff", str(committed), str(moved), "--rtol", "1e-9"])

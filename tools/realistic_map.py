@@ -113,13 +113,19 @@ def _base_spec(sweep_file: Path):
 
 
 def write_map(table: list[dict[str, object]], path: Path) -> None:
+    """Write ``map.csv``, keeping the committed file when the new one agrees with it at
+    the sweep's stated precision (as a sweep keeps its tables)."""
+    from smcsq.files import precision
+
     path.parent.mkdir(parents=True, exist_ok=True)
     keys = list(dict.fromkeys(k for row in table for k in row))
-    with path.open("w", newline="", encoding="utf-8") as f:
+    tmp = path.with_name(path.name + ".tmp")
+    with tmp.open("w", newline="", encoding="utf-8") as f:
         w = csv.DictWriter(f, fieldnames=keys)
         w.writeheader()
         for row in table:
             w.writerow({k: (repr(v) if isinstance(v, float) else v) for k, v in row.items()})
+    precision.install(tmp, path, precision.tolerance_for(path))
 
 
 def draw_map(table: list[dict[str, object]], title: str, path: Path) -> None:

@@ -149,6 +149,23 @@ TOLERANCES: dict[str, float] = {
     # 4.4e-8 (an estimation error with states and inputs renumbered) and 5.2e-4.
     # Renumbering the inputs renames the reconfigured laws' s components, as for
     # aircraft_elevator_failure.
+    # The realistic amplitude x Q-weight sweeps (issue 27): their thesis-design points
+    # cycle between the elevator's stops, and the cycle's phase carries rounding: 2.0e-6
+    # between this machine and the stand-in CPU (OpenBLAS Prescott kernels, NumPy without
+    # AVX2/AVX-512); stated with a factor of five.
+    # The conditional anti-windup's on/off rule at the amplitudes where the law no longer
+    # tracks makes the flight-path sweep's worst point move by 6.4e-4 (a command's peak
+    # over the stop) there.
+    "realistic_flight_path_amplitude": 5e-3,
+    "realistic_gust_amplitude": 1e-5,
+    "realistic_nonlinear_flight_path_amplitude": 1e-5,
+    "realistic_throttle_only_amplitude": 1e-5,
+    # After the elevator fails, the reconfigured law rides the throttle's stops: the share
+    # of its commanded throttle that is delivered moved by 9.8e-5 on the stand-in CPU.
+    "realistic_elevator_failure_amplitude": 5e-3,
+    # The realistic tracked-state sweeps did not move beyond the default on the stand-in.
+    "realistic_tracked_state": RTOL,
+    "realistic_nonlinear_tracked_state": RTOL,
     "aircraft_elevator_failure_detected": 1e-7,
     "aircraft_elevator_failure_detected_twin": 1e-6,
 }
