@@ -64,13 +64,12 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from . import atmosphere, engine, lateral, tables
-from .model import DEFAULT_PARAMETERS, RAD_TO_DEG, EngineMode, F16Parameters
+from .model import DEFAULT_PARAMETERS, RAD_TO_DEG, EngineMode, F16Parameters, Violation
 
 Array = NDArray[np.float64]
 
@@ -237,21 +236,6 @@ def state_derivative(x: ArrayLike, u: ArrayLike, params: F16Parameters = DEFAULT
     out[list(REDUCED)] = d
     out[PSI], out[NORTH], out[EAST] = psidot, north, east
     return out
-
-
-@dataclass(frozen=True)
-class Violation:
-    """A variable outside the tables' data range: its name, value, unit and bounds."""
-
-    variable: str
-    value: float
-    unit: str
-    low: float
-    high: float
-
-    def __str__(self) -> str:
-        return (f"{self.variable} = {self.value:.6g} {self.unit} is outside the data range "
-                f"{self.low:g} to {self.high:g} {self.unit}").replace("  ", " ")
 
 
 DATA_RANGE: tuple[tuple[str, str, float, float], ...] = (

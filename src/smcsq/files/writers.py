@@ -126,37 +126,37 @@ def replace_file(path: Path, write: Callable[[Path], None], *, what: str = "file
                  suffix: str = "") -> None:
     """Put the file ``write(tmp)`` writes at ``path`` (see the module's rules); ``suffix``
     of the temporary file (a figure writer picks the format from it)."""
-    path = Path(path)
-    check_target(path, what)
-    tmp: str | None = None
-    try:
-        fd, tmp = tempfile.mkstemp(prefix=temporary_name(path), suffix=suffix, dir=path.parent)
+
+    def fill(fd: int, tmp: Path) -> None:
         try:
             make_ordinary(fd)
         finally:
             os.close(fd)
-        write(Path(tmp))
-        os.replace(tmp, path)
-        tmp = None
-    except OSError as exc:
-        raise InputError.single(f"cannot write the {what}: {exc.strerror or exc}",
-                                file=str(path)) from None
-    finally:
-        if tmp is not None:
-            with contextlib.suppress(OSError):
-                os.unlink(tmp)
+        write(tmp)
+
+    _through_temporary(Path(path), fill, what, suffix)
 
 
 def write_bytes(path: Path, data: bytes, *, what: str = "file") -> None:
     """Put ``data`` at ``path``, written through the temporary file's own descriptor."""
-    path = Path(path)
-    check_target(path, what)
-    tmp: str | None = None
-    try:
-        fd, tmp = tempfile.mkstemp(prefix=temporary_name(path), dir=path.parent)
+
+    def fill(fd: int, _tmp: Path) -> None:
         with os.fdopen(fd, "wb") as fh:
             make_ordinary(fd)
             fh.write(data)
+
+    _through_temporary(Path(path), fill, what, "")
+
+
+def _through_temporary(path: Path, fill: Callable[[int, Path], None], what: str,
+                       suffix: str) -> None:
+    """Check ``path``, create an exclusive temporary beside it, ``fill(fd, tmp)`` it (fill
+    closes ``fd``), and move it onto ``path``; the temporary is removed on any failure."""
+    check_target(path, what)
+    tmp: str | None = None
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=temporary_name(path), suffix=suffix, dir=path.parent)
+        fill(fd, Path(tmp))
         os.replace(tmp, path)
         tmp = None
     except OSError as exc:

@@ -322,18 +322,27 @@ class F16Equations:
         one-sided difference must not straddle a kink, let alone the gearing's jump at
         throttle 0.77 (its 0.0012 % of power over a step of 1.5e-9 would read as a
         throttle gain of 8e5 %)."""
-        J = np.zeros((6, 10))
-        cells = _inspect(0.0, v.tolist())[2]
-        for j in self.columns:
-            step = _SQRT_EPS * max(abs(float(v[j])), float(_FD_SCALES[j]))
-            vp = v.copy()
-            vp[j] += step
-            if _inspect(0.0, vp.tolist())[2] == cells:
-                J[:, j] = (self(vp) - f0) / step
-            else:
-                vp[j] = v[j] - step
-                J[:, j] = (f0 - self(vp)) / step
-        return Linearisation(v0=v.copy(), f0=f0.copy(), J=J, version=version)
+        return one_sided_linearisation(self, _inspect, v, f0, version, self.columns,
+                                       _FD_SCALES, (6, 10))
+
+
+def one_sided_linearisation(f: Callable[[Array], Array], inspect: Callable, v: Array,
+                            f0: Array, version: int, columns: Sequence[int],
+                            scales: Array, shape: tuple[int, int]) -> Linearisation:
+    """The Jacobian of ``f`` at ``v`` in ``columns``: forward differences, backward where
+    the forward step leaves the kink cell ``inspect(0, v)[2]`` that ``v`` is in."""
+    J = np.zeros(shape)
+    cells = inspect(0.0, v.tolist())[2]
+    for j in columns:
+        step = _SQRT_EPS * max(abs(float(v[j])), float(scales[j]))
+        vp = v.copy()
+        vp[j] += step
+        if inspect(0.0, vp.tolist())[2] == cells:
+            J[:, j] = (f(vp) - f0) / step
+        else:
+            vp[j] = v[j] - step
+            J[:, j] = (f0 - f(vp)) / step
+    return Linearisation(v0=v.copy(), f0=f0.copy(), J=J, version=version)
 
 
 def _routes(spec: ScenarioSpec, channels: tuple[Channel, ...]
@@ -365,11 +374,7 @@ class F16PlantBlock(PlantBlock):
 
     def __init__(self, plant: Plant, nonlinear: NonlinearPlant,
                  routes: tuple[tuple[str, int], ...]):
-        self.A, self.B = plant.A, plant.B
-        self.n = plant.n
-        self.hidden = ("h", "power") if nonlinear.engine == "lag" else ("h",)
-        self.n_states = self.n + len(self.hidden)
-        self.routes = routes
+        self._states(plant, nonlinear, routes)
         trim = nonlinear.trim
         self.v_trim = np.array([*trim.x, *trim.u, 0.0, 0.0])
         names = plant.state_names
@@ -394,8 +399,30 @@ class F16PlantBlock(PlantBlock):
             P[_POW, ih + 1] = 1.0
             T[ih + 1, _POW] = 1.0
         self.P, self.T = P, T
+
+    def _states(self, plant: Plant, nonlinear: NonlinearPlant,
+                routes: tuple[tuple[str, int], ...]) -> None:
+        """The block's states (the plant's, then ``h`` and with the engine lag ``power``)
+        and its disturbance routes; no linearisation yet."""
+        self.A, self.B = plant.A, plant.B
+        self.n = plant.n
+        self.hidden = ("h", "power") if nonlinear.engine == "lag" else ("h",)
+        self.n_states = self.n + len(self.hidden)
+        self.routes = routes
         self.lin: Linearisation | None = None
         self._variables: dict[tuple, Array] = {}
+
+    def _applied(self, ctx: Context, rows: Array, gusts: dict[str, int]) -> Array:
+        """The applied inputs with their input disturbances added; the gust channels of
+        ``gusts`` (kind -> row) written into ``rows``."""
+        U = ctx.signal("u_applied").copy()
+        CH = ctx.signal("channels")
+        for i, (kind, j) in enumerate(self.routes):
+            if kind == "input":
+                U[j] = U[j] + CH[i]
+            elif kind in gusts:
+                rows[gusts[kind]] = CH[i]
+        return U
 
     def outputs(self, ctx: Context) -> dict[str, Array]:
         return {"x": self.identity(ctx)[:self.n]}
@@ -411,15 +438,7 @@ class F16PlantBlock(PlantBlock):
     def _variable_rows(self, ctx: Context) -> Array:
         rows = np.zeros((10, ctx.size))
         rows[:6] = self.P @ self.identity(ctx)
-        U = ctx.signal("u_applied").copy()
-        CH = ctx.signal("channels")
-        for i, (kind, j) in enumerate(self.routes):
-            if kind == "input":
-                U[j] = U[j] + CH[i]
-            elif kind == "u_g":
-                rows[_UG] = CH[i]
-            elif kind == "w_g":
-                rows[_WG] = CH[i]
+        U = self._applied(ctx, rows, {"u_g": _UG, "w_g": _WG})
         rows[_EL] = U[self.elevator] * RAD_TO_DEG
         rows[_THR] = U[self.throttle]
         return rows

@@ -36,12 +36,12 @@ from ..models.plants import AirData, Plant
 from .blocks import ClosedLoop, Context
 from .nonlinear import (
     _BREAKS,
-    _SQRT_EPS,
     EnvelopeExit,
     F16PlantBlock,
     Linearisation,
     Relinearisation,
     closed_loop,
+    one_sided_linearisation,
 )
 from .scenario import NonlinearPlant, ScenarioSpec
 
@@ -182,18 +182,8 @@ class SixDofEquations:
         return np.array(self._f(*v.tolist()))
 
     def linearise(self, v: Array, f0: Array, version: int) -> Linearisation:
-        J = np.zeros((10, 17))
-        cells = inspect6(0.0, v.tolist())[2]
-        for j in self.columns:
-            step = _SQRT_EPS * max(abs(float(v[j])), float(_FD_SCALES6[j]))
-            vp = v.copy()
-            vp[j] += step
-            if inspect6(0.0, vp.tolist())[2] == cells:
-                J[:, j] = (self(vp) - f0) / step
-            else:
-                vp[j] = v[j] - step
-                J[:, j] = (f0 - self(vp)) / step
-        return Linearisation(v0=v.copy(), f0=f0.copy(), J=J, version=version)
+        return one_sided_linearisation(self, inspect6, v, f0, version, self.columns,
+                                       _FD_SCALES6, (10, 17))
 
 
 class SixDofPlantBlock(F16PlantBlock):
@@ -204,11 +194,7 @@ class SixDofPlantBlock(F16PlantBlock):
 
     def __init__(self, plant: Plant, nonlinear: NonlinearPlant,
                  routes: tuple[tuple[str, int], ...]):
-        self.A, self.B = plant.A, plant.B
-        self.n = plant.n
-        self.hidden = ("h", "power") if nonlinear.engine == "lag" else ("h",)
-        self.n_states = self.n + len(self.hidden)
-        self.routes = routes
+        self._states(plant, nonlinear, routes)
         trim = nonlinear.trim
         self.v_trim = np.array([*np.asarray(trim.x)[list(sixdof.REDUCED)], *trim.u,
                                 0.0, 0.0, 0.0])
@@ -231,23 +217,11 @@ class SixDofPlantBlock(F16PlantBlock):
             P[_POW, ih + 1] = 1.0
             T[ih + 1, _POW] = 1.0
         self.P, self.T = P, T
-        self.lin = None
-        self._variables = {}
 
     def _variable_rows(self, ctx: Context) -> Array:
         rows = np.zeros((17, ctx.size))
         rows[:10] = self.P @ self.identity(ctx)
-        U = ctx.signal("u_applied").copy()
-        CH = ctx.signal("channels")
-        for i, (kind, j) in enumerate(self.routes):
-            if kind == "input":
-                U[j] = U[j] + CH[i]
-            elif kind == "u_g":
-                rows[_UG] = CH[i]
-            elif kind == "v_g":
-                rows[_VG] = CH[i]
-            elif kind == "w_g":
-                rows[_WG] = CH[i]
+        U = self._applied(ctx, rows, {"u_g": _UG, "v_g": _VG, "w_g": _WG})
         rows[_THR] = U[self.inputs["throttle"]]
         for name, row in (("elevator", _EL), ("aileron", _AIL), ("rudder", _RDR)):
             rows[row] = U[self.inputs[name]] * RAD_TO_DEG
