@@ -20,7 +20,8 @@ Usage::
     python mutation/run.py                     # every group afresh, then the summary
     python mutation/run.py --group engine      # one group afresh (others keep results)
     python mutation/run.py --reuse NAME...     # rerun some mutants (names or globs)
-    python mutation/run.py --summary-only      # rewrite the summary from mutants/
+    python mutation/run.py --missing           # only groups never run or run on older code
+    python mutation/run.py --summary-only      # rewrite the summary from the records
 """
 
 from __future__ import annotations
@@ -47,6 +48,7 @@ EQUIVALENT = HERE / "equivalent.toml"
 TIMEOUTS = HERE / "timeouts.toml"
 GROUPS = HERE / "groups.toml"
 WORK = ROOT / "mutants"
+RECORDS = HERE / "results"
 LINKED = ("src", "tests", "tools", "configs", "results")
 KILLED = {"killed", "timeout", "caught by type check", "segfault"}
 
@@ -69,6 +71,14 @@ class Group:
     @property
     def work(self) -> Path:
         return WORK / self.name
+
+    @property
+    def record(self) -> Path:
+        """The group's committed record (``mutation/results/<group>.json``): its runs,
+        the status of every mutant and the diff of every mutant not plainly killed. The
+        summary is made from these records, so groups run on different days (or
+        machines) add up, and a lost ``mutants/`` cache loses nothing."""
+        return RECORDS / f"{self.name}.json"
 
     def patterns(self) -> list[str]:
         """Glob patterns of the group's mutants (mutmut's mutant names)."""
@@ -190,7 +200,13 @@ def widen_test_map(group: Group, files: list[str]) -> None:
     path.write_text(json.dumps(stats))
 
 
+def head() -> str:
+    return subprocess.run(["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True,
+                          text=True).stdout.strip()
+
+
 def run_group(group: Group, names: list[str], max_children: int, fresh: bool) -> int:
+    commit = head() if fresh else load_record(group).get("commit", head())
     prepare(group, fresh)
     log = group.work / "mutmut.log"
     cmd = [str(Path(sys.executable).parent / "mutmut"), "run", "--max-children",
@@ -209,18 +225,17 @@ def run_group(group: Group, names: list[str], max_children: int, fresh: bool) ->
             widen_test_map(group, shared)
         code = subprocess.call(cmd, cwd=group.work, stdout=out, stderr=subprocess.STDOUT)
     seconds = time.monotonic() - start
-    record = group.work / "runs.json"
-    runs = json.loads(record.read_text()) if record.is_file() and not fresh else []
+    runs = [] if fresh else load_record(group).get("runs", [])
     runs.append({"date": dt.datetime.now().isoformat(timespec="seconds"),
                  "seconds": round(seconds, 1), "max_children": max_children,
                  "names": names, "exit": code})
-    record.write_text(json.dumps(runs, indent=1))
+    write_record(group, runs, commit)
     print(f"[{group.name}] done in {seconds / 60:.1f} min (exit {code})", flush=True)
     return code
 
 
-def results(group: Group) -> dict[str, str]:
-    """Status of every mutant of the group, from mutmut's result files."""
+def mutmut_results(group: Group) -> dict[str, str]:
+    """Status of every mutant of the group, from mutmut's result files in mutants/."""
     from mutmut.stats import status_by_exit_code
 
     out: dict[str, str] = {}
@@ -232,7 +247,7 @@ def results(group: Group) -> dict[str, str]:
     return out
 
 
-def diff_of(group: Group, name: str) -> str:
+def mutmut_diff(group: Group, name: str) -> str:
     from mutmut.mutation.diff_apply import get_diff_for_mutant
 
     path = "src/" + module_of(name).replace(".", "/") + ".py"
@@ -244,6 +259,30 @@ def diff_of(group: Group, name: str) -> str:
         os.chdir(cwd)
 
 
+def write_record(group: Group, runs: list[dict], commit: str) -> None:
+    status = mutmut_results(group)
+    diffs = {n: mutmut_diff(group, n) for n, st in sorted(status.items())
+             if st not in KILLED or st == "timeout"}
+    RECORDS.mkdir(exist_ok=True)
+    group.record.write_text(json.dumps(
+        {"group": group.name, "commit": commit, "runs": runs, "status": status,
+         "diffs": diffs}, indent=1, ensure_ascii=False, sort_keys=True) + "\n")
+
+
+def load_record(group: Group) -> dict:
+    return json.loads(group.record.read_text()) if group.record.is_file() else {}
+
+
+def results(group: Group) -> dict[str, str]:
+    """Status of every mutant of the group, from its record."""
+    return {n: st for n, st in load_record(group).get("status", {}).items() if group.owns(n)}
+
+
+def diff_of(group: Group, name: str) -> str:
+    recorded = load_record(group).get("diffs", {})
+    return recorded[name] if name in recorded else mutmut_diff(group, name)
+
+
 def changed_lines(diff: str) -> tuple[list[str], list[str]]:
     body = diff.splitlines()[2:]
     removed = [line[1:].strip() for line in body if line.startswith("-")]
@@ -252,39 +291,24 @@ def changed_lines(diff: str) -> tuple[list[str], list[str]]:
 
 
 def group_seconds(group: Group) -> float:
-    record = group.work / "runs.json"
-    if not record.is_file():
-        return 0.0
-    return sum(r["seconds"] for r in json.loads(record.read_text()))
+    return sum(r["seconds"] for r in load_record(group).get("runs", []))
 
 
 def group_last_run(group: Group) -> str:
     """When the group's last mutmut run ended (UTC), or - for a group not run."""
-    record = group.work / "runs.json"
-    if not record.is_file() or not (group.work / "mutants").is_dir():
-        return "-"
-    runs = json.loads(record.read_text())
+    runs = load_record(group).get("runs", [])
     return runs[-1]["date"].replace("T", " ")[:16] if runs else "-"
 
 
 def stale_files(group: Group) -> list[str]:
-    """The group's mutated files changed on this branch (a commit of its first-parent
-    history, merges included) after its mutants were generated (the start of its last
-    fresh run): its results are on older code."""
-    record = group.work / "runs.json"
-    if not record.is_file() or not (group.work / "mutants").is_dir():
+    """The group's mutated files that differ between the commit its last fresh run
+    mutated (recorded) and HEAD: its results are on older code."""
+    record = load_record(group)
+    if not any(not r["names"] for r in record.get("runs", [])):
         return []
-    fresh = [r for r in json.loads(record.read_text()) if not r["names"]]
-    if not fresh:
-        return []
-    start = dt.datetime.fromisoformat(fresh[-1]["date"]).timestamp() - fresh[-1]["seconds"]
-    out = []
-    for path in group.files:
-        last = subprocess.run(["git", "log", "-1", "--first-parent", "--format=%ct", "--", path],
-                              cwd=ROOT, capture_output=True, text=True).stdout.strip()
-        if last and int(last) > start:
-            out.append(path)
-    return out
+    return [path for path in group.files
+            if subprocess.run(["git", "diff", "--quiet", record.get("commit", "HEAD"), "HEAD",
+                               "--", path], cwd=ROOT).returncode != 0]
 
 
 def claims(path: Path) -> dict[str, dict]:
@@ -317,7 +341,7 @@ def summarise(groups: list[Group]) -> str:
     real = [n for n in survivors if n not in equivalent]
     stale = [n for n in survivors if n in eq_claims and n not in equivalent]
     stale += [n for n in timeouts if n in to_claims and not matches(to_claims[n], n)]
-    ran = {g.name for g in groups if (g.work / "mutants").is_dir()}
+    ran = {g.name for g in groups if g.record.is_file()}
 
     def checked(name: str) -> bool:
         """A claim can be judged only when its group ran and its mutant was tested (a
@@ -348,7 +372,7 @@ def summarise(groups: list[Group]) -> str:
                      survived=survived, unrun=unrun)
     score = total["killed"] / max(1, total["mutants"] - total["eq"])
     critical = [n for n in real if owner[n].is_critical(n)]
-    not_run = [g.name for g in groups if not (g.work / "mutants").is_dir()]
+    not_run = [g.name for g in groups if not g.record.is_file()]
     stale_groups = [g.name for g in groups if stale_files(g)]
     import mutmut
 
@@ -470,6 +494,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--unsettled", action="store_true",
                         help="with --reuse: rerun the group's mutants not yet killed "
                              "(survivors, not run, no tests) after tests were added")
+    parser.add_argument("--missing", action="store_true",
+                        help="run only the groups without a record, or whose files changed "
+                             "since their record")
     parser.add_argument("--summary-only", action="store_true")
     parser.add_argument("--declare-equivalent", metavar="REASON",
                         help="append the named survivors to equivalent.toml with REASON "
@@ -487,6 +514,8 @@ def main(argv: list[str] | None = None) -> int:
     if not args.summary_only:
         for g in groups:
             if args.group and g.name not in args.group:
+                continue
+            if args.missing and g.record.is_file() and not stale_files(g):
                 continue
             if args.reuse and args.unsettled:
                 names = sorted(n for n, st in results(g).items() if st not in KILLED)
