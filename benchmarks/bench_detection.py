@@ -9,9 +9,10 @@ runs (default 30 s, the config's); medians of ``--repeat N`` (default 1) interle
 pairs.
 
 The detector's loop is hybrid -- its filters take their measurements every 10 ms by a
-sampler and its alarm switches the law at a time no schedule knows -- so each of its
-realisations is stepped one internal step at a time, where the scheduled loop is
-linear and its realisations are integrated together (:mod:`smcsq.simulation.engine`).
+sampler and its alarm switches the law at a time no schedule knows -- but its modes
+change only where that sampler fires, so a Monte Carlo steps each batch of
+realisations together (``engine._SampledBatch``: one block of matrix products between
+two samples) where the scheduled loop is linear and integrated by matrix powers.
 
 Run: ``.venv/bin/python benchmarks/bench_detection.py [--repeat N] [--t-final S]``.
 """

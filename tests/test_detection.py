@@ -192,3 +192,88 @@ def test_design_prints_the_detector_and_its_threshold(tmp_path):
     h = math.log(2 / (0.01 / 3600 * 0.01))
     assert (f"detected: failure detector: 3 Kalman filters (nominal; elevator, throttle "
             f"lost), CUSUM every 0.01 s, threshold h = {h:.4g}") in result.output
+
+
+DIGITAL_DETECTED = """\
+  - law: squaring
+    name: detected_digital
+    sample_time: 0.01
+    estimator: {type: kalman}
+    reconfigure: {detect: {false_alarm_rate: 0.01, sample_time: 0.01}, auto: true}
+"""
+
+
+def test_a_digital_controller_detects_and_its_estimator_sees_the_switched_command(tmp_path):
+    """A digital controller (100 Hz, a discrete Kalman predictor) with the detector:
+    the second input of msd_kalman lost at 5 s is isolated, its command is 0 from the
+    alarm on, and at every sample across the alarm the predictor took the command of
+    the law then acting: x_e[k+1] = Ad x_e[k] + Bd u[k] + L (y[k] - C x_e[k])."""
+    text = (CONFIGS / "msd_kalman.yaml").read_text()
+    start = text.index("controllers:\n") + len("controllers:\n")
+    end = text.index("design:\n")
+    text = (text[:start] + DIGITAL_DETECTED + text[end:]).replace(
+        "t_final: 30.0", "t_final: 8.0").replace(
+        "seed: 7\n", "seed: 7\nactuators:\n  u2: {effectiveness: {scale: 0.0, onset: 5.0}}\n")
+    path = tmp_path / "msd_detected_digital.yaml"
+    path.write_text(text)
+    spec = load_scenario(path).spec
+    prepared, tr, rows = _rows(spec, "detected_digital")
+    assert rows[("total", "isolated_input")] == 2.0  # u2
+    assert rows[("total", "false_alarm")] == 0.0
+    t_alarm = rows[("total", "alarm_time")]
+    assert 5.0 < t_alarm < 7.0
+    assert round(t_alarm / 0.01) * 0.01 == pytest.approx(t_alarm, abs=1e-12)  # a sample
+    after = tr.t >= t_alarm - 1e-9
+    assert np.all(tr.u_cmd[after, 1] == 0.0)
+    assert np.max(np.abs(tr.u_cmd[tr.t < 5.0, 1])) > 0.1
+    est = prepared.estimators["detected_digital"]
+    x_e = tr.readout.signal("x_hat")  # the msd model has no forming filters: x_e
+    y = tr.readout.signal("y_sens")
+    k_alarm = round(t_alarm / 0.01)
+    for k in range(k_alarm - 3, k_alarm + 4):
+        i, j = 10 * k, 10 * (k - 1)  # samples at t_k and t_(k-1) (right limits)
+        predicted = (est.Ad @ x_e[j] + est.Bd @ tr.u_cmd[i]
+                     + est.L @ (y[i] - est.C @ x_e[j]))
+        np.testing.assert_allclose(x_e[i], predicted, rtol=1e-9, atol=1e-12)
+
+
+def _sixdof(tmp_path: Path, name: str, t_final: float, **replace):
+    """``name`` with only the detected controller, cut at ``t_final``."""
+    text = (CONFIGS / f"{name}.yaml").read_text()
+    start = text.index("\ncontrollers:\n") + len("\ncontrollers:\n")
+    end = text.index("\ndesign:\n") + 1
+    lines = text[start:end].split("  - law: squaring\n")
+    detected = next(block for block in lines if "name: detected" in block)
+    text = text[:start] + "  - law: squaring\n" + detected + text[end:]
+    text = text.replace("t_final: 30.0", f"t_final: {t_final}").replace(
+        "    after_failure: [10.0, 30.0]\n", "")
+    for old, new in replace.items():
+        text = text.replace(old, new)
+    path = tmp_path / f"{name}.yaml"
+    path.write_text(text)
+    return load_scenario(path).spec
+
+
+def test_the_six_dof_f16_detects_and_isolates_its_lost_rudder(tmp_path):
+    spec = _sixdof(tmp_path, "f16_rudder_failure_detected", 12.5)
+    _, tr, rows = _rows(spec, "detected")
+    assert rows[("total", "isolated_input")] == 4.0  # the rudder
+    assert rows[("total", "false_alarm")] == 0.0
+    assert 10.0 < rows[("total", "alarm_time")] < 12.5
+    assert rows[("total", "diverged")] == 0.0
+    after = tr.t > rows[("total", "alarm_time")] + 1e-9
+    assert np.all(tr.u_cmd[after, 3] == 0.0)  # the redesign leaves the rudder alone
+
+
+def test_a_bank_driven_by_the_command_takes_the_servos_for_a_failure(tmp_path):
+    """Why the six-degree-of-freedom config drives its bank with the surfaces' positions:
+    driven by the command instead, the filters do not know the servos' lags and limits,
+    and the lost-rudder hypothesis explains the aircraft better than the nominal one with
+    nothing failed (the no-failure twin alarms); with the positions it does not."""
+    twin = "f16_rudder_failure_detected_twin"
+    spec = _sixdof(tmp_path, twin, 5.0, **{"drive: surfaces": "drive: command"})
+    _, _, rows = _rows(spec, "detected")
+    assert rows[("total", "false_alarm")] == 1.0
+    spec = _sixdof(tmp_path, twin, 5.0)
+    _, _, rows = _rows(spec, "detected")
+    assert rows[("total", "false_alarm")] == 0.0

@@ -133,11 +133,14 @@ class Detection:
     """Failure detection and isolation (issue 26): a bank of Kalman filters, one per
     candidate input lost, and a CUSUM test on their likelihoods every ``sample_time``,
     with the threshold set from ``false_alarm_rate`` (alarms per hour of flight without
-    a failure; :mod:`smcsq.control.detection`). ``inputs``: the candidates (0-based)."""
+    a failure; :mod:`smcsq.control.detection`). ``inputs``: the candidates (0-based).
+    ``drive``: what the filters take as the input, the command or the surfaces'
+    positions."""
 
     false_alarm_rate: float
     sample_time: float
     inputs: tuple[int, ...]
+    drive: str = "command"  # or "surfaces": the positions entering the effectiveness
 
 
 @dataclass(frozen=True)

@@ -119,10 +119,11 @@ def design_detector(model: NoiseModel, candidates: tuple[int, ...], sample_time:
 
 def log_likelihood_ratios(design: DetectorDesign, innovations: list[Array]) -> Array:
     """``z_j`` of each candidate from the filters' innovations (``innovations[0]``:
-    ``H_0``'s)."""
-    def ll(i: int) -> float:
+    ``H_0``'s), each (p,) or a batch (p, b) of them; (k,) or (k, b)."""
+    def ll(i: int) -> Array:
         nu = innovations[i]
-        return -0.5 * (float(nu @ design.S_inv[i] @ nu) + design.log_det[i])
+        return -0.5 * (np.einsum("i...,ij,j...->...", nu, design.S_inv[i], nu)
+                       + design.log_det[i])
 
     base = ll(0)
     return np.array([ll(i) - base for i in range(1, len(innovations))])

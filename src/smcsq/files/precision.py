@@ -168,6 +168,11 @@ TOLERANCES: dict[str, float] = {
     "realistic_nonlinear_tracked_state": RTOL,
     "aircraft_elevator_failure_detected": 1e-7,
     "aircraft_elevator_failure_detected_twin": 1e-6,
+    # The six-degree-of-freedom rudder failure, detected: renumbering the inputs spreads
+    # 2.9e-9 (the nonlinear model fixes the state order; a reconfigured law's s rows are
+    # not comparable under renumbering), a 1e-6 gain change moves 2.2e-6.
+    "f16_rudder_failure_detected": RTOL,
+    "f16_rudder_failure_detected_twin": RTOL,
 }
 # A sampled sign law flips on the rounding of s ~ 0, so its runs are not reproducible
 # pointwise across platforms: they are compared on invariants with a loose tolerance

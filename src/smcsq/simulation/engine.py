@@ -86,6 +86,9 @@ class Sampler:
     index: Array
     fn: Callable[[int, Mode, Array], Array]
     period: float | None = None
+    # ``fn`` also takes a batch ``z`` of shape (n, batch), returning (len(index), batch),
+    # and does not read the mode: the sampled-mode batch path may call it on a batch.
+    batched: bool = False
 
 
 @dataclass(frozen=True)
@@ -147,6 +150,11 @@ class HybridSystem:
     exo_foh: Array = field(default_factory=lambda: np.zeros(0, dtype=bool))
     actions: tuple[Action, ...] = ()
     watch: Array = field(default_factory=lambda: np.zeros(0, dtype=int))
+    # ``mode_rows(segment) -> V`` (m, n) when every mode is a function of ``V z`` alone,
+    # and ``V z`` is moved only by samplers (no guard: a mode changes only when a sampler
+    # fires); None otherwise. Lets a batch of realisations share the stepped path
+    # (:func:`_sampled_batch`).
+    mode_rows: Callable[[int], Array] | None = None
 
     @property
     def modal(self) -> bool:
@@ -168,6 +176,14 @@ class HybridSystem:
     def hybrid(self) -> bool:
         """Integrated one step at a time (modes or state-dependent samplers)."""
         return self.modal or bool(self.samplers)
+
+    @property
+    def sampled_batch(self) -> bool:
+        """Whether a batch of realisations can be stepped together: its modes change only
+        where its samplers fire (``mode_rows``), every sampler takes a batch, and no
+        delay line is pushed (:func:`_sampled_batch`)."""
+        return (self.hybrid and (not self.modal or self.mode_rows is not None)
+                and not self.delay_lines and all(a.batched for a in self.samplers))
 
 
 @dataclass
@@ -191,6 +207,10 @@ class Solution:
     # Per realisation of the stepped path: why its step strategy stopped it (None: it
     # did not; see StepStrategy).
     stopped: list[Stop | None] | None = None
+    # The sampled-mode batch path (batch > 1): each realisation's mode per sample as a
+    # code (batch, N) into ``mode_keys``.
+    mode_codes: Array | None = None
+    mode_keys: tuple[Mode, ...] = ()
 
 
 def _culprit(values: Array) -> int:
@@ -278,7 +298,7 @@ def time_grid(system: HybridSystem, t_final: float, dt: float, step: float | Non
 def simulate(system: HybridSystem, z0: Array, t_final: float, dt: float, *,
              step: float | None = None, exogenous: Array | None = None,
              threshold: float = math.inf, stepwise: bool = False,
-             strategy: StepStrategy | None = None) -> Solution:
+             strategy: StepStrategy | None = None, together: bool = False) -> Solution:
     """Integrate ``system`` from ``z0`` on the grid ``0, dt, .., t_final``.
 
     Parameters
@@ -303,12 +323,21 @@ def simulate(system: HybridSystem, z0: Array, t_final: float, dt: float, *,
         The step map of the stepped path (:class:`StepStrategy`; default
         :class:`ExponentialStep`, the ``hybrid`` path): the nonlinear plant's integrator
         (:mod:`smcsq.simulation.nonlinear`) is one, and is always stepped.
+    together
+        Take a batch of one realisation, too, on the sampled-mode batch path where the
+        system has one (``HybridSystem.sampled_batch``; a larger batch always does), so
+        that a Monte Carlo's realisations are integrated alike whatever their batch.
     """
     z0 = np.atleast_2d(np.asarray(z0, dtype=float))
     times, h, ratio = time_grid(system, t_final, dt, step)
+    if (strategy is None and not stepwise and system.sampled_batch
+            and (z0.shape[0] > 1 or together)):
+        return _sampled_batch(system, _snap(system.event_times, h), z0, times, h, ratio,
+                              exogenous, threshold)
     if strategy is not None or system.hybrid or stepwise:
         if strategy is None and z0.shape[0] != 1:
-            raise ValueError("the hybrid path integrates one realisation at a time")
+            raise ValueError("the hybrid path integrates one realisation at a time, unless "
+                             "its modes change only where its samplers fire")
         return _stepped_batch(system, strategy or ExponentialStep(system),
                               _snap(system.event_times, h), z0, times, h, ratio, exogenous,
                               threshold)
@@ -1314,6 +1343,278 @@ def _stepped(system: HybridSystem, strategy: StepStrategy, events: tuple[float, 
     if stop is not None:
         length = _kept(stop, last_recorded_at, ratio, h, tol_t, N)
     return _Run(out, segs, modes, length, culprit, stop, switches)
+
+
+_SCRATCH: list[Array] = []
+
+
+def _reusable(shape: tuple[int, ...]) -> Array:
+    """An uninitialised float array of ``shape``, in the memory of the last one asked for
+    when nothing refers to that any more (a Monte Carlo's batches, one after another).
+    Fresh memory costs its first touch: on a virtual machine that returns freed pages to
+    its host, 0.5-0.8 s for the 200 MB of a batch of 16 detector loops (measured), more
+    than stepping them."""
+    import sys
+
+    size = math.prod(shape)
+    if _SCRATCH and _SCRATCH[0].size >= size and sys.getrefcount(_SCRATCH[0]) <= 2:
+        return _SCRATCH[0][:size].reshape(shape)
+    _SCRATCH[:] = [np.empty(size)]
+    return _SCRATCH[0].reshape(shape)
+
+
+def _sampled_batch(system: HybridSystem, events: tuple[float, ...], z0: Array, times: Array,
+                   h: float, ratio: int, exogenous: Array | None, threshold: float
+                   ) -> Solution:
+    """The stepped path (:func:`_stepped` with :class:`ExponentialStep`) for a batch of
+    realisations at once, for a system whose modes change only where its samplers fire
+    (``HybridSystem.sampled_batch``); see :class:`_SampledBatch`."""
+    return _SampledBatch(system, events, z0, times, h, ratio, exogenous, threshold).run()
+
+
+class _SampledBatch:
+    """A batch of realisations of a loop whose modes change only where its samplers fire
+    (a failure detector's alarm): the same internal steps, events, boundary actions and
+    mode judgements as :func:`_stepped`, for every realisation at once.
+
+    Between two sampler firings (and away from events) nothing but the held exogenous
+    inputs moves a realisation off its linear flow, so the steps there are taken as one
+    block: with ``F = Q expm(M h)`` (``Q`` zeroing the held rows, which the boundary
+    overwrites) and ``S`` placing the held values,
+    ``z_{k+j} = F^j z_k + sum_{i<=j} F^(j-i) S w_{k+i}``, all ``j`` of the block and all
+    realisations of one mode in two matrix products. Steps holding an event are taken
+    one by one. A realisation's mode is judged again only where a sampler moved the
+    values its mode reads (``mode_rows``) or a segment began. The states agree with
+    :func:`_stepped`'s to rounding (that path steps by ``expm(M tau)`` with ``tau`` the
+    float ``t_end - t``, which differs from ``h`` in its last bits)."""
+
+    def __init__(self, system: HybridSystem, events: tuple[float, ...], z0: Array,
+                 times: Array, h: float, ratio: int, exogenous: Array | None,
+                 threshold: float) -> None:
+        self.system, self.events, self.h, self.ratio = system, events, h, ratio
+        self.threshold = threshold
+        self.N = times.size
+        self.K = (self.N - 1) * ratio
+        batch, n = z0.shape
+        self.cache = _Expm(system)
+        held = np.concatenate([system.exo_index, system.exo_slope_index])
+        self.held, self.inputs = held, None
+        if system.has_exogenous:
+            if exogenous is None or exogenous.shape[:2] != (batch, self.K + 1):
+                raise ValueError(f"exogenous inputs need shape ({batch}, {self.K + 1}, "
+                                 "channels)")
+            self.inputs = _foh_inputs(system, exogenous, h)  # (batch, K + 1, 2c)
+        self.samplers = []
+        for a in system.samplers:
+            every = 1 if a.period is None else (whole_ratio(a.period, h) or 0)
+            if every < 1:
+                raise ValueError(f"sample time {a.period} must be a whole multiple of the "
+                                 f"internal step {h}")
+            self.samplers.append((a.index, a.fn, every))
+        self.keys: list[Mode] = []
+        self.key_code: dict[Mode, int] = {}
+        self.blocks: dict[tuple[int, int, int], tuple[Array, Array | None]] = {}
+        self.Z = z0.T.copy()  # (n, batch)
+        self.out = _reusable((batch, self.N, n))
+        self.codes_out = np.zeros((batch, self.N), dtype=int)
+        self.segs = np.zeros(self.N, dtype=int)
+        self.length = np.full(batch, self.N)
+        self.culprit = np.full(batch, -1)
+        self.alive = np.ones(batch, dtype=bool)
+        self.codes = np.full(batch, -1)
+        self.seg = 0
+        self.rows: Array | None = None
+        self.V: Array | None = None
+        self.tol_t = 1e-12 * max(1.0, times[-1])
+        watch = system.watch
+        self.watching = watch.size > 0
+        contiguous = self.watching and np.array_equal(
+            watch, np.arange(watch[0], watch[0] + watch.size))
+        self.watch = slice(int(watch[0]), int(watch[-1]) + 1) if contiguous else watch
+
+    # --- modes ----------------------------------------------------------------------------
+    def judge(self, which: Array) -> None:
+        mode_of = self.system.mode_of
+        for b in which:
+            prev = self.keys[self.codes[b]] if self.codes[b] >= 0 else None
+            mode = mode_of(self.seg, self.Z[:, b], prev) if mode_of is not None else None
+            c = self.key_code.get(mode)
+            if c is None:
+                c = self.key_code[mode] = len(self.keys)
+                self.keys.append(mode)
+            self.codes[b] = c
+
+    def begin_segment(self) -> None:
+        self.judge(np.arange(self.Z.shape[1]))
+        if self.system.mode_of is not None:
+            self.rows = self.system.mode_rows(self.seg)  # type: ignore[misc]
+            self.V = self.rows @ self.Z
+
+    def groups(self) -> list[tuple[int, Array | None]]:
+        """``(mode code, columns)`` of the modes present (columns None: all)."""
+        present = np.unique(self.codes)
+        if present.size == 1:
+            return [(int(present[0]), None)]
+        return [(int(c), np.flatnonzero(self.codes == c)) for c in present]
+
+    # --- steps ----------------------------------------------------------------------------
+    def apply(self, tau: float | None) -> None:
+        """``Z <- expm(M tau) Z`` (``tau`` None: the event's reset), per mode present."""
+        h, seg = self.h, self.seg
+        out = np.empty_like(self.Z)
+        for c, cols in self.groups():
+            mode = self.keys[c]
+            P = (self.system.reset(seg, mode) if tau is None else
+                 self.cache.step(seg, mode, h if abs(tau - h) <= 1e-15 * h else tau))
+            if cols is None:
+                out = P @ self.Z
+            else:
+                out[:, cols] = P @ self.Z[:, cols]
+        self.Z = out
+
+    def block_maps(self, code: int, L: int) -> tuple[Array, Array | None]:
+        """``[F; F^2; ..; F^L]`` (L n, n) and the held inputs' map (L n, L 2c)."""
+        key = (self.seg, code, L)
+        maps = self.blocks.get(key)
+        if maps is None:
+            F = self.cache.step(self.seg, self.keys[code], self.h).copy()
+            n, held = F.shape[0], self.held
+            F[held] = 0.0
+            powers = [F]
+            for _ in range(L - 1):
+                powers.append(F @ powers[-1])
+            G = None
+            if self.inputs is not None:
+                S = np.zeros((n, held.size))
+                S[held, np.arange(held.size)] = 1.0
+                FS = [S] + [P @ S for P in powers[:-1]]  # F^m S, m = 0 .. L-1
+                G = np.zeros((L * n, L * held.size))
+                for j in range(L):
+                    for i in range(j + 1):
+                        G[j * n:(j + 1) * n, i * held.size:(i + 1) * held.size] = FS[j - i]
+            # transposed: the block is formed realisation by row, as ``out`` holds it
+            maps = self.blocks[key] = (np.ascontiguousarray(np.vstack(powers).T),
+                                       None if G is None else np.ascontiguousarray(G.T))
+        return maps
+
+    def block(self, k: int, L: int) -> Array:
+        """Steps ``k .. k + L - 1`` with no event, sampler or mode change inside; the
+        states at boundaries ``k + 1 .. k + L`` (batch, L, n); Z set to the last."""
+        n, batch = self.Z.shape
+        Y = np.empty((batch, L, n))
+        for c, cols in self.groups():
+            PT, GT = self.block_maps(c, L)
+            Zc = self.Z.T if cols is None else self.Z[:, cols].T
+            Yc = Zc @ PT  # (m, L n)
+            if GT is not None:
+                W = self.inputs[:, k + 1:k + L + 1]  # type: ignore[index]
+                W = W if cols is None else W[cols]
+                Yc += W.reshape(W.shape[0], -1) @ GT
+            if cols is None:
+                Y = Yc.reshape(batch, L, n)
+            else:
+                Y[cols] = Yc.reshape(cols.size, L, n)
+        self.Z = Y[:, -1].T.copy()
+        return Y
+
+    def event_step(self, k: int) -> None:
+        """Step ``k``, which holds an event: sub-steps to it, its reset, the next segment."""
+        t, t_end = k * self.h, (k + 1) * self.h
+        while t < t_end - self.tol_t:
+            events = self.events
+            next_event = events[self.seg] if self.seg < len(events) else math.inf
+            t_stop = min(t_end, next_event)
+            self.apply(t_stop - t)
+            t = t_stop
+            if t_stop == next_event:
+                self.apply(None)
+                self.seg += 1
+                self.begin_segment()
+        if self.inputs is not None:
+            self.Z[self.held] = self.inputs[:, k + 1].T
+
+    def sample(self, k: int) -> None:
+        """The samplers due at boundary ``k`` (held inputs already set), then the modes
+        of the realisations whose mode values moved."""
+        fired = False
+        for index, fn, every in self.samplers:
+            if k % every == 0:
+                self.Z[index] = fn(self.seg, None, self.Z)
+                fired = True
+        if fired and self.rows is not None:
+            V = self.rows @ self.Z
+            moved = np.flatnonzero((V != self.V).any(axis=0))
+            if moved.size:
+                self.judge(moved)
+            self.V = V
+
+    def record(self, k: int, Y: Array, before: Array) -> None:
+        """The states ``Y`` (batch, L, n) at boundaries ``k + 1 .. k + L``: those on the
+        output grid, and the divergence check there. The modes were ``before`` up to
+        the last boundary, whose samplers may have changed them."""
+        L = Y.shape[1]
+        first = -(-(k + 1) // self.ratio) * self.ratio  # first output boundary > k
+        if first > k + L:
+            return
+        a, b = first // self.ratio, (k + L) // self.ratio + 1
+        rec = Y[:, first - (k + 1)::self.ratio] if self.ratio > 1 else Y
+        self.out[:, a:b] = rec
+        self.codes_out[:, a:b] = before[:, None]
+        if (k + L) % self.ratio == 0:  # the last boundary is on the output grid
+            self.codes_out[:, b - 1] = self.codes
+        self.segs[a:b] = self.seg
+        if not self.watching:
+            return
+        vals = rec[:, :, self.watch]  # (batch, samples, watched)
+        peak = np.abs(vals).max(axis=2)
+        bad = ~(peak <= self.threshold)  # NaN compares False
+        hit = self.alive & bad.any(axis=1)
+        for r in np.flatnonzero(hit):
+            at = int(np.argmax(bad[r]))
+            self.length[r], self.culprit[r] = a + at, _culprit(vals[r, at])
+        if hit.any():
+            self.alive &= ~hit
+            self.Z[:, ~self.alive] = 0.0
+
+    def next_stop(self, k: int) -> tuple[int, bool]:
+        """The boundary where the block from ``k`` ends (a sampler's, an event's step,
+        or the end) and whether step ``k`` itself holds an event."""
+        h, events = self.h, self.events
+        next_event = events[self.seg] if self.seg < len(events) else math.inf
+        if next_event < (k + 1) * h - self.tol_t or next_event == (k + 1) * h:
+            return k + 1, True
+        stop = self.K
+        for _, _, every in self.samplers:
+            stop = min(stop, (k // every + 1) * every)
+        if math.isfinite(next_event):
+            stop = min(stop, max(k + 1, _step_of(next_event, h)))
+        return stop, False
+
+    def run(self) -> Solution:
+        if self.inputs is not None:
+            self.Z[self.held] = self.inputs[:, 0].T
+        self.sample(0)
+        self.begin_segment()
+        self.out[:, 0], self.codes_out[:, 0] = self.Z.T, self.codes
+        k = 0
+        with np.errstate(all="ignore"):  # a diverged realisation's column is zeroed
+            while k < self.K and self.alive.any():
+                stop, has_event = self.next_stop(k)
+                if has_event:
+                    self.event_step(k)
+                    Y = self.Z.T[:, None].copy()
+                else:
+                    Y = self.block(k, stop - k)
+                before = self.codes.copy()
+                self.sample(stop)
+                Y[:, -1] = self.Z.T  # the last boundary's samplers have acted
+                self.record(k, Y, before)
+                k = stop
+        last = int(self.length.max())
+        return Solution(z=self.out[:, :last], segments=self.segs[:last], modes=None,
+                        length=self.length, path="hybrid", step=self.h,
+                        culprit=self.culprit, stopped=[None] * self.Z.shape[1],
+                        mode_codes=self.codes_out[:, :last], mode_keys=tuple(self.keys))
 
 
 def _kept(stop: Stop, recorded_at: int, ratio: int, h: float, tol_t: float, N: int) -> int:

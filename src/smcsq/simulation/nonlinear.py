@@ -359,6 +359,9 @@ def _routes(spec: ScenarioSpec, channels: tuple[Channel, ...]
         out += [(c, -1) if kind else ("none", -1) for c in names]
     for d in spec.disturbances:
         out.append((d.target, d.index) if d.target in ("input", "state") else ("none", -1))
+    meas = spec.measurement
+    if meas is not None:  # the sensors' own noise enters the measurement, not the plant
+        out += [("none", -1) for q in meas.noise_intensity if q > 0]
     if len(out) != len(channels) or any(c.name not in ("u_g", "v_g", "w_g") for c in
                                         channels[:n_gust]):
         raise ValueError("disturbance channels do not match the scenario")

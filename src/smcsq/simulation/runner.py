@@ -352,7 +352,17 @@ def _trajectory(loop: ClosedLoop, name: str, sol: Solution, b: int, times: Array
     length = int(sol.length[b])
     z = sol.z[b, :length]
     seg = np.asarray(sol.segments[:length])
-    if sol.modes is None:
+    if sol.mode_codes is not None:  # a batch stepped together (engine._sampled_batch)
+        n_keys = max(1, len(sol.mode_keys))
+        pair = seg * n_keys + sol.mode_codes[b, :length]
+        found, first, codes = np.unique(pair, return_index=True, return_inverse=True)
+        order = np.argsort(first)  # groups in order of first appearance, as below
+        rank = np.empty_like(order)
+        rank[order] = np.arange(order.size)
+        codes = rank[codes]
+        keys = {int(rank[i]): (int(p // n_keys), sol.mode_keys[int(p % n_keys)])
+                for i, p in enumerate(found)}
+    elif sol.modes is None:
         codes = seg
         # Segments follow one another in time (np.unique would hash every sample).
         firsts = seg[np.r_[0, np.flatnonzero(np.diff(seg)) + 1]] if seg.size else seg
@@ -402,7 +412,8 @@ def run_controller(prepared: Prepared, name: str, seeds: Sequence[int] | None = 
     integrate = loop.integrator or simulate
     batch = len(seeds) if exogenous is not None else 1
     results: list[Trajectory] = []
-    if hybrid or exogenous is None:
+    together = loop.system.sampled_batch and loop.integrator is None
+    if (hybrid and not together) or exogenous is None:
         for b in range(batch):
             exo = None if exogenous is None else exogenous[b:b + 1]
             sol = integrate(loop.system, loop.z0, sim.t_final, sim.dt, step=prepared.step,
@@ -522,39 +533,56 @@ def _unresolved(tr: Trajectory, rows: list[tuple[str, str, float]]
     return [*out, ("total", "diverged", 1.0), ("total", "divergence_time", at)]
 
 
-def _batch_signals(loop: ClosedLoop, z: Array, segments: Array) -> tuple[dict[str, Array],
-                                                                          Array]:
+def _batch_signals(loop: ClosedLoop, z: Array, segments: Array, codes: Array | None = None,
+                   keys: tuple = ()) -> tuple[dict[str, Array], Array]:
     """The signals the metrics read (``y - x_ref``, ``u_cmd``, ``u_applied`` unless it is
     ``u_cmd``, ``s``) off a batch of state samples ``z`` (batch, N, Z), (batch, N, width)
-    each, and the reference (N, n), the same in every realisation."""
-    # Segments follow one another in time: each is a slice of the samples.
-    bounds = np.flatnonzero(np.diff(segments)) + 1
-    spans = list(zip([0, *bounds], [*bounds, segments.size], strict=True))
-    first = loop.rows(0, None)
-    same_u = all(np.array_equal(loop.rows(int(g), None)["u_cmd"],
-                                loop.rows(int(g), None)["u_applied"])
-                 for g in np.unique(segments))
-    # One product per segment for every signal the metrics read, laid out time-last
-    # (run, component, time) so that the reductions over time run along contiguous
-    # memory; the reference is the same in every realisation (read off the first).
+    each, and the reference (N, n), the same in every realisation. ``codes`` (batch, N)
+    and ``keys``: each realisation's modes (the sampled-mode batch path); without them
+    one read-out map per segment."""
+    def spans(marks: Array) -> list[tuple[int, int]]:
+        # Segments (and modes) follow one another in time: each is a slice of samples.
+        bounds = np.flatnonzero(np.diff(marks)) + 1
+        return list(zip([0, *bounds], [*bounds, marks.size], strict=True))
+
+    def key(b: int, k: int) -> tuple[int, object]:
+        return int(segments[k]), (None if codes is None else keys[codes[b, k]])
+
+    # every (segment, mode) read-out map of the batch, with the spans it covers
+    if codes is None:
+        pieces = [(None, lo, hi, key(0, lo)) for lo, hi in spans(segments)]
+    else:
+        n_keys = max(1, len(keys))
+        pieces = [(b, lo, hi, key(b, lo)) for b in range(z.shape[0])
+                  for lo, hi in spans(segments * n_keys + codes[b])]
+    maps = {k: loop.rows(*k) for k in {p[3] for p in pieces}}
+    first = maps[pieces[0][3]]
+    same_u = all(np.array_equal(r["u_cmd"], r["u_applied"]) for r in maps.values())
+    # One product per segment (and mode) for every signal the metrics read, laid out
+    # time-last (run, component, time) so that the reductions over time run along
+    # contiguous memory; the reference is the same in every realisation (read off the
+    # first).
     wanted = [("y", "x_ref"), ("u_cmd", None)]
     if not same_u:
         wanted.append(("u_applied", None))
     if "s" in first:
         wanted.append(("s", None))
     widths = [first[name].shape[0] for name, _ in wanted]
+    stacked = {k: np.vstack([r[name] - r[minus] if minus else r[name]
+                             for name, minus in wanted]) for k, r in maps.items()}
     values = np.empty((z.shape[0], sum(widths), z.shape[1]))
-    for lo, hi in spans:
-        r = loop.rows(int(segments[lo]), None)
-        stacked = np.vstack([r[name] - r[minus] if minus else r[name]
-                             for name, minus in wanted])
-        values[:, :, lo:hi] = stacked @ np.swapaxes(z[:, lo:hi], 1, 2)
+    for b, lo, hi, k in pieces:
+        if b is None:
+            values[:, :, lo:hi] = stacked[k] @ np.swapaxes(z[:, lo:hi], 1, 2)
+        else:
+            values[b, :, lo:hi] = stacked[k] @ z[b, lo:hi].T
     edges = np.cumsum([0, *widths])
     signals = {name: np.swapaxes(values[:, a:b], 1, 2)
                for (name, _), a, b in zip(wanted, edges[:-1], edges[1:], strict=True)}
     x_ref = np.empty((first["x_ref"].shape[0], z.shape[1]))
-    for lo, hi in spans:
-        x_ref[:, lo:hi] = loop.rows(int(segments[lo]), None)["x_ref"] @ z[0, lo:hi].T
+    for b, lo, hi, k in pieces:
+        if b is None or b == 0:
+            x_ref[:, lo:hi] = maps[k]["x_ref"] @ z[0, lo:hi].T
     return signals, x_ref.T
 
 
@@ -562,9 +590,10 @@ def score_controller(prepared: Prepared, name: str, seeds: Sequence[int],
                      exogenous: Array | None = None) -> list[list[tuple[str, str, float]]]:
     """Metric rows ``(variable, metric, value)`` of one controller for each seed.
 
-    Realisations that run to the end on the batched linear path are scored together
-    (:func:`smcsq.simulation.metrics.batch_rows`: their signals are read off the batch of state
-    samples at once); a diverged realisation, or a hybrid loop, one by one."""
+    Realisations that run to the end on the batched linear path (or the sampled-mode
+    batch path) are scored together (:func:`smcsq.simulation.metrics.batch_rows`: their
+    signals are read off the batch of state samples at once); a diverged realisation,
+    or another hybrid loop, one by one."""
     from .metrics import batch_rows
 
     spec = prepared.spec
@@ -578,32 +607,43 @@ def score_controller(prepared: Prepared, name: str, seeds: Sequence[int],
     def one(tr: Trajectory) -> list[tuple[str, str, float]]:
         return trajectory_rows(spec, tr)
 
-    # A nonlinear plant brings its own integrator (one realisation at a time).
-    if loop.system.hybrid or exogenous is None or loop.integrator is not None:
+    # A nonlinear plant brings its own integrator (one realisation at a time), as does
+    # a hybrid loop, unless its modes change only where a sampler fires (a detector's
+    # alarm): then the batch is stepped together (engine._SampledBatch).
+    if (loop.system.hybrid and not loop.system.sampled_batch) or exogenous is None \
+            or loop.integrator is not None:
         return [one(tr) for tr in run_controller(prepared, name, seeds, exogenous)]
     events = prepared.events.get(name, ())
     z0 = np.repeat(loop.z0[None], len(seeds), axis=0)
     sol = simulate(loop.system, z0, sim.t_final, sim.dt, step=prepared.step,
-                   exogenous=exogenous, threshold=sim.divergence_bound)
+                   exogenous=exogenous, threshold=sim.divergence_bound, together=True)
     times = np.arange(sim.n_steps + 1) * sim.dt
     full = np.flatnonzero(sol.length == times.size)
     out: list[list[tuple[str, str, float]]] = [[] for _ in seeds]
     if full.size:
         z = sol.z if full.size == sol.z.shape[0] else sol.z[full]  # no copy if all ran
-        signals, x_ref = _batch_signals(loop, z, np.asarray(sol.segments))
+        codes = None if sol.mode_codes is None else sol.mode_codes[full]
+        signals, x_ref = _batch_signals(loop, z, np.asarray(sol.segments), codes,
+                                        sol.mode_keys)
         u_cmd = signals["u_cmd"]
         scored = batch_rows(times, signals["y"], x_ref, u_cmd, signals.get("u_applied", u_cmd),
                             signals.get("s"), plant.state_names, plant.input_names,
                             spec.metrics)
-        first = loop.rows(0, None)
-        # the estimator's states: the same rows in every segment
+        first = loop.rows(0, sol.mode_keys[0] if sol.mode_keys else None)
+        # the estimator's states and the detector's flag: the same rows in every segment
         E = first["x"] - first["x_hat"] if "x_hat" in first else None
+        flag = first.get("detector_flag")
         for b, rows in zip(full, scored, strict=True):
             if _first_unresolved(rows) is not None:
                 # a NaN metric: scored alone, where it becomes a divergence with a reason
                 out[b] = one(_trajectory(loop, name, sol, int(b), times, spec, events))
                 continue
             out[b] = rows
+            if flag is not None:
+                from .metrics import detection_rows
+
+                out[b] += detection_rows(times, sol.z[b] @ flag[0],
+                                         failure_onset(spec.actuators), _failed_inputs(spec))
             if E is not None:
                 from .metrics import estimation_rows
 

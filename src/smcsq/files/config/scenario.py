@@ -345,6 +345,11 @@ class DetectModel(Strict):
     sample_time: Positive = Field(0.01, description="the detector's period, s")
     inputs: Annotated[list[str], Field(min_length=1)] | None = Field(
         None, description="the inputs that may fail (default: every input)")
+    drive: Literal["command", "surfaces"] = Field(
+        "command", description="what drives the filters: the controller's command, or "
+        "the surfaces' positions as their servos' position sensors read them (then the "
+        "servos' lags and limits, which the design model lacks, do not look like a "
+        "failure)")
 
 
 class ReconfigureModel(Strict):
@@ -1088,7 +1093,7 @@ def _detection(model: DetectModel, plant: Plant, path: FieldPath) -> Detection:
     if len(set(inputs)) != len(inputs):
         raise InputError.single("an input is listed twice", (*path, "inputs"))
     return Detection(false_alarm_rate=float(model.false_alarm_rate),
-                     sample_time=float(model.sample_time), inputs=inputs)
+                     sample_time=float(model.sample_time), inputs=inputs, drive=model.drive)
 
 
 def _reconfigure(model: ReconfigureModel, plant: Plant,

@@ -59,6 +59,11 @@ class Block:
     reads: tuple[str, ...] = ()
     writes: tuple[str, ...] = ()
     modal: bool = False
+    # A modal block whose mode is a function of these signals alone, which only samplers
+    # move (it has no guards): the engine may then step a batch of realisations together
+    # and judge a realisation's mode only where they moved (HybridSystem.mode_rows).
+    # None: the mode may depend on any state.
+    mode_reads: tuple[str, ...] | None = None
     offset: int = 0
     slot: int = -1  # position of this block's entry in the mode tuple
 
@@ -318,8 +323,15 @@ class Assembly:
         modal = bool(self.modal_blocks)
         empty = np.zeros(0, dtype=int)
         actions = tuple(a for b in self.blocks for a in b.actions(self))
+        sampled = modal and all(b.mode_reads is not None for b in self.modal_blocks)
+        reads = tuple(r for b in self.modal_blocks for r in (b.mode_reads or ()))
+
+        def mode_rows(seg: int) -> Array:
+            return np.vstack([self.signal(r, seg, ()) for r in reads])
+
         return HybridSystem(
             n=self.size, event_times=self.event_times,
+            mode_rows=mode_rows if sampled else None,
             matrix=self.matrix, reset=self.reset,
             mode_of=self.mode_of if modal else None, guard=self.guard if modal else None,
             exo_index=empty if exo_index is None else exo_index,

@@ -106,13 +106,18 @@ class EstimatorUpdate(Block):
         Ad, Bd, L, C = d.Ad, d.Bd, d.L, d.C
         index = np.arange(est.offset, est.offset + est.n_states)
         measure, command = est.reads[0], est.command
+        # Behind a detector's law switch the command depends on the mode, which the
+        # samplers before this one (the detector's alarm) may just have changed: it is
+        # judged afresh at the sample, as a delay line judges its signal's.
+        modal = assembly.depends_on_modes(command)
 
         def fn(seg: int, mode: object, z: Array) -> Array:
             x = z[index]
             y = assembly.signal(measure, seg, ()) @ z
-            u = assembly.signal(command, seg, ()) @ z
-            return Ad @ x + Bd @ u + L @ (y - C @ x)
-        return [Sampler(index, fn, d.sample_time)]
+            now = assembly.mode_of(seg, z, mode) if modal else ()  # type: ignore[arg-type]
+            u = assembly.signal(command, seg, now) @ z
+            return Ad @ x + Bd @ u + L @ (y - C @ x)  # z: (n,) or, unmoded, a batch (n, b)
+        return [Sampler(index, fn, d.sample_time, batched=not modal)]
 
 
 class DetectorBank(Block):
@@ -185,7 +190,10 @@ class DetectorBank(Block):
         n_f = (k + 1) * ne
 
         def fn(seg: int, mode: object, z: Array) -> Array:
-            out = z[index].copy()
+            """The bank's sample: ``z`` one state (n,) or a batch (n, b)."""
+            if z.ndim == 1:
+                return fn(seg, mode, z[:, None])[:, 0]
+            out = z[index]
             y = assembly.signal(measure, seg, ()) @ z
             nus = []
             for i in range(k + 1):
@@ -193,20 +201,23 @@ class DetectorBank(Block):
                 nu = y - d.C @ x
                 nus.append(nu)
                 out[i * ne:(i + 1) * ne] = x + d.gains[i] @ nu
-            if out[n_f + k] == 0:
-                g = np.maximum(0.0, out[n_f:n_f + k] + log_likelihood_ratios(d, nus))
-                out[n_f:n_f + k] = g
-                if g.max() >= h:
-                    i = int(np.argmax(g)) + 1
-                    out[n_f + k] = float(d.candidates[i - 1] + 1)
-                    r = resets[i - 1]
-                    if r is not None:
-                        at, idx, sv = r
-                        rows = sv.W @ (assembly.signal(sv.reads[0], seg, ())
-                                       - assembly.signal(sv.reads[1], seg, ()))
-                        out[at:at + idx.size] = -(rows @ z) / gamma_of(sv)
+            live = np.flatnonzero(out[n_f + k] == 0)
+            if not live.size:
+                return out
+            g = np.maximum(0.0, out[n_f:n_f + k, live]
+                           + log_likelihood_ratios(d, [nu[:, live] for nu in nus]))
+            out[n_f:n_f + k, live] = g
+            for col in live[g.max(axis=0) >= h]:
+                i = int(np.argmax(out[n_f:n_f + k, col])) + 1
+                out[n_f + k, col] = float(d.candidates[i - 1] + 1)
+                r = resets[i - 1]
+                if r is not None:
+                    at, idx, sv = r
+                    rows = sv.W @ (assembly.signal(sv.reads[0], seg, ())
+                                   - assembly.signal(sv.reads[1], seg, ()))
+                    out[at:at + idx.size, col] = -(rows @ z[:, col]) / gamma_of(sv)
             return out
-        return [Sampler(index, fn, d.sample_time)]
+        return [Sampler(index, fn, d.sample_time, batched=True)]
 
     @staticmethod
     def _gamma(sv: object) -> float:
@@ -221,6 +232,7 @@ class DetectedLawSwitch(Block):
     :class:`~smcsq.simulation.blocks.control.LawSwitch`."""
 
     modal = True
+    mode_reads = ("detector_flag",)
 
     def __init__(self, laws: int, names: tuple[str, ...], candidates: tuple[int, ...]):
         self.laws = laws

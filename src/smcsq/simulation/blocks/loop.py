@@ -109,7 +109,8 @@ def _law_blocks(stage: LawStage, controller: ControllerSpec, m: int, measure: st
 
 def _controller_blocks(stages: tuple[LawStage, ...], controller: ControllerSpec, m: int,
                        measure: str, detector: object | None = None,
-                       detector_measure: str = "", x0: Array | None = None) -> list[Block]:
+                       detector_measure: str = "", x0: Array | None = None,
+                       detector_drive: str = "u_cmd") -> list[Block]:
     """Every law stage, the switch between them, and the output filter: ``u_cmd``.
     With a ``detector`` (a :class:`~smcsq.control.detection.DetectorDesign`) the
     stages after the first are the laws for each candidate input lost, and the
@@ -124,7 +125,8 @@ def _controller_blocks(stages: tuple[LawStage, ...], controller: ControllerSpec,
                 pending.append(next((b for b in law_blocks if isinstance(b, SlidingVariable)),
                                     None))
         assert x0 is not None
-        blocks.append(DetectorBank(detector, detector_measure, x0, tuple(pending)))
+        blocks.append(DetectorBank(detector, detector_measure, x0, tuple(pending),
+                                   command=detector_drive))
         names = ("u_law", "s") if all(st.law.W is not None for st in stages) else ("u_law",)
         blocks.append(DetectedLawSwitch(len(stages), names,
                                         detector.candidates))  # type: ignore[attr-defined]
@@ -283,9 +285,14 @@ def build(plant: Plant, law: LawDesign, controller: ControllerSpec,
         plant, x0, random, sensor_delays, measurement, estimator)
     blocks += measured
     stages = (LawStage(0.0, law, gamma), *later_laws)
-    blocks += _controller_blocks(stages, controller, plant.m, measure, detector, sensed, x0)
-    blocks += update
     acting = _actuator_blocks(actuators, zoh_delay=_zoh_delay(controller))
+    detect = None if controller.reconfigure is None else controller.reconfigure.detect
+    # the surfaces' positions: what enters the effectiveness (the last actuator block)
+    drive = acting[-1].reads[0] if detect is not None and detect.drive == "surfaces" \
+        else "u_cmd"
+    blocks += _controller_blocks(stages, controller, plant.m, measure, detector, sensed, x0,
+                                 drive)
+    blocks += update
     blocks += acting
     blocks += _antiwindup_blocks(stages, controller, acting, measure)
     assembly = Assembly(blocks, state_order=_state_order(blocks))
