@@ -4,10 +4,11 @@
 # measured at 100 Hz with noise (1 ft/s on V_t, about 0.1 deg and 0.1 deg/s on the angles
 # and rates), moderate Dryden turbulence at 10 000 ft acting on the aircraft. Each
 # controller feeds back its steady-state Kalman filter's estimate; the filter's model is
-# the linearisation at the trim, so the process noise adds 0.01 per state on q, beta, p
-# and r for what that model gets wrong at 30 deg of bank (without it the detector's
+# the linearisation at the trim, so the process noise adds 0.1 per state on q, beta, p
+# and r for what that model gets wrong at 30 deg of bank (with none the detector's
 # lost-rudder hypothesis explains the nonlinear aircraft better than the nominal one and
-# alarms within 3 s, failure or not: docs/estimation.md). Three controllers:
+# alarms within 3 s, failure or not; with 0.01 the no-failure twin still alarms in 25 of
+# 40 runs: docs/estimation.md). Three controllers:
 #   nominal     the thesis law, never told
 #   detected    the same law; a bank of Kalman filters (nominal and each of the four
 #               surfaces lost) driven by the surfaces' positions (the servos' position
@@ -27,16 +28,16 @@ plant:
 controllers:
   - law: squaring
     name: nominal
-    estimator: {type: kalman, process_noise: [0, 0, 0.01, 0, 0.01, 0, 0.01, 0.01]}
+    estimator: {type: kalman, process_noise: [0, 0, 0.1, 0, 0.1, 0, 0.1, 0.1]}
   - law: squaring
     name: detected
-    estimator: {type: kalman, process_noise: [0, 0, 0.01, 0, 0.01, 0, 0.01, 0.01]}
+    estimator: {type: kalman, process_noise: [0, 0, 0.1, 0, 0.1, 0, 0.1, 0.1]}
     reconfigure:
       detect: {false_alarm_rate: 0.01, sample_time: 0.01, drive: surfaces}
       auto: true
   - law: squaring
     name: scheduled
-    estimator: {type: kalman, process_noise: [0, 0, 0.01, 0, 0.01, 0, 0.01, 0.01]}
+    estimator: {type: kalman, process_noise: [0, 0, 0.1, 0, 0.1, 0, 0.1, 0.1]}
     reconfigure: {detection_delay: 0.5, auto: true}
 design:
   Q: {track: [phi, beta], weight: 10.0}

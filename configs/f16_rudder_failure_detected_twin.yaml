@@ -13,10 +13,10 @@ plant:
 controllers:
   - law: squaring
     name: nominal
-    estimator: {type: kalman, process_noise: [0, 0, 0.01, 0, 0.01, 0, 0.01, 0.01]}
+    estimator: {type: kalman, process_noise: [0, 0, 0.1, 0, 0.1, 0, 0.1, 0.1]}
   - law: squaring
     name: detected
-    estimator: {type: kalman, process_noise: [0, 0, 0.01, 0, 0.01, 0, 0.01, 0.01]}
+    estimator: {type: kalman, process_noise: [0, 0, 0.1, 0, 0.1, 0, 0.1, 0.1]}
     reconfigure:
       detect: {false_alarm_rate: 0.01, sample_time: 0.01, drive: surfaces}
       auto: true

@@ -254,12 +254,13 @@ def _sixdof(tmp_path: Path, name: str, t_final: float, **replace):
     return load_scenario(path).spec
 
 
+@pytest.mark.slow  # 15 s of the six-degree-of-freedom aircraft; the golden test runs 30 s
 def test_the_six_dof_f16_detects_and_isolates_its_lost_rudder(tmp_path):
-    spec = _sixdof(tmp_path, "f16_rudder_failure_detected", 12.5)
+    spec = _sixdof(tmp_path, "f16_rudder_failure_detected", 15.0)
     _, tr, rows = _rows(spec, "detected")
     assert rows[("total", "isolated_input")] == 4.0  # the rudder
     assert rows[("total", "false_alarm")] == 0.0
-    assert 10.0 < rows[("total", "alarm_time")] < 12.5
+    assert 10.0 < rows[("total", "alarm_time")] < 15.0
     assert rows[("total", "diverged")] == 0.0
     after = tr.t > rows[("total", "alarm_time")] + 1e-9
     assert np.all(tr.u_cmd[after, 3] == 0.0)  # the redesign leaves the rudder alone

@@ -433,7 +433,7 @@ def slow_tests() -> list[str]:
 
 
 NUMBER_WORDS = {3: "Three", 4: "Four", 5: "Five", 6: "Six", 7: "Seven", 8: "Eight", 9: "Nine",
-                10: "Ten"}
+                10: "Ten", 11: "Eleven", 12: "Twelve"}
 
 
 def test_the_number_of_slow_tests_is_the_one_stated():

@@ -139,3 +139,25 @@ def test_detector_monte_carlo_batch_scores_as_one_run_at_a_time(tmp_path, name):
             assert 10.0 < got[("total", "alarm_time")] < 12.0
         else:
             assert got[("total", "isolated_input")] == 0.0
+
+
+def test_solutions_held_at_once_never_share_the_reused_memory():
+    """The engine reuses the memory of a batch's states once nothing refers to it
+    (engine._reusable): two solutions held at once are distinct, and a third after the
+    first is dropped is computed afresh, not left over."""
+    system = _system()
+    z0 = np.array([[0.5, 0.0], [1.0, 0.0]])
+    first = simulate(system, z0, 1.0, 0.001)
+    kept = first.z.copy()
+    second = simulate(system, 2.0 * z0, 1.0, 0.001)
+    assert not np.shares_memory(first.z, second.z)
+    np.testing.assert_array_equal(first.z, kept)  # not overwritten by the second run
+    del first
+    third = simulate(system, z0, 1.0, 0.001)
+    np.testing.assert_array_equal(third.z, kept)
+    np.testing.assert_allclose(second.z[:, :, 0], _closed_form_pair(2.0 * z0), rtol=1e-10)
+
+
+def _closed_form_pair(z0: np.ndarray) -> np.ndarray:
+    t = np.arange(1001) * 0.001
+    return np.stack([_closed_form(float(x), t, 1.0) for x in z0[:, 0]])

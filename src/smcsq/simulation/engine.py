@@ -63,6 +63,8 @@ from __future__ import annotations
 
 import functools
 import math
+import sys
+import threading
 from collections.abc import Callable, Hashable
 from dataclasses import dataclass, field
 from typing import Protocol
@@ -403,7 +405,7 @@ def _exact(system: HybridSystem, events: tuple[float, ...], z0: Array, times: Ar
     N = times.size
     dt = times[1] - times[0] if N > 1 else 1.0
     cache = _Expm(system)
-    out = np.empty((batch, N + 256, n))  # room for the last block of powers
+    out = _reusable((batch, N + 256, n))  # room for the last block of powers
     seg_of = _grid_segments(times, events)
     bounds = (0.0, *events, math.inf)
     z = z0.T.copy()  # (n, batch)
@@ -935,7 +937,7 @@ class _LinearSteps:
         self.held = np.concatenate([system.exo_index, system.exo_slope_index])
         self.keep = np.setdiff1d(np.arange(n), self.held)
         self.cache = _Expm(system)
-        self.out = np.empty((batch, N, n))
+        self.out = _reusable((batch, N, n))
         self.segs = np.zeros(N, dtype=int)
         z = z0.T.copy()
         z[self.held] = inputs[:, 0].T
@@ -1345,22 +1347,22 @@ def _stepped(system: HybridSystem, strategy: StepStrategy, events: tuple[float, 
     return _Run(out, segs, modes, length, culprit, stop, switches)
 
 
-_SCRATCH: list[Array] = []
+_SCRATCH = threading.local()  # per thread: a Dask worker's threads never share one
 
 
 def _reusable(shape: tuple[int, ...]) -> Array:
-    """An uninitialised float array of ``shape``, in the memory of the last one asked for
-    when nothing refers to that any more (a Monte Carlo's batches, one after another).
-    Fresh memory costs its first touch: on a virtual machine that returns freed pages to
-    its host, 0.5-0.8 s for the 200 MB of a batch of 16 detector loops (measured), more
-    than stepping them."""
-    import sys
-
+    """An uninitialised float array of ``shape``, in the memory of the last one this
+    thread asked for when nothing refers to that any more (a Monte Carlo's batches, one
+    after another). Fresh memory costs its first touch: on a virtual machine that
+    returns freed pages to its host, 0.5-0.8 s for the 200 MB of a batch of 16 detector
+    loops (measured), more than stepping them."""
     size = math.prod(shape)
-    if _SCRATCH and _SCRATCH[0].size >= size and sys.getrefcount(_SCRATCH[0]) <= 2:
-        return _SCRATCH[0][:size].reshape(shape)
-    _SCRATCH[:] = [np.empty(size)]
-    return _SCRATCH[0].reshape(shape)
+    held = getattr(_SCRATCH, "array", None)
+    # references: the attribute, ``held`` and getrefcount's argument -- none outside
+    if held is not None and held.size >= size and sys.getrefcount(held) <= 3:
+        return held[:size].reshape(shape)
+    _SCRATCH.array = held = np.empty(size)
+    return held.reshape(shape)
 
 
 def _sampled_batch(system: HybridSystem, events: tuple[float, ...], z0: Array, times: Array,
