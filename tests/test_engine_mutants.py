@@ -1,0 +1,415 @@
+"""The engine's contracts that its mutation run (mutation/results/engine.json) found
+unchecked: what the stepped driver tells a step strategy and does with its answers
+(``made_jump``, ``still_in``, a shortened sub-step, a stop and where it cuts the run),
+a batch of stepped runs, a switch on the last bit of a step, the bound of a divergence
+check that may skip its search, the exact path without watched states, the linear
+path's check after an event step, and the crossing searches' documented iterations.
+
+Every run is checked against a closed form (piecewise exponentials, ``expm``) or a
+count the documentation states."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pytest
+from scipy.linalg import expm
+
+from smcsq.simulation import engine
+
+# --- a loop with every kind of boundary jump --------------------------------------------
+# z = [x, u, one, w, u']: x' = -x + sat(u) (limit 1), u an exogenous input held zero-order,
+# one = 1, w = x sampled every PERIOD (a sampler). The mode is the saturation's region
+# of u, which only the held input moves (no guard: nothing crosses inside a step). An
+# event at EVENT halves x. (u' is the held input's slope, zero for a zero-order hold.)
+
+H, DT, PERIOD, EVENT, T_FINAL = 0.1, 0.2, 0.3, 0.45, 1.2
+U_STEPS = {0: 0.5, 2: 2.0, 7: -3.0, 10: 0.25}  # u from internal step k on
+
+
+def _u_of_step(k: int) -> float:
+    return U_STEPS[max(s for s in U_STEPS if s <= k)]
+
+
+def _sat(u: float) -> float:
+    return max(-1.0, min(1.0, u))
+
+
+def _mode(u: float) -> int:
+    return -1 if u < -1.0 else (1 if u > 1.0 else 0)
+
+
+def jump_loop() -> engine.HybridSystem:
+    def matrix(seg, mode):
+        M = np.zeros((5, 5))
+        M[0, 0] = -1.0
+        if mode == 0:
+            M[0, 1] = 1.0
+        else:
+            M[0, 2] = float(mode)
+        return M
+
+    def reset(e, mode):
+        R = np.eye(5)
+        R[0, 0] = 0.5
+        return R
+
+    sampler = engine.Sampler(index=np.array([3]), fn=lambda seg, mode, z: z[[0]],
+                             period=PERIOD)
+    return engine.HybridSystem(
+        n=4, event_times=(EVENT,), matrix=matrix, reset=reset,
+        mode_of=lambda seg, z, prev: _mode(z[1]), exo_index=np.array([1]), exo_slope_index=np.array([4]),
+        exo_foh=np.array([False]), actions=(sampler,), watch=np.array([0, 2]))
+
+
+def jump_inputs() -> np.ndarray:
+    K = round(T_FINAL / H)
+    return np.array([_u_of_step(k) for k in range(K + 1)])[None, :, None]
+
+
+def jump_closed_form() -> tuple[np.ndarray, np.ndarray, list[int]]:
+    """x and w at the output times and the mode per output sample, from the piecewise
+    exponential x(t) = s + (x0 - s) exp(-(t - t0)) with s = sat(u) constant between the
+    internal steps and the event."""
+    K = round(T_FINAL / H)
+    ratio = round(DT / H)
+    every = round(PERIOD / H)
+    x = w = 0.0
+    xs, ws, modes = [x], [w], [_mode(_u_of_step(0))]
+    for k in range(K):
+        s = _sat(_u_of_step(k))
+        t0, t1 = k * H, (k + 1) * H
+        if t0 < EVENT < t1:
+            x = s + (x - s) * math.exp(-(EVENT - t0))
+            x = 0.5 * x
+            x = s + (x - s) * math.exp(-(t1 - EVENT))
+        else:
+            x = s + (x - s) * math.exp(-H)
+        if (k + 1) % every == 0:
+            w = x
+        if (k + 1) % ratio == 0:
+            xs.append(x)
+            ws.append(w)
+            modes.append(_mode(_u_of_step(k + 1)))
+    return np.array(xs), np.array(ws), modes
+
+
+@dataclass
+class Exit:
+    """A stop of a step strategy (engine.Stop)."""
+
+    time: float
+
+    @property
+    def reason(self) -> str:
+        return f"left its domain at {self.time} s"
+
+
+class Recording(engine.ExponentialStep):
+    """The exact step, recording what the driver tells it; optionally it ends sub-steps
+    early at ``kinks``, stops the run at ``stop_at`` (step) or at the end (finish), and
+    answers ``still_in`` (False: judge afresh)."""
+
+    def __init__(self, system, *, kinks=(), stop_at=None, finish_stop=False,
+                 still=False):
+        super().__init__(system)
+        self.matrix = system.matrix
+        self.kinks, self.stop_at, self.finish_stop = kinks, stop_at, finish_stop
+        self.calls: list[tuple[int, object, float, float, object]] = []
+        self.began = self.started = self.finished = None
+        self.asked: list[tuple[object, object, object]] = []
+        if still:
+            self.still_in = self._still_in
+
+    def _still_in(self, seg, mode, z):
+        self.asked.append((seg, mode, None if z is None else np.array(z)))
+        return False
+
+    def begin(self, system, h, mutable):
+        self.began = (system, h, mutable)
+        super().begin(system, h, mutable)
+
+    def start(self, seg, mode, z):
+        self.started = (seg, mode, None if z is None else np.array(z))
+
+    def step(self, seg, mode, z, t, t_stop, made_jump):
+        self.calls.append((seg, mode, t, t_stop, made_jump))
+        if len(self.calls) > 10_000:
+            raise RuntimeError("the driver does not advance")
+        if self.stop_at is not None and t >= self.stop_at - 1e-12:
+            self.stopped = Exit(t)
+            return None
+        for kink in self.kinks:
+            if t + 1e-9 < kink < t_stop - 1e-9:
+                tau = kink - t
+                return expm(self.matrix(seg, mode) * tau) @ z, False, tau, True
+        return super().step(seg, mode, z, t, t_stop, made_jump)
+
+    def finish(self, seg, mode, z, t):
+        self.finished = (seg, mode, None if z is None else np.array(z), t)
+        return Exit(t) if self.finish_stop else None
+
+
+def run_jump_loop(strategy=None, watch=None, threshold=math.inf, **kw):
+    system = jump_loop()
+    if watch is not None:
+        system.watch = np.array(watch)
+    strategy = strategy or Recording(system, **kw)
+    sol = engine.simulate(system, np.zeros(5) + [0.0, 0.0, 1.0, 0.0, 0.0], T_FINAL, DT, step=H,
+                          exogenous=jump_inputs(), threshold=threshold,
+                          strategy=strategy)
+    return system, strategy, sol
+
+
+def _expected_jumps(calls) -> list[bool]:
+    """made_jump by the contract: the first sub-step, after an event, after a boundary
+    at which the sampler fired or the mode changed; not otherwise."""
+    every = round(PERIOD / H)
+    out = []
+    for i, (_, mode, t, _, _) in enumerate(calls):
+        if i == 0:
+            out.append(True)
+            continue
+        k = round(t / H)
+        on_boundary = abs(t - k * H) < 1e-12
+        fired = on_boundary and k % every == 0
+        changed = mode != calls[i - 1][1]
+        out.append(bool(abs(t - EVENT) < 1e-12 or fired or changed))
+    return out
+
+
+def test_the_driver_tells_the_strategy_every_jump_and_nothing_else():
+    system, rec, sol = run_jump_loop()
+    x, w, modes = jump_closed_form()
+    np.testing.assert_allclose(sol.z[0, :, 0], x, rtol=0, atol=1e-13)
+    np.testing.assert_allclose(sol.z[0, :, 3], w, rtol=0, atol=1e-13)
+    assert sol.modes == modes
+    assert sol.stopped == [None]
+    jumps = [c[4] for c in rec.calls]
+    assert all(j is True or j is False for j in jumps), set(map(type, jumps))
+    assert jumps == _expected_jumps(rec.calls)
+    # Jumps of all three kinds happened, and plain steps too.
+    assert sum(jumps) >= 6 and not all(jumps)
+    # begin: this system, its step, and boundary actions that move the state;
+    # start: the initial state after its boundary actions and mode judgement.
+    assert rec.began[0] is system and rec.began[1] == H and rec.began[2] is True
+    seg, mode, z = rec.started
+    assert seg == 0 and mode == 0
+    np.testing.assert_array_equal(z, [0.0, 0.5, 1.0, 0.0, 0.0])
+    # finish: the last segment, mode and state, at t_final.
+    seg, mode, z, t = rec.finished
+    assert seg == 1 and mode == modes[-1] and t == pytest.approx(T_FINAL, abs=1e-12)
+    np.testing.assert_array_equal(z, sol.z[0, -1])
+
+
+def test_a_loop_without_boundary_actions_is_not_mutable():
+    M = np.array([[-1.0]])
+    system = engine.HybridSystem(n=1, event_times=(), matrix=lambda s, m: M,
+                                 reset=lambda e, m: np.eye(1))
+    rec = Recording(system)
+    sol = engine.simulate(system, np.array([1.0]), 1.0, 0.1, strategy=rec)
+    assert rec.began == (system, 0.1, False)
+    np.testing.assert_allclose(sol.z[0, :, 0], np.exp(-np.arange(11) * 0.1), rtol=1e-14)
+
+
+def test_still_in_is_asked_at_every_boundary_and_its_no_rejudges_the_mode():
+    system, rec, sol = run_jump_loop(still=True)
+    x, _, modes = jump_closed_form()
+    assert sol.modes == modes
+    np.testing.assert_allclose(sol.z[0, :, 0], x, rtol=0, atol=1e-13)
+    K = round(T_FINAL / H)
+    assert len(rec.asked) == K
+    for k, (seg, mode, z) in enumerate(rec.asked, start=1):
+        assert seg == (0 if k * H < EVENT else 1)
+        # the mode in force over the step just taken, the state after the boundary
+        assert mode == _mode(_u_of_step(k - 1))
+        assert z is not None and z[1] == _u_of_step(k)
+
+
+def test_a_shortened_sub_step_continues_from_where_it_ended():
+    _, rec, sol = run_jump_loop(kinks=(0.13, 0.47, 0.91))
+    x, w, modes = jump_closed_form()
+    np.testing.assert_allclose(sol.z[0, :, 0], x, rtol=0, atol=1e-13)
+    np.testing.assert_allclose(sol.z[0, :, 3], w, rtol=0, atol=1e-13)
+    starts = [c[2] for c in rec.calls]
+    for kink in (0.13, 0.47, 0.91):
+        assert any(abs(t - kink) < 1e-12 for t in starts)
+
+
+@pytest.mark.parametrize("stop_at, length", [
+    (0.0, 1),  # stopped before its first step: the initial sample is kept
+    (0.3, 2),  # between output samples: the last recorded one (0.2 s) is kept
+    (0.4, 2),  # on an output sample: it is not kept
+    (EVENT, 3),  # at the event inside an output step: 0.4 s is kept
+])
+def test_a_strategy_stop_keeps_the_samples_before_it(stop_at, length):
+    _, rec, sol = run_jump_loop(stop_at=stop_at)
+    x, _, _ = jump_closed_form()
+    assert sol.length.tolist() == [length]
+    assert isinstance(sol.length[0], np.integer)
+    assert sol.z.shape == (1, length, 5)
+    stop = sol.stopped[0]
+    assert isinstance(stop, Exit) and stop.time == pytest.approx(stop_at, abs=1e-12)
+    np.testing.assert_allclose(sol.z[0, :, 0], x[:length], rtol=0, atol=1e-13)
+    assert rec.finished is None
+
+
+def test_a_stop_at_the_finish_drops_the_last_sample():
+    _, rec, sol = run_jump_loop(finish_stop=True)
+    N = round(T_FINAL / DT) + 1
+    assert sol.length.tolist() == [N - 1]
+    assert sol.stopped[0].time == pytest.approx(T_FINAL, abs=1e-12)
+
+
+def test_a_state_on_the_bound_does_not_diverge_on_the_stepped_path():
+    _, _, sol = run_jump_loop(threshold=1.0)  # the watched constant 1 sits on it
+    assert sol.length.tolist() == [round(T_FINAL / DT) + 1]
+
+
+def test_a_diverged_run_is_not_asked_whether_it_finished():
+    _, rec, sol = run_jump_loop(finish_stop=True, threshold=0.25, watch=[0])
+    x, _, _ = jump_closed_form()
+    first = int(np.flatnonzero(np.abs(x) > 0.25)[0])
+    assert sol.length.tolist() == [first] and sol.stopped == [None]
+    assert rec.finished is None
+
+
+# --- a batch of stepped runs -------------------------------------------------------------
+
+def test_a_batch_of_stepped_runs_is_each_run_alone_padded_with_zeros():
+    """Three realisations (x0 = 0, 0.3, 0.02) of the jump loop through one strategy: the
+    second diverges first (|x| > 0.27), the third later; each row equals its run alone
+    and the closed form, zeros past its length."""
+    system = jump_loop()
+    system.watch = np.array([0])
+    z0 = np.zeros((3, 5))
+    z0[:, 2] = 1.0
+    z0[:, 0] = [0.0, 0.3, 0.02]
+    u = np.repeat(jump_inputs(), 3, axis=0)
+    rec = Recording(system)
+    sol = engine.simulate(system, z0, T_FINAL, DT, step=H, exogenous=u, threshold=0.27,
+                          strategy=rec)
+    alone = [engine.simulate(system, z0[b], T_FINAL, DT, step=H, exogenous=u[b:b + 1],
+                             threshold=0.27, strategy=Recording(system)) for b in range(3)]
+    lengths = [int(a.length[0]) for a in alone]
+    assert sol.length.tolist() == lengths and lengths[1] < lengths[2] < lengths[0]
+    N = max(lengths)
+    assert sol.z.shape == (3, N, 5)
+    assert sol.modes is None  # one realisation only
+    assert sol.stopped == [None, None, None]
+    np.testing.assert_array_equal(sol.segments, alone[0].segments)
+    x0, _, _ = jump_closed_form()
+    for b in range(3):
+        L = lengths[b]
+        np.testing.assert_array_equal(sol.z[b, :L], alone[b].z[0])
+        np.testing.assert_array_equal(sol.z[b, L:], 0.0)
+        # x is linear in x0: the closed form plus x0 times its own decay and halving
+        t = np.arange(N) * DT
+        decay = np.exp(-t) * np.where(t > EVENT, 0.5, 1.0)
+        np.testing.assert_allclose(sol.z[b, :L, 0], (x0 + z0[b, 0] * decay[:len(x0)])[:L],
+                                   rtol=0, atol=1e-13)
+    single = engine.simulate(system, z0[:1], T_FINAL, DT, step=H, exogenous=u[:1],
+                             strategy=Recording(system))
+    assert single.modes == jump_closed_form()[2]
+
+
+# --- a switch on the last bit of a step --------------------------------------------------
+
+def _ramp(c: float) -> engine.HybridSystem:
+    """z = [x, one]: x' = 1 while x <= c, x' = 2 beyond it (guard c - x, then x - c)."""
+    def matrix(seg, mode):
+        return np.array([[0.0, 1.0 + mode], [0.0, 0.0]])
+
+    return engine.HybridSystem(
+        n=2, event_times=(), matrix=matrix, reset=lambda e, m: np.eye(2),
+        mode_of=lambda seg, z, prev: 0 if z[0] <= c else 1,
+        guard=lambda seg, mode, z: (c - z[0]) if mode == 0 else (z[0] - c))
+
+
+@pytest.mark.parametrize("c", [0.5, 0.5 - 2e-13], ids=["on_the_boundary", "inside_tol"])
+def test_a_switch_at_the_end_of_a_step(c):
+    """x reaches c at (or within the switch tolerance before) the end of the first
+    step: one switch, and x(1) = c + 2 (1 - c)."""
+    sol = engine.simulate(_ramp(c), np.array([0.0, 1.0]), 1.0, 0.5)
+    assert sol.switches == 1
+    np.testing.assert_allclose(sol.z[0, :, 0], [0.0, 0.5, c + 2 * (1 - c)], rtol=0,
+                               atol=1e-12)
+    assert sol.modes == [0, 0 if c == 0.5 else 1, 1]
+
+
+def test_a_located_switch_is_a_jump_for_the_strategy():
+    system = _ramp(0.3)
+    rec = Recording(system)
+    sol = engine.simulate(system, np.array([0.0, 1.0]), 1.0, 0.5, strategy=rec)
+    np.testing.assert_allclose(sol.z[0, :, 0], [0.0, 0.3 + 2 * 0.2, 0.3 + 2 * 0.7],
+                               rtol=0, atol=1e-12)
+    assert sol.switches == 1
+    starts = [c[2] for c in rec.calls]
+    assert starts[0] == 0.0 and starts[1] == pytest.approx(0.3, abs=1e-12)
+    assert starts[2:] == [0.5]
+    assert [c[4] for c in rec.calls] == [True, True, False]
+
+
+# --- the divergence check of the exact path ----------------------------------------------
+
+def _growth(n_out: int, x0=(1.0,), watch=(0,)) -> tuple[engine.HybridSystem, np.ndarray]:
+    """x' = x on n_out samples 0.01 apart (powers in blocks of 8 for 64 samples, stepped
+    for 12), and the closed form exp(t) x0 per realisation."""
+    M = np.array([[1.0]])
+    system = engine.HybridSystem(n=1, event_times=(), matrix=lambda s, m: M,
+                                 reset=lambda e, m: np.eye(1), watch=np.array(watch, int))
+    t = np.arange(n_out) * 0.01
+    return system, np.exp(t)[None, :] * np.array(x0)[:, None]
+
+
+def test_a_sample_just_beyond_a_tight_bound_is_caught():
+    """64 samples in 8 blocks of 8, every block start inside the bound and only the last
+    sample beyond it, by 5e-7 of itself: the bound on a block's samples (largest start
+    times the largest row sum of the powers, exact here) must keep its margin for
+    rounding above the samples, not below."""
+    assert engine._plan(1, 64, 1)[1] == 8
+    system, x = _growth(64)
+    threshold = x[0, -1] / (1 + 5e-7)
+    sol = engine.simulate(system, np.array([1.0]), 0.63, 0.01, threshold=threshold)
+    assert sol.length.tolist() == [63]
+    np.testing.assert_allclose(sol.z[0, :, 0], x[0, :63], rtol=1e-13)
+
+
+def test_a_divergence_at_the_last_block_start_alone():
+    system, x = _growth(64)
+    threshold = x[0, 56] / (1 + 1e-9)  # block start 7 (sample 56) is the first beyond
+    sol = engine.simulate(system, np.array([1.0]), 0.63, 0.01, threshold=threshold)
+    assert sol.length.tolist() == [56] and sol.culprit.tolist() == [0]
+    np.testing.assert_allclose(sol.z[0, :, 0], x[0, :56], rtol=1e-13)
+
+
+def test_a_stepped_batch_of_powers_diverging_midway():
+    """12 samples (stepped, one per block), two realisations: the run stops for both at
+    the first sample where either leaves the bound (sample 5 of the larger)."""
+    assert engine._plan(1, 12, 1)[1] == 1
+    system, x = _growth(12, x0=(2.0, 1.0))
+    threshold = 0.5 * (x[0, 4] + x[0, 5])
+    sol = engine.simulate(system, np.array([[2.0], [1.0]]), 0.11, 0.01, threshold=threshold)
+    assert sol.length.tolist() == [5, 5]
+    np.testing.assert_allclose(sol.z[:, :, 0], x[:, :5], rtol=1e-13)
+
+
+def test_the_exact_path_without_watched_states_never_diverges():
+    system, x = _growth(64, watch=())
+    sol = engine.simulate(system, np.array([1.0]), 0.63, 0.01, threshold=1.1)
+    assert sol.length.tolist() == [64]
+    np.testing.assert_allclose(sol.z[0, :, 0], x[0], rtol=1e-13)
+
+
+def test_a_watched_constant_on_the_bound_does_not_stop_the_exact_path():
+    """z = [x, one], x' = -x: the watched one equals the bound at every block start."""
+    M = np.array([[-1.0, 0.0], [0.0, 0.0]])
+    system = engine.HybridSystem(n=2, event_times=(), matrix=lambda s, m: M,
+                                 reset=lambda e, m: np.eye(2), watch=np.array([1]))
+    sol = engine.simulate(system, np.array([1.0, 1.0]), 0.63, 0.01, threshold=1.0)
+    assert sol.length.tolist() == [64]
+    t = np.arange(64) * 0.01
+    np.testing.assert_allclose(sol.z[0], np.stack([np.exp(-t), np.ones(64)], axis=1),
+                               rtol=1e-13)
