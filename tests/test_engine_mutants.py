@@ -413,3 +413,129 @@ def test_a_watched_constant_on_the_bound_does_not_stop_the_exact_path():
     t = np.arange(64) * 0.01
     np.testing.assert_allclose(sol.z[0], np.stack([np.exp(-t), np.ones(64)], axis=1),
                                rtol=1e-13)
+
+
+# --- the linear path ---------------------------------------------------------------------
+
+def _held_growth(event: float, scale: float) -> engine.HybridSystem:
+    """z = [x, u, u', y]: x' = x + u with u held (first-order), y' = -y; an event scales x."""
+    M = np.zeros((4, 4))
+    M[0, 0], M[0, 1], M[1, 2], M[3, 3] = 1.0, 1.0, 1.0, -1.0
+    R = np.diag([scale, 1.0, 1.0, 1.0])
+    return engine.HybridSystem(n=4, event_times=(event,), matrix=lambda s, m: M,
+                               reset=lambda e, m: R, exo_index=np.array([1]),
+                               exo_slope_index=np.array([2]), exo_foh=np.array([True]),
+                               watch=np.array([0]))
+
+
+def test_the_linear_path_checks_the_sample_after_an_event_step():
+    """x' = x from 1 (u = 0), multiplied by 100 at 0.205 s: the first sample beyond 50 is
+    the one that ends the event's step (0.21 s). The run is long (its output array is
+    fresh memory), so a check of a sample not yet computed would see zeros."""
+    t_final, dt = 11000.0, 0.01
+    K = round(t_final / dt)
+    system = _held_growth(0.205, 100.0)
+    sol = engine.simulate(system, np.array([1.0, 0.0, 0.0, 1.0]), t_final, dt,
+                          exogenous=np.zeros((1, K + 1, 1)), threshold=50.0)
+    assert sol.path == "linear"
+    assert sol.length.tolist() == [21]
+    t = np.arange(21) * dt
+    np.testing.assert_allclose(sol.z[0, :, 0], np.exp(t), rtol=1e-13)
+
+
+@pytest.mark.parametrize("step", [0.01, 0.005, 0.0025])
+def test_the_linear_path_with_a_ramp_at_every_step_ratio(step):
+    """u = t (first-order hold, exact), x' = x + u from 0: x = e^t - 1 - t; an event at
+    0.3 s scales x by 1 (a split step, nothing else)."""
+    t_final, dt = 1.0, 0.01
+    K = round(t_final / step)
+    system = _held_growth(0.3, 1.0)
+    u = (np.arange(K + 1) * step)[None, :, None]
+    sol = engine.simulate(system, np.array([0.0, 0.0, 0.0, 1.0]), t_final, dt, step=step,
+                          exogenous=u)
+    t = np.arange(101) * dt
+    np.testing.assert_allclose(sol.z[0, :, 0], np.exp(t) - 1 - t, rtol=0, atol=1e-13)
+    np.testing.assert_allclose(sol.z[0, :, 3], np.exp(-t), rtol=1e-13)
+    np.testing.assert_array_equal(sol.segments, (t >= 0.3 - 1e-12).astype(int))
+
+
+# --- the crossing searches ---------------------------------------------------------------
+
+def test_bisection_halves_at_most_100_times_and_stops_at_a_width_of_tol():
+    calls = []
+
+    def g(t):
+        calls.append(t)
+        return 1.0 / 3.0 - t
+
+    x = engine.bisect_crossing(g, 0.0, 1.0, 0.0)  # tol 0: the cap of 100 halvings
+    assert len(calls) == 100 and g(x) < 0
+    calls.clear()
+    x = engine.bisect_crossing(g, 0.0, 1.0, 2.0 ** -10)  # a width of exactly tol stops
+    assert len(calls) == 10 and 1.0 / 3.0 < x <= 1.0 / 3.0 + 2.0 ** -10
+
+
+def _documented_secant(g, lo, hi, g_lo, g_hi, tol):
+    """secant_crossing as its docstring states it, written out independently: regula
+    falsi through the bracket's ends, kept tol/2 inside it; the Illinois rule (the value
+    at an end that survives a second time in a row is halved); a bisection step instead
+    after three steps that left the bracket wider than half its width at its last
+    halving, or when the secant is undefined; stop at a width of tol. Returns the points
+    evaluated and the result."""
+    points = []
+    kept = None  # the end kept by the last step
+    last_halving, since = hi - lo, 0
+    while hi - lo > tol and len(points) < 200:
+        slope_ok = g_lo - g_hi > 0 and math.isfinite(g_lo - g_hi)
+        if since >= 3 or not slope_ok:
+            x = 0.5 * (lo + hi)
+        else:
+            x = hi + g_hi * (hi - lo) / (g_lo - g_hi)
+            x = min(max(x, lo + 0.5 * tol), hi - 0.5 * tol)
+            if not lo < x < hi:
+                x = 0.5 * (lo + hi)
+        gx = g(x)
+        points.append(x)
+        if gx >= 0:
+            lo, g_lo = x, gx
+            if kept == "hi":
+                g_hi *= 0.5
+            kept = "hi"
+        else:
+            hi, g_hi = x, gx
+            if kept == "lo":
+                g_lo *= 0.5
+            kept = "lo"
+        since += 1
+        if hi - lo <= 0.5 * last_halving:
+            last_halving, since = hi - lo, 0
+    return points, hi
+
+
+@pytest.mark.parametrize("g, lo, hi", [
+    (lambda t: 0.5 - t ** 10, 0.0, 1.0),
+    (lambda t: 2.0 - math.exp(t), 0.0, 5.0),
+    (lambda t: 2.0 - math.exp(t), 0.25, 5.0),  # lo > 0: the width is hi - lo
+    (lambda t: math.cos(t), 1.0, 3.0),
+    (lambda t: math.expm1(-40.0 * t) + 0.5, 0.0, 1.0),
+    (lambda t: 1.0 if t < 0.7 else -1.0, 0.0, 2.0),
+    (lambda t: abs(t - 0.3) - 0.1 if t < 0.3 else 0.2 - t, 0.0, 1.0),
+    (lambda t: 0.23 * (1.0 - t / 2.3e-4) if t < 5e-4 else -1.2e219, 0.0, 5.48e-4),
+    (lambda t: 1e-3 - t, 0.0, 1.0),  # the secant point within tol / 2 of lo: kept inside
+    (lambda t: 1.0 - 1e-3 - t, 0.0, 1.0),  # .. and of hi
+    (lambda t: (0.4 - t) ** 3, 0.0, 1.0),  # a flat crossing: the Illinois rule acts
+], ids=["t^10", "exp", "exp_from_0.25", "cos", "fast_decay", "jump", "kinks", "overflow",
+        "near_lo", "near_hi", "cubic"])
+@pytest.mark.parametrize("tol", [1e-12, 1e-3, 2.0 ** -6])
+def test_secant_crossing_is_the_documented_iteration(g, lo, hi, tol):
+    calls = []
+
+    def counted(t):
+        calls.append(t)
+        return g(t)
+
+    tol = tol * max(1.0, hi)
+    x = engine.secant_crossing(counted, lo, hi, g(lo), g(hi), tol)
+    points, ref = _documented_secant(g, lo, hi, g(lo), g(hi), tol)
+    assert calls == points
+    assert x == ref and g(x) < 0
