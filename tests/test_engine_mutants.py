@@ -524,8 +524,15 @@ def _documented_secant(g, lo, hi, g_lo, g_hi, tol):
     (lambda t: 1e-3 - t, 0.0, 1.0),  # the secant point within tol / 2 of lo: kept inside
     (lambda t: 1.0 - 1e-3 - t, 0.0, 1.0),  # .. and of hi
     (lambda t: (0.4 - t) ** 3, 0.0, 1.0),  # a flat crossing: the Illinois rule acts
+    (lambda t: 0.5 - t ** 10, 0.5, 1.5),  # a slow first step from lo > 0
+    # Infinite values: no secant (bisection, exact halvings), or one only once lo moved.
+    (lambda t: math.inf if t < 0.3 else -math.inf, 0.0, 1.0),
+    (lambda t: math.inf if t < 0.3 else 0.3 - t, 0.0, 1.0),
+    (lambda t: math.inf if t <= 0.0 else 0.5 - t ** 10, 0.0, 1.0),
+    (lambda t: (0.4 - t) ** 3 if t < 0.9 else -math.inf, 0.0, 1.0),  # halved exactly
 ], ids=["t^10", "exp", "exp_from_0.25", "cos", "fast_decay", "jump", "kinks", "overflow",
-        "near_lo", "near_hi", "cubic"])
+        "near_lo", "near_hi", "cubic", "slow_from_0.5", "inf_both", "inf_then_linear",
+        "inf_at_lo", "cubic_to_inf"])
 @pytest.mark.parametrize("tol", [1e-12, 1e-3, 2.0 ** -6])
 def test_secant_crossing_is_the_documented_iteration(g, lo, hi, tol):
     calls = []
@@ -539,3 +546,48 @@ def test_secant_crossing_is_the_documented_iteration(g, lo, hi, tol):
     points, ref = _documented_secant(g, lo, hi, g(lo), g(hi), tol)
     assert calls == points
     assert x == ref and g(x) < 0
+
+
+@pytest.mark.parametrize("g, lo, hi, root", [
+    (lambda t: 1e-30 - (t - 1.0), 1.0, 2.0, 1.0),  # the secant point rounds onto lo
+    (lambda t: (2.0 - t) - 1e-30, 1.0, 2.0, 2.0),  # .. onto hi
+], ids=["onto_lo", "onto_hi"])
+def test_secant_crossing_with_a_tol_below_the_floats_resolution(g, lo, hi, root):
+    """tol / 2 inside the bracket rounds onto its ends: the point falls back to the
+    midpoint, and the search ends after its 200 evaluations at the best the floats
+    allow."""
+    calls = []
+
+    def counted(t):
+        calls.append(t)
+        return g(t)
+
+    x = engine.secant_crossing(counted, lo, hi, g(lo), g(hi), 1e-16)
+    points, ref = _documented_secant(g, lo, hi, g(lo), g(hi), 1e-16)
+    assert calls == points and len(calls) == 200
+    assert x == ref and g(x) < 0 and abs(x - root) < 1e-15  # the root to the floats
+
+
+@pytest.mark.parametrize("t_final", [0.5, 4.0])
+def test_a_switch_is_located_to_1e_12_of_the_runs_time_scale(t_final):
+    """The switch search halves the step down to tol = 1e-12 max(1, t_final) s: as many
+    guard evaluations as that takes, and the located time within tol after the crossing."""
+    c = 0.3
+    system = _ramp(c)
+    guard = system.guard
+    seen = []
+
+    def counted(seg, mode, z):
+        seen.append(float(z[0]))
+        return guard(seg, mode, z)
+
+    system.guard = counted
+    rec = Recording(system)
+    sol = engine.simulate(system, np.array([0.0, 1.0]), t_final, 0.5, strategy=rec)
+    tol = 1e-12 * max(1.0, t_final)
+    # one evaluation at the end of each sub-step, the rest are the halvings of [0, 0.5]
+    halvings = len(seen) - len(rec.calls)
+    assert halvings == math.ceil(math.log2(0.5 / tol))
+    t_switch = rec.calls[1][2]
+    assert c < t_switch <= c + tol
+    np.testing.assert_allclose(sol.z[0, -1, 0], c + 2 * (t_final - c), rtol=0, atol=4 * tol)
