@@ -59,9 +59,10 @@ def jump_loop() -> engine.HybridSystem:
     sampler = engine.Sampler(index=np.array([3]), fn=lambda seg, mode, z: z[[0]],
                              period=PERIOD)
     return engine.HybridSystem(
-        n=4, event_times=(EVENT,), matrix=matrix, reset=reset,
-        mode_of=lambda seg, z, prev: _mode(z[1]), exo_index=np.array([1]), exo_slope_index=np.array([4]),
-        exo_foh=np.array([False]), actions=(sampler,), watch=np.array([0, 2]))
+        n=5, event_times=(EVENT,), matrix=matrix, reset=reset,
+        mode_of=lambda seg, z, prev: _mode(z[1]), exo_index=np.array([1]),
+        exo_slope_index=np.array([4]), exo_foh=np.array([False]), actions=(sampler,),
+        watch=np.array([0, 2]))
 
 
 def jump_inputs() -> np.ndarray:
@@ -157,7 +158,7 @@ def run_jump_loop(strategy=None, watch=None, threshold=math.inf, **kw):
     if watch is not None:
         system.watch = np.array(watch)
     strategy = strategy or Recording(system, **kw)
-    sol = engine.simulate(system, np.zeros(5) + [0.0, 0.0, 1.0, 0.0, 0.0], T_FINAL, DT, step=H,
+    sol = engine.simulate(system, np.array([0.0, 0.0, 1.0, 0.0, 0.0]), T_FINAL, DT, step=H,
                           exogenous=jump_inputs(), threshold=threshold,
                           strategy=strategy)
     return system, strategy, sol
@@ -215,7 +216,7 @@ def test_a_loop_without_boundary_actions_is_not_mutable():
 
 
 def test_still_in_is_asked_at_every_boundary_and_its_no_rejudges_the_mode():
-    system, rec, sol = run_jump_loop(still=True)
+    _, rec, sol = run_jump_loop(still=True)
     x, _, modes = jump_closed_form()
     assert sol.modes == modes
     np.testing.assert_allclose(sol.z[0, :, 0], x, rtol=0, atol=1e-13)
@@ -230,7 +231,7 @@ def test_still_in_is_asked_at_every_boundary_and_its_no_rejudges_the_mode():
 
 def test_a_shortened_sub_step_continues_from_where_it_ended():
     _, rec, sol = run_jump_loop(kinks=(0.13, 0.47, 0.91))
-    x, w, modes = jump_closed_form()
+    x, w, _ = jump_closed_form()
     np.testing.assert_allclose(sol.z[0, :, 0], x, rtol=0, atol=1e-13)
     np.testing.assert_allclose(sol.z[0, :, 3], w, rtol=0, atol=1e-13)
     starts = [c[2] for c in rec.calls]
@@ -257,7 +258,7 @@ def test_a_strategy_stop_keeps_the_samples_before_it(stop_at, length):
 
 
 def test_a_stop_at_the_finish_drops_the_last_sample():
-    _, rec, sol = run_jump_loop(finish_stop=True)
+    _, _, sol = run_jump_loop(finish_stop=True)
     N = round(T_FINAL / DT) + 1
     assert sol.length.tolist() == [N - 1]
     assert sol.stopped[0].time == pytest.approx(T_FINAL, abs=1e-12)
@@ -278,30 +279,32 @@ def test_a_diverged_run_is_not_asked_whether_it_finished():
 
 # --- a batch of stepped runs -------------------------------------------------------------
 
-def test_a_batch_of_stepped_runs_is_each_run_alone_padded_with_zeros():
-    """Three realisations (x0 = 0, 0.3, 0.02) of the jump loop through one strategy: the
+@pytest.mark.parametrize("batch", [2, 3])
+def test_a_batch_of_stepped_runs_is_each_run_alone_padded_with_zeros(batch):
+    """Realisations x0 = 0, 0.3 (and 0.02) of the jump loop through one strategy: the
     second diverges first (|x| > 0.27), the third later; each row equals its run alone
     and the closed form, zeros past its length."""
     system = jump_loop()
     system.watch = np.array([0])
-    z0 = np.zeros((3, 5))
+    z0 = np.zeros((batch, 5))
     z0[:, 2] = 1.0
-    z0[:, 0] = [0.0, 0.3, 0.02]
-    u = np.repeat(jump_inputs(), 3, axis=0)
+    z0[:, 0] = [0.0, 0.3, 0.02][:batch]
+    u = np.repeat(jump_inputs(), batch, axis=0)
     rec = Recording(system)
     sol = engine.simulate(system, z0, T_FINAL, DT, step=H, exogenous=u, threshold=0.27,
                           strategy=rec)
     alone = [engine.simulate(system, z0[b], T_FINAL, DT, step=H, exogenous=u[b:b + 1],
-                             threshold=0.27, strategy=Recording(system)) for b in range(3)]
+                             threshold=0.27, strategy=Recording(system)) for b in range(batch)]
     lengths = [int(a.length[0]) for a in alone]
-    assert sol.length.tolist() == lengths and lengths[1] < lengths[2] < lengths[0]
+    # |x| first beyond 0.27: never, at 0.2 s (sample 1), at 0.6 s (sample 3)
+    assert sol.length.tolist() == lengths == [7, 1, 3][:batch]
     N = max(lengths)
-    assert sol.z.shape == (3, N, 5)
+    assert sol.z.shape == (batch, N, 5)
     assert sol.modes is None  # one realisation only
-    assert sol.stopped == [None, None, None]
+    assert sol.stopped == [None] * batch
     np.testing.assert_array_equal(sol.segments, alone[0].segments)
     x0, _, _ = jump_closed_form()
-    for b in range(3):
+    for b in range(batch):
         L = lengths[b]
         np.testing.assert_array_equal(sol.z[b, :L], alone[b].z[0])
         np.testing.assert_array_equal(sol.z[b, L:], 0.0)
@@ -591,3 +594,27 @@ def test_a_switch_is_located_to_1e_12_of_the_runs_time_scale(t_final):
     t_switch = rec.calls[1][2]
     assert c < t_switch <= c + tol
     np.testing.assert_allclose(sol.z[0, -1, 0], c + 2 * (t_final - c), rtol=0, atol=4 * tol)
+
+
+# --- a sub-step a hair shorter than the step ---------------------------------------------
+
+@pytest.mark.parametrize("stepwise", [True, False], ids=["stepped", "linear"])
+def test_a_sub_step_just_short_of_a_step_is_not_taken_as_the_step(stepwise):
+    """x' = 1000 x, doubled by an event 5e-12 s after a boundary of the 1e-4 s grid (too
+    far from it to be snapped onto it): the sub-step after the event is 5e-12 s short of
+    a step, and taken as a whole step it would make x 5e-9 of itself too large."""
+    h, a = 1e-4, 1000.0
+    te = 10 * h + 5e-12
+    M = np.zeros((3, 3))
+    M[0, 0], M[1, 2] = a, 1.0
+    R = np.diag([2.0, 1.0, 1.0])
+    system = engine.HybridSystem(n=3, event_times=(te,), matrix=lambda s, m: M,
+                                 reset=lambda e, m: R, exo_index=np.array([1]),
+                                 exo_slope_index=np.array([2]), exo_foh=np.array([True]))
+    K = 20
+    sol = engine.simulate(system, np.array([1.0, 0.0, 0.0]), K * h, h,
+                          exogenous=np.zeros((1, K + 1, 1)), stepwise=stepwise)
+    assert sol.path == ("hybrid" if stepwise else "linear")
+    t = np.arange(K + 1) * h
+    np.testing.assert_allclose(sol.z[0, :, 0], np.exp(a * t) * np.where(t > te, 2.0, 1.0),
+                               rtol=1e-12)
