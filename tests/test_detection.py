@@ -154,6 +154,13 @@ def test_detect_and_detection_delay_together_exit_2(tmp_path):
     assert_rejected(tmp_path, text, "controllers[1].reconfigure", "not both")
 
 
+def test_a_detector_driven_by_anything_but_command_or_surfaces_exits_2(tmp_path):
+    text = (CONFIGS / "f16_rudder_failure_detected.yaml").read_text().replace(
+        "drive: surfaces", "drive: servos")
+    assert_rejected(tmp_path, text, "controllers[1].reconfigure.detect.drive",
+                    "'command' or 'surfaces'")
+
+
 def test_detector_without_noise_model_exits_2(tmp_path):
     text = (CONFIGS / "aircraft_elevator_failure_detected.yaml").read_text()
     text = text.replace("gust:\n  altitude: 500.0        # ft\n", "gust:\n  enabled: false\n"
