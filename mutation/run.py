@@ -263,10 +263,13 @@ def write_record(group: Group, runs: list[dict], commit: str) -> None:
     status = mutmut_results(group)
     diffs = {n: mutmut_diff(group, n) for n, st in sorted(status.items())
              if st not in KILLED or st == "timeout"}
+    import mutmut
+
     RECORDS.mkdir(exist_ok=True)
     group.record.write_text(json.dumps(
         {"group": group.name, "commit": commit, "runs": runs, "status": status,
-         "diffs": diffs}, indent=1, ensure_ascii=False, sort_keys=True) + "\n")
+         "diffs": diffs, "mutmut": mutmut.__version__}, indent=1, ensure_ascii=False,
+        sort_keys=True) + "\n")
 
 
 def load_record(group: Group) -> dict:
@@ -374,14 +377,16 @@ def summarise(groups: list[Group]) -> str:
     critical = [n for n in real if owner[n].is_critical(n)]
     not_run = [g.name for g in groups if not g.record.is_file()]
     stale_groups = [g.name for g in groups if stale_files(g)]
-    import mutmut
+    # the summary is made from the records alone (mutmut need not be installed)
+    versions = sorted({load_record(g).get("mutmut", "3.8.1") for g in groups
+                       if g.record.is_file()}) or ["(none run)"]
 
     cfg = root_config()
     seconds = sum(group_seconds(g) for g in groups)
     lines = [
         "# Mutation testing: summary",
         "",
-        f"Written by `make mutation` (`mutation/run.py`, mutmut {mutmut.__version__}) on "
+        f"Written by `make mutation` (`mutation/run.py`, mutmut {', '.join(versions)}) on "
         f"{dt.date.today().isoformat()}. Do not edit by hand; equivalent mutants are "
         "declared in `mutation/equivalent.toml`, the reasons for timeouts in "
         "`mutation/timeouts.toml`, the groups and their tests in `mutation/groups.toml`.",
