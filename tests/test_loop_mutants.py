@@ -38,7 +38,7 @@ def _law(n: int, m: int, rng: np.random.Generator) -> LawDesign:
 
 # --- anti-windup on a reconfigured loop -------------------------------------------------
 
-LIMIT, T_SWITCH, ETA, WIDTH, GAIN = 0.5, 1.0, 1.0, 1.0, 1.5
+LIMIT, T_SWITCH, ETA, WIDTH, GAIN = 0.5, 1.0, 0.8, 0.5, 1.5
 
 
 def test_antiwindup_of_a_reconfigured_loop_matches_an_independent_integration():
@@ -105,6 +105,47 @@ def test_antiwindup_of_a_reconfigured_loop_matches_an_independent_integration():
     assert np.any(np.abs(u_cmd[t < T_SWITCH]) > LIMIT)
     assert np.any(np.abs(u_cmd[(t > T_SWITCH) & (t < T_SWITCH + 0.5)]) > LIMIT)
     np.testing.assert_allclose(x, ref_x, atol=2e-6)
+    np.testing.assert_allclose(s, ref_s, atol=2e-6 * np.abs(ref_s).max())
+
+
+@pytest.mark.parametrize("rule", ["conditional", "back_calculation"])
+def test_antiwindup_without_a_reaching_law(rule):
+    """No switching term (build's Python API; a scenario asks for one): the command is
+    u_eq, which does not read s, and xi only enters the recorded s. Conditional stops xi
+    while the input is clipped; back-calculation has no slope of the command in s to
+    track the delivered input with, so xi' = W e as without anti-windup."""
+    A = np.array([[0.0, 1.0], [0.0, -1.0]])
+    B = np.array([[0.0], [1.0]])
+    plant = matrix_plant(A, B)
+    gamma = 2.0
+    law = design_laws(plant, Design(Q=np.diag([100.0, 1.0]), R=np.eye(1), gamma=gamma),
+                      ["squaring"])["squaring"]
+    ctrl = ControllerSpec("c", "squaring", antiwindup=AntiWindup(rule, 1.5))
+    loop = build(plant, law, ctrl, (Signal("constant", offset=1.0), Signal("zero")),
+                 np.zeros(2), (Actuator(lower=-LIMIT, upper=LIMIT),), gamma=gamma)
+    dt, t_final = 0.005, 4.0
+    sol = simulate(loop.system, loop.z0, t_final, dt)
+    t = np.arange(sol.z.shape[1]) * dt
+    modes = sol.modes if sol.modes is not None else [None] * t.size
+    s = np.array([loop.rows(int(sol.segments[k]), modes[k])["s"] @ sol.z[0, k]
+                  for k in range(t.size)])[:, 0]
+    Kx, Fd, W = (np.asarray(m) for m in (law.Kx, law.Fd, law.W))
+    xd = np.array([1.0, 0.0])
+
+    def rhs(_t, z):
+        x = z[:2]
+        u_cmd = -Kx @ x + Fd @ xd
+        u = np.clip(u_cmd, -LIMIT, LIMIT)
+        frozen = rule == "conditional" and np.any(u != u_cmd)
+        return np.concatenate([A @ x + B @ u, np.zeros(1) if frozen else W @ (x - xd)])
+
+    ref = solve_ivp(rhs, (0.0, t_final), np.zeros(3), t_eval=t, method="LSODA",
+                    rtol=1e-10, atol=1e-12, max_step=1e-3)
+    assert ref.success
+    clipped = np.abs(-(sol.z[0, :, :2] @ Kx.T) + Fd @ xd)[:, 0] > LIMIT
+    assert clipped[:100].all()  # the first half second on the limit
+    ref_s = (W @ (ref.y[:2] - xd[:, None]) + gamma * ref.y[2:])[0]
+    np.testing.assert_allclose(sol.z[0, :, :2], ref.y[:2].T, atol=2e-6)
     np.testing.assert_allclose(s, ref_s, atol=2e-6 * np.abs(ref_s).max())
 
 
