@@ -149,6 +149,55 @@ def test_antiwindup_without_a_reaching_law(rule):
     np.testing.assert_allclose(s, ref_s, atol=2e-6 * np.abs(ref_s).max())
 
 
+@pytest.mark.parametrize("rule", ["conditional", "back_calculation"])
+def test_antiwindup_of_a_servo_at_its_rate_limit(rule):
+    """No position limit: a servo (lag 0.1 s, 1/s) that ramps at its rate limit falls
+    short by delta - u_cmd, and the rule acts on that; against an independent
+    integration of x, delta and xi."""
+    A = np.array([[0.0, 1.0], [0.0, -1.0]])
+    B = np.array([[0.0], [1.0]])
+    plant = matrix_plant(A, B)
+    gamma, tau, rate = 2.0, 0.1, 1.0
+    law = design_laws(plant, Design(Q=np.diag([100.0, 1.0]), R=np.eye(1), gamma=gamma),
+                      ["squaring"])["squaring"]
+    ctrl = ControllerSpec("c", "squaring", reaching=Reaching("sat", ETA, WIDTH),
+                          antiwindup=AntiWindup(rule, GAIN))
+    loop = build(plant, law, ctrl, (Signal("constant", offset=1.0), Signal("zero")),
+                 np.zeros(2), (Actuator(time_constant=tau, rate_limit=rate),), gamma=gamma)
+    dt, t_final = 0.005, 4.0
+    sol = simulate(loop.system, loop.z0, t_final, dt)
+    t = np.arange(sol.z.shape[1]) * dt
+    modes = sol.modes if sol.modes is not None else [None] * t.size
+    rows = [loop.rows(int(sol.segments[k]), modes[k]) for k in range(t.size)]
+    s = np.array([r["s"] @ z for r, z in zip(rows, sol.z[0], strict=True)])[:, 0]
+    delta = np.array([r["u_applied"] @ z for r, z in zip(rows, sol.z[0], strict=True)])[:, 0]
+    Kx, Fd, W, G = (np.asarray(m) for m in (law.Kx, law.Fd, law.W, law.G))
+    xd = np.array([1.0, 0.0])
+
+    def rhs(_t, z):
+        x, d, xi = z[:2], z[2:3], z[3:]
+        e = x - xd
+        v = -Kx @ x + Fd @ xd - ETA * G @ np.clip((W @ e + gamma * xi) / WIDTH, -1.0, 1.0)
+        ramping = np.abs(v - d) / tau > rate
+        dd = np.clip((v - d) / tau, -rate, rate)
+        short = np.where(ramping, d - v, 0.0)
+        if rule == "conditional":
+            dxi = np.zeros(1) if ramping.any() else W @ e
+        else:
+            dxi = W @ e - GAIN * WIDTH / (ETA * gamma) * np.linalg.pinv(G) @ short
+        return np.concatenate([A @ x + B @ d, dd, dxi])
+
+    ref = solve_ivp(rhs, (0.0, t_final), np.zeros(4), t_eval=t, method="LSODA",
+                    rtol=1e-10, atol=1e-12, max_step=1e-3)
+    assert ref.success
+    ramps = np.abs(np.diff(ref.y[2])) / dt > 0.999 * rate
+    assert ramps[:100].all()  # the first half second at the rate limit
+    ref_s = (W @ (ref.y[:2] - xd[:, None]) + gamma * ref.y[3:])[0]
+    np.testing.assert_allclose(delta, ref.y[2], atol=2e-6)
+    np.testing.assert_allclose(sol.z[0, :, :2], ref.y[:2].T, atol=2e-6)
+    np.testing.assert_allclose(s, ref_s, atol=2e-6 * np.abs(ref_s).max())
+
+
 # --- the actuation chain the delay margin reads -----------------------------------------
 
 def _signature(blocks):
