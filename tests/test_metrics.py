@@ -558,3 +558,23 @@ def test_the_streamed_shortcut_declines_a_run_shorter_than_two_samples():
 
     for t in (np.array([0.0]), np.zeros(0)):
         assert metrics.streamed_values(t, np.zeros((t.size, 3)), {}, None, None) is None
+
+
+def test_a_subnormal_reference_counts_as_zero_without_an_overflow():
+    """A reference of peak 1e-310 (its guard threshold subnormal, 1 / threshold beyond
+    the float range) has no tracking accuracy, as an identically zero one, and no
+    RuntimeWarning is raised on the way; the other state's number is untouched."""
+    import warnings
+
+    from smcsq.simulation.metrics import tracking_accuracy
+
+    t = np.linspace(0.0, 1.0, 101)
+    x = np.stack([0.5 * np.sin(t), np.zeros_like(t)], axis=1)
+    tiny = np.stack([np.sin(t), 1e-310 * np.sin(3 * t)], axis=1)
+    zero = np.stack([np.sin(t), np.zeros_like(t)], axis=1)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        got = tracking_accuracy(tiny, x, 0.01)
+    want = tracking_accuracy(zero, x, 0.01)
+    assert np.isnan(got[1]) and np.isnan(want[1])
+    assert got[0] == pytest.approx(0.5) and got[0] == want[0]

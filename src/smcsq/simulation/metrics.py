@@ -244,7 +244,8 @@ def tracking_accuracy(x_ref: Array, x: Array, guard: float) -> Array:
 
     The ratio is undefined where ``x_d`` crosses zero, so samples with
     ``|x_d| < guard * max|x_d|`` are left out; the mean (not the sum of eq. 125) makes
-    the number independent of the sample step. NaN where ``x_d`` is identically zero.
+    the number independent of the sample step. NaN where ``x_d`` is identically zero
+    (or so small, a peak of 1e-305 or less, that ``1 / (guard max|x_d|)`` overflows).
     """
     t = np.arange(x_ref.shape[-2], dtype=float)  # the grid does not enter eq. 125
     return ReferenceStats(t, x_ref, guard).tracking_accuracy(np.abs(x_ref - x))
@@ -285,7 +286,9 @@ class ReferenceStats:
         # max |x_d| without writing |x_d|: most states of a scenario have no reference,
         # and their rows are done with here (weights and count zero, not defined).
         peak = np.maximum(refT.max(axis=-1), -refT.min(axis=-1))
-        self.defined = peak > 0
+        # A reference whose guard threshold is below the smallest normal float (a peak
+        # of 1e-305 or less) counts as zero: 1 / threshold would overflow.
+        self.defined = guard * peak >= np.finfo(float).tiny
         self.rms = np.sqrt(_mean_square_tl(t, refT))
         # Every row (no copies), or the rows of the references that are not zero.
         every = bool(self.defined.all())
