@@ -184,7 +184,8 @@ def test_draw_ranges_at_the_limits_of_the_entries():
     (745.5 / 8, "0", "inf"),            # exp(-745.5) underflows, exp(745.5) overflows
     (745.0 / 8, "4.94e-324", "inf"),    # exp(-745) is the smallest subnormal
     (709.0 / 8, "1.22e-308", "8.22e+307"),
-    (709.5 / 8, "7.38e-309", "inf"),
+    (709.5 / 8, "7.38e-309", "1.35e+308"),  # still finite: exp overflows above 709.78
+    (709.9 / 8, "4.95e-309", "inf"),
 ])
 def test_a_lognormals_range_underflows_and_overflows_as_the_draw_would(sigma, low, high):
     assert problems(**drawn({"parameter": "damping", "apply": "value",

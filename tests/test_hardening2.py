@@ -156,6 +156,13 @@ def test_the_draw_ranges_are_the_documented_ones():
     assert lo == pytest.approx(2.0 * math.exp(-4.0), rel=1e-14)
     assert hi == pytest.approx(2.0 * math.exp(4.0), rel=1e-14)
     assert _draw_range(Distribution("lognormal", 1.0, 1000.0)) == (0.0, math.inf)
+    # Exactly where exp over- and underflows (log 1.7e308 = 709.78, exp(-745.13) = 5e-324),
+    # as numpy's draw itself: not cut short at 709 and -745.
+    lo, hi = _draw_range(Distribution("lognormal", 1.0, 709.5 / 8.0))
+    assert hi == pytest.approx(math.exp(709.5), rel=1e-12) and math.isfinite(hi)
+    assert lo == pytest.approx(math.exp(-709.5), rel=1e-12)
+    lo, hi = _draw_range(Distribution("lognormal", 1.0, 745.1 / 8.0))
+    assert hi == math.inf and lo == float(np.exp(-745.1)) > 0.0
 
 
 def test_a_lognormal_mass_is_accepted_as_the_message_advises(tmp_path):

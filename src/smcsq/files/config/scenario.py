@@ -1724,8 +1724,12 @@ def _draw_range(dist: Distribution) -> tuple[float, float]:
         return dist.a - DRAW_SIGMAS * dist.b, dist.a + DRAW_SIGMAS * dist.b
 
     def scaled(k: float) -> float:
-        log = math.log(dist.a) + k * DRAW_SIGMAS * dist.b
-        return 0.0 if log < -745.0 else math.inf if log > 709.0 else math.exp(log)
+        # exp underflows to 0 by itself (below about -745.13); above log(max float),
+        # about 709.78, it raises, where numpy's draw would give inf
+        try:
+            return math.exp(math.log(dist.a) + k * DRAW_SIGMAS * dist.b)
+        except OverflowError:
+            return math.inf
 
     return scaled(-1.0), scaled(1.0)
 
