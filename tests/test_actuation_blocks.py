@@ -215,3 +215,14 @@ def test_an_ideal_limiter_judges_its_mode_from_the_previous_one(previous, offset
     asm = Assembly([ref, lag])
     z = np.array([1.0, 1.0 + offset])
     assert asm.mode_of(0, z, None if previous is None else (previous,)) == ((mode,),)
+
+
+def test_an_ideal_limiter_below_one_ramps_up_after_a_command_rising_faster():
+    # c(t) = 0.9 sin t rises at 0.9/s from 0, faster than a 0.6/s limiter (both rates
+    # below 1): the limiter ramps up at its limit, 0.6 t, until it meets the command.
+    t_meet = brentq(lambda t: 0.6 * t - 0.9 * np.sin(t), 0.5, 2.0, xtol=1e-14)
+    t, cmd, app = response(Actuator(rate_limit=0.6), Signal("sine", amplitude=0.9,
+                                                            frequency=1.0), 1.0, 0.01)
+    np.testing.assert_allclose(cmd, 0.9 * np.sin(t), atol=1e-12)
+    assert t_meet > 1.0
+    np.testing.assert_allclose(app, 0.6 * t, atol=1e-9)
