@@ -161,3 +161,75 @@ def test_solutions_held_at_once_never_share_the_reused_memory():
 def _closed_form_pair(z0: np.ndarray) -> np.ndarray:
     t = np.arange(1001) * 0.001
     return np.stack([_closed_form(float(x), t, 1.0) for x in z0[:, 0]])
+
+
+def _rich_system(event: float, flag_period: float = 0.02,
+                 s2_period: float = 0.03) -> HybridSystem:
+    """``z = (x, flag, s2, w, wdot)``: x' = a(mode) x + w - 0.1 s2 with w a first-order
+    hold exogenous input (slope wdot); the flag (the mode) set at the first sample of
+    period ``flag_period`` with x > LEVEL; s2 = x + flag sampled every ``s2_period``;
+    at ``event`` a reset triples x."""
+    def matrix(seg: int, mode: object) -> np.ndarray:
+        M = np.zeros((5, 5))
+        M[0, 0], M[0, 3], M[0, 2], M[3, 4] = RATES[int(mode)], 1.0, -0.1, 1.0
+        return M
+
+    def flag(seg: int, mode: object, z: np.ndarray) -> np.ndarray:
+        return np.maximum(z[1:2], (z[0:1] > LEVEL).astype(float))
+
+    def s2(seg: int, mode: object, z: np.ndarray) -> np.ndarray:
+        return z[0:1] + z[1:2]
+
+    return HybridSystem(
+        n=5, event_times=(event,), matrix=matrix,
+        reset=lambda seg, mode: np.diag([3.0, 1.0, 1.0, 1.0, 1.0]),
+        mode_of=lambda seg, z, prev: round(float(z[1])),
+        exo_index=np.array([3]), exo_slope_index=np.array([4]),
+        exo_foh=np.array([True]),
+        actions=(Sampler(np.array([1]), flag, flag_period, batched=True),
+                 Sampler(np.array([2]), s2, s2_period, batched=True)),
+        watch=np.array([0]), mode_rows=lambda seg: np.array([[0.0, 1.0, 0.0, 0.0, 0.0]]))
+
+
+def _agree_with_one_at_a_time(system: HybridSystem, t_final: float, dt: float,
+                              step: float) -> None:
+    rng = np.random.default_rng(3)
+    K = round(t_final / step)
+    x0 = np.array([0.1, 0.4, 0.9, 1.6])
+    z0 = np.zeros((x0.size, 5))
+    z0[:, 0] = x0
+    exo = 0.05 * rng.standard_normal((x0.size, K + 1, 1))
+    together = simulate(system, z0, t_final, dt, step=step, exogenous=exo)
+    for b in range(x0.size):
+        alone = simulate(system, z0[b], t_final, dt, step=step, exogenous=exo[b:b + 1])
+        assert together.length[b] == alone.length[0]
+        np.testing.assert_allclose(together.z[b], alone.z[0], rtol=1e-11, atol=1e-13)
+        assert [together.mode_keys[c] for c in together.mode_codes[b]] == list(alone.modes)
+        np.testing.assert_array_equal(together.segments, alone.segments)
+
+
+@pytest.mark.parametrize("event", [0.5 - 2e-11, 0.5 + 2e-11, 0.5 - 5e-12, 0.5003])
+def test_an_event_just_before_at_or_inside_a_step_is_applied_as_one_at_a_time(event):
+    """An event within tol_t before a boundary (0.5 - 2e-11 at t_final 30: not snapped,
+    inside the 3e-11 window), just after one, within the snap distance, and inside a
+    step: the reset falls in the same step as on the one-realisation path."""
+    _agree_with_one_at_a_time(_rich_system(event), 30.0, 0.01, 0.01)
+
+
+def test_two_samplers_off_the_output_grid_and_a_decimated_output_agree():
+    # periods 0.004 and 0.007 s on a 1 ms step, output every 5 ms
+    _agree_with_one_at_a_time(_rich_system(0.2503, 0.004, 0.007), 2.0, 0.005, 0.001)
+
+
+def test_a_long_sampler_period_is_taken_in_bounded_blocks():
+    """A sampler period of 400 steps: the blocks stay at most _MAX_BLOCK steps long (the
+    held inputs' map of a block grows as its square) and the states still agree."""
+    from smcsq.simulation import engine
+
+    system = _rich_system(0.7, flag_period=0.4, s2_period=0.4)
+    _agree_with_one_at_a_time(system, 4.0, 0.001, 0.001)
+    runner_ = engine._SampledBatch(system, system.event_times, np.zeros((2, 5)),
+                                   np.arange(4001) * 0.001, 0.001, 1,
+                                   np.zeros((2, 4001, 1)), math.inf)
+    runner_.run()
+    assert max(L for _, _, L in runner_.blocks) <= engine._MAX_BLOCK

@@ -1347,6 +1347,7 @@ def _stepped(system: HybridSystem, strategy: StepStrategy, events: tuple[float, 
     return _Run(out, segs, modes, length, culprit, stop, switches)
 
 
+_MAX_BLOCK = 16  # steps of one block of the sampled-mode batch path (_SampledBatch)
 _SCRATCH = threading.local()  # per thread: a Dask worker's threads never share one
 
 
@@ -1358,11 +1359,24 @@ def _reusable(shape: tuple[int, ...]) -> Array:
     loops (measured), more than stepping them."""
     size = math.prod(shape)
     held = getattr(_SCRATCH, "array", None)
-    # references: the attribute, ``held`` and getrefcount's argument -- none outside
-    if held is not None and held.size >= size and sys.getrefcount(held) <= 3:
+    # no reference outside this function (the count an unshared array shows here)
+    if held is not None and held.size >= size and sys.getrefcount(held) <= _UNSHARED:
         return held[:size].reshape(shape)
     _SCRATCH.array = held = np.empty(size)
     return held.reshape(shape)
+
+
+def _unshared_references() -> int:
+    """``sys.getrefcount`` of an array held as :func:`_reusable` holds its scratch, with
+    nothing else referring to it (measured, not assumed: interpreters count borrowed
+    references differently)."""
+    probe = threading.local()
+    probe.array = np.empty(1)
+    held = probe.array
+    return sys.getrefcount(held)
+
+
+_UNSHARED = _unshared_references()
 
 
 def _sampled_batch(system: HybridSystem, events: tuple[float, ...], z0: Array, times: Array,
@@ -1384,9 +1398,12 @@ class _SampledBatch:
     block: with ``F = Q expm(M h)`` (``Q`` zeroing the held rows, which the boundary
     overwrites) and ``S`` placing the held values,
     ``z_{k+j} = F^j z_k + sum_{i<=j} F^(j-i) S w_{k+i}``, all ``j`` of the block and all
-    realisations of one mode in two matrix products. Steps holding an event are taken
-    one by one. A realisation's mode is judged again only where a sampler moved the
-    values its mode reads (``mode_rows``) or a segment began. The states agree with
+    realisations of one mode in two matrix products (at most ``_MAX_BLOCK`` steps: the
+    held inputs' map grows as the square of a block's length). Steps holding an event
+    are taken one by one. A diverged realisation's column is zeroed and stepped on
+    (its samples past its ``length`` are not the zeros of :func:`_stepped_batch`). A
+    realisation's mode is judged again only where a sampler moved the values its mode
+    reads (``mode_rows``) or a segment began. The states agree with
     :func:`_stepped`'s to rounding (that path steps by ``expm(M tau)`` with ``tau`` the
     float ``t_end - t``, which differs from ``h`` in its last bits)."""
 
@@ -1580,12 +1597,16 @@ class _SampledBatch:
 
     def next_stop(self, k: int) -> tuple[int, bool]:
         """The boundary where the block from ``k`` ends (a sampler's, an event's step,
-        or the end) and whether step ``k`` itself holds an event."""
+        at most ``_MAX_BLOCK`` steps on, or the end) and whether step ``k`` itself holds
+        an event (one at or before its end, as :func:`_stepped` applies it: also within
+        ``tol_t`` before the boundary)."""
         h, events = self.h, self.events
         next_event = events[self.seg] if self.seg < len(events) else math.inf
-        if next_event < (k + 1) * h - self.tol_t or next_event == (k + 1) * h:
+        if next_event <= (k + 1) * h:
             return k + 1, True
-        stop = self.K
+        # The held inputs' map of a block grows as its length squared: a long sampler
+        # period is taken in several blocks (a boundary without a sampler fires none).
+        stop = min(self.K, k + _MAX_BLOCK)
         for _, _, every in self.samplers:
             stop = min(stop, (k // every + 1) * every)
         if math.isfinite(next_event):
