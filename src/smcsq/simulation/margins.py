@@ -207,9 +207,18 @@ def _first_crossing(A: Array, B: Array, Kx: Array, chain: Chain, note: str) -> D
     docstring) of a loop stable without delay."""
     m = B.shape[1]
     e = chain.gain
-    w_hi = 10.0 * (1.0 + np.linalg.norm(A, 2) + np.linalg.norm(e[:, None] * (Kx @ B), 2))
-    w_lo = 1e-6 * w_hi
-    grid = np.geomspace(w_lo, w_hi, _GRID)
+    norm_A = np.linalg.norm(A, 2)
+    w_top = 10.0 * (1.0 + norm_A + np.linalg.norm(e[:, None] * (Kx @ B), 2))
+    w_lo = 1e-6 * w_top
+    # Above |A| + |E Kx| |B|, |lambda_i(L(jw))| <= |E Kx| |B| / (w - |A|) < 1 (sections
+    # of gain <= 1, as the blocks' filter and lags): no crossing lies beyond w_bound.
+    # (|E Kx B| alone bounds nothing: it is 0 for a law on a double integrator.)
+    w_bound = 10.0 * (1.0 + norm_A + np.linalg.norm(e[:, None] * Kx, 2) * np.linalg.norm(B, 2))
+    if w_bound <= w_top:
+        grid = np.geomspace(w_lo, w_top, _GRID)
+    else:  # as dense per decade as the 6 decades of _GRID points
+        grid = np.geomspace(w_lo, w_bound,
+                            math.ceil(_GRID * math.log10(w_bound / w_lo) / 6.0))
 
     def mags(w: float) -> Array:
         return np.sort(np.abs(np.linalg.eigvals(loop_gain(A, B, Kx, chain, w))))
