@@ -14,6 +14,9 @@ import pytest
 
 from smcsq.base.spec import Actuator, ControllerSpec
 from smcsq.simulation import margins
+from smcsq.simulation.blocks.control import OutputFilter
+from smcsq.simulation.blocks.core import Assembly, Block
+from smcsq.simulation.blocks.sources import Exosystem, FreeInput
 from smcsq.simulation.margins import (
     Chain,
     actuation_chain,
@@ -175,3 +178,31 @@ def test_the_closed_loop_of_several_sections_per_input():
     want = np.sort_complex(control.feedback(L, np.eye(2)).poles())
     got = np.sort_complex(np.linalg.eigvals(chain.closed_loop(A, B, K)))
     np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-9)
+
+
+class _Mix(Block):
+    """A stateless block ``out = mix @ inp``: a chain that couples its inputs."""
+
+    def __init__(self, mix, inp: str, out: str):
+        self.mix = np.asarray(mix, dtype=float)
+        self.reads, self.writes = (inp,), (out,)
+
+    def outputs(self, ctx):
+        return {self.writes[0]: self.mix @ ctx.signal(self.reads[0])}
+
+
+_COUPLED = [[1.0, 1.0], [0.0, 1.0]]  # input 0 also reads input 1, input 1 only itself
+
+
+def test_a_chain_whose_section_reads_two_inputs_is_refused():
+    blocks = [Exosystem((), ()), FreeInput("u_law", 2), _Mix(_COUPLED, "u_law", "u_mix"),
+              OutputFilter(2, 5.0, inp="u_mix", out="u_applied")]
+    with pytest.raises(ValueError, match="couples its inputs"):
+        Chain.of(Assembly(blocks))
+
+
+def test_a_chain_that_mixes_after_its_sections_is_refused():
+    blocks = [Exosystem((), ()), FreeInput("u_law", 2),
+              OutputFilter(2, 5.0, inp="u_law", out="u_f"), _Mix(_COUPLED, "u_f", "u_applied")]
+    with pytest.raises(ValueError, match="input 0 reaches the plant other than through its"):
+        Chain.of(Assembly(blocks))
