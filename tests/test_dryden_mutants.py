@@ -17,7 +17,7 @@ def test_a_realisation_uses_the_cholesky_factors_of_the_covariances():
     p = dryden_parameters(altitude=5000.0, airspeed=300.0, intensity="moderate")
     step = 0.05
     Z = np.random.default_rng(7).standard_normal((3, 1, 2))
-    u, w = gust_from_normals(p, step, Z.copy())
+    _, w = gust_from_normals(p, step, Z.copy())
     A, B, C = forming_filters(p)[1]
     # stationary state covariance of the w filter (A P + P A^T + pi B B^T = 0); its
     # output variance is sigma_w^2 (MIL-F-8785C)

@@ -1,8 +1,9 @@
 """The delay margin's survivors of mutation testing (mutation/results/margins.json) killed:
 the notes and fields of each outcome, the stability thresholds at their exact ends, the
-state limit, the frequency grid's ends (a crossover above the old end: a real bug), the eigenvalue a crossing
-is read from, the default actuation chain and the closed loop of a chain of several
-sections -- each against a closed form or python-control (tests/margin_oracle.py)."""
+state limit, the frequency grid's ends (and a crossover above the old upper end: a real
+bug), the eigenvalue a crossing is read from, the default actuation chain, the closed
+loop of several sections per input and Chain.of's refusals -- each against a closed form
+or python-control (tests/margin_oracle.py)."""
 
 from __future__ import annotations
 
