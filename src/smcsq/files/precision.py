@@ -169,7 +169,7 @@ TOLERANCES: dict[str, float] = {
     "aircraft_elevator_failure_detected": 1e-7,
     "aircraft_elevator_failure_detected_twin": 1e-6,
     # The six-degree-of-freedom rudder failure, detected: renumbering the inputs spreads
-    # 2.9e-9 (the nonlinear model fixes the state order; a reconfigured law's s rows are
+    # 8.6e-10 (the nonlinear model fixes the state order; a reconfigured law's s rows are
     # not comparable under renumbering), a 1e-6 gain change moves 2.2e-6.
     "f16_rudder_failure_detected": RTOL,
     "f16_rudder_failure_detected_twin": RTOL,
