@@ -205,21 +205,30 @@ def reconfiguration_stages(spec: ScenarioSpec) -> dict[str, tuple[LawStage, ...]
             raise InputError.single("reconfigure needs an actuator failure",
                                     ("controllers", i, "reconfigure"))
         t_switch = onset + r.detection_delay
-        own = spec.controller_design(c)
-        try:
-            if r.auto:
-                law = redesign(spec.nominal_plant, own, c.law,
-                               believed_effectiveness(spec.actuators, t_switch))
-            else:
-                assert r.design is not None
-                law = design_laws(spec.nominal_plant, r.design, [c.law])[c.law]
-        except InputError as exc:
-            for p in exc.problems:
-                p.path = ("controllers", i, "reconfigure", *p.path)
-            raise
-        gamma = own.gamma if r.design is None else r.design.gamma
-        out[c.name] = (LawStage(t_switch, law, gamma),)
+        out[c.name] = (_reconfigured_stage(
+            spec, i, c, believed_effectiveness(spec.actuators, t_switch), t_switch),)
     return out
+
+
+def _reconfigured_stage(spec: ScenarioSpec, i: int, c: ControllerSpec,
+                        effectiveness: Array, start: float) -> LawStage:
+    """Controller ``i``'s law after a reconfiguration from ``start``: redesigned for
+    the inputs' ``effectiveness`` (``auto``), or its ``design``; a design error names
+    the controller's ``reconfigure`` field."""
+    r = c.reconfigure
+    assert r is not None
+    own = spec.controller_design(c)
+    try:
+        if r.auto:
+            law = redesign(spec.nominal_plant, own, c.law, effectiveness)
+        else:
+            assert r.design is not None
+            law = design_laws(spec.nominal_plant, r.design, [c.law])[c.law]
+    except InputError as exc:
+        for p in exc.problems:
+            p.path = ("controllers", i, "reconfigure", *p.path)
+        raise
+    return LawStage(start, law, own.gamma if r.design is None else r.design.gamma)
 
 
 def _detected_stages(spec: ScenarioSpec, i: int, c: ControllerSpec
@@ -229,23 +238,11 @@ def _detected_stages(spec: ScenarioSpec, i: int, c: ControllerSpec
     alarm picks one."""
     r = c.reconfigure
     assert r is not None and r.detect is not None
-    own = spec.controller_design(c)
-    gamma = own.gamma if r.design is None else r.design.gamma
     out = []
     for j in r.detect.inputs:
         e = np.ones(spec.plant.m)
         e[j] = 0.0
-        try:
-            if r.auto:
-                law = redesign(spec.nominal_plant, own, c.law, e)
-            else:
-                assert r.design is not None
-                law = design_laws(spec.nominal_plant, r.design, [c.law])[c.law]
-        except InputError as exc:
-            for p in exc.problems:
-                p.path = ("controllers", i, "reconfigure", *p.path)
-            raise
-        out.append(LawStage(0.0, law, gamma))
+        out.append(_reconfigured_stage(spec, i, c, e, 0.0))
     return tuple(out)
 
 
