@@ -98,3 +98,72 @@ def test_exogenous_inputs_hold_a_noise_that_does_not_divide_the_horizon():
 def test_deterministic_scenarios_draw_nothing():
     prepared = simulation.prepare(shortened(scenario("msd_track_cart3"), 0.1))
     assert simulation.exogenous_inputs(prepared, [1, 2]) is None
+
+
+def test_exogenous_inputs_lateral_gust_then_noises_then_sensor_noise():
+    """The whole draw order of a six-degree-of-freedom realisation: the gust's five
+    normals per sample (three longitudinal, then two for the lateral ``v_g``), then each
+    white noise in file order, then each sensor's own noise in the order of its states --
+    a sensor without noise (intensity 0) draws nothing and has no column. Every noise
+    sample is ``sqrt(intensity / sample_time) N(0, 1)``, held over its sample time (a hold
+    that does not divide the horizon keeps its last sample for the steps left)."""
+    base = shortened(scenario("f16_rudder_failure_detected"), 0.1)
+    gust = dataclasses.replace(base.gust, lateral=True)
+    meas = base.measurement
+    n = len(meas.names)
+    intensity = (0.5, 0.0, 2.0e-4, 0.0, 3.0, 0.0, 0.0, 7.0e-6)
+    sample_time = (0.01, 0.02, 0.03, 0.01, 0.07, 0.01, 0.01, 0.04)
+    assert len(intensity) == len(sample_time) == n
+    meas = dataclasses.replace(meas, noise_intensity=intensity, noise_sample_time=sample_time)
+    noise = Disturbance("n1", "input", 0, WhiteNoise(intensity=0.02, sample_time=0.02))
+    # the filters' own measurement-noise intensities, since some sensors have none
+    controllers = tuple(dataclasses.replace(
+        c, estimator=dataclasses.replace(c.estimator, measurement_noise=(1.0e-4,) * n))
+        for c in base.controllers)
+    spec = dataclasses.replace(base, gust=gust, measurement=meas, disturbances=(noise,),
+                               controllers=controllers)
+    prepared = simulation.prepare(spec)
+    h = prepared.step
+    K = round(spec.simulation.t_final / h)
+    assert (h, K) == (0.01, 10)
+    seeds = [5, 2**61 + 3]
+    exo = simulation.exogenous_inputs(prepared, seeds)
+    noisy = [(q, ts) for q, ts in zip(intensity, sample_time) if q > 0]
+    assert exo.shape == (2, K + 1, 3 + 1 + len(noisy))  # u_g, w_g, v_g, n1, 4 sensors
+
+    def held(rng: np.random.Generator, q: float, ts: float) -> np.ndarray:
+        per = round(ts / h)
+        values = rng.standard_normal(K // per + 1) * math.sqrt(q / ts)
+        return np.repeat(values, per)[:K + 1]
+
+    p = spec.gust.parameters
+    for b, seed in enumerate(seeds):
+        rng = np.random.Generator(np.random.PCG64(seed))
+        Z = rng.standard_normal((5, 1, K + 1))
+        u_g, w_g = dryden.gust_from_normals(p, h, Z[:3].copy())
+        v_g = dryden.lateral_gust_from_normals(p, h, Z[3:].copy())
+        np.testing.assert_array_equal(exo[b, :, 0], u_g[0])
+        np.testing.assert_array_equal(exo[b, :, 1], w_g[0])
+        np.testing.assert_array_equal(exo[b, :, 2], v_g[0])
+        assert np.std(exo[b, :, 2]) > 0  # the lateral gust is there
+        np.testing.assert_allclose(exo[b, :, 3], held(rng, 0.02, 0.02), rtol=1e-15, atol=0)
+        for col, (q, ts) in enumerate(noisy, start=4):
+            np.testing.assert_allclose(exo[b, :, col], held(rng, q, ts), rtol=1e-15, atol=0)
+
+
+def test_a_lateral_gust_alone_draws_its_normals_per_realisation():
+    """Without other noises: realisation b's v_g is the lateral filter on the 4th and
+    5th of its own generator's normals, whatever the other realisations draw."""
+    base = shortened(scenario("f16_coordinated_turn"), 0.1)
+    spec = base if base.gust.lateral else dataclasses.replace(
+        base, gust=dataclasses.replace(base.gust, lateral=True))
+    prepared = simulation.prepare(spec)
+    h = prepared.step
+    K = round(spec.simulation.t_final / h)
+    one = simulation.exogenous_inputs(prepared, [9])
+    two = simulation.exogenous_inputs(prepared, [4, 9])
+    assert one.shape == (1, K + 1, 3)
+    np.testing.assert_array_equal(two[1], one[0])
+    Z = np.random.Generator(np.random.PCG64(9)).standard_normal((5, 1, K + 1))
+    v_g = dryden.lateral_gust_from_normals(spec.gust.parameters, h, Z[3:].copy())
+    np.testing.assert_array_equal(one[0, :, 2], v_g[0])
