@@ -517,12 +517,13 @@ def test_a_runs_metrics_off_its_states_are_those_of_its_signals(monkeypatch, nam
 
 
 @pytest.mark.parametrize("chunk", [1, 3, 10_000])
-@pytest.mark.parametrize("steady_from", [0.5, 1.0])
+@pytest.mark.parametrize("steady_from", [0.5, 0.9, 1.0])
 def test_streamed_rows_at_the_edges(monkeypatch, chunk, steady_from):
     # The edges of each metric, off the states and from the formed signals alike: s1
     # never leaves the band (reaching time t0), s2 only at the first sample (t1), s3 at
     # the last (inf); a reference defined at one sample only (a mean over one); a steady
-    # part of one sample (steady_from = 1); chunks of one sample.
+    # part of two samples (steady_from = 0.9: the trapezoid over one step) and of one
+    # (steady_from = 1); chunks of one sample.
     monkeypatch.setattr(metrics, "_CHUNK", chunk)
     t = np.linspace(2.0, 3.0, 11)
     ref = np.column_stack([np.where(np.arange(11) == 4, 2.0, 0.0), np.cos(t)])
@@ -547,6 +548,11 @@ def test_streamed_rows_at_the_edges(monkeypatch, chunk, steady_from):
     assert values[("s2", "reaching_time")] == pytest.approx(2.1)
     assert values[("s3", "reaching_time")] == math.inf
     assert values[("a", "tracking_accuracy")] == pytest.approx(abs(0.1 * t[4]) / 2.0)
+    if steady_from == 0.9:
+        # The trapezoidal mean square over the one step t9 .. t10: (s9^2 + s10^2) / 2.
+        assert values[("s1", "steady_rms_s")] == pytest.approx(
+            math.sqrt(((0.001 * t[9]) ** 2 + (0.001 * t[10]) ** 2) / 2), rel=1e-12)
+        assert values[("s3", "steady_rms_s")] == pytest.approx(math.sqrt(0.5), rel=1e-12)
     if steady_from == 1.0:
         assert values[("s3", "steady_rms_s")] == 1.0  # the last sample alone
 
@@ -578,3 +584,23 @@ def test_a_subnormal_reference_counts_as_zero_without_an_overflow():
     want = tracking_accuracy(zero, x, 0.01)
     assert np.isnan(got[1]) and np.isnan(want[1])
     assert got[0] == pytest.approx(0.5) and got[0] == want[0]
+
+
+def test_a_guard_threshold_of_the_smallest_normal_float_is_still_defined():
+    """The rule is ``guard * max|x_d| < tiny`` counts as zero: at exactly the smallest
+    normal float (peak 2 tiny, guard 0.5, both exact in binary) 1 / threshold = 2**1022
+    is finite, so eq. 125 is defined -- x = 0 is a relative error of 1 at every sample;
+    half that peak is below the rule and gives NaN."""
+    import warnings
+
+    from smcsq.simulation.metrics import tracking_accuracy
+
+    tiny = np.finfo(float).tiny
+    x_ref = np.array([[2 * tiny, 1.0], [-2 * tiny, 2.0], [tiny, 1.5]])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        got = tracking_accuracy(x_ref, np.zeros_like(x_ref), 0.5)
+        below = tracking_accuracy(x_ref / 2, np.zeros_like(x_ref), 0.5)
+    # Column 0: |x_d| >= 0.5 * 2 tiny at every sample; column 1: an ordinary reference.
+    assert got.tolist() == [1.0, 1.0]
+    assert np.isnan(below[0]) and below[1] == 1.0
