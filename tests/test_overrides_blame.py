@@ -10,7 +10,13 @@ from typer.testing import CliRunner
 import smcsq
 from smcsq.base.errors import InputError, Problem
 from smcsq.cli.commands import app
-from smcsq.files.config.overrides import Override, apply_overrides, attribute, parse_overrides
+from smcsq.files.config.overrides import (
+    Override,
+    apply_overrides,
+    attribute,
+    parse_override,
+    parse_overrides,
+)
 from smcsq.files.config.paths import set_path
 from smcsq.files.config.scenario import Scenario
 
@@ -118,6 +124,11 @@ def test_parsing_overrides():
     assert (o.path, o.value, o.label) == ("description", "a=b", "--set description=a=b")
     (o,) = parse_overrides(["description="])
     assert o.value is None
+    # A value of blanks only (a tab among them, which YAML itself would refuse as the
+    # start of a token) is as empty: null.
+    for blank in (" ", "\t", " \t "):
+        (o,) = parse_overrides([f"description={blank}"])
+        assert o.value is None and o.text == f"description={blank}"
     with pytest.raises(InputError) as info:
         parse_overrides(["controllers=[squaring", "design", "a=b: c: d", "name=\x07"])
     assert [p.file for p in info.value.problems] == [
@@ -138,3 +149,31 @@ def test_api_overrides_with_a_bad_path_are_refused(small):
     (problem,) = info.value.problems
     assert problem.file == "overrides" and problem.message.startswith(
         "'design..gamma' is not a field path")
+
+
+def test_the_option_of_an_override_is_kept_for_its_label():
+    """parse_override(text, option): the option the PATH=VALUE came with names it in its
+    own problems and in the Override, whose label later problems are blamed on."""
+    o = parse_override("design.gamma=30", "--vary")
+    assert (o.path, o.value, o.option, o.label) == ("design.gamma", 30, "--vary",
+                                                   "--vary design.gamma=30")
+    with pytest.raises(InputError) as info:
+        parse_override("controllers=[squaring", "--vary")
+    assert info.value.problems[0].file == "--vary controllers=[squaring"
+
+
+def test_a_long_override_is_cut_in_messages():
+    """An override of up to 200 characters is shown whole; a longer one as its first
+    120 characters and its length (a 4,400-digit value would fill the terminal)."""
+    def label(text):
+        with pytest.raises(InputError) as info:
+            parse_overrides([text])
+        return info.value.problems[0].file
+
+    bad = "controllers=["  # not valid YAML however long
+    whole = bad + "a" * (200 - len(bad))
+    assert len(whole) == 200 and label(whole) == f"--set {whole}"
+    cut = whole + "b"
+    assert label(cut) == f"--set {cut[:120]}...(201 characters)"
+    long = "design..gamma=" + "7" * 4400  # the path refused, the same label
+    assert label(long) == f"--set {long[:120]}...(4,414 characters)"
