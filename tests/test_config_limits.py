@@ -351,6 +351,10 @@ def test_the_simulation_settings_carry_the_file_s_values_and_delays():
     delayed = spec(simulation=sim, input_delay=0.002,
                    sensors={"cart1_pos": {"delay": 0.003}}).simulation
     assert (delayed.divergence_threshold, delayed.delays) == (123.0, (0.002, 0.003))
+    # A sensor of delay 0 has none: accepted (0 is no whole number >= 1 of any step, so
+    # taken in as a delay it would be refused), and the run keeps the plain step.
+    undelayed = spec(simulation=sim, sensors={"cart1_pos": {"delay": 0.0}}).simulation
+    assert (undelayed.delays, undelayed.internal_step) == ((), 5.0e-4)
 
 
 @pytest.mark.parametrize("changes, field", [
@@ -394,3 +398,53 @@ def test_the_work_refusal_on_a_linear_plant_states_its_numbers():
         f"x 20,000,000 internal steps of 0.0001 s x {work / 6e7:.3g} for 8 states), above the "
         "limit of 5e+07 (about a quarter of an hour); use a larger dt or max_step, delays that "
         "are whole multiples of dt, a shorter t_final or fewer controllers")]
+
+
+# The linear refusal above (3 controllers x 2e7 internal steps of 1e-4 s, 8 states) with
+# delay rings of 1e-3 s, each 1.5 more step equivalents a step.
+LONG = {"controllers": ["lqr", "pseudo_inverse", "squaring"],
+        "simulation": {"t_final": 2000.0, "dt": 0.1, "max_step": 1.0e-4}}
+
+
+@pytest.mark.parametrize("changes, rings", [
+    ({"input_delay": 0.001}, 1),  # one ring however many inputs it delays
+    ({"input_delay": 0.001, "sensors": {"cart1_pos": {"delay": 0.001}}}, 2),
+    ({"actuators": {"u1": {"delay": 0.001}}, "sensors": {"cart1_pos": {"delay": 0.001},
+                                                        "cart2_pos": {"delay": 0.002}}}, 3),
+    # a sensor of delay 0 keeps no ring
+    ({"sensors": {"cart1_pos": {"delay": 0.0}}}, 0),
+])
+def test_the_work_refusal_counts_the_delay_rings(changes, rings):
+    work = run_work(8, 20_000_000, 3, False, rings)
+    assert work == pytest.approx(3 * 2e7 * (1 + 32 ** 2 / 32000 + 1.5 * rings), rel=1e-12)
+    delayed = {0: "", 1: " with 1 delay ring"}.get(rings, f" with {rings} delay rings")
+    assert problems(**LONG, **changes) == [(
+        "simulation", f"the run's work estimate is {work:.3g} step equivalents (3 controller(s) "
+        f"x 20,000,000 internal steps of 0.0001 s x {work / 6e7:.3g} for 8 states{delayed}), "
+        "above the limit of 5e+07 (about a quarter of an hour); use a larger dt or max_step, "
+        "delays that are whole multiples of dt, a shorter t_final or fewer controllers")]
+
+
+def test_a_work_estimate_of_exactly_the_limit_is_accepted():
+    # "At most 5e7 step equivalents" (README, "Limits"): a 146-cart chain (n = 292, so
+    # (2n + 16)^2 / 32000 = 11.25) with 96 sensor rings costs 1 + 11.25 + 144 = 156.25 a
+    # step, every term exact in binary; 320,000 internal steps of 1 ms make 5e7 exactly.
+    # One ring more is 1.5 x 320,000 above it.
+    # (Q tracks a state the chain lacks: the one problem left once the estimates pass,
+    # and it spares the 292-state design check, most of the validation's time.)
+    def data(sensors):
+        return {"plant": {"model": "mass_spring_damper", "carts": 146,
+                          "actuated_carts": [1, 146]},
+                "design": {"Q": {"track": "cart147_pos"}, "R": [1.0, 1.0], "gamma": 1.0},
+                "simulation": {"t_final": 320.0, "dt": 1.0, "max_step": 0.001},
+                "sensors": {f"cart{i}_pos": {"delay": 0.001} for i in range(1, sensors + 1)}}
+
+    assert run_work(292, 320_000, 1, False, 96) == 5e7
+    ((field, message),) = problems(**data(96))
+    assert field == "design.Q.track" and message.startswith("unknown state 'cart147_pos'")
+    work = run_work(292, 320_000, 1, False, 97)
+    assert work == 5e7 + 1.5 * 320_000
+    (problem,) = problems(**data(97))
+    assert problem[1].startswith(
+        f"the run's work estimate is {work:.3g} step equivalents (1 controller(s) x 320,000 "
+        "internal steps of 0.001 s x 158 for 292 states with 97 delay rings), above")
