@@ -12,7 +12,14 @@ import pytest
 import smcsq
 from smcsq.base.errors import InputError
 from smcsq.base.spec import SimulationSettings, whole_steps
-from smcsq.base.thresholds import REL_TOL, exceeds, inversion_rtol, reaches, whole_ratio
+from smcsq.base.thresholds import (
+    REL_TOL,
+    exceeds,
+    inversion_rtol,
+    reaches,
+    shown_beyond,
+    whole_ratio,
+)
 from smcsq.files.config.scenario import SimulationModel
 
 from .conftest import assert_rejected
@@ -170,3 +177,19 @@ def test_initial_state_against_the_divergence_threshold(tmp_path, factor, ok):
     else:
         with pytest.raises(InputError, match=r"exceeds simulation\.divergence_threshold"):
             smcsq.load(path)
+
+
+def test_shown_beyond_gives_six_digits_or_as_many_as_it_takes_to_leave_the_bound():
+    # Six significant digits when they already differ from every bound (not repr's 16,
+    # not fewer); more when six would read as a bound: the first count whose text
+    # differs, exactly the digits given.
+    assert shown_beyond(1 / 3, 0.5) == "0.333333"
+    assert shown_beyond(2 / 3, 0.0, 1.0) == "0.666667"
+    assert shown_beyond(50000.00001, 50000.0) == "50000.00001"
+    assert shown_beyond(90.0000001, -90.0, 90.0) == "90.0000001"
+    assert shown_beyond(0.1999999999, 0.2, 0.5) == "0.1999999999"  # the lower bound
+    # A value on its bound (no count of digits tells them apart) falls back to %g.
+    assert shown_beyond(0.2, 0.2) == "0.2"
+    # Not finite: as Python writes it.
+    assert [shown_beyond(v, 0.0, 1.0) for v in (math.inf, -math.inf, math.nan)] == [
+        "inf", "-inf", "nan"]
