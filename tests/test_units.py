@@ -135,3 +135,19 @@ def test_units_of_windowed_total_and_sliding_metrics():
     assert metric_unit("rms_error", "s1", msd, units) == ""
     assert metric_unit("rms_error", "u1", msd) == ""
     assert metric_unit("rms_s", "u1", msd, units) == ""  # an input is no component
+
+
+def test_every_run_metric_has_the_unit_of_the_metric_table():
+    # The facts of a run (its total row; left_data_range's variable is the state that
+    # left the data) have the unit METRIC_INFO states for them -- "1" for the flags and
+    # the detector's isolated input, "s" for the times -- on any plant.
+    from smcsq.simulation.metrics import METRIC_INFO, RUN_METRICS
+
+    assert {METRIC_INFO[m].per for m in RUN_METRICS} == {"run"}
+    air = plants.longitudinal_aircraft("thesis_longitudinal")
+    for plant in (plants.mass_spring_damper(), air):
+        for m in RUN_METRICS:
+            assert metric_unit(m, "total", plant) == METRIC_INFO[m].unit, m
+    assert [METRIC_INFO[m].unit for m in ("isolated_input", "false_alarm",
+                                          "missed_detection")] == ["1", "1", "1"]
+    assert metric_unit("left_data_range", "V_t", air) == "1"  # not V_t's ft/s
