@@ -154,3 +154,30 @@ def test_which_rows_and_controllers_are_loose():
 @pytest.mark.parametrize("path", ["metrics.csv", "x/metrics.csv", "x/y/metrics.csv"])
 def test_an_unknown_folder_has_the_default_precision(path):
     assert tolerance_for(path) == (RTOL, ATOL)
+
+
+def test_the_files_are_read_as_utf_8_whatever_the_locale(tmp_path):
+    # The writers write UTF-8, and a matrix plant's units may be any text ("°/s"): the
+    # comparison reads UTF-8 under an ASCII locale too (C without the UTF-8 coercion of
+    # PEP 538/540, where open's default encoding is ASCII), in a fresh interpreter.
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    head = "scenario,controller,variable,metric,unit,value\n"
+    pa, pb = tables(tmp_path, head + "s,lqr,q,rms_error,°/s,1.0\n",
+                    head + "s,lqr,q,rms_error,°/s,2.0\n")
+    src = Path(__file__).resolve().parents[1] / "src"
+    code = ("import sys, locale; from pathlib import Path; "
+            "from smcsq.files.precision import changed_cells; "
+            "print(locale.getpreferredencoding(False)); "
+            "print(changed_cells(Path(sys.argv[1]), Path(sys.argv[2]), (0.0, 0.0)))")
+    env = {**os.environ, "LC_ALL": "C", "PYTHONUTF8": "0", "PYTHONCOERCECLOCALE": "0",
+           "PYTHONIOENCODING": "utf-8",  # its report printed (open's default untouched)
+           "PYTHONPATH": os.pathsep.join([str(src), os.environ.get("PYTHONPATH", "")])}
+    run = subprocess.run([sys.executable, "-c", code, str(pa), str(pb)], env=env,
+                         capture_output=True, text=True, encoding="utf-8", timeout=60)
+    assert run.returncode == 0, run.stderr
+    encoding, report = run.stdout.splitlines()
+    assert encoding.lower() in ("ansi_x3.4-1968", "ascii")  # the locale is not UTF-8
+    assert report == "[\"row ['s', 'lqr', 'q', 'rms_error', '°/s'], value: 1.0 -> 2.0\"]"
