@@ -456,3 +456,134 @@ simulation: {t_final: 2, dt: 0.01}
         "{x1: {type: sine, offset: 100.0}, x2: {type: cosine, amplitude: %r}}")
     assert not checks.reference_warnings(load_text(tmp_path, near % (1 - 2e-6)).spec)
     assert checks.reference_warnings(load_text(tmp_path, near % (1 - 1e-5)).spec)
+
+
+# Three independent loops: x2' = -x1 - 0.5 x2 + u1 (N), x4' = -x3 + u2 ("1"), x6' = u3
+# (no unit); position limits on every input.
+AUTHORITY = """\
+plant:
+  model: matrix
+  A: [[0, 1, 0, 0, 0, 0], [-1, -0.5, 0, 0, 0, 0], [0, 0, 0, 1, 0, 0], [0, 0, -1, 0, 0, 0],
+      [0, 0, 0, 0, 0, 1], [0, 0, 0, 0, 0, 0]]
+  B: [[0, 0, 0], [1, 0, 0], [0, 0, 0], [0, 1, 0], [0, 0, 0], [0, 0, 1]]
+  input_units: [N, "1", ""]
+controllers: [pseudo_inverse]
+design: {Q: [1, 1, 1, 1, 1, 1], R: [1, 1, 1], gamma: 1}
+references:
+  x1: {type: constant, value: 0.9}
+  x2: {type: sine}
+  x3: {type: constant, value: -0.8}
+  x6: {type: sine}
+actuators: {u1: {limits: [-1, 1.95]}, u2: {limits: [-1, 2]}, u3: {limits: [-0.5, 0.8]}}
+simulation: {t_final: 2, dt: 0.01}
+"""
+
+
+def _authority(tmp_path, overrides=None, designs=None):
+    path = tmp_path / "authority.yaml"
+    path.write_text(AUTHORITY)
+    spec = smcsq.load(path, overrides).spec
+    if designs is None:
+        designs = simulation.design_controllers(spec)[0]
+    return spec, checks.authority_warnings(spec, designs)
+
+
+def _authority_text(name, state, u, lo, hi, unit, law="pseudo_inverse"):
+    return (f"{law}: references.{state}: at zero tracking error this law commands {name} "
+            f"from {lo:.3g} to {hi:.3g}{unit}, beyond its limits [{u[0]:g}, {u[1]:g}]: the "
+            "references ask more than the surface's authority (this one most), so they "
+            "cannot be tracked")
+
+
+def test_authority_warnings_are_the_least_squares_inputs_beyond_the_limits(tmp_path):
+    # For the pseudo-inverse law the command at zero tracking error is the least-squares
+    # input pinv(B) (xdot_d - A x_d) (module docstring): here u1 = x2' + x1 + 0.5 x2 =
+    # 0.9 + 0.5 sin t + cos t, u2 = x4' + x3 = -0.8 (x4_d = 0) and u3 = x6' = cos t, on
+    # the check's grid (t_final / dt + 1 = 201 instants of [0, 2]):
+    t = np.linspace(0.0, 2.0, 201)
+    u1, u3 = 0.9 + 0.5 * np.sin(t) + np.cos(t), np.cos(t)
+    spec, got = _authority(tmp_path)
+    B, A = spec.plant.B, spec.plant.A
+    x_d = np.column_stack([0.9 + 0 * t, np.sin(t), -0.8 + 0 * t, 0 * t, 0 * t, np.sin(t)])
+    xdot_d = np.column_stack([0 * t, np.cos(t), 0 * t, 0 * t, 0 * t, np.cos(t)])
+    u = (xdot_d - x_d @ A.T) @ np.linalg.pinv(B).T
+    np.testing.assert_allclose(u, np.column_stack([u1, -0.8 + 0 * t, u3]), atol=1e-12)
+    # u1 leaves 1.95 only near t = atan(0.5) (not at t = 0: 1.9), where x2_d's share
+    # |0.5 x2 + x2'| = 1.12 beats x1_d's 0.9; u2 = -0.8 stays inside [-1, 2]; u3 leaves
+    # 0.8 at t = 0, all of it x6_d's derivative.
+    assert u1[0] < 1.95 < u1.max()
+    assert got == [_authority_text("u1", "x2", (-1, 1.95), u1.min(), u1.max(), " N"),
+                   _authority_text("u3", "x6", (-0.5, 0.8), u3.min(), u3.max(), "")]
+
+
+def test_authority_warnings_per_input_below_the_lower_limit_with_units(tmp_path):
+    # x3_d = -1.3: u2 = -1.3, below its lower limit -1 only (far from the upper 2), the
+    # share all x3_d's; its unit "1" is not shown. u1 inside [-10, 10] (and >= 0): no
+    # warning, and the inputs after it are still checked.
+    over = {"references.x3": {"type": "constant", "value": -1.3},
+            "actuators.u1.limits": [-10, 10]}
+    _, got = _authority(tmp_path, over)
+    t = np.linspace(0.0, 2.0, 201)
+    assert got == [_authority_text("u2", "x3", (-1, 2), -1.3, -1.3, ""),
+                   _authority_text("u3", "x6", (-0.5, 0.8), np.cos(t).min(), 1.0, "")]
+
+
+def test_authority_warnings_skip_a_controller_without_a_design(tmp_path):
+    # Only the designs given are checked: the first controller has none here.
+    over = {"controllers": ["lqr", "pseudo_inverse"]}
+    path = tmp_path / "authority.yaml"
+    path.write_text(AUTHORITY)
+    spec = smcsq.load(path, over).spec
+    designs = simulation.design_controllers(spec)[0]
+    got = checks.authority_warnings(spec, {"pseudo_inverse": designs["pseudo_inverse"]})
+    assert [w.split(":")[:2] for w in got] == [["pseudo_inverse", " references.x2"],
+                                               ["pseudo_inverse", " references.x6"]]
+    assert checks.authority_warnings(spec, {}) == []
+
+
+@pytest.mark.parametrize("lo, hi, value, warns", [
+    # A command within 1e-9 x max(1, |lower|, |upper|) beyond its limit is on it (module
+    # docstring, "more than"): no warning; beyond that allowance one.
+    (-1.0, 1.0, 1.0 + 0.5e-9, False),
+    (-1.0, 1.0, 1.0 + 1.5e-9, True),
+    (-0.5, 0.5, 0.5 + 0.7e-9, False),      # limits below 1: the allowance is 1e-9
+    (-0.5, 0.5, 0.5 + 1.5e-9, True),
+    (-100.0, 100.0, 100.0 + 1e-8, False),  # the allowance is 1e-7
+    (-100.0, 100.0, 100.0 + 2e-7, True),
+    (-100.0, 0.5, 0.5 + 1e-8, False),      # the larger limit sets it, the lower here
+    (-0.5, 100.0, 100.0 + 1e-8, False),
+    (-1.0, 0.0, 1e-9, False),              # exactly the allowance: on the limit
+    (-1.0, 0.0, 2e-9, True),
+])
+def test_authority_warning_threshold(tmp_path, lo, hi, value, warns):
+    # u1 = x1_d (constant; x2_d = 0), the only limited input.
+    over = {"references": {"x1": {"type": "constant", "value": value}},
+            "actuators": {"u1": {"limits": [lo, hi]}}}
+    _, got = _authority(tmp_path, over)
+    assert len(got) == int(warns)
+
+
+CHAIN = """\
+plant: {model: matrix, A: [[0, 1, 0], [0, 0, 1], [0, 0, 0]], B: [[0], [0], [1]]}
+controllers: [squaring]
+design: {Q: [100, 1, 1], R: 1, gamma: 1}
+references: {x2: {type: constant, value: %r}, x3: {type: constant, value: %r}}
+simulation: {t_final: 2, dt: 0.01}
+"""
+
+
+def test_reference_warning_edges_are_exact(tmp_path):
+    # Constant references on a chain of integrators driven at x3: the residual is
+    # -A x_d off the range of B, [x2_d, x3_d, 0] up to sign, in exact arithmetic
+    # (products with 0 and 1, B a unit column). A residual of exactly 1e-9 x scale
+    # (scale 1: references and A no larger than 1) is on the threshold, no warning;
+    # twice that warns.
+    at = load_text(tmp_path, CHAIN % (1e-9, 0.0)).spec
+    assert np.abs(checks.reference_residual(at)).max() == 1e-9
+    assert checks.reference_warnings(at) == []
+    assert checks.reference_warnings(load_text(tmp_path, CHAIN % (2e-9, 0.0)).spec)
+    # A row whose residual is exactly 1e-3 of the worst is not named; more than that is.
+    (w,) = checks.reference_warnings(load_text(tmp_path, CHAIN % (2.0, 0.002)).spec)
+    assert "(in the equations of x1, by up to 2)" in w
+    (w,) = checks.reference_warnings(load_text(tmp_path, CHAIN % (2.0, 0.0021)).spec)
+    assert "(in the equations of x1, x2, by up to 2)" in w
