@@ -80,12 +80,119 @@ def figure_costs() -> list[tuple[str, float]]:
     return out
 
 
+BREAKDOWN = ("build", "ticks", "draw", "of which text", "palette", "encode")
+
+
+def breakdown() -> tuple[list[tuple[str, float]], list[tuple[str, dict[str, float]]]]:
+    """Where a run's figure time goes when the command draws them itself (one core,
+    ``SMCSQ_PLOT_PROCESSES=1``), in a fresh process, in CPU seconds: the import, then per
+    figure its building (panels, curves, scales, notes: smcsq's code and matplotlib's
+    artists; the first figure also makes the Axes and loads the fonts), the ticks and
+    grid, matplotlib's drawing into the Agg buffer (text inside it), the 256-colour
+    palette and the PNG encoding, as ``smcsq.plots.style.save_figure`` does them; and
+    the cyclic garbage collections over it all (the run's figures are drawn without
+    them: ``smcsq.plots.run._without_collection``)."""
+    import gc
+
+    from smcsq.files.config import load_scenario
+    from smcsq.studies.runs import simulate_scenario
+
+    loaded = load_scenario(CONFIG)
+    outcome = simulate_scenario(loaded.spec)
+    spent = {"gc": 0.0, "since": 0.0}
+
+    def collection(phase: str, _info: dict[str, int]) -> None:
+        if phase == "start":
+            spent["since"] = time.process_time()
+        else:
+            spent["gc"] += time.process_time() - spent["since"]
+
+    gc.callbacks.append(collection)
+    clock = time.process_time
+    start = clock()
+    import smcsq.plots.run as run
+    from smcsq.plots import agg
+    from smcsq.plots.style import controller_styles
+
+    totals = [("import smcsq.plots.run (matplotlib)", clock() - start),
+              ("  of which garbage collection", spent["gc"])]
+    start = clock()
+    with run._without_collection():
+        run._canvas(("png",)).panels(8, title="Axes", legend=[("Axes", {})])
+    totals.append(("the first figure's 8 Axes and fonts", clock() - start))
+    text = [0.0]
+    plain = agg.TextCachingRenderer.draw_text
+
+    def timed_text(self: object, *args: object, **kwargs: object) -> None:
+        begun = clock()
+        plain(self, *args, **kwargs)  # type: ignore[arg-type]
+        text[0] += clock() - begun
+
+    agg.TextCachingRenderer.draw_text = timed_text  # type: ignore[method-assign]
+    from PIL import Image
+
+    rows = []
+    canvas = run._canvas(("png",))
+    styles = controller_styles(outcome.trajectories)
+    spec, trajectories = loaded.spec, outcome.trajectories
+    with tempfile.TemporaryDirectory() as tmp, run._without_collection():
+        for stem, make in run.FIGURES:
+            text[0] = 0.0
+            t0 = clock()
+            fig = make(spec, trajectories, canvas, styles)
+            if fig is None:
+                continue
+            t1 = clock()
+            canvas.finish()
+            t2 = clock()
+            fig.canvas.draw()
+            t3 = clock()
+            w, h = fig.canvas.get_width_height()
+            img = Image.frombuffer("RGBA", (w, h), fig.canvas.buffer_rgba(), "raw", "RGBA",
+                                   0, 1)
+            img = img.convert("RGB").quantize(256, method=Image.Quantize.FASTOCTREE,
+                                              dither=Image.Dither.NONE)
+            t4 = clock()
+            dpi = round(float(fig.dpi))
+            img.save(Path(tmp) / f"{stem}.png", format="png", compress_level=3,
+                     dpi=(dpi, dpi))
+            t5 = clock()
+            rows.append((f"{stem}.png ({w}x{h})",
+                         dict(zip(BREAKDOWN, (t1 - t0, t2 - t1, t3 - t2, text[0], t4 - t3,
+                                              t5 - t4), strict=True))))
+    agg.TextCachingRenderer.draw_text = plain  # type: ignore[method-assign]
+    gc.callbacks.remove(collection)
+    return totals, rows
+
+
+def _breakdown_main() -> None:
+    totals, rows = breakdown()
+    print("CPU seconds, one process, as SMCSQ_PLOT_PROCESSES=1 draws them:")
+    for name, secs in totals:
+        print(f"  {name:44s} {secs:7.3f}")
+    print(f"  {'figure':32s}" + "".join(f"{k:>14s}" for k in BREAKDOWN))
+    sums = dict.fromkeys(BREAKDOWN, 0.0)
+    for name, parts in rows:
+        print(f"  {name:32s}" + "".join(f"{parts[k]:14.3f}" for k in BREAKDOWN))
+        for k in BREAKDOWN:
+            sums[k] += parts[k]
+    print(f"  {'all figures':32s}" + "".join(f"{sums[k]:14.3f}" for k in BREAKDOWN))
+    total = sum(secs for name, secs in totals if not name.startswith(" ")) + sum(
+        v for k, v in sums.items() if k != "of which text")
+    print(f"  total {total:.3f} s")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rounds", type=int, default=9)
     parser.add_argument("--old-src", type=Path, default=None,
                         help="another smcsq source tree (its src/) to time alongside")
+    parser.add_argument("--breakdown", action="store_true",
+                        help="only the CPU breakdown of the figures drawn in one process")
     args = parser.parse_args()
+    if args.breakdown:
+        _breakdown_main()
+        return
     from common import compile_sources
 
     compile_sources()  # as after a first run (see common.compile_sources)
@@ -166,6 +273,11 @@ def main() -> None:
           "a forked child):")
     for name, secs in figure_costs():
         print(f"  {name:34s} {secs:7.3f} s")
+    print("\nWhere the time goes without the painter (a fresh process, "
+          "SMCSQ_PLOT_PROCESSES=1's path):")
+    out = subprocess.run([sys.executable, __file__, "--breakdown"], check=True,
+                         capture_output=True, text=True, cwd=ROOT)
+    print(out.stdout, end="")
 
 
 if __name__ == "__main__":

@@ -9,6 +9,9 @@ all of them alike (scales, draw order, markers, events, notes, labels, legend).
 
 from __future__ import annotations
 
+from . import _matplotlib  # noqa: F401  (before matplotlib: see its docstring)
+
+# isort: split
 import contextlib
 import math
 from collections.abc import Callable, Iterator
@@ -431,15 +434,33 @@ _CANVASES: dict[tuple[tuple[str, ...], float], Canvas] = {}
 _FORKED = ("tracking", "inputs", "disturbances")
 
 
+@contextlib.contextmanager
+def _without_collection() -> Iterator[None]:
+    """No cyclic garbage collection while a run's figures are drawn: matplotlib makes
+    tens of thousands of small objects a figure, and the collections they set off
+    scanned the whole heap (0.05-0.1 s of CPU for a run's figures,
+    ``benchmarks/bench_plots.py``). What they leave is collected afterwards, as usual."""
+    import gc
+
+    was = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was:
+            gc.enable()
+
+
 def _render(spec: ScenarioSpec, trajectories: Trajectories, canvas: Canvas, folder: Path,
             stems: tuple[str, ...]) -> list[str]:
     styles = controller_styles(trajectories)
     files: list[str] = []
-    for stem, make in FIGURES:
-        if stem in stems:
-            fig = make(spec, trajectories, canvas, styles)
-            if fig is not None:
-                files += canvas.save(fig, folder, stem)
+    with _without_collection():
+        for stem, make in FIGURES:
+            if stem in stems:
+                fig = make(spec, trajectories, canvas, styles)
+                if fig is not None:
+                    files += canvas.save(fig, folder, stem)
     return files
 
 

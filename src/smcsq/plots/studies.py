@@ -12,13 +12,15 @@ encoding; and, as in a run's figures, a note or a count never covers what it is 
 
 from __future__ import annotations
 
+from . import _matplotlib  # noqa: F401  (before matplotlib: see its docstring)
+
+# isort: split
 import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
-from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.colors import LogNorm, Normalize
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
@@ -27,6 +29,7 @@ from matplotlib.ticker import Formatter, LogLocator, MaxNLocator, NullFormatter
 
 from ..base.spec import Array
 from ..simulation.scenario import ScenarioSpec
+from .agg import Canvas as AggCanvas
 from .style import (
     FONT,
     LABEL_FONT,
@@ -97,7 +100,7 @@ def panel_grid(rows: int, cols: int, *, pw: float, ph: float, title: str,
     top += head
     height = top + rows * ph + (rows - 1) * hgap + bottom
     fig = Figure(figsize=(width, height), dpi=resolution())
-    FigureCanvasAgg(fig)
+    AggCanvas(fig)
     axes = np.empty((rows, cols), dtype=object)
     for r in range(rows):
         for c in range(cols):

@@ -34,6 +34,9 @@ encoded directly, which is what keeps a run's plots cheap).
 
 from __future__ import annotations
 
+from . import _matplotlib  # noqa: F401  (before matplotlib: see its docstring)
+
+# isort: split
 import math
 import os
 import zlib
@@ -45,13 +48,13 @@ import matplotlib
 
 matplotlib.use("Agg")
 import numpy as np
-from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.font_manager import FontProperties
 from matplotlib.lines import Line2D
 from matplotlib.ticker import NullLocator
 
 from ..base.spec import Array
+from .agg import Canvas as AggCanvas
 
 # Deterministic vector output: no dates in PDF/SVG, fixed SVG ids.
 matplotlib.rcParams["svg.hashsalt"] = "smcsq"
@@ -772,7 +775,7 @@ class Canvas:
         self.formats = tuple(dict.fromkeys(formats))
         self.dpi = float(dpi) if dpi is not None else resolution()
         self.fig = Figure(figsize=(8.0, 6.0), dpi=self.dpi)
-        FigureCanvasAgg(self.fig)
+        AggCanvas(self.fig)
         self.pool: list = []
         self.active: list = []
 
