@@ -170,3 +170,25 @@ def test_figures_are_drawn_without_collections_and_the_collector_is_given_back(
             gc.enable()
         else:
             gc.disable()
+
+
+def test_a_forked_child_shapes_its_text_with_its_own_fonts():
+    """matplotlib gives a forked child new FT2Font objects (the parent's share their file
+    offsets with it, and drawing with them failed: "FT_Load_Glyph ... too many hints");
+    the shaped glyphs, which hold them, are forgotten there too."""
+    import os
+
+    _pixels(_text_figure(agg.Canvas, 100.0, 8.0))
+    assert agg._LAYOUTS
+    pid = os.fork()
+    if pid == 0:
+        code = 1
+        try:
+            empty = not agg._LAYOUTS
+            same = np.array_equal(_pixels(_text_figure(agg.Canvas, 100.0, 8.0)),
+                                  _pixels(_text_figure(FigureCanvasAgg, 100.0, 8.0)))
+            code = 0 if empty and same else 3
+        finally:
+            os._exit(code)
+    _, status = os.waitpid(pid, 0)
+    assert os.waitstatus_to_exitcode(status) == 0

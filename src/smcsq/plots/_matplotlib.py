@@ -9,7 +9,9 @@ a quarter of the CPU time of importing it (about 0.06 of 0.25 s,
 imports matplotlib's figure, Agg and artist modules, those docstrings say where to find
 the list instead; ``kwdoc`` itself is matplotlib's again afterwards, and nothing
 that is drawn depends on it. When matplotlib's artists were imported before (by the
-caller's own code), nothing is changed.
+caller's own code), nothing is changed. The import runs without cyclic garbage
+collection (it makes tens of thousands of long-lived objects, which each collection
+scanned again).
 """
 
 from __future__ import annotations
@@ -25,10 +27,14 @@ def _import() -> bool:
         import matplotlib.figure
 
         return False
+    import gc
+
     import matplotlib.artist as artist
 
     kwdoc = artist.kwdoc
     artist.kwdoc = lambda _artist: SHORT_DOC  # type: ignore[assignment]
+    collecting = gc.isenabled()
+    gc.disable()  # (the import makes no garbage worth the collections' scans)
     try:
         import matplotlib.backends.backend_agg
         import matplotlib.collections
@@ -36,6 +42,8 @@ def _import() -> bool:
         import matplotlib.legend  # noqa: F401
     finally:
         artist.kwdoc = kwdoc
+        if collecting:
+            gc.enable()
     return True
 
 

@@ -17,6 +17,8 @@ from . import _matplotlib  # noqa: F401  (before matplotlib: see its docstring)
 
 # isort: split
 import math
+import os
+import threading
 from typing import Any
 
 from matplotlib.backends.backend_agg import FigureCanvasAgg, RendererAgg, get_hinting_flag
@@ -35,8 +37,13 @@ SUPPORTED = (RenderMode is not None and all(
 # Entries kept per cache before it starts again (a sweep's figures name a few hundred
 # strings; a long-lived process drawing ever new ones does not grow without bound).
 MAX_ENTRIES = 20000
+# The shaped glyphs hold the FT2Font objects they are rendered with. matplotlib keeps
+# one per font file and thread, and new ones in a forked child (the parent's share its
+# file offsets); so are these: keyed by thread, and forgotten in a forked child.
 _LAYOUTS: dict[tuple[Any, ...], list[tuple[Any, int, float, float]]] = {}
 _EXTENTS: dict[tuple[Any, ...], tuple[float, float, float]] = {}
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_LAYOUTS.clear)
 
 
 def _font_key(prop: Any) -> tuple[Any, ...] | None:
@@ -63,7 +70,7 @@ class TextCachingRenderer(RendererAgg):
         language = mtext.get_language() if mtext is not None else None
         if isinstance(features, list):
             features = tuple(features)
-        key = (s, font_key, self.dpi, flags, features, language)
+        key = (s, font_key, self.dpi, flags, features, language, threading.get_ident())
         glyphs = _LAYOUTS.get(key)
         if glyphs is None:
             font = self._prepare_font(prop)
