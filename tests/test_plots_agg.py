@@ -1,7 +1,5 @@
 """What makes a run's figures cheaper must not change them: the text-caching Agg canvas
-(smcsq.plots.agg) draws matplotlib's own pixels, the import that leaves out matplotlib's
-docstring tables (smcsq.plots._matplotlib) leaves matplotlib working as before, and the
-figures drawn without cyclic garbage collection give the collector back as it was."""
+(smcsq.plots.agg) draws matplotlib's own pixels, and the figures drawn without cyclic garbage collection give the collector back as it was."""
 
 from __future__ import annotations
 
@@ -111,30 +109,6 @@ def test_the_text_caches_stay_bounded(monkeypatch):
         fig.text(0.1, 0.02 * (k % 45), f"string {k}", fontsize=6)
     fig.canvas.draw()
     assert len(agg._LAYOUTS) <= 5 and len(agg._EXTENTS) <= 5
-
-
-def test_the_quick_import_leaves_matplotlib_as_it_was():
-    """In a fresh process (as the painter and the command import it): the figures'
-    import left out the docstring tables, ``kwdoc`` is matplotlib's own again, and the
-    ``set`` methods keep their signatures and aliases. Imported after matplotlib's
-    artists, it changes nothing."""
-    code = (
-        "import inspect, smcsq.plots.run, smcsq.plots._matplotlib as q\n"
-        "import matplotlib.artist as a\n"
-        "from matplotlib.lines import Line2D\n"
-        "assert q.SHORTENED\n"
-        "assert a.kwdoc.__module__ == 'matplotlib.artist' and a.kwdoc.__name__ == 'kwdoc'\n"
-        "assert 'linewidth' in a.kwdoc(Line2D)\n"
-        "assert q.SHORT_DOC in Line2D.set.__doc__\n"
-        "assert 'linewidth' in inspect.signature(Line2D.set).parameters\n"
-        "line = Line2D([0, 1], [0, 1]); line.set(lw=2.5, color='red')\n"
-        "assert line.get_linewidth() == 2.5\n")
-    subprocess.run([sys.executable, "-c", code], check=True)
-    later = ("import matplotlib.lines\n"
-             "import smcsq.plots.run, smcsq.plots._matplotlib as q\n"
-             "from matplotlib.lines import Line2D\n"
-             "assert not q.SHORTENED and 'linewidth' in Line2D.set.__doc__\n")
-    subprocess.run([sys.executable, "-c", later], check=True)
 
 
 def test_figures_are_drawn_without_collections_and_the_collector_is_given_back(

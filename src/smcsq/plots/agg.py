@@ -13,9 +13,6 @@ lacks the methods this relies on (:data:`SUPPORTED`), goes through matplotlib's 
 
 from __future__ import annotations
 
-from . import _matplotlib  # noqa: F401  (before matplotlib: see its docstring)
-
-# isort: split
 import math
 import os
 import threading

@@ -9,9 +9,6 @@ all of them alike (scales, draw order, markers, events, notes, labels, legend).
 
 from __future__ import annotations
 
-from . import _matplotlib  # noqa: F401  (before matplotlib: see its docstring)
-
-# isort: split
 import contextlib
 import math
 from collections.abc import Callable, Iterator

@@ -12,9 +12,6 @@ encoding; and, as in a run's figures, a note or a count never covers what it is 
 
 from __future__ import annotations
 
-from . import _matplotlib  # noqa: F401  (before matplotlib: see its docstring)
-
-# isort: split
 import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path

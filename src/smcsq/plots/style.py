@@ -34,9 +34,6 @@ encoded directly, which is what keeps a run's plots cheap).
 
 from __future__ import annotations
 
-from . import _matplotlib  # noqa: F401  (before matplotlib: see its docstring)
-
-# isort: split
 import math
 import os
 import zlib
