@@ -1,11 +1,10 @@
 """What makes a run's figures cheaper must not change them: the text-caching Agg canvas
-(smcsq.plots.agg) draws matplotlib's own pixels, and the figures drawn without cyclic garbage collection give the collector back as it was."""
+(smcsq.plots.agg) draws matplotlib's own pixels, and the figures drawn without cyclic
+garbage collection give the collector back as it was."""
 
 from __future__ import annotations
 
 import gc
-import subprocess
-import sys
 
 import matplotlib
 import numpy as np

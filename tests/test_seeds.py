@@ -128,7 +128,7 @@ def test_exogenous_inputs_lateral_gust_then_noises_then_sensor_noise():
     assert (h, K) == (0.01, 10)
     seeds = [5, 2**61 + 3]
     exo = simulation.exogenous_inputs(prepared, seeds)
-    noisy = [(q, ts) for q, ts in zip(intensity, sample_time) if q > 0]
+    noisy = [(q, ts) for q, ts in zip(intensity, sample_time, strict=True) if q > 0]
     assert exo.shape == (2, K + 1, 3 + 1 + len(noisy))  # u_g, w_g, v_g, n1, 4 sensors
 
     def held(rng: np.random.Generator, q: float, ts: float) -> np.ndarray:
