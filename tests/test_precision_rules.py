@@ -156,7 +156,7 @@ def test_an_unknown_folder_has_the_default_precision(path):
     assert tolerance_for(path) == (RTOL, ATOL)
 
 
-def test_the_files_are_read_as_utf_8_whatever_the_locale(tmp_path):
+def test_the_files_are_read_as_utf_8_under_an_ascii_locale(tmp_path):
     # The writers write UTF-8, and a matrix plant's units may be any text ("°/s"): the
     # comparison reads UTF-8 under an ASCII locale too (C without the UTF-8 coercion of
     # PEP 538/540, where open's default encoding is ASCII), in a fresh interpreter.
@@ -167,7 +167,16 @@ def test_the_files_are_read_as_utf_8_whatever_the_locale(tmp_path):
     head = "scenario,controller,variable,metric,unit,value\n"
     pa, pb = tables(tmp_path, head + "s,lqr,q,rms_error,°/s,1.0\n",
                     head + "s,lqr,q,rms_error,°/s,2.0\n")
-    src = Path(__file__).resolve().parents[1] / "src"
+    import smcsq
+    from smcsq.files.precision import changed_cells
+
+    # here first (the same report under this process's locale; and mutation testing maps
+    # the functions this test reaches in its own process only)
+    expected = ["row ['s', 'lqr', 'q', 'rms_error', '°/s'], value: 1.0 -> 2.0"]
+    assert changed_cells(pa, pb, (0.0, 0.0)) == expected
+    # the smcsq this test imported (under mutation testing, the mutated copy, whose
+    # active mutant the child inherits through the environment)
+    src = Path(smcsq.__file__).resolve().parents[1]
     code = ("import sys, locale; from pathlib import Path; "
             "from smcsq.files.precision import changed_cells; "
             "print(locale.getpreferredencoding(False)); "
