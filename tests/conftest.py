@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
+import signal
 from pathlib import Path
 
 import numpy as np
@@ -16,6 +17,14 @@ from smcsq.simulation.scenario import ScenarioSpec
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIGS = ROOT / "configs"
+
+
+def sigint_default() -> None:
+    """``preexec_fn`` of a child that a test stops with SIGINT: Ctrl-C as from a terminal.
+    A process started in the background by a script (``make ... &``, ``nohup``, a
+    mutation run) has SIGINT ignored, and exec keeps it ignored, so such a child would
+    never see the test's SIGINT."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
 @pytest.fixture

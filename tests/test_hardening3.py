@@ -19,6 +19,8 @@ from typer.testing import CliRunner
 
 from smcsq.cli.commands import app
 
+from .conftest import sigint_default
+
 BASE = ("plant: {model: mass_spring_damper}\ncontrollers: [squaring]\n"
         "design: {Q: {track: cart3_pos}, R: 10.0, gamma: 20.0}\n"
         "references: {cart3_pos: {type: sine, amplitude: 1.0, frequency: 1.0}}\n"
@@ -557,7 +559,7 @@ def test_a_tune_stopped_before_its_first_trial_leaves_nothing(tmp_path, sig):
     flag, out = tmp_path / "creating", tmp_path / "out"
     proc = subprocess.Popen([sys.executable, "-c", _STALL_STUDY, str(tmp_path / "t.yaml"),
                              str(out), str(flag)], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+                            stderr=subprocess.PIPE, text=True, preexec_fn=sigint_default)
     try:
         deadline = time.monotonic() + 120
         while not flag.exists():

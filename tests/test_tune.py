@@ -21,7 +21,7 @@ from smcsq.cli.commands import app
 from smcsq.studies import storage
 from smcsq.studies.tune import pareto_front, utopia_closest
 
-from .conftest import ROOT
+from .conftest import ROOT, sigint_default
 
 runner = CliRunner()
 
@@ -162,7 +162,8 @@ def test_resume_continues_and_an_existing_study_needs_it(tmp_path):
 def _smcsq(*args: str) -> subprocess.Popen:
     env = {**os.environ, "PYTHONPATH": str(ROOT / "src")}
     return subprocess.Popen([sys.executable, "-m", "smcsq", *args], env=env, cwd=ROOT,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=sigint_default)
 
 
 def _load(folder: Path, name: str):
