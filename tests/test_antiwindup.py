@@ -138,6 +138,13 @@ def test_none_is_the_thesis_loop_bit_for_bit(windup):
     a = simulation.run(plain)[1]["none"]
     b = simulation.run(explicit)[1]["none"]
     assert np.array_equal(a.x, b.x) and np.array_equal(a.s, trs["none"].s)
+    # the block with the rule "none" (a spec made in Python, which keeps it): xi' = W e
+    built = dataclasses.replace(spec, controllers=(dataclasses.replace(
+        spec.controllers[0], antiwindup=AntiWindup("none", 1.0)),))
+    c_run = simulation.run(built)[1]["none"]
+    assert np.abs(a.u_cmd).max() > LIMIT  # saturated, so a shortfall term would show
+    np.testing.assert_allclose(c_run.x, a.x, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(c_run.s, a.s, rtol=0, atol=1e-12)
     path_none = load_scenario_text(scenario_text().replace(
         "name: none}}", "name: none, antiwindup: none}}"))
     c = path_none.spec.controllers[0]
@@ -283,3 +290,75 @@ def test_conditional_holds_through_a_digital_controller_and_a_filter(tmp_path, e
     stop = start + np.argmax(~beyond[start:])
     assert tr.t[stop] - tr.t[start] > 1.0
     assert np.abs(np.diff(xi[start + 5:stop - 5])).max() < 1e-12
+
+
+RATE_SCENARIO = SCENARIO.replace("u1: {{limits: [-{limit}, {limit}]}}",
+                                 "u1: {{limits: [-{limit}, {limit}], rate_limit: {rate}, "
+                                 "time_constant: {tau}}}").replace(
+    "boundary_layer: 1.0", "boundary_layer: {width}")
+
+
+@pytest.mark.parametrize(("rule", "width", "limited"), [
+    ("back_calculation", 1.0, True), ("conditional", 1.0, True),
+    # a wide layer: the switching term's slope eta gamma / w = 0.5, below 1
+    ("back_calculation", 4.0, True),
+    # a servo without position limits: only its ramps fall short
+    ("back_calculation", 1.0, False), ("conditional", 1.0, False)])
+def test_rules_with_a_rate_limited_servo_match_an_independent_integration(tmp_path, rule,
+                                                                          width, limited):
+    """A servo after the position limit: delta' = clip((u_pos - delta) / tau, -R, R).
+    While it ramps at R, what is delivered is delta (position limit or not); else, beyond
+    the limit, the limit; else nothing falls short. The loop integrated by scipy from
+    those equations: conditional holds xi while either is so, back-calculation feeds
+    back k (w / (eta gamma)) G^+ (delivered - u_cmd)."""
+    tau, rate, k = 0.05, 0.4, 1.5
+    path = tmp_path / "aw.yaml"
+    text = RATE_SCENARIO.format(gain=k, gamma=GAMMA, step=0.0, limit=LIMIT, t_final=6.0,
+                                rate=rate, tau=tau, width=width)
+    bound = LIMIT if limited else np.inf
+    if not limited:
+        text = text.replace(f"limits: [-{LIMIT}, {LIMIT}], ", "")
+    path.write_text(text)
+    spec = load_scenario(path).spec
+    name = "back" if rule == "back_calculation" else "cond"
+    spec = dataclasses.replace(spec, controllers=tuple(
+        c for c in spec.controllers if c.name == name))
+    prepared, trs = simulation.run(spec)
+    tr, d = trs[name], prepared.designs[name]
+    A, B = np.asarray(spec.plant.A), np.asarray(spec.plant.B)
+    Kx, Fd, W, G = (np.asarray(m) for m in (d.Kx, d.Fd, d.W, d.G))
+    eta = 1.0
+    xd = np.array([1.0, 0.0])
+
+    def parts(z):
+        x, delta, xi = z[:2], z[2:3], z[3:]
+        e = x - xd
+        s = W @ e + GAMMA * xi
+        u_cmd = -Kx @ x + Fd @ xd - eta * G @ np.clip(s / width, -1.0, 1.0)
+        u_pos = np.clip(u_cmd, -bound, bound)
+        pull = (u_pos - delta) / tau
+        ramping = np.abs(pull) > rate
+        beyond = u_pos != u_cmd
+        short = np.where(ramping, delta - u_cmd, np.where(beyond, u_pos - u_cmd, 0.0))
+        return x, e, delta, np.clip(pull, -rate, rate), ramping | beyond, short
+
+    def f(t, z):
+        x, e, delta, ddelta, falls_short, short = parts(z)
+        if rule == "conditional":
+            dxi = np.zeros(1) if falls_short.any() else W @ e
+        else:
+            dxi = W @ e - k * width / (eta * GAMMA) * np.linalg.pinv(G) @ short
+        return np.concatenate([A @ x + B @ delta, ddelta, dxi])
+
+    t = tr.t[::20]
+    ref = solve_ivp(f, (0.0, t[-1]), np.zeros(4), t_eval=t, method="LSODA", rtol=1e-10,
+                    atol=1e-12, max_step=1e-3)
+    assert ref.success
+    ramps = np.array([parts(z)[-2][0] and abs(z[2]) < bound for z in ref.y.T])
+    assert ramps.sum() > 10  # the servo ramps for a while inside its limits
+    xi = integral(prepared, tr, name)[::20, 0]
+    # conditional holds xi near 5e-3 (it runs only between the short stretches),
+    # back-calculation lets it reach about 3; both agree with scipy to ~1e-9 or better
+    assert np.abs(xi).max() > 1e-3
+    np.testing.assert_allclose(tr.x[::20], ref.y[:2].T, rtol=0, atol=1e-8)
+    np.testing.assert_allclose(xi, ref.y[3], rtol=0, atol=1e-8 * max(1.0, np.abs(xi).max()))
