@@ -124,13 +124,14 @@ def test_the_lift_estimate_is_near_the_trim(vt, h, xcg, alpha_deg):
 
 @pytest.fixture
 def solver_calls(monkeypatch):
-    """Every least-squares solve of the trim: its start and its residual evaluations."""
+    """Every least-squares solve of the trim: its start, its residual evaluations and
+    the |r|_inf it ended at."""
     calls = []
     solve = trim_module.least_squares
 
     def recorded(fun, x0, **kwargs):
         sol = solve(fun, x0, **kwargs)
-        calls.append((np.array(x0, dtype=float), sol.nfev))
+        calls.append((np.array(x0, dtype=float), sol.nfev, float(np.max(np.abs(sol.fun)))))
         return sol
 
     monkeypatch.setattr(trim_module, "least_squares", recorded)
@@ -148,19 +149,51 @@ def test_the_solver_starts_from_the_estimate_and_its_evaluations_are_counted(
                                      rel=1e-12)
     lo = [0.0, -25.0, math.radians(-10.0)]
     hi = [1.0, 25.0, math.radians(45.0)]
-    for z0, _ in solver_calls:
+    for z0, _, _ in solver_calls:
         assert np.all(z0 >= lo) and np.all(z0 <= hi)
-    assert t.evaluations == sum(nfev for _, nfev in solver_calls)
+    assert t.evaluations == sum(c[1] for c in solver_calls)
     assert isinstance(t.evaluations, int) and t.evaluations > 0
 
 
 def test_every_start_is_tried_before_a_refusal(solver_calls):
     problem = _refusal(130.0)
     assert len(solver_calls) == 5
-    assert [z0[2] for z0, _ in solver_calls] == pytest.approx(_initial_alphas(
+    assert [c[0][2] for c in solver_calls] == pytest.approx(_initial_alphas(
         130.0, 0.0, F16Parameters()))
     assert "alpha = 45 deg" in problem.message
 
+
+
+@pytest.mark.parametrize("vt, h, gamma, xcg", [(150.0, 0.0, 0.0, 0.35),
+                                               (200.0, 0.0, 0.0, 0.35),
+                                               (300.0, 5000.0, 0.1, 0.35),
+                                               (800.0, 20_000.0, -0.05, 0.3)])
+def test_the_solver_stops_at_the_first_start_within_tol(solver_calls, vt, h, gamma, xcg):
+    params = F16Parameters(xcg=xcg)
+    # tol = 0: no start is accepted, every one is tried and the best residual reported
+    problem = _refusal(vt, h, gamma, params=params, tol=0.0)
+    runs = [(nfev, res) for _, nfev, res in solver_calls]
+    assert len(runs) == 5
+    assert f"residual {min(r for _, r in runs):.3g} (> 0)" in problem.message
+    later = [k for k in range(1, 5) if runs[k][1] < runs[0][1]]
+    if not later:
+        pytest.skip("the first start is already the best here")
+    k = min(later, key=lambda i: (runs[i][1], i))
+    tol = runs[k][1]                       # accepted at |r| <= tol, so start k is the first
+    first = next(i for i in range(5) if runs[i][1] <= tol)
+    solver_calls.clear()
+    t = trim(vt, h, gamma, params=params, tol=tol)
+    assert len(solver_calls) == first + 1
+    assert t.residual == runs[first][1] <= tol
+    assert t.evaluations == sum(nfev for nfev, _ in runs[:first + 1])
+
+
+def test_a_trim_converges_in_a_few_evaluations():
+    # a well-posed 3 x 3 problem from the lift estimate: a few trust-region steps, not a
+    # run to the evaluation limit (400)
+    for vt, h in ((502.0, 0.0), (float(atmosphere.speed_of_sound(0.0)), 0.0),
+                  (900.0, 50_000.0)):
+        assert trim(vt, h).evaluations <= 30
 
 # ------------------------------------------------------------------------ refusals
 
