@@ -236,6 +236,21 @@ def test_a_climb_refused_at_full_throttle_gives_gamma_in_degrees():
     assert "; the solver stopped at the limit of throttle = 1" in problem.message
 
 
+
+def test_a_weight_just_above_full_thrust_needs_only_a_little_lift():
+    # full thrust at alpha 45 deg carries all but half a pound: the least speed is where
+    # qbar S |CZ|max carries that half pound
+    thrust = 28_886.0 * math.sin(math.radians(45.0))       # engine.THRUST_MAXIMUM's largest
+    cz_max = 2.248 + 0.19                                  # CZ's largest |value| + elevator
+    params = F16Parameters(mass=(thrust + 0.5) / 32.17)
+    weight = params.mass * params.gravity
+    assert weight - thrust == pytest.approx(0.5)
+    v_min = math.sqrt((weight - thrust) / (0.5 * 2.377e-3 * params.wing_area * cz_max))
+    problem = _refusal(0.1, params=params)
+    assert problem.path == ("vt",)
+    assert problem.message.endswith(f"cannot carry the weight ({weight:.6g} lbf); trims need "
+                                    f"V_t above about {v_min:.3g} ft/s there")
+
 @pytest.mark.parametrize("params", [
     F16Parameters(),
     # numpy scalars are floats too; their arithmetic obeys numpy's error state
