@@ -176,3 +176,87 @@ def test_the_plot_is_linear_and_names_the_variable(runs, tmp_path, monkeypatch):
     assert ax.get_yscale() == "linear"
     assert ax.get_ylabel() == "rms_error of cart3_pos [m]"
     assert "linear" in fig._suptitle.get_text()
+
+
+# --- links: inside the folder given they are followed, leaving it they are refused -------
+
+def _copy_run(src, dst):
+    dst.mkdir(parents=True)
+    for name in ("metrics.csv", "manifest.json"):
+        shutil.copy(src / name, dst / name)
+    return dst
+
+
+def _refused(paths, *words):
+    from smcsq.base.errors import InputError
+    from smcsq.files.compare import load_runs
+
+    with pytest.raises(InputError) as exc:
+        load_runs(paths)
+    text = str(exc.value)
+    assert all(w in text for w in words), text
+
+
+@pytest.mark.parametrize("name", ["metrics.csv", "manifest.json"])
+def test_a_run_folders_file_linked_outside_it_is_refused(runs, tmp_path, name):
+    from smcsq.files.compare import load_runs
+
+    run = _copy_run(runs / "a", tmp_path / "run")
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    (run / name).rename(elsewhere / name)
+    (run / name).symlink_to(elsewhere / name)
+    _refused([run], name.split(".")[0] if name == "manifest.json" else "metrics", "outside")
+    # linked to a file inside the run folder: followed
+    (run / name).unlink()
+    (run / "kept").mkdir()
+    (elsewhere / name).rename(run / "kept" / name)
+    (run / name).symlink_to(run / "kept" / name)
+    (loaded,) = load_runs([run])
+    assert loaded.label == "run" and loaded.values
+
+
+def _sweep(runs, root):
+    sweep = root / "sw"
+    sweep.mkdir(parents=True)
+    (sweep / "sweep.json").write_text(json.dumps({"points": [{"name": "p1"}, {"name": "p2"}]}))
+    for p, src in (("p1", "a"), ("p2", "b")):
+        _copy_run(runs / src, sweep / "points" / p)
+    return sweep
+
+
+def test_a_sweep_follows_links_inside_it_and_refuses_links_leaving_it(runs, tmp_path):
+    from smcsq.files.compare import load_runs
+
+    sweep = _sweep(runs, tmp_path)
+    # a point's files linked to files elsewhere in the sweep folder (outside the point's
+    # own folder): inside the tree given, so followed
+    store = sweep / "store"
+    store.mkdir()
+    for name in ("metrics.csv", "manifest.json"):
+        (sweep / "points" / "p1" / name).rename(store / name)
+        (sweep / "points" / "p1" / name).symlink_to(store / name)
+    loaded = load_runs([sweep])
+    assert [r.label for r in loaded] == ["sw/p1", "sw/p2"]
+    assert loaded[0].values == load_runs([runs / "a"])[0].values
+    # the same files moved outside the sweep: refused, each
+    outside = tmp_path / "outside"
+    shutil.move(store, outside)
+    for name in ("metrics.csv", "manifest.json"):
+        link = sweep / "points" / "p1" / name
+        link.unlink()
+        link.symlink_to(outside / name)
+    for name in ("metrics.csv", "manifest.json"):
+        other = "manifest.json" if name == "metrics.csv" else "metrics.csv"
+        (sweep / "points" / "p1" / other).unlink()
+        shutil.copy(runs / "a" / other, sweep / "points" / "p1" / other)
+        _refused([sweep], "outside")
+        (sweep / "points" / "p1" / other).unlink()
+        (sweep / "points" / "p1" / other).symlink_to(outside / other)
+
+
+def test_a_sweep_record_linked_outside_the_sweep_is_refused(runs, tmp_path):
+    sweep = _sweep(runs, tmp_path)
+    (sweep / "sweep.json").rename(tmp_path / "sweep.json")
+    (sweep / "sweep.json").symlink_to(tmp_path / "sweep.json")
+    _refused([sweep], "sweep.json", "outside")
