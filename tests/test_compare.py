@@ -260,3 +260,22 @@ def test_a_sweep_record_linked_outside_the_sweep_is_refused(runs, tmp_path):
     (sweep / "sweep.json").rename(tmp_path / "sweep.json")
     (sweep / "sweep.json").symlink_to(tmp_path / "sweep.json")
     _refused([sweep], "sweep.json", "outside")
+
+
+def test_a_setting_one_run_sets_and_another_leaves_unset_is_a_difference(runs, tmp_path):
+    from smcsq.files.compare import load_runs, setting_differences
+
+    folders = []
+    for name, resolved in (("p", {"design": {"gamma": 20.0}, "gust": {"altitude": 500.0}}),
+                           ("q", {"design": {"gamma": 20.0}, "gust": None}),
+                           ("r", {"design": {"gamma": 20.0}})):
+        folder = tmp_path / name
+        folder.mkdir()
+        shutil.copy(runs / "a" / "metrics.csv", folder / "metrics.csv")
+        (folder / "manifest.json").write_text(json.dumps({"resolved_scenario": resolved,
+                                                          "tracked_states": ["cart3_pos"]}))
+        folders.append(folder)
+    assert setting_differences(load_runs(folders)) == [("gust.altitude", ["500.0", "-", "-"])]
+    # in the other order too (the first run's value is not special)
+    assert setting_differences(load_runs(folders[::-1])) == [
+        ("gust.altitude", ["-", "-", "500.0"])]
