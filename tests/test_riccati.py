@@ -160,3 +160,61 @@ def test_lqr_of_a_chain_of_carts_tracking_its_middle():
     X_ref = solve_continuous_are(A, B, Q, R)
     np.testing.assert_allclose(K, np.linalg.solve(R, B.T @ X_ref), rtol=1e-7,
                                atol=1e-9 * np.abs(K).max())
+
+
+def test_the_scaled_inverse_step_is_the_inverse_and_the_determinant_scale():
+    Z = np.array([[2.0, 1.0, 0.0], [0.5, 3.0, 1.0], [0.0, -1.0, 4.0]])
+    Zi, c = riccati._scaled_inverse_step(Z, True)
+    np.testing.assert_allclose(Zi, np.linalg.inv(Z), rtol=1e-14, atol=1e-15)
+    assert c == pytest.approx(abs(np.linalg.det(Z)) ** (-1 / 3), rel=1e-14)
+    Zi1, c1 = riccati._scaled_inverse_step(Z, False)
+    assert c1 == 1.0 and np.array_equal(Zi1, Zi)
+
+
+@pytest.mark.parametrize("Z", [np.zeros((2, 2)), np.array([[1.0, 2.0], [2.0, 4.0]]),
+                               np.array([[1.0, np.nan], [0.0, 1.0]]),
+                               np.array([[np.inf, 0.0], [0.0, 1.0]])])
+def test_a_singular_or_not_finite_step_is_none(Z):
+    assert riccati._scaled_inverse_step(Z, True) is None
+
+
+def test_the_lyapunov_sign_iteration_solves_the_lyapunov_equation():
+    rng = np.random.default_rng(5)
+    n = 6
+    Ak = rng.standard_normal((n, n)) - 4.0 * np.eye(n)
+    assert np.linalg.eigvals(Ak).real.max() < 0
+    M = rng.standard_normal((n, n))
+    C = M @ M.T
+    E, stable = riccati._lyapunov_sign(Ak, C)
+    assert stable is True
+    np.testing.assert_allclose(Ak.T @ E + E @ Ak + C, 0.0, atol=1e-10 * np.abs(C).max())
+    np.testing.assert_allclose(E, scipy.linalg.solve_continuous_lyapunov(Ak.T, -C),
+                               rtol=1e-9, atol=1e-12)
+
+
+def test_the_lyapunov_sign_iteration_tells_an_unstable_or_singular_matrix():
+    E, stable = riccati._lyapunov_sign(np.diag([1.0, -2.0]), np.eye(2))
+    assert stable is False and E is not None  # the sign is diag(1, -1), not -I
+    assert riccati._lyapunov_sign(np.zeros((2, 2)), np.eye(2)) == (None, False)
+
+
+def test_a_singular_input_weight_or_an_undamped_hamiltonian_is_not_certified():
+    A = np.array([[0.0, 1.0], [-1.0, 0.0]])
+    B = np.array([[0.0], [1.0]])
+    assert riccati.sign_care(A, B, np.eye(2), np.zeros((1, 1))) is None  # R singular
+    # Q = 0 on an undamped oscillator: the Hamiltonian has eigenvalues +-i, no sign
+    assert riccati.sign_care(A, B, np.zeros((2, 2)), np.eye(1)) is None
+
+
+def test_the_relative_residual_is_the_one_norm_ratio():
+    A, B, Q, R = cart_problem(3)
+    X = solve_continuous_are(A, B, Q, R)
+    G = B @ np.linalg.solve(R, B.T)
+    X1 = X + 1e-3 * np.eye(X.shape[0])
+    res = A.T @ X1 + X1 @ A - X1 @ G @ X1 + Q
+    assert riccati.relative_residual(A, G, Q, X1) == pytest.approx(
+        np.linalg.norm(res, 1) / np.linalg.norm(X1, 1), rel=1e-12)
+    # X = 0: the residual is Q, over the smallest positive float rather than 0
+    Q0 = 0.5 * np.eye(X.shape[0])
+    assert riccati.relative_residual(A, G, Q0, np.zeros_like(X)) == pytest.approx(
+        0.5 / np.finfo(float).tiny, rel=1e-12)
