@@ -1,0 +1,254 @@
+"""The parts of the F-16 modules (smcsq.f16) that only the six-degree-of-freedom and
+nonlinear-loop tests reached: the inertia constants against Euler's equations solved by
+numpy, the vectorised gust path, the air-relative range check against the named one,
+and the six-degree-of-freedom linearisation against the longitudinal model's (the
+mutation survivors of mutation/results/f16.json)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from smcsq.f16 import atmosphere
+from smcsq.f16.linearise import (
+    LATERAL_BLOCK,
+    SIX_DOF_STATES,
+    lateral_plant,
+    linearise,
+    linearise_six_dof,
+    trim_linear_plant,
+)
+from smcsq.f16.model import (
+    BOOK_INERTIA_CONSTANTS,
+    DATA_RANGE,
+    RAD_TO_DEG,
+    F16Parameters,
+    air_relative_in_range,
+    data_range_violation,
+    state_derivative,
+    state_derivative_one,
+)
+from smcsq.f16.trim import trim
+from smcsq.f16.turn import trim_six_dof
+
+P30 = F16Parameters(xcg=0.3)
+
+
+def _euler_rates(params: F16Parameters, w: np.ndarray, moments: np.ndarray) -> np.ndarray:
+    """Body-rate derivatives from I w' = M - w x I w (the inertia matrix inverted by
+    numpy; no engine momentum)."""
+    inertia = np.array([[params.ixx, 0.0, -params.ixz], [0.0, params.iyy, 0.0],
+                        [-params.ixz, 0.0, params.izz]])
+    return np.linalg.solve(inertia, moments - np.cross(w, inertia @ w))
+
+
+def _rates_from_constants(c, w, moments):
+    """Stevens & Lewis eq. (1.4-...) in the constants C1 ... C9."""
+    p, q, r = w
+    L, M, N = moments
+    c1, c2, c3, c4, c5, c6, c7, c8, c9 = c
+    return np.array([(c1 * r + c2 * p) * q + c3 * L + c4 * N,
+                     c5 * p * r - c6 * (p * p - r * r) + c7 * M,
+                     (c8 * p - c2 * r) * q + c4 * L + c9 * N])
+
+
+@pytest.mark.parametrize("inertias", [{}, {"ixx": 12000.0, "iyy": 50000.0, "izz": 70000.0,
+                                           "ixz": -1500.0}])
+def test_the_tensor_constants_are_eulers_equations(inertias):
+    params = F16Parameters(inertia="tensor", **inertias)
+    c = params.inertia_constants()
+    assert len(c) == 9
+    rng = np.random.default_rng(11)
+    for _ in range(5):
+        w = rng.normal(0.0, 1.0, 3)
+        moments = rng.normal(0.0, 1e4, 3)
+        np.testing.assert_allclose(_rates_from_constants(c, w, moments),
+                                   _euler_rates(params, w, moments), rtol=1e-12, atol=1e-15)
+
+
+def test_the_book_constants_are_its_printed_ones_with_c7_from_iyy():
+    c = F16Parameters(iyy=40000.0).inertia_constants()
+    expected = list(BOOK_INERTIA_CONSTANTS)
+    expected[6] = 1.0 / 40000.0
+    assert c == tuple(expected)
+    # the printed digits are the tabulated inertias' constants to 2e-3 (C1: -0.770
+    # printed, -0.7712 formed)
+    np.testing.assert_allclose(F16Parameters().inertia_constants(),
+                               F16Parameters(inertia="tensor").inertia_constants(), rtol=2e-3)
+
+
+def test_the_vectorised_gust_is_the_scalar_one_and_a_tailwind_keeps_the_trim():
+    t = trim(502.0, 500.0, 0.0, params=P30)
+    rng = np.random.default_rng(2)
+    x = np.array(t.x) + rng.normal(0.0, 1.0, (4, 6)) * [5.0, 0.02, 0.02, 0.05, 50.0, 2.0]
+    u = np.array(t.u) + rng.normal(0.0, 1.0, (4, 2)) * [1.0, 0.05]
+    g = rng.normal(0.0, 10.0, (4, 2))
+    batch = state_derivative(x, u, P30, "lag", gust=g)
+    for i in range(4):
+        np.testing.assert_allclose(batch[i], state_derivative_one(x[i], u[i], P30, "lag",
+                                                                   tuple(g[i])),
+                                   rtol=1e-12, atol=1e-12)
+    # 20 ft/s faster over the ground in a 20 ft/s tailwind: the trim's air data
+    xw = np.array(t.x)
+    xw[0] += 20.0
+    xd = state_derivative(xw, t.u, P30, "static", gust=[20.0, 0.0])
+    np.testing.assert_allclose(xd[[0, 1, 3]], 0.0, atol=1e-9)
+    # a vertical gust w_g acts as the angle of attack alpha - w_g / V_t
+    w_g = 10.0
+    xa = np.array(t.x)
+    xa[1] += w_g / xa[0]
+    a = state_derivative(xa, t.u, P30, "static", gust=[0.0, w_g])
+    assert np.abs(a[[0, 3]]).max() < 1e-9  # the trim's forces and moment
+
+
+def _points(rng, n):
+    lows = [DATA_RANGE[1][2], DATA_RANGE[2][2], DATA_RANGE[3][2], DATA_RANGE[5][2]]
+    highs = [DATA_RANGE[1][3], DATA_RANGE[2][3], DATA_RANGE[3][3], DATA_RANGE[5][3]]
+    for _ in range(n):
+        vt = rng.uniform(-50.0, 1300.0)
+        a_deg, el, h, thr = (rng.uniform(lo - 0.1 * (hi - lo), hi + 0.1 * (hi - lo))
+                             for lo, hi in zip(lows, highs, strict=True))
+        u_g, w_g = rng.normal(0.0, 30.0, 2) if rng.uniform() < 0.5 else (0.0, 0.0)
+        yield vt, math.radians(a_deg), h, el, thr, u_g, w_g
+
+
+def test_the_air_relative_range_check_is_the_named_one():
+    rng = np.random.default_rng(4)
+    inside = outside = 0
+    for point in _points(rng, 3000):
+        vt, alpha, h, _el, _thr, u_g, w_g = point
+        got = air_relative_in_range(*point)
+        violation = data_range_violation(*point)
+        assert (got is None) == (violation is not None), (point, violation)
+        if got is None:
+            outside += 1
+            continue
+        inside += 1
+        v_air = vt - u_g
+        assert got[0] == pytest.approx(v_air, rel=1e-15)
+        assert got[1] == pytest.approx(math.degrees(alpha - w_g / vt), rel=1e-14)
+        assert got[2] == pytest.approx(v_air / atmosphere.speed_of_sound_one(h), rel=1e-14)
+    assert inside > 300 and outside > 300
+
+
+def test_the_air_relative_range_includes_its_bounds_and_excludes_non_finite():
+    h = 1000.0
+    a = atmosphere.speed_of_sound_one(h)
+    lo, hi = (math.radians(b) for b in DATA_RANGE[1][2:])
+    el_lo, el_hi = DATA_RANGE[2][2:]
+    for args in [(500.0, lo, h, el_lo, 0.0), (500.0, hi, h, el_hi, 1.0),
+                 (500.0, 0.1, 0.0, 0.0, 0.5), (500.0, 0.1, DATA_RANGE[3][3], 0.0, 0.5),
+                 (a * DATA_RANGE[4][3], 0.1, h, 0.0, 0.5)]:
+        assert air_relative_in_range(*args) is not None, args
+        assert data_range_violation(*args) is None, args
+    for args in [(0.0, 0.1, h, 0.0, 0.5), (-1.0, 0.1, h, 0.0, 0.5),
+                 (math.nan, 0.1, h, 0.0, 0.5), (500.0, math.nan, h, 0.0, 0.5),
+                 (500.0, 0.1, math.nan, 0.0, 0.5), (500.0, 0.1, h, math.nan, 0.5),
+                 (500.0, 0.1, h, 0.0, math.nan), (500.0, 0.1, h, 0.0, 0.5, 501.0, 0.0),
+                 (a * DATA_RANGE[4][3] * 1.0001, 0.1, h, 0.0, 0.5)]:
+        assert air_relative_in_range(*args) is None, args
+
+
+# --- the six-degree-of-freedom linearisation -------------------------------------------
+
+@pytest.fixture(scope="module")
+def level():
+    six = trim_six_dof(502.0, 500.0, 0.0, params=P30)
+    return six, linearise_six_dof(six)
+
+
+def test_its_longitudinal_block_is_the_longitudinal_models_linearisation(level):
+    six, lin6 = level
+    three = linearise(trim(502.0, 500.0, 0.0, params=P30))
+    block = lin6.longitudinal()
+    assert block.states == three.states == ("V_t", "alpha", "theta", "q")
+    assert block.inputs == ("elevator", "throttle") and block.input_units == ("rad", "1")
+    scale = np.abs(three.A).max(axis=0)
+    np.testing.assert_allclose(block.A, three.A, atol=1e-6 * scale.max())
+    np.testing.assert_allclose(block.B, three.B, rtol=1e-6, atol=1e-9)
+    # and in the flight-path coordinates of the plant the laws are designed on
+    plant = trim_linear_plant(six.longitudinal())
+    fp = lin6.block(("V_t", "gamma_fp", "q", "theta"), ("elevator", "throttle"))
+    np.testing.assert_allclose(fp.A, plant.A, atol=1e-6 * np.abs(plant.A).max())
+    np.testing.assert_allclose(fp.B, plant.B, rtol=1e-6, atol=1e-9)
+    assert fp.state_units == ("ft/s", "rad", "rad/s", "rad")
+
+
+def test_wings_level_the_axes_decouple_and_the_static_engine_has_no_power_state(level):
+    _, lin6 = level
+    A = np.asarray(lin6.A)
+    assert A.shape == (11, 11) and np.asarray(lin6.B).shape == (11, 4)
+    lon = [SIX_DOF_STATES.index(s) for s in ("V_t", "alpha", "theta", "q", "h")]
+    lat = [SIX_DOF_STATES.index(s) for s in LATERAL_BLOCK]
+    # but for the engine rotor's gyroscopic terms: q' = ... + C7 (M - h_eng r) and
+    # r' = ... + C9 (N + h_eng q)
+    c = P30.inertia_constants()
+    iq, ir = SIX_DOF_STATES.index("q"), SIX_DOF_STATES.index("r")
+    assert A[iq, ir] == pytest.approx(-c[6] * P30.engine_momentum, rel=1e-6)
+    assert A[ir, iq] == pytest.approx(c[8] * P30.engine_momentum, rel=1e-6)
+    uncoupled = A.copy()
+    uncoupled[iq, ir] = uncoupled[ir, iq] = 0.0
+    assert np.abs(uncoupled[np.ix_(lon, lat)]).max() < 1e-6 * np.abs(A).max()
+    assert np.abs(uncoupled[np.ix_(lat, lon)]).max() < 1e-6 * np.abs(A).max()
+    assert not np.asarray(lin6.A)[-1].any() and not np.asarray(lin6.A)[:, -1].any()
+    assert not np.asarray(lin6.B)[-1].any()
+    # the surfaces per deg, the throttle per unit: aileron and rudder move the lateral
+    # states only, the elevator and throttle the longitudinal ones
+    B = np.asarray(lin6.B)
+    assert np.abs(B[np.ix_(lat, [0, 1])]).max() < 1e-6 * np.abs(B).max()
+    assert np.abs(B[np.ix_(lon, [2, 3])]).max() < 1e-6 * np.abs(B).max()
+
+
+def test_the_lag_engine_keeps_the_power_state_as_the_longitudinal_models(level):
+    six, _ = level
+    lin6 = linearise_six_dof(six, engine_mode="lag")
+    three = linearise(trim(502.0, 500.0, 0.0, params=P30), power=True, altitude=True)
+    idx = [SIX_DOF_STATES.index(s) for s in three.states]
+    A6 = np.asarray(lin6.A)[np.ix_(idx, idx)]
+    np.testing.assert_allclose(A6, three.A, atol=1e-6 * np.abs(three.A).max())
+    B6 = np.asarray(lin6.B)[np.ix_(idx, [1, 0])]  # elevator (per deg), throttle
+    B3 = np.array(three.B)
+    B3[:, 0] /= RAD_TO_DEG
+    np.testing.assert_allclose(B6, B3, rtol=1e-6, atol=1e-9)
+    assert np.asarray(lin6.A)[-1, -1] < 0  # the power lag
+    assert lin6.engine_mode == "lag"
+
+
+def test_the_lateral_block_and_plant(level):
+    six, lin6 = level
+    A, B = np.asarray(lin6.A), np.asarray(lin6.B)
+    lat = [SIX_DOF_STATES.index(s) for s in LATERAL_BLOCK]
+    block = lin6.lateral()
+    np.testing.assert_array_equal(block.A, A[np.ix_(lat, lat)])
+    np.testing.assert_allclose(block.B, B[np.ix_(lat, [2, 3])] * RAD_TO_DEG, rtol=1e-15)
+    assert block.states == ("beta", "phi", "p", "r") and block.inputs == ("aileron", "rudder")
+    assert block.state_units == ("rad", "rad", "rad/s", "rad/s")
+    assert block.input_units == ("rad", "rad")
+    with_psi = lin6.lateral(psi=True)
+    assert with_psi.states[-1] == "psi" and with_psi.A.shape == (5, 5)
+    eig = block.eigenvalues()
+    np.testing.assert_allclose(np.sort_complex(eig), np.sort_complex(np.linalg.eigvals(
+        block.A)), rtol=1e-12)
+    assert list(eig.real) == sorted(eig.real)
+    plant = lateral_plant(six)
+    np.testing.assert_allclose(plant.A, block.A, rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(plant.B, block.B, rtol=1e-12, atol=1e-15)
+    assert plant.state_names == block.states and plant.input_names == block.inputs
+    assert "wings level" in plant.description and "V_t = 502 ft/s" in plant.description
+
+
+def test_dependent_states_are_refused(level):
+    _, lin6 = level
+    with pytest.raises(ValueError, match="not independent coordinates"):
+        lin6.block(("alpha", "theta", "gamma_fp"), ("elevator",))
+
+
+def test_the_differences_converge(level):
+    six, lin6 = level
+    finer = linearise_six_dof(six, step_scale=0.25)
+    A, Af = np.asarray(lin6.A), np.asarray(finer.A)
+    np.testing.assert_allclose(A, Af, atol=1e-5 * np.abs(A).max())
+    np.testing.assert_allclose(np.asarray(finer.state_steps), 0.25 * np.asarray(
+        lin6.state_steps), rtol=1e-15)
