@@ -1,0 +1,185 @@
+"""The six-degree-of-freedom loop's view of its plant variables (smcsq.simulation.nonlinear6):
+the exit from the data range against smcsq.f16.sixdof's named check, the key and table
+cells computed here from the tables' steps, and the distance to a cell's edge (the
+mutation survivors of mutation/results/nonlinear6.json)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from smcsq.f16 import sixdof
+from smcsq.f16.atmosphere import speed_of_sound_one
+from smcsq.simulation import nonlinear6
+from smcsq.simulation.nonlinear6 import VARIABLES6, cell_distance6, inspect6
+
+TRIM = dict(V_t=502.0, alpha=0.05, beta=0.0, phi=0.0, theta=0.05, p=0.0, q=0.0, r=0.0,
+            h=500.0, power=15.0, throttle=0.15, elevator=-2.0, aileron=0.0, rudder=0.0,
+            u_g=0.0, v_g=0.0, w_g=0.0)
+
+
+def _v(**changes) -> list[float]:
+    d = {**TRIM, **changes}
+    return [float(d[name]) for name in VARIABLES6]
+
+
+def _air(v):
+    vt, alpha, beta, phi = v[0], v[1], v[2], v[3]
+    ug, vg, wg = v[14:]
+    sph, cph = math.sin(phi), math.cos(phi)
+    return (vt - ug, math.degrees(alpha - (wg * cph - vg * sph) / vt),
+            math.degrees(beta - (vg * cph + wg * sph) / vt))
+
+
+def _violation(v):
+    vt, alpha, beta, phi, _, _, _, _, h, _, thr, el, ail, rdr, ug, vg, wg = v
+    return sixdof.data_range_violation(vt, alpha, beta, phi, h, thr, el, ail, rdr, ug, vg, wg)
+
+
+def _random(rng):
+    changes = {"V_t": rng.uniform(-20.0, 1150.0), "alpha": math.radians(rng.uniform(-14, 50)),
+               "beta": math.radians(rng.uniform(-34, 34)), "phi": rng.uniform(-1.4, 1.4),
+               "theta": rng.uniform(-1, 1), "p": rng.normal(), "q": rng.normal(),
+               "r": rng.normal(), "h": rng.uniform(-2000.0, 52000.0),
+               "power": rng.uniform(0, 100), "throttle": rng.uniform(-0.1, 1.1),
+               "elevator": rng.uniform(-28, 28), "aileron": rng.uniform(-24, 24),
+               "rudder": rng.uniform(-33, 33)}
+    if rng.uniform() < 0.5:
+        changes.update(u_g=rng.normal(0, 30), v_g=rng.normal(0, 30), w_g=rng.normal(0, 30))
+    return _v(**changes)
+
+
+def test_the_exit_is_the_named_checks_first_variable_and_its_bound():
+    rng = np.random.default_rng(8)
+    named = set()
+    for _ in range(3000):
+        v = _random(rng)
+        stop, key, cells = inspect6(1.25, v)
+        vio = _violation(v)
+        if vio is None:
+            assert stop is None, v
+            continue
+        assert stop is not None and (key, cells) == ((), ())
+        assert stop.time == 1.25 and stop.variable == vio.variable and stop.unit == vio.unit
+        assert stop.value == vio.value
+        above = vio.value > vio.high
+        assert stop.above is above and stop.bound == (vio.high if above else vio.low)
+        named.add(vio.variable)
+    assert named == {"V_t", "alpha", "beta", "elevator", "aileron", "rudder", "h", "mach",
+                     "throttle"}
+
+
+@pytest.mark.parametrize("name", ["theta", "p", "q", "r", "power", "phi", "alpha",
+                                  "elevator"])
+def test_a_non_finite_variable_is_named_first(name):
+    v = _v(**{name: math.nan})
+    stop = inspect6(0.5, v)[0]
+    assert stop is not None and stop.variable == name and math.isnan(stop.value)
+    assert stop.bound == math.inf and stop.above and stop.unit == ""
+    assert "not finite" in stop.reason
+
+
+def test_an_infinite_rate_is_an_exit_named_by_it():
+    stop = inspect6(0.0, _v(q=math.inf))[0]
+    assert stop is not None and stop.variable == "q" and stop.value == math.inf
+
+
+def _cells(v):
+    v_air, a_deg, b_deg = _air(v)
+    h, pw, thr, el = v[8], v[9], v[10], v[11]
+    mach = v_air / speed_of_sound_one(h)
+
+    def clamp(k, lo, hi):
+        return min(max(k, lo), hi)
+
+    return (clamp(math.floor(a_deg / 5.0), -2, 8), clamp(math.floor(b_deg / 5.0), -6, 5),
+            clamp(math.floor(el / 12.0), -2, 1), min(math.floor(mach / 0.2), 4),
+            min(math.floor(h / 10000.0), 4), thr > 0.77, thr >= 50.0 / 64.94, pw >= 50.0)
+
+
+def test_inside_the_key_and_cells_are_the_air_relative_variables_and_table_cells():
+    rng = np.random.default_rng(9)
+    inside = 0
+    for _ in range(3000):
+        v = _random(rng)
+        stop, key, cells = inspect6(0.0, v)
+        if stop is not None:
+            continue
+        inside += 1
+        v_air, a_deg, b_deg = _air(v)
+        phi, theta, p, q, r, h, pw, thr, el, ail, rdr = v[3:14]
+        np.testing.assert_allclose(key, (v_air, a_deg, theta, q, h, pw, el, thr, b_deg, phi,
+                                         p, r, ail, rdr), rtol=1e-13, atol=1e-13)
+        want = _cells(v)
+        assert cells[:5] == want[:5] and cells[5:7] == want[5:7] and cells[7] == want[7], (
+            v, cells, want)
+    assert inside > 200
+
+
+def test_cells_of_still_air_and_at_the_breaks():
+    # still air: the body's angles in deg; the throttle's and the power's breaks
+    v = _v(alpha=math.radians(12.5), beta=math.radians(-7.5), elevator=13.0, throttle=0.78,
+           power=50.0, h=25000.0, V_t=700.0)
+    stop, key, cells = inspect6(0.0, v)
+    assert stop is None
+    assert key[1] == pytest.approx(12.5) and key[8] == pytest.approx(-7.5)
+    mach = 700.0 / speed_of_sound_one(25000.0)
+    assert cells == (2, -2, 1, math.floor(mach * 5), 2, True, True, True)
+    cells2 = inspect6(0.0, _v(throttle=0.7699, power=49.99))[2]
+    assert cells2[5:] == (False, False, False)
+    assert inspect6(0.0, _v(throttle=0.770, power=20.0))[2][5:] == (False, True, False)
+
+
+def test_the_cell_distance_is_the_nearest_edge():
+    v = _v(alpha=math.radians(12.0), beta=math.radians(-6.0), elevator=-5.0, throttle=0.3,
+           power=20.0, h=3000.0, V_t=600.0)
+    cells = inspect6(0.0, v)[2]
+    _, a_deg, b_deg = _air(v)
+    mach = 600.0 / speed_of_sound_one(3000.0)
+    edges = [a_deg - 10.0, 15.0 - a_deg, b_deg + 10.0, -5.0 - b_deg, -5.0 + 12.0, 0.0 + 5.0,
+             mach - 0.4, 0.6 - mach, 3000.0, 10000.0 - 3000.0, 0.77 - 0.3,
+             50.0 / 64.94 - 0.3, 50.0 - 20.0]
+    assert cell_distance6(cells, v) == pytest.approx(min(edges), rel=1e-9)
+    # leaving the alpha cell: negative by how far past the edge
+    past = _v(alpha=math.radians(15.5), beta=math.radians(-6.0), elevator=-5.0,
+              throttle=0.3, power=20.0, h=3000.0, V_t=600.0)
+    assert cell_distance6(cells, past) == pytest.approx(15.0 - 15.5, rel=1e-9)
+    # the end cells extrapolate: no edge below alpha's lowest cell or above its highest
+    low = _v(alpha=math.radians(-9.0), beta=math.radians(2.0))
+    c_low = inspect6(0.0, low)[2]
+    assert c_low[0] == -2
+    assert cell_distance6(c_low, low) > 0
+
+
+def test_a_gust_moves_the_cells_air_relative():
+    v = _v(alpha=math.radians(4.0), phi=0.4, w_g=30.0, v_g=-20.0)
+    _, a_deg, b_deg = _air(v)
+    stop, key, cells = inspect6(0.0, v)
+    assert stop is None and key[1] == pytest.approx(a_deg) and key[8] == pytest.approx(b_deg)
+    assert cells[0] == math.floor(a_deg / 5.0) and cells[1] == math.floor(b_deg / 5.0)
+    assert cell_distance6(cells, v) >= 0
+
+
+def test_the_lag_engine_differentiates_the_power_and_the_gust_columns():
+    from smcsq.f16.turn import trim_six_dof
+    from smcsq.simulation.scenario import NonlinearPlant
+
+    trim = trim_six_dof(502.0, 500.0)
+    static = nonlinear6.SixDofEquations(NonlinearPlant("f16", trim, "static", axes="all"),
+                                        gust=False)
+    lag = nonlinear6.SixDofEquations(NonlinearPlant("f16", trim, "lag", axes="all"),
+                                     gust=True)
+    idx = {n: i for i, n in enumerate(VARIABLES6)}
+    assert idx["power"] not in static.columns and idx["power"] in lag.columns
+    assert not {idx["u_g"], idx["v_g"], idx["w_g"]} & set(static.columns)
+    assert {idx["u_g"], idx["v_g"], idx["w_g"]} <= set(lag.columns)
+    assert list(lag.columns) == sorted(lag.columns)
+    plant = nonlinear6.linear_plant6(NonlinearPlant("f16", trim, "lag", axes="all"))
+    block = nonlinear6.SixDofPlantBlock(plant, NonlinearPlant("f16", trim, "lag", axes="all"),
+                                        ())
+    assert block.hidden == ("h", "power") and block.n_states == len(plant.state_names) + 2
+    ih = block.n
+    assert block.P[idx["power"], ih + 1] == 1.0 and block.T[ih + 1, idx["power"]] == 1.0
+    assert block.P[idx["h"], ih] == 1.0 and block.T[ih, idx["h"]] == 1.0
