@@ -210,3 +210,17 @@ def test_relinearisation_thresholds_and_the_moved_rule():
 def test_nonnegative_is_numpys_min_at_least_zero(values, ok):
     assert _nonnegative(values) is ok
     assert bool(np.min(values) >= 0) is ok
+
+
+def test_the_lag_engine_loop_matches_radau():
+    # The book's power lag as a hidden state of the plant block (its Jacobian column,
+    # its rows of P and T): the loop against the independent Radau formulation, which
+    # integrates the same six book states with the lag.
+    from .test_nonlinear import BASE, _against_radau, scaled, spec_of
+
+    spec = spec_of(scaled(BASE, 0.02), engine="lag")
+    assert spec.nonlinear.engine == "lag"
+    err, integ = _against_radau(spec, "pseudo_inverse")
+    assert integ.block.hidden == ("h", "power")
+    assert nonlinear._POW in integ.equations.columns
+    assert err.max() < 2e-6, err
