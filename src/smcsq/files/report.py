@@ -20,8 +20,9 @@ from __future__ import annotations
 import json
 import math
 import os
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 from typing import Any
 from urllib.parse import quote
@@ -534,13 +535,16 @@ def write_report(root: Path) -> tuple[Path, int]:
         raise InputError.single("is not the report's folder of pages, so it is not "
                                 "written into; move it away", file=str(pages))
     entries = build_entries(root)
-    texts = [(root / e.page, render_page(root, e)) for e in entries]
-    texts.append((target, render_index(root, entries)))
+    pages: list[tuple[Path, Callable[[], str]]] = [
+        (root / e.page, partial(render_page, root, e)) for e in entries]
+    pages.append((target, partial(render_index, root, entries)))
     encoded = []
-    for path, text in texts:
+    for path, render in pages:
         _check_replaceable(path)
         try:
-            encoded.append((path, text.encode("utf-8")))
+            # a folder name that is not UTF-8 (read as lone surrogates) fails here: in the
+            # page's text, or where a link to it is URL-quoted
+            encoded.append((path, render().encode("utf-8")))
         except UnicodeEncodeError as exc:
             raise InputError.single(f"cannot write the page: its text holds "
                                     f"{exc.object[exc.start]!r}, which UTF-8 cannot hold",
