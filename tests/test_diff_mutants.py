@@ -399,3 +399,97 @@ def test_two_trees_compare_their_csv_and_json_and_list_the_rest(tmp_path: Path):
     assert [f.unit for f in report.files] == ["fields", "rows"]
     assert all(not f.same for f in report.files)
     assert not report.missing_files and not report.extra_files
+
+
+# --- reading -------------------------------------------------------------------------------
+
+def test_an_unreadable_result_csv_is_named_as_such(tmp_path):
+    with pytest.raises(InputError) as exc:
+        diff.read_result_csv(tmp_path / "gone.csv")
+    assert str(exc.value) == f"{tmp_path / 'gone.csv'}: cannot read result CSV: it does not exist"
+
+
+def test_booleans_and_text_with_blanks_stay_the_text_the_file_holds(tmp_path):
+    path = tmp_path / "t.csv"
+    path.write_text("flag,name,n,mixed\nTrue,a,1,True\nFalse,,2,\nTrue,NA,3,False\n")
+    frame = diff.read_result_csv(path)
+    assert frame["flag"].tolist() == ["True", "False", "True"]
+    assert frame["name"].tolist() == ["a", "", "NA"]
+    assert frame["mixed"].tolist() == ["True", "", "False"]
+    assert frame["n"].tolist() == [1, 2, 3] and diff._kind(frame["n"]) == "number"
+
+
+def test_the_parser_is_given_the_round_trip_flag(tmp_path, monkeypatch):
+    # pandas < 3.1 parses floats exactly only with float_precision="round_trip"
+    seen = []
+    real = pd.read_csv
+
+    def read_csv(*args, **kwargs):
+        seen.append(kwargs.get("float_precision"))
+        kwargs.pop("float_precision", None)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(diff, "_READ_KW", {"float_precision": "round_trip"})
+    monkeypatch.setattr(diff.pd, "read_csv", read_csv)
+    (tmp_path / "t.csv").write_text("v\n0.1\n")
+    diff.read_result_csv(tmp_path / "t.csv")
+    assert seen[0] == "round_trip"
+
+
+def test_a_long_column_is_typed_from_the_whole_file(tmp_path):
+    # numbers for more than one of the parser's chunks, then a word: one text column,
+    # not a mix of floats and strings
+    n = 300_000
+    path = tmp_path / "t.csv"
+    path.write_text("k,v\n" + "a,1.5\n" * n + "a,word\n")
+    frame = diff.read_result_csv(path)
+    values = frame["v"]
+    assert diff._kind(values) == "text"
+    assert {type(x) for x in values} == {str}
+
+
+def test_links_leaving_a_tree_are_refused(tmp_path):
+    a, b = tmp_path / "a", tmp_path / "b"
+    a.mkdir()
+    b.mkdir()
+    (a / "t.csv").write_text("v\n1\n")
+    (tmp_path / "outside.csv").write_text("v\n1\n")
+    (b / "t.csv").symlink_to(tmp_path / "outside.csv")
+    with pytest.raises(InputError) as exc:
+        diff.diff_results(a, b)
+    assert exc.value.problems[0].file == str(b / "t.csv") or str(b / "t.csv") in str(exc.value)
+    # a link inside the tree is read
+    (b / "t.csv").unlink()
+    (b / "real.csv").write_text("v\n1\n")
+    (b / "t.csv").symlink_to(b / "real.csv")
+    report = diff.diff_results(a, b)
+    assert [f.path for f in report.files] == ["t.csv"] and report.files[0].same
+
+
+def test_repeated_keys_are_refused_naming_the_first_and_counting_all(tmp_path):
+    path = tmp_path / "m.csv"
+    path.write_text("controller,metric,value\na,x,1\nb,y,2\na,x,3\nb,y,4\nc,z,5\n")
+    with pytest.raises(InputError) as exc:
+        diff.diff_results(path, path)
+    assert exc.value.problems[0].message == (
+        "cannot read result CSV: 4 rows share their keys (e.g. controller=a metric=x); a "
+        "tidy table has one row per key")
+
+
+def test_numbers_of_mixed_types_and_the_seventeenth_digit():
+    assert diff._format_numbers(np.int64(3), 5.5) == "3.0000 -> 5.5000 (abs 2.5e+00, rel 8.3e-01)"
+    assert diff._format_numbers(2.5, np.int64(3)) == "2.5000 -> 3.0000 (abs 5.0e-01, rel 2.0e-01)"
+    x = 0.1
+    y = float(np.nextafter(0.1, 1.0))
+    assert diff._format_numbers(x, y) == ("0.10000000000000001 -> 0.10000000000000002 "
+                                          "(abs 1.4e-17, rel 1.4e-16)")
+    assert diff._format_numbers(1.0, 2.0) == "1.0000 -> 2.0000 (abs 1.0e+00, rel 1.0e+00)"
+    # they differ in the 4th digit (1.234 against 1.235): one more shown
+    assert diff._format_numbers(1.2345, 1.2346) == ("1.2345 -> 1.2346 (abs 1.0e-04, rel "
+                                                    "8.1e-05)")
+    assert diff._format_numbers(1.0000001, 1.0000002) == ("1.00000010 -> 1.00000020 (abs "
+                                                          "1.0e-07, rel 1.0e-07)")
+    assert diff._format_numbers(math.inf, 1.0) == "inf -> 1.0"
+    assert diff._format_numbers(1.0, math.nan) == "1.0 -> nan"
+    assert diff._format_numbers(0.0, 1.0) == "0.0000 -> 1.0000 (abs 1.0e+00)"
+    assert diff._format_numbers(1e308, -1e308) == ("1.0000e+308 -> -1.0000e+308 (abs inf)")
