@@ -6,6 +6,7 @@ of mutation/results/nonlinear.json)."""
 
 from __future__ import annotations
 
+import copy
 import math
 
 import numpy as np
@@ -13,6 +14,7 @@ import pytest
 
 from smcsq.f16 import model
 from smcsq.f16.atmosphere import speed_of_sound_one
+from smcsq.files.config import Source, scenario_from_data
 from smcsq.simulation import nonlinear
 from smcsq.simulation.nonlinear import (
     VARIABLES,
@@ -24,6 +26,26 @@ from smcsq.simulation.nonlinear import (
     _key_of,
     _nonnegative,
 )
+
+# A loop on the nonlinear F-16 (tests/test_nonlinear.py's BASE), defined here.
+BASE = {
+    "name": "nl", "plant": {"model": "f16_nonlinear", "altitude": 500.0},
+    "controllers": ["pseudo_inverse", "squaring"],
+    "design": {"Q": {"track": "gamma_fp", "weight": 1e9}, "R": [0.01, 1000.0], "gamma": 20.0},
+    "references": {"V_t": {"type": "sine", "amplitude": 0.001},
+                   "gamma_fp": {"type": "cosine", "amplitude": -0.001},
+                   "q": {"type": "sine", "amplitude": 0.001},
+                   "theta": {"type": "cosine", "amplitude": -0.001}},
+    "initial_state": {"gamma_fp": -0.001, "theta": -0.001},
+    "simulation": {"t_final": 2.0, "dt": 0.001},
+}
+
+
+def spec_of(data: dict, **plant):
+    d = copy.deepcopy(data)
+    d["plant"] = {**d["plant"], "simulate": "nonlinear", **plant}
+    return scenario_from_data(Source(d, "nl.yaml", {})).spec
+
 
 TRIM = dict(V_t=502.0, alpha=0.05, theta=0.05, q=0.0, h=500.0, power=15.0, elevator=-2.0,
             throttle=0.15, u_g=0.0, w_g=0.0)
@@ -216,11 +238,64 @@ def test_the_lag_engine_loop_matches_radau():
     # The book's power lag as a hidden state of the plant block (its Jacobian column,
     # its rows of P and T): the loop against the independent Radau formulation, which
     # integrates the same six book states with the lag.
-    from .test_nonlinear import BASE, _against_radau, scaled, spec_of
+    from smcsq.simulation.runner import prepare, run_controller
 
-    spec = spec_of(scaled(BASE, 0.02), engine="lag")
+    from .reference_f16 import solve_f16_reference
+
+    d = copy.deepcopy(BASE)
+    for sig in d["references"].values():
+        sig["amplitude"] = math.copysign(0.02, sig["amplitude"])
+    d["initial_state"] = {"gamma_fp": -0.02, "theta": -0.02}
+    spec = spec_of(d, engine="lag")
     assert spec.nonlinear.engine == "lag"
-    err, integ = _against_radau(spec, "pseudo_inverse")
+    pr = prepare(spec)
+    tr = run_controller(pr, "pseudo_inverse")[0]
+    assert not tr.diverged and tr.path == "nonlinear"
+    x_ref, _, _ = solve_f16_reference(spec, "pseudo_inverse", tr.t)
+    err = np.abs(tr.x - x_ref).max(axis=0) / np.abs(x_ref).max(axis=0)
+    integ = pr.loops["pseudo_inverse"].integrator
     assert integ.block.hidden == ("h", "power")
     assert nonlinear._POW in integ.equations.columns
     assert err.max() < 2e-6, err
+
+
+def test_a_state_is_still_in_its_mode_while_every_guard_holds():
+    # Position limits are modes of regions: a state inside every guard of its mode is
+    # still in it (the engine then skips judging the mode afresh).
+    from smcsq.simulation.runner import prepare
+
+    d = copy.deepcopy(BASE)
+    # the elevator loses 80 % at 0.5 s and the law is redesigned 0.2 s later: three
+    # segments, the command (which the limit's guards read) another in the last
+    d["actuators"] = {"elevator": {"limits": [-0.01, 0.01],
+                                   "effectiveness": {"scale": 0.2, "onset": 0.5}}}
+    d["controllers"] = [{"law": "squaring", "reconfigure": {"detection_delay": 0.2,
+                                                            "auto": True}}]
+    loop = prepare(spec_of(d)).loops["squaring"]
+    integ, a = loop.integrator, loop.assembly
+    assert integ.still_in == integ._inside
+    z = loop.z0
+    assert not np.array_equal(a.guard_rows(0, a.mode_of(0, z, None)),
+                              a.guard_rows(2, a.mode_of(2, z, None)))
+    rng = np.random.default_rng(5)
+    seen = set()
+    for seg in (0, 1, 2):
+        for _ in range(40):
+            z = loop.z0 + rng.normal(0.0, 0.02, loop.z0.size) * (np.arange(loop.z0.size) < 4)
+            mode = a.mode_of(seg, z, None)
+            G = a.guard_rows(seg, mode)
+            assert G.shape[0] >= 1
+            for w in (z, z + rng.normal(0.0, 0.05, z.size) * (np.arange(z.size) < 4)):
+                expected = bool(np.all(G @ w >= 0.0))
+                assert integ._inside(seg, mode, w) is expected
+                seen.add(expected)
+    assert seen == {True, False}
+    # a loop without modal elements: no guards, always inside; a rate limiter's mode has
+    # a memory, so the engine judges it afresh
+    plain = prepare(spec_of({**BASE, "controllers": ["pseudo_inverse"]})).loops[
+        "pseudo_inverse"]
+    assert plain.integrator._inside(0, None, plain.z0) is True
+    rated = copy.deepcopy(BASE)
+    rated["actuators"] = {"elevator": {"rate_limit": 0.5}}
+    rated["controllers"] = ["pseudo_inverse"]
+    assert prepare(spec_of(rated)).loops["pseudo_inverse"].integrator.still_in is None
