@@ -200,6 +200,11 @@ def test_the_end_cells_have_no_outer_edge():
     # the lowest alpha and elevator cells extend down: the nearest edges are above
     assert _cell_distance(c, low) == pytest.approx(min(-5.0 + 9.0, -12.0 + 20.0, 0.1),
                                                    rel=1e-9)
+    # below the lowest elevator breakpoint (-24 deg) the table extrapolates: no edge
+    lowest = _v(alpha=math.radians(-9.0), elevator=-24.5, V_t=vt)
+    c = _inspect(0.0, lowest)[2]
+    assert c[:2] == (-2, -2)
+    assert _cell_distance(c, lowest) == pytest.approx(0.1, rel=1e-9)
     top = _v(alpha=math.radians(44.0), elevator=20.0, V_t=vt)
     c = _inspect(0.0, top)[2]
     assert c[:2] == (8, 1)
