@@ -493,3 +493,16 @@ def test_numbers_of_mixed_types_and_the_seventeenth_digit():
     assert diff._format_numbers(1.0, math.nan) == "1.0 -> nan"
     assert diff._format_numbers(0.0, 1.0) == "0.0000 -> 1.0000 (abs 1.0e+00)"
     assert diff._format_numbers(1e308, -1e308) == ("1.0000e+308 -> -1.0000e+308 (abs inf)")
+
+
+def test_comparing_infinities_and_huge_numbers_raises_no_floating_point_warning():
+    # smcsq writes no floating-point warning to stderr: inf - inf (invalid) and
+    # 1e308 - -1e308 (overflow) are compared silently, whatever numpy's error state
+    import warnings
+
+    a = pd.DataFrame({"k": ["x", "y", "z", "w"], "v": [math.inf, 1e308, math.nan, -math.inf]})
+    b = pd.DataFrame({"k": ["x", "y", "z", "w"], "v": [math.inf, -1e308, math.nan, math.inf]})
+    with warnings.catch_warnings(), np.errstate(all="warn"):
+        warnings.simplefilter("error")
+        d = diff_frames(a, b, rtol=1e-9, atol=0.0)
+    assert d.n_changed_cells == 2

@@ -252,3 +252,218 @@ def test_the_differences_converge(level):
     np.testing.assert_allclose(A, Af, atol=1e-5 * np.abs(A).max())
     np.testing.assert_allclose(np.asarray(finer.state_steps), 0.25 * np.asarray(
         lin6.state_steps), rtol=1e-15)
+
+
+# --- the tables, the engine and the atmosphere ------------------------------------------
+
+def test_the_tables_are_read_only():
+    from smcsq.f16 import engine, tables
+
+    for table in (tables.CX_TABLE, tables.CM_TABLE, tables.CZ_ALPHA, tables.CMQ,
+                  tables.CMQ_CORRECTED, engine.THRUST_IDLE, engine.THRUST_MILITARY,
+                  engine.THRUST_MAXIMUM):
+        assert table.dtype == np.float64 and not table.flags.writeable
+        with pytest.raises(ValueError):
+            table[0] = 0.0
+    # the engine's tables are [altitude index, Mach index]: sea level, Mach 0 first
+    assert engine.THRUST_IDLE.shape == (6, 6) and engine.THRUST_IDLE[0, 0] == 1060.0
+    assert engine.THRUST_IDLE[1, 0] == 670.0 and engine.THRUST_IDLE[0, 1] == 635.0
+
+
+def test_vectorised_and_scalar_tables_agree_beyond_the_grid():
+    from smcsq.f16 import tables
+
+    plain, corrected = tables.ScalarTables(), tables.ScalarTables(True)
+    for a in (-14.0, -10.0, -7.5, -5.0, 0.3, 22.5, 44.0, 45.0, 48.0, 55.0):
+        for e in (-30.0, -24.0, -13.0, 0.0, 7.0, 24.0, 28.0):
+            vec = tables.coefficients(a, e)
+            np.testing.assert_allclose([float(v) for v in vec], plain.coefficients(a, e),
+                                       rtol=1e-13, atol=1e-15)
+            vec_c = tables.coefficients(a, e, True)
+            np.testing.assert_allclose([float(v) for v in vec_c], corrected.coefficients(a, e),
+                                       rtol=1e-13, atol=1e-15)
+            assert float(vec[1]) == pytest.approx(float(tables.cz(a, e)), rel=1e-13, abs=1e-15)
+    # the book's Cmq(-5 deg) as printed (-0.540) by default; the corrected -5.40 on request
+    assert float(tables.coefficients(-5.0, 0.0)[5]) == -0.540
+    assert float(tables.coefficients(-5.0, 0.0, True)[5]) == -5.40
+    assert tables.ScalarTables().coefficients(-5.0, 0.0)[5] == -0.540
+
+
+def test_integer_arguments_are_floats():
+    from smcsq.f16 import atmosphere, engine, tables
+
+    assert type(atmosphere.speed_of_sound_one(1000)) is float
+    assert atmosphere.speed_of_sound_one(1000) == atmosphere.speed_of_sound_one(1000.0)
+    assert type(atmosphere.speed_of_sound_one(np.float32(1000.0))) is float
+    for f in (atmosphere.temperature, atmosphere.density, atmosphere.speed_of_sound):
+        np.testing.assert_array_equal(f([0, 20000, 40000]), f([0.0, 20000.0, 40000.0]))
+    np.testing.assert_array_equal(engine.tgear([0, 1]), engine.tgear([0.0, 1.0]))
+    np.testing.assert_array_equal(engine.rtau([0, 30, 60]), engine.rtau([0.0, 30.0, 60.0]))
+    np.testing.assert_array_equal(engine.power_rate([10, 60], [30, 70]),
+                                  engine.power_rate([10.0, 60.0], [30.0, 70.0]))
+    np.testing.assert_array_equal(engine.thrust([20, 70], [0, 10000], [0, 1]),
+                                  engine.thrust([20.0, 70.0], [0.0, 10000.0], [0.0, 1.0]))
+    for a, e in ((-10, -24), (5, 3), (45, 24)):
+        np.testing.assert_array_equal(np.array(tables.coefficients(a, e)),
+                                      np.array(tables.coefficients(float(a), float(e))))
+        assert float(tables.cz(a, e)) == float(tables.cz(float(a), float(e)))
+    x, u = [500, 0, 0, 0, 1000, 50], [-2, 1]
+    np.testing.assert_array_equal(state_derivative(x, u, P30, "lag"),
+                                  state_derivative(np.array(x, float), np.array(u, float),
+                                                   P30, "lag"))
+    np.testing.assert_array_equal(state_derivative(x, u, P30, "lag", gust=[3, 1]),
+                                  state_derivative(x, u, P30, "lag", gust=[3.0, 1.0]))
+
+
+def test_the_power_lag_at_its_breakpoints_is_the_books():
+    from smcsq.f16 import engine
+
+    # RTAU: 1 up to a gap of 25 %, 0.1 from 50 %, linear between
+    assert engine.rtau(25.0) == 1.0 and engine.rtau(50.0) == 0.1
+    assert engine.rtau(37.5) == pytest.approx(1.9 - 0.036 * 37.5)
+    # PDOT at the military-power switch of the command and of the power (50 %)
+    for power, command in ((40.0, 50.0), (50.0, 40.0), (50.0, 60.0), (45.0, 49.0)):
+        assert float(engine.power_rate(power, command)) == pytest.approx(
+            engine.power_rate_one(power, command), rel=1e-15)
+    # command 50 with power 40: the target is 60 %, the gap 20 (rtau 1)
+    assert float(engine.power_rate(40.0, 50.0)) == 20.0
+    # power 50 with command 40: the target is 40 %, at 5 / s
+    assert float(engine.power_rate(50.0, 40.0)) == -50.0
+
+
+def test_the_cmq_correction_reaches_the_vectorised_equations():
+    t = trim(502.0, 500.0, 0.0, params=P30)
+    p = F16Parameters(xcg=0.3, cmq_corrected=True)
+    x = np.array(t.x)
+    x[1] = np.radians(-6.0)  # between -10 and 0 deg, where Cmq(-5) counts
+    x[3] = 0.2
+    vec = state_derivative(x, t.u, p, "lag")
+    np.testing.assert_allclose(vec, state_derivative_one(x, t.u, p, "lag"), rtol=1e-12,
+                               atol=1e-12)
+    assert abs(vec[3] - state_derivative(x, t.u, P30, "lag")[3]) > 1e-3
+
+
+# --- the data range ---------------------------------------------------------------------
+
+def test_the_data_range_violation_in_detail():
+    assert data_range_violation(0.5, 0.1, 0.0) is None  # still air by default
+    v = data_range_violation(0.5, 0.1, 0.0, u_g=1.0)
+    assert (v.variable, v.value, v.unit, v.low, v.high) == ("V_t", -0.5, "ft/s", 0.0, math.inf)
+    v = data_range_violation(0.0, 0.1, 0.0, u_g=-5.0)  # the inertial airspeed is 0
+    assert v.variable == "V_t" and v.value == 5.0
+    v = data_range_violation(1.0, 0.1, 0.0, u_g=1.0)  # the air-relative one is 0
+    assert v.variable == "V_t" and v.value == 0.0
+    assert data_range_violation(500.0, 0.1, 0.0, -25.0, 0.0) is None  # bounds included
+    assert data_range_violation(500.0, 0.1, 50000.0, 25.0, 1.0) is None
+    v = data_range_violation(500.0, 0.1, 0.0, -25.5)
+    assert (v.variable, v.value, v.unit, v.low, v.high) == ("elevator", -25.5, "deg", -25.0,
+                                                            25.0)
+    # a vertical gust moves the angle of attack the tables see: alpha - w_g / V_t
+    v = data_range_violation(500.0, 0.0, 0.0, w_g=100.0)
+    assert v.variable == "alpha" and v.value == pytest.approx(math.degrees(-0.2))
+    assert data_range_violation(500.0, 0.0, 0.0, w_g=-100.0) is None  # 11.5 deg
+    v = data_range_violation(500.0, 0.0, 0.0, w_g=-500.0)
+    assert v.variable == "alpha" and v.value == pytest.approx(math.degrees(1.0))
+
+
+def test_violations_in_words():
+    v = data_range_violation(500.0, 0.1, 0.0, -25.5)
+    assert str(v) == "elevator = -25.5 deg is outside the data range -25 to 25 deg"
+    m = data_range_violation(1300.0, 0.1, 0.0)
+    # no unit: no double space (the text ends with the empty unit's space)
+    assert "  " not in str(m)
+    assert str(m).rstrip() == (f"mach = {1300.0 / atmosphere.speed_of_sound_one(0.0):.6g} is "
+                               "outside the data range 0 to 1")
+    s = data_range_violation(-1.0, 0.1, 0.0)
+    assert str(s) == "V_t = -1 ft/s is outside the data range 0 to inf ft/s"
+
+
+def test_envelope_violation_reads_one_state_input_and_gust():
+    from smcsq.f16.model import envelope_violation
+
+    x = np.array([500.0, 0.1, 0.0, 0.0, 1000.0, 20.0])
+    assert envelope_violation(x) is None
+    assert envelope_violation(x, [26.0, 0.5]).variable == "elevator"
+    assert envelope_violation(x, [0.0, 1.5]).variable == "throttle"
+    assert envelope_violation(x, [0.0, 0.5], [0.0, 200.0]).variable == "alpha"
+    v = envelope_violation(x, None, [600.0, 0.0])
+    assert v.variable == "V_t" and v.value == -100.0
+    for bad in ((np.zeros(5), None, None), (x, np.zeros(3), None), (x, None, np.zeros(3)),
+                (x, np.zeros((1, 2)), None)):
+        with pytest.raises(ValueError, match="one state"):
+            envelope_violation(*bad)
+
+
+def test_inside_envelope_broadcasts_states_inputs_and_gusts():
+    from smcsq.f16.model import inside_envelope
+
+    rng = np.random.default_rng(12)
+    x = np.column_stack([rng.uniform(-10, 1200, 12), np.radians(rng.uniform(-15, 50, 12)),
+                         np.zeros(12), np.zeros(12), rng.uniform(-1000, 52000, 12),
+                         np.full(12, 20.0)]).reshape(3, 4, 6)
+    u = np.column_stack([rng.uniform(-30, 30, 4), rng.uniform(-0.2, 1.2, 4)])  # (4, 2)
+    g = rng.normal(0.0, 40.0, (3, 1, 2))
+    got = inside_envelope(x, u, g)
+    assert got.shape == (3, 4) and got.dtype == bool
+    for i in range(3):
+        for j in range(4):
+            want = data_range_violation(x[i, j, 0], x[i, j, 1], x[i, j, 4], u[j, 0], u[j, 1],
+                                        g[i, 0, 0], g[i, 0, 1]) is None
+            assert got[i, j] == want
+    no_u = inside_envelope(x)
+    assert no_u.shape == (3, 4)
+    for i in range(3):
+        for j in range(4):
+            assert no_u[i, j] == (data_range_violation(x[i, j, 0], x[i, j, 1],
+                                                       x[i, j, 4]) is None)
+    assert got.any() and not got.all()
+    one = inside_envelope(x[0, 0], u[0], g[0, 0])
+    assert one.shape == () and bool(one) == bool(got[0, 0])
+    assert inside_envelope([500, 0, 0, 0, 0, 0], [0, 0]).dtype == bool
+
+
+# --- the longitudinal linearisation -----------------------------------------------------
+
+def test_steps_and_jacobians_defaults():
+    from smcsq.f16.linearise import EPS_CUBE_ROOT, INPUT_SCALES, STATE_SCALES, jacobians, steps
+
+    t = trim(502.0, 500.0, 0.0, params=P30)
+    x, u = np.array(t.x), np.array(t.u)
+    hx, hu = steps(x, u)
+    np.testing.assert_array_equal(hx, EPS_CUBE_ROOT * np.maximum(np.abs(x), STATE_SCALES))
+    np.testing.assert_array_equal(hu, EPS_CUBE_ROOT * np.maximum(np.abs(u), INPUT_SCALES))
+    np.testing.assert_allclose(steps(x, u, 3.0)[1], 3.0 * hu, rtol=1e-15)
+    A, B, hx1, hu1 = jacobians(t)
+    np.testing.assert_array_equal(hx1, hx)
+    np.testing.assert_array_equal(hu1, hu)
+    assert not A[:, 5].any() and not A[5].any()  # static engine: no power state
+    A2, B2, *_ = jacobians(t, "static", 1.0)
+    np.testing.assert_array_equal(A, A2)
+    np.testing.assert_array_equal(B, B2)
+
+
+def test_the_trim_linear_plant_describes_itself():
+    t = trim(502.0, 500.0, 0.0, params=P30)
+    plant = trim_linear_plant(t)
+    assert plant.state_names == ("V_t", "gamma_fp", "q", "theta")
+    ad = plant.airdata
+    assert (ad.airspeed, ad.flight_path, ad.pitch, ad.trim_airspeed) == (0, 1, 3, 502.0)
+    assert plant.description.endswith("; power lag eliminated; deviations from trim")
+    full = trim_linear_plant(t, power=True, altitude=True)
+    assert full.state_names == ("V_t", "gamma_fp", "q", "theta", "h", "power")
+    assert full.state_units == ("ft/s", "rad", "rad/s", "rad", "ft", "percent")
+    assert full.description.endswith("; power-lag state kept; deviations from trim")
+    alt = trim_linear_plant(t, altitude=True)
+    assert alt.state_names == ("V_t", "gamma_fp", "q", "theta", "h")
+    assert alt.state_units[-1] == "ft"
+
+
+def test_the_trim_as_a_dict():
+    t = trim(502.0, 500.0, 0.0, params=P30)
+    assert t.as_dict() == {
+        "V_t_ft_s": 502.0, "altitude_ft": 500.0, "gamma_rad": 0.0, "xcg": 0.3,
+        "alpha_rad": t.alpha, "alpha_deg": math.degrees(t.alpha),
+        "theta_rad": t.theta, "theta_deg": math.degrees(t.theta),
+        "elevator_deg": t.elevator_deg, "elevator_rad": math.radians(t.elevator_deg),
+        "throttle": t.throttle, "power_percent": t.power, "mach": t.mach,
+        "qbar_lbf_ft2": t.qbar, "residual": t.residual}
