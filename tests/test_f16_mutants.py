@@ -467,3 +467,74 @@ def test_the_trim_as_a_dict():
         "elevator_deg": t.elevator_deg, "elevator_rad": math.radians(t.elevator_deg),
         "throttle": t.throttle, "power_percent": t.power, "mach": t.mach,
         "qbar_lbf_ft2": t.qbar, "residual": t.residual}
+
+
+# --- the trim's refusals ----------------------------------------------------------------
+
+def _lift_numbers(h, gamma=0.0, params=P30):
+    from smcsq.f16 import engine, tables
+
+    cz_max = float(np.abs(tables.CZ_ALPHA).max()) + 0.19  # CZ's table and the elevator's
+    thrust = float(engine.THRUST_MAXIMUM.max()) * math.sin(math.radians(45.0))
+    weight = params.mass * params.gravity * math.cos(gamma)
+    rho = float(atmosphere.density(h))
+    v_min = math.sqrt((weight - thrust) / (0.5 * rho * params.wing_area * cz_max))
+    return cz_max, thrust, weight, v_min
+
+
+HEAVY = F16Parameters(xcg=0.3, mass=1.5 / 1.57e-3)
+
+
+@pytest.mark.parametrize("h, gamma, params", [(0.0, 0.0, P30), (30000.0, 0.0, P30),
+                                              (20000.0, 0.3, HEAVY)])
+def test_a_speed_too_slow_for_any_lift_is_refused_naming_the_least_speed(h, gamma, params):
+    from smcsq.base.errors import InputError
+
+    cz_max, thrust, weight, v_min = _lift_numbers(h, gamma, params)
+    vt = 0.9 * v_min
+    qbar = 0.5 * float(atmosphere.density(h)) * vt * vt
+    with pytest.raises(InputError) as exc:
+        trim(vt, h, gamma, params=params)
+    (problem,) = exc.value.problems
+    assert problem.path == ("vt",)
+    assert problem.message == (
+        f"V_t = {vt:g} ft/s is too slow to trim at {h:g} ft: the tables' largest normal force "
+        f"(|CZ| <= {cz_max:.3g} at {qbar:.3g} lbf/ft^2) and full thrust at alpha 45 deg "
+        f"({thrust:.6g} lbf upwards) cannot carry the weight ({weight:.6g} lbf); trims need "
+        f"V_t above about {v_min:.3g} ft/s there")
+    # just above the least speed the lift check lets it through (the trim may still fail)
+    try:
+        trim(1.01 * v_min, h, gamma, params=params)
+    except InputError as err:
+        assert "too slow to trim" not in str(err)
+
+
+@pytest.mark.parametrize("args, limits", [
+    ((50.0, 0.0, 0.0), "elevator = 25 deg, alpha = 45 deg"),
+    ((200.0, 30000.0, 0.0), "throttle = 1"),
+])
+def test_no_trim_names_the_limits_the_solver_stopped_at(args, limits):
+    from smcsq.base.errors import InputError
+
+    with pytest.raises(InputError) as exc:
+        trim(*args, params=P30)
+    message = exc.value.problems[0].message
+    vt, h, gamma = args
+    assert message.startswith(f"no trim found for V_t = {vt:g} ft/s, h = {h:g} ft, gamma = "
+                              f"{math.degrees(gamma):g} deg, xcg = 0.3: residual ")
+    assert message.endswith(f"; the solver stopped at the limit of {limits}. The condition "
+                            "needs controls or alpha outside the tables' range (throttle "
+                            "0..1, elevator -25..25 deg, alpha -10..45 deg)")
+    residual = float(message.split("residual ")[1].split(" ")[0])
+    assert residual > 1e-9
+
+
+def test_trims_are_solved_to_the_rounding_level():
+    # accepted at |r| <= 1e-9; the solver's tolerances take it to rounding
+    for vt, h, gamma, xcg in ((502.0, 0.0, 0.0, 0.3), (502.0, 0.0, 0.0, 0.38),
+                              (300.0, 5000.0, 0.1, 0.35), (800.0, 20000.0, -0.05, 0.3),
+                              (180.0, 0.0, 0.0, 0.35)):
+        t = trim(vt, h, gamma, params=F16Parameters(xcg=xcg))
+        assert t.residual < 1e-13, (vt, h, gamma, t.residual)
+        assert 0 < t.evaluations < 400
+        assert not t.xdot.flags.writeable
