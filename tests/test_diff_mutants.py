@@ -506,3 +506,42 @@ def test_comparing_infinities_and_huge_numbers_raises_no_floating_point_warning(
         warnings.simplefilter("error")
         d = diff_frames(a, b, rtol=1e-9, atol=0.0)
     assert d.n_changed_cells == 2
+
+
+def test_json_files_are_read_as_json_objects_inside_their_trees(tmp_path):
+    a, b = tmp_path / "a.json", tmp_path / "b.json"
+    a.write_text("[1]")
+    b.write_text("{}")
+    for x, y in ((a, b), (b, a)):
+        with pytest.raises(InputError) as exc:
+            diff_json(x, y, rtol=0.0, atol=0.0, name="m.json")
+        assert str(exc.value) == (f"{a}: cannot read JSON: it holds a list, not an object "
+                                  "({...})")
+    # a manifest linked from outside either tree is refused
+    for side in ("a", "b"):
+        ta, tb = tmp_path / f"{side}1" / "A", tmp_path / f"{side}1" / "B"
+        ta.mkdir(parents=True)
+        tb.mkdir()
+        (tmp_path / f"{side}1" / "outside.json").write_text('{"v": 1}')
+        for t in (ta, tb):
+            if t.name.lower() == side:
+                (t / "m.json").symlink_to(tmp_path / f"{side}1" / "outside.json")
+            else:
+                (t / "m.json").write_text('{"v": 1}')
+        with pytest.raises(InputError) as exc:
+            diff.diff_results(ta, tb)
+        assert "outside" in str(exc.value) or "link" in str(exc.value), str(exc.value)
+
+
+def test_a_missing_cell_against_a_value_is_a_difference_whatever_the_missing_marker():
+    for missing in (None, math.nan, pd.NA):
+        a = pd.DataFrame({"k": ["x", "y"], "value": pd.Series(["a", missing], dtype=object)})
+        b = pd.DataFrame({"k": ["x", "y"], "value": pd.Series(["a", "c"], dtype=object)})
+        for x, y in ((a, b), (b, a)):
+            d = diff_frames(x, y, rtol=0.0, atol=0.0)
+            assert d.n_changed_cells == 1 and d.n_differences == 1
+
+
+def test_a_value_of_81_characters_is_shortened():
+    assert diff._short("y" * 79) == "'" + "y" * 76 + "..."
+    assert len(diff._short("y" * 79)) == 80
