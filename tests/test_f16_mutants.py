@@ -538,3 +538,67 @@ def test_trims_are_solved_to_the_rounding_level():
         assert t.residual < 1e-13, (vt, h, gamma, t.residual)
         assert 0 < t.evaluations < 400
         assert not t.xdot.flags.writeable
+
+
+def test_the_atmosphere_at_the_tropopause_and_beyond_the_power_law():
+    # the temperature is held at 390 R from 35 000 ft up (the formula gives 391.3 there)
+    assert float(atmosphere.temperature(35000.0)) == 390.0
+    assert atmosphere._air(35000.0)[0] == 390.0
+    assert atmosphere._air(34999.0)[0] == pytest.approx(519.0 * (1 - 0.703e-5 * 34999.0))
+    # the density's power law: zero where tfac = 0, no real value beyond (nan, not complex)
+    h0 = 1.0 / 0.703e-5
+    assert 1.0 - 0.703e-5 * h0 == 0.0 and atmosphere._air(h0)[1] == 0.0
+    rho = atmosphere._air(150000.0)[1]
+    assert isinstance(rho, float) and math.isnan(rho)
+
+
+def test_the_scalar_engine_and_air_data_are_floats_at_the_breakpoints():
+    from smcsq.f16 import engine
+
+    assert engine.rtau_one(25.0) == 1.0 and engine.rtau_one(50.0) == 0.1
+    mach, qbar = atmosphere.air_data_one(500, 1000)
+    assert type(mach) is float and type(qbar) is float
+    assert (mach, qbar) == atmosphere.air_data_one(500.0, 1000.0)
+    scalar = engine.ScalarEngine()
+    rng = np.random.default_rng(21)
+    for _ in range(200):
+        p, h, m = rng.uniform(0, 100), rng.uniform(0, 50000), rng.uniform(0, 1)
+        assert scalar.thrust(p, h, m) == pytest.approx(float(engine.thrust(p, h, m)),
+                                                       rel=1e-12)
+    # on the grid's lines and its outer edges
+    for p in (0.0, 50.0, 100.0):
+        for h in (0.0, 10000.0, 40000.0, 50000.0):
+            for m in (0.0, 0.2, 0.8, 1.0):
+                assert scalar.thrust(p, h, m) == pytest.approx(float(engine.thrust(p, h, m)),
+                                                               rel=1e-12)
+
+
+def test_the_table_helpers_themselves():
+    # module-level tables are built at import; their helpers called directly
+    from smcsq.f16 import engine, tables
+
+    t = engine._table([[1.0, 2.0, 3.0], [4.0, 5.0, 6.0]])  # rows Mach, columns altitude
+    assert t.tolist() == [[1.0, 4.0], [2.0, 5.0], [3.0, 6.0]]
+    assert t.dtype == np.float64 and not t.flags.writeable and t.flags.owndata
+    u = tables._table([[1, 2], [3, 4]])
+    assert u.dtype == np.float64 and u.tolist() == [[1.0, 2.0], [3.0, 4.0]]
+    assert not u.flags.writeable
+
+
+def test_jacobians_steps_scale_and_shapes():
+    from smcsq.f16.linearise import jacobians, steps
+
+    t = trim(502.0, 500.0, 0.0, params=P30)
+    A, B, hx, hu = jacobians(t, "static", 0.5)
+    assert A.shape == (6, 6) and B.shape == (6, 2)
+    hx1, hu1 = steps(np.array(t.x), np.array(t.u), 0.5)
+    np.testing.assert_array_equal(hx, hx1)
+    np.testing.assert_array_equal(hu, hu1)
+    A1, *_ = jacobians(t)
+    np.testing.assert_allclose(A, A1, rtol=1e-5, atol=1e-9)  # the same to the steps' error
+
+
+def test_the_lateral_plants_name():
+    six = trim_six_dof(502.0, 500.0, 0.0, params=P30)
+    assert lateral_plant(six).name == "f16_lateral"
+    assert lateral_plant(six, name="x").name == "x"
