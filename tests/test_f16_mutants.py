@@ -602,3 +602,33 @@ def test_the_lateral_plants_name():
     six = trim_six_dof(502.0, 500.0, 0.0, params=P30)
     assert lateral_plant(six).name == "f16_lateral"
     assert lateral_plant(six, name="x").name == "x"
+
+
+@pytest.mark.parametrize("field", ["mass", "iyy", "wing_area", "chord", "gravity", "ixx", "izz",
+                                   "span"])
+def test_physical_parameters_must_be_positive(field):
+    from smcsq.base.errors import InputError
+
+    for bad in (0.0, -1.0, math.inf, math.nan):
+        with pytest.raises(InputError) as exc:
+            F16Parameters(**{field: bad})
+        assert exc.value.problems[0].path == (field,)
+        assert exc.value.problems[0].message == f"{field} must be finite and > 0, got {bad!r}"
+    F16Parameters(**{field: 0.5}, ixz=0.0)  # small but positive
+    F16Parameters(inertia="tensor", **{field: 1e4})
+
+
+def test_the_inertia_tensor_must_be_positive_definite():
+    from smcsq.base.errors import InputError
+
+    for ixx, izz, ixz in ((1.0, 1.0, 1.0), (1.0, 1.0, -2.0), (4.0, 1.0, 2.0)):
+        with pytest.raises(InputError) as exc:
+            F16Parameters(ixx=ixx, izz=izz, ixz=ixz)
+        assert exc.value.problems[0].message == ("the inertia tensor is not positive definite "
+                                                 "(ixx izz - ixz^2 <= 0)")
+        assert exc.value.problems[0].path == ("ixz",)
+    F16Parameters(ixx=1.0, izz=1.0, ixz=0.999)
+    F16Parameters(ixx=0.5, izz=0.5, ixz=0.1)  # ixx izz - ixz^2 = 0.24, below 1
+    for bad in ("Tensor", "matrix"):
+        with pytest.raises(InputError, match="inertia must be 'book' or 'tensor'"):
+            F16Parameters(inertia=bad)
