@@ -218,3 +218,34 @@ def test_the_relative_residual_is_the_one_norm_ratio():
     Q0 = 0.5 * np.eye(X.shape[0])
     assert riccati.relative_residual(A, G, Q0, np.zeros_like(X)) == pytest.approx(
         0.5 / np.finfo(float).tiny, rel=1e-12)
+
+
+def test_the_certificate_always_includes_the_closed_loop_stability(monkeypatch):
+    # however small the sign-function residual, X is accepted only with the Lyapunov
+    # iteration's verdict that A - G X is stable
+    A, B, Q, R = cart_problem(3)
+    calls = []
+
+    def unstable(Ak, C):
+        calls.append(1)
+        return np.zeros_like(C), False
+
+    monkeypatch.setattr(riccati, "_lyapunov_sign", unstable)
+    assert riccati.sign_care(A, B, Q, R) is None
+    assert calls
+
+
+def test_the_sign_path_raises_no_floating_point_warning():
+    import warnings
+
+    A = np.array([[0.0, 1.0], [-1.0, 0.0]])
+    B = np.array([[0.0], [1.0]])
+    rng = np.random.default_rng(0)
+    plant = random_plant(rng, 30, 2)
+    c = rng.standard_normal((1, 30))
+    with warnings.catch_warnings(), np.errstate(all="warn"):
+        warnings.simplefilter("error")
+        assert riccati.sign_care(A, B, np.zeros((2, 2)), np.eye(1)) is None
+        assert riccati.sign_care(A, B, np.eye(2), np.zeros((1, 1))) is None
+        riccati.sign_care(plant.A, plant.B, c.T @ c, np.diag([1e-2, 1e2]))
+        riccati._scaled_inverse_step(np.zeros((2, 2)), True)
