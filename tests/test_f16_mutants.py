@@ -632,3 +632,30 @@ def test_the_inertia_tensor_must_be_positive_definite():
     for bad in ("Tensor", "matrix"):
         with pytest.raises(InputError, match="inertia must be 'book' or 'tensor'"):
             F16Parameters(inertia=bad)
+
+
+def test_the_lateral_plant_of_a_turn_and_with_the_heading():
+    level = trim_six_dof(502.0, 500.0, 0.0, params=P30)
+    plain = lateral_plant(level)
+    assert plain.state_units == ("rad", "rad", "rad/s", "rad/s")
+    assert plain.input_units == ("rad", "rad")
+    assert plain.description.endswith(", wings level; deviations from trim")
+    with_psi = lateral_plant(level, psi=True)
+    assert with_psi.state_names == ("beta", "phi", "p", "r", "psi")
+    turn = trim_six_dof(502.0, 0.0, 0.0, 0.3, params=P30)
+    plant = lateral_plant(turn)
+    assert plant.description.endswith(f", turning at 0.3 rad/s, bank "
+                                      f"{math.degrees(turn.phi):.4g} deg; deviations from trim")
+    assert "wings level" not in plant.description
+
+
+def test_the_longitudinal_models_inputs_and_steps():
+    t = trim(502.0, 500.0, 0.0, params=P30)
+    lin = linearise(t)
+    assert lin.inputs == ("elevator", "throttle") and lin.input_units == ("rad", "1")
+    assert lin.trim is t and lin.engine_mode == "static"
+    half = linearise(t, step_scale=0.5)
+    np.testing.assert_allclose(half.state_steps, 0.5 * np.asarray(lin.state_steps),
+                               rtol=1e-15)
+    np.testing.assert_allclose(half.input_steps, 0.5 * np.asarray(lin.input_steps),
+                               rtol=1e-15)
