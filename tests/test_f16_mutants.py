@@ -659,3 +659,39 @@ def test_the_longitudinal_models_inputs_and_steps():
                                rtol=1e-15)
     np.testing.assert_allclose(half.input_steps, 0.5 * np.asarray(lin.input_steps),
                                rtol=1e-15)
+
+
+def test_the_six_dof_jacobian_entries_and_steps(level):
+    # every entry against central differences of sixdof.state_derivative taken here, at
+    # a tenth of the steps; the steps as documented, eps^(1/3) max(|x_j|, s_j)
+    from smcsq.f16 import sixdof
+    from smcsq.f16.linearise import EPS_CUBE_ROOT, SIX_DOF_INPUT_SCALES, SIX_DOF_SCALES
+
+    six, lin6 = level
+    assert lin6.trim is six
+    x13, u0 = np.array(six.x), np.array(six.u)
+    rows = [0, 1, 2, 3, 4, 5, 6, 7, 8, 11, 12]
+    np.testing.assert_array_equal(lin6.state_steps, EPS_CUBE_ROOT * np.maximum(
+        np.abs(x13[rows]), SIX_DOF_SCALES))
+    np.testing.assert_array_equal(lin6.input_steps, EPS_CUBE_ROOT * np.maximum(
+        np.abs(u0), SIX_DOF_INPUT_SCALES))
+
+    def f(x, u):
+        return sixdof.state_derivative(x, u, six.params, "static")[rows]
+
+    A, B = np.asarray(lin6.A), np.asarray(lin6.B)
+    for j, k in enumerate(rows[:-1]):  # the power column is zero with the static engine
+        h = 0.1 * lin6.state_steps[j]
+        xp, xm = x13.copy(), x13.copy()
+        xp[k] += h
+        xm[k] -= h
+        col = (f(xp, u0) - f(xm, u0)) / (2 * h)
+        np.testing.assert_allclose(A[:, j], col, rtol=1e-4, atol=1e-6 * max(1.0, abs(col).max()),
+                                   err_msg=str(k))
+    for j in range(4):
+        h = 0.1 * lin6.input_steps[j]
+        up, um = u0.copy(), u0.copy()
+        up[j] += h
+        um[j] -= h
+        col = (f(x13, up) - f(x13, um)) / (2 * h)
+        np.testing.assert_allclose(B[:, j], col, rtol=1e-4, atol=1e-6 * max(1.0, abs(col).max()))
