@@ -695,3 +695,31 @@ def test_the_six_dof_jacobian_entries_and_steps(level):
         um[j] -= h
         col = (f(x13, up) - f(x13, um)) / (2 * h)
         np.testing.assert_allclose(B[:, j], col, rtol=1e-4, atol=1e-6 * max(1.0, abs(col).max()))
+
+
+def test_a_gust_and_the_broadcast_shape_count_in_inside_envelope():
+    from smcsq.f16.model import envelope_violation, inside_envelope
+
+    x = np.array([500.0, 0.1, 0.0, 0.0, 1000.0, 20.0])
+    u = np.array([0.0, 0.5])
+    calm = inside_envelope(x, u, [0.0, 0.0])
+    gusty = inside_envelope(x, u, [[0.0, 0.0], [0.0, 200.0], [600.0, 0.0]])  # (3, 2)
+    assert calm.shape == () and bool(calm)
+    assert gusty.shape == (3,) and gusty.tolist() == [True, False, False]
+    # one state, five inputs: five answers
+    us = np.array([[0.0, 0.5], [30.0, 0.5], [0.0, 1.5], [-24.0, 0.0], [0.0, 1.0]])
+    assert inside_envelope(x, us).tolist() == [True, False, False, True, True]
+    # no gust given: still air (not a gust of 1 ft/s)
+    slow = np.array([0.5, 0.1, 0.0, 0.0, 0.0, 0.0])
+    assert envelope_violation(slow) is None and bool(inside_envelope(slow))
+    assert air_relative_in_range(10.0, 0.1, 0.0, 0.0, 0.5, u_g=10.0) is None  # V_air = 0
+
+
+def test_the_float_path_defaults_to_the_power_lag():
+    from smcsq.f16.model import state_derivative_floats
+
+    x, u = [500.0, 0.05, 0.05, 0.0, 1000.0, 10.0], [-2.0, 0.8]  # power far from its command
+    lag = state_derivative_floats(*x, *u, P30)
+    assert lag[5] != 0.0
+    np.testing.assert_array_equal(lag, state_derivative_floats(*x, *u, P30, "lag"))
+    assert state_derivative_floats(*x, *u, P30, "static")[5] == 0.0
