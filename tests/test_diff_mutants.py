@@ -545,3 +545,104 @@ def test_a_missing_cell_against_a_value_is_a_difference_whatever_the_missing_mar
 def test_a_value_of_81_characters_is_shortened():
     assert diff._short("y" * 79) == "'" + "y" * 76 + "..."
     assert len(diff._short("y" * 79)) == 80
+
+
+# --- diff_results -------------------------------------------------------------------------
+
+def _pair(tmp_path, a_value, b_value, name="t.csv"):
+    a, b = tmp_path / "A", tmp_path / "B"
+    for root, v in ((a, a_value), (b, b_value)):
+        root.mkdir(parents=True, exist_ok=True)
+        (root / name).write_text(f"k,v\nx,{v!r}\n")
+    return a, b
+
+
+def test_missing_paths_and_a_file_against_a_folder_are_named(tmp_path):
+    (tmp_path / "f.csv").write_text("v\n1\n")
+    (tmp_path / "d").mkdir()
+    for a, b, text, file in (
+            (tmp_path / "no", tmp_path / "f.csv", "reference (A) does not exist", "no"),
+            (tmp_path / "f.csv", tmp_path / "no", "candidate (B) does not exist", "no"),
+            (tmp_path / "f.csv", tmp_path / "d", "cannot compare a file with a directory "
+             f"({tmp_path / 'd'} is a directory); give two directories or two CSV files",
+             "f.csv"),
+            (tmp_path / "d", tmp_path / "f.csv", "cannot compare a file with a directory "
+             f"({tmp_path / 'd'} is a directory); give two directories or two CSV files",
+             "f.csv")):
+        with pytest.raises(InputError) as exc:
+            diff.diff_results(a, b)
+        assert str(exc.value) == f"{tmp_path / file}: {text}"
+
+
+def test_a_fifo_given_as_a_file_is_refused_as_a_result_csv(tmp_path):
+    import os
+
+    (tmp_path / "f.csv").write_text("v\n1\n")
+    os.mkfifo(tmp_path / "p.csv")
+    for a, b in ((tmp_path / "p.csv", tmp_path / "f.csv"), (tmp_path / "f.csv",
+                                                              tmp_path / "p.csv")):
+        with pytest.raises(InputError) as exc:
+            diff.diff_results(a, b)
+        assert str(exc.value).startswith(f"{tmp_path / 'p.csv'}: cannot read result CSV: ")
+
+
+def test_the_tolerances_given_and_the_stated_ones(tmp_path):
+    # the stated precision of an unknown scenario's folder: rtol 1e-7, atol 1e-9
+    a, b = _pair(tmp_path, 1.0, 1.0 + 5e-8)
+    assert diff.diff_results(a, b).same  # within the stated rtol
+    assert not diff.diff_results(a, b, rtol=1e-8).same  # rtol given, atol stated (1e-9)
+    assert diff.diff_results(a, b, rtol=0.0, atol=1e-7).same  # both given
+    assert not diff.diff_results(a, b, atol=0.0, rtol=0.0).same
+    a2, b2 = _pair(tmp_path / "z", 0.0, 5e-10)
+    assert diff.diff_results(a2, b2).same  # the stated atol (1e-9) at zero
+    assert not diff.diff_results(a2, b2, atol=1e-10).same  # atol given, rtol stated
+    assert diff.diff_results(a2 / "t.csv", b2 / "t.csv").same
+    assert not diff.diff_results(a2 / "t.csv", b2 / "t.csv", atol=1e-10).same
+
+
+def test_max_lines_reaches_every_file(tmp_path):
+    a, b = tmp_path / "A", tmp_path / "B"
+    a.mkdir()
+    b.mkdir()
+    for root, v in ((a, 1.0), (b, 2.0)):
+        (root / "t.csv").write_text("k,v\n" + "".join(f"x{i},{v}\n" for i in range(5)))
+        (root / "m.json").write_text(json.dumps({f"k{i}": v for i in range(5)}))
+    report = diff.diff_results(a, b, max_lines=2)
+    assert [len(f.differences) for f in report.files] == [2, 2]
+    assert [f.n_differences for f in report.files] == [5, 5]
+    single = diff.diff_results(a / "t.csv", b / "t.csv", max_lines=1)
+    assert len(single.files[0].differences) == 1 and single.files[0].n_differences == 5
+
+
+def test_a_file_missing_from_b_does_not_stop_the_comparison(tmp_path):
+    a, b = tmp_path / "A", tmp_path / "B"
+    a.mkdir()
+    b.mkdir()
+    (a / "a_gone.csv").write_text("v\n1\n")
+    (a / "b.json").write_text('{"v": 1}')
+    (b / "b.json").write_text('{"v": 2}')
+    (a / "c.csv").write_text("v\n1\n")
+    (b / "c.csv").write_text("v\n2\n")
+    report = diff.diff_results(a, b)
+    assert [f.path for f in report.files] == ["b.json", "c.csv"]
+    assert report.missing_files == ("a_gone.csv",)
+    assert not any(f.same for f in report.files)
+
+
+def test_a_csv_linked_from_outside_the_reference_is_refused(tmp_path):
+    a, b = tmp_path / "A", tmp_path / "B"
+    a.mkdir()
+    b.mkdir()
+    (tmp_path / "outside.csv").write_text("v\n1\n")
+    (a / "t.csv").symlink_to(tmp_path / "outside.csv")
+    (b / "t.csv").write_text("v\n1\n")
+    with pytest.raises(InputError) as exc:
+        diff.diff_results(a, b)
+    assert "outside" in str(exc.value) and str(a / "t.csv") in str(exc.value)
+
+
+def test_only_keeps_every_matching_file(tmp_path):
+    for name in ("a.txt", "b.csv", "c.txt", "d.csv", "e.png"):
+        (tmp_path / name).write_text("v\n1\n")
+    assert list(diff._result_files(tmp_path, ("*.csv",), ())) == ["b.csv", "d.csv"]
+    assert list(diff._result_files(tmp_path, (), ("*.txt",))) == ["b.csv", "d.csv", "e.png"]
