@@ -723,3 +723,63 @@ def test_the_float_path_defaults_to_the_power_lag():
     assert lag[5] != 0.0
     np.testing.assert_array_equal(lag, state_derivative_floats(*x, *u, P30, "lag"))
     assert state_derivative_floats(*x, *u, P30, "static")[5] == 0.0
+
+
+def _message_of(*args, **kwargs):
+    from smcsq.base.errors import InputError
+
+    try:
+        trim(*args, **kwargs)
+    except InputError as exc:
+        return exc.problems[0].message
+    return None
+
+
+def test_the_requests_bounds_are_where_documented():
+    from smcsq.f16 import atmosphere as atm
+
+    assert _message_of(0.0, params=P30) == "V_t must be a finite airspeed > 0 ft/s, got 0.0"
+    assert "too slow to trim" in _message_of(0.5, params=P30)  # positive: past the check
+    # the altitude's upper bound and Mach 1 are inside the tables' range
+    for args in ((900.0, 50000.0), (float(atm.speed_of_sound(20000.0)), 20000.0)):
+        message = _message_of(*args, params=P30)
+        assert message is None or ("thrust tables" not in message and "Mach" not in message)
+    assert _message_of(502.0, 0.0, math.pi / 2, params=P30).startswith(
+        "flight-path angle must be finite and between -90 and 90 deg")
+    message = _message_of(502.0, 0.0, 1.1, params=P30)  # 63 deg: a request, if no trim
+    assert message is None or not message.startswith("flight-path angle")
+
+
+def test_the_evaluations_are_the_solvers_residual_evaluations(monkeypatch):
+    from smcsq.f16 import trim as trim_module
+
+    spent = []
+    real = trim_module.least_squares
+
+    def counted(*args, **kwargs):
+        sol = real(*args, **kwargs)
+        spent.append(sol.nfev)
+        return sol
+
+    monkeypatch.setattr(trim_module, "least_squares", counted)
+    t = trim(502.0, 500.0, 0.0, params=P30)
+    assert spent and t.evaluations == sum(spent)
+
+
+def test_no_trim_in_a_steep_descent_names_the_angle_in_degrees():
+    message = _message_of(502.0, 0.0, -0.9, params=P30)
+    assert message.startswith("no trim found for V_t = 502 ft/s, h = 0 ft, gamma = "
+                              f"{math.degrees(-0.9):g} deg, xcg = 0.3: residual ")
+    assert "; the solver stopped at the limit of throttle = " in message
+
+
+def test_the_least_speed_with_a_margin_below_one_pound():
+    # the weight exceeds the full thrust by 0.5 lbf: v_min = sqrt(0.5 / (qbar_1 S CZ_max))
+    from smcsq.f16 import engine, tables
+
+    thrust = float(engine.THRUST_MAXIMUM.max()) * math.sin(math.radians(45.0))
+    params = F16Parameters(xcg=0.3, mass=(thrust + 0.5) / 32.17)
+    cz_max = float(np.abs(tables.CZ_ALPHA).max()) + 0.19
+    v_min = math.sqrt(0.5 / (0.5 * float(atmosphere.density(0.0)) * 300.0 * cz_max))
+    message = _message_of(0.5 * v_min, params=params)
+    assert message.endswith(f"trims need V_t above about {v_min:.3g} ft/s there")
