@@ -106,6 +106,7 @@ def test_the_luenberger_observer_places_its_poles():
     np.testing.assert_allclose(np.sort_complex(np.linalg.eigvals(A - design.L @ C)),
                                np.sort_complex(poles), rtol=1e-9)
     assert design.kind == "luenberger" and design.Ad is None and design.sample_time is None
+    assert design.Bd is None
     np.testing.assert_array_equal(design.readout, np.eye(3))
     digital = estimation.luenberger(A, B, C, poles, T)
     Ad = expm(A * T)
@@ -114,7 +115,9 @@ def test_the_luenberger_observer_places_its_poles():
                                np.sort_complex(np.exp(np.array(poles) * T)), rtol=1e-9)
     np.testing.assert_allclose(np.sort_complex(digital.poles),
                                np.sort_complex(np.exp(np.array(poles) * T)), rtol=1e-9)
-    assert digital.sample_time == T and digital.Bd is not None
+    assert digital.sample_time == T
+    np.testing.assert_allclose(digital.Bd, estimation.discretise(A, B, np.zeros((3, 3)), T)[1],
+                               rtol=1e-12, atol=1e-15)
 
 
 def test_a_luenberger_observer_needs_one_pole_per_state():
@@ -218,3 +221,14 @@ def test_the_likelihood_ratios_are_those_of_the_normal_densities():
     for col, scale in ((1, 2.0), (2, -1.0)):
         np.testing.assert_allclose(zb[:, col], detection.log_likelihood_ratios(
             d, [scale * nu for nu in nus]), rtol=1e-12)
+
+
+def test_poles_placed_inaccurately_are_refused():
+    # two nearly equal modes seen only through their sum: the placement is ill conditioned
+    A1 = np.diag([-1.0, -1.0 - 1e-7])
+    with pytest.raises(InputError) as exc:
+        estimation.luenberger(A1, np.eye(2), np.array([[1.0, 1.0]]), (-5.0, -6.0))
+    (problem,) = exc.value.problems
+    assert problem.message.startswith("the poles cannot be placed accurately from these sensors "
+                                      "(got [")
+    assert problem.message.endswith("); choose poles nearer the plant's or measure more states")
