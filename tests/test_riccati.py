@@ -249,3 +249,26 @@ def test_the_sign_path_raises_no_floating_point_warning():
         assert riccati.sign_care(A, B, np.eye(2), np.zeros((1, 1))) is None
         riccati.sign_care(plant.A, plant.B, c.T @ c, np.diag([1e-2, 1e2]))
         riccati._scaled_inverse_step(np.zeros((2, 2)), True)
+
+
+def test_which_path_solve_care_takes(monkeypatch):
+    # scipy below FAST_FROM states (or asked for), the sign path from FAST_FROM on, and
+    # its answer is the one returned
+    calls = []
+    sentinel = np.full((2, 2), 7.0)
+
+    def spy(A, B, Q, R):
+        calls.append((A.shape[0], R))
+        return sentinel
+
+    monkeypatch.setattr(riccati, "sign_care", spy)
+    A, B, Q, R = cart_problem(riccati.FAST_FROM // 2)  # exactly FAST_FROM states
+    assert A.shape[0] == riccati.FAST_FROM
+    assert riccati.solve_care(A, B, Q, R) is sentinel
+    assert calls == [(riccati.FAST_FROM, R)]
+    assert riccati.solve_care(A, B, Q, R, method="sign") is sentinel
+    assert np.array_equal(riccati.solve_care(A, B, Q, R, method="scipy"),
+                          solve_continuous_are(A, B, Q, R))
+    small = cart_problem(3)
+    assert np.array_equal(riccati.solve_care(*small), solve_continuous_are(*small))
+    assert len(calls) == 2
