@@ -646,3 +646,11 @@ def test_only_keeps_every_matching_file(tmp_path):
         (tmp_path / name).write_text("v\n1\n")
     assert list(diff._result_files(tmp_path, ("*.csv",), ())) == ["b.csv", "d.csv"]
     assert list(diff._result_files(tmp_path, (), ("*.txt",))) == ["b.csv", "d.csv", "e.png"]
+
+
+def test_the_report_shows_fifty_lines_per_file_by_default():
+    lines = tuple(f"t.csv: line {i}" for i in range(60))
+    report = diff.DiffReport((FileDiff("t.csv", lines, 60, 60, n_changed_cells=60),))
+    shown = report.render().splitlines()
+    assert shown[1:51] == [f"  {line}" for line in lines[:50]]
+    assert shown[51] == "  ... 10 more differences not shown"
