@@ -783,3 +783,14 @@ def test_the_least_speed_with_a_margin_below_one_pound():
     v_min = math.sqrt(0.5 / (0.5 * float(atmosphere.density(0.0)) * 300.0 * cz_max))
     message = _message_of(0.5 * v_min, params=params)
     assert message.endswith(f"trims need V_t above about {v_min:.3g} ft/s there")
+
+
+def test_a_trim_is_at_sea_level_by_default_and_its_derivative_vanishes():
+    t = trim(502.0, params=P30)
+    assert t.altitude == 0.0 and t.flight_path_angle == 0.0
+    # the state derivative at the trim, with the trim's own parameters: all zero but the
+    # altitude rate (V_t sin gamma)
+    for gamma in (0.0, 0.1):
+        t = trim(502.0, 500.0, gamma, params=P30)
+        np.testing.assert_allclose(t.xdot[[0, 1, 2, 3, 5]], 0.0, atol=1e-9)
+        assert t.xdot[4] == pytest.approx(502.0 * math.sin(gamma), abs=1e-6)
