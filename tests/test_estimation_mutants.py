@@ -232,3 +232,21 @@ def test_poles_placed_inaccurately_are_refused():
     assert problem.message.startswith("the poles cannot be placed accurately from these sensors "
                                       "(got [")
     assert problem.message.endswith("); choose poles nearer the plant's or measure more states")
+
+
+def test_the_likelihood_ratio_counts_each_hypothesis_own_covariance():
+    # z_j = log N(nu_j; 0, S_j) - log N(nu_0; 0, S_0) with S_j != S_0 (a design whose
+    # hypotheses have different innovation covariances)
+    import dataclasses
+
+    d = detection.design_detector(_model(), (0,), T, 2.0)
+    S0 = np.linalg.inv(d.S_inv[0])
+    S1 = 3.0 * S0 + np.diag([0.5, 0.1])
+    d = dataclasses.replace(d, S_inv=(d.S_inv[0], np.linalg.inv(S1)),
+                            log_det=(d.log_det[0], float(np.linalg.slogdet(S1)[1])))
+    rng = np.random.default_rng(8)
+    nu0, nu1 = rng.normal(size=2), rng.normal(size=2)
+    z = detection.log_likelihood_ratios(d, [nu0, nu1])
+    expected = (multivariate_normal(np.zeros(2), S1).logpdf(nu1)
+                - multivariate_normal(np.zeros(2), S0).logpdf(nu0))
+    assert z.shape == (1,) and z[0] == pytest.approx(expected, rel=1e-10)
