@@ -654,3 +654,21 @@ def test_the_report_shows_fifty_lines_per_file_by_default():
     shown = report.render().splitlines()
     assert shown[1:51] == [f"  {line}" for line in lines[:50]]
     assert shown[51] == "  ... 10 more differences not shown"
+
+
+def test_json_counts_with_missing_fields(tmp_path):
+    a, b = tmp_path / "a.json", tmp_path / "b.json"
+    a.write_text(json.dumps({"x": 1, "y": 2, "z": [1, 2]}))
+    b.write_text(json.dumps({"x": 5, "w": 0}))
+    d = diff_json(a, b, rtol=0.0, atol=0.0, name="m.json")
+    assert (d.n_changed_cells, d.n_missing_rows, d.n_extra_rows) == (1, 3, 1)
+    assert d.n_differences == 5 and d.n_rows_compared == 5
+
+
+def test_ignore_drops_only_the_matching_files(tmp_path):
+    names = [f"{i:02d}.{'txt' if i % 3 == 0 else 'csv'}" for i in range(30)]
+    for name in names:
+        (tmp_path / name).write_text("v\n1\n")
+    kept = [n for n in sorted(names) if not n.endswith(".txt")]
+    assert list(diff._result_files(tmp_path, (), ("*.txt",))) == kept
+    assert list(diff._result_files(tmp_path, ("*.csv",), ())) == kept
