@@ -672,3 +672,10 @@ def test_ignore_drops_only_the_matching_files(tmp_path):
     kept = [n for n in sorted(names) if not n.endswith(".txt")]
     assert list(diff._result_files(tmp_path, (), ("*.txt",))) == kept
     assert list(diff._result_files(tmp_path, ("*.csv",), ())) == kept
+
+
+def test_numbers_that_differ_in_the_first_digit_only_after_rounding():
+    # 1.4999 and 1.5001 round apart at one digit, together at two to four: five digits
+    # (the first differing precision, 1, plus one, at least five) show them
+    assert diff._format_numbers(1.4999, 1.5001) == ("1.4999 -> 1.5001 (abs 2.0e-04, rel "
+                                                    "1.3e-04)")
