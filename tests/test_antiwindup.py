@@ -285,17 +285,20 @@ def test_conditional_holds_through_a_digital_controller_and_a_filter(tmp_path, e
     assert np.abs(np.diff(xi[start + 5:stop - 5])).max() < 1e-12
 
 
+@pytest.mark.parametrize("gamma, b", [(GAMMA, 1.0), (0.5, 2.0)])
 def test_back_calculation_through_a_servo_at_its_rate_limit_matches_an_independent_integration(
-        tmp_path):
+        tmp_path, gamma, b):
     """A servo (time constant 0.1 s, rate limit 1/s) behind the position limit: while it
     ramps the shortfall is the servo's output minus the command (the limit's shortfall
     does not count twice); once it no longer ramps, the limit's alone. Integrated by scipy
     from the equations: delta' = clip((clip(u_cmd) - delta) / tau, -r, r), the plant
     driven by delta."""
+    # (gamma 0.5, B = 2: the tracking gain eta gamma / w below 1 and G^+ not 1)
     tau, rate, k = 0.1, 1.0, 1.5
-    text = scenario_text(gain=k, step=0.0, t_final=4.0).replace(
+    text = SCENARIO.format(gain=k, gamma=gamma, step=0.0, limit=LIMIT, t_final=4.0).replace(
         "u1: {limits: [-0.5, 0.5]}",
-        f"u1: {{limits: [-0.5, 0.5], time_constant: {tau}, rate_limit: {rate}}}")
+        f"u1: {{limits: [-0.5, 0.5], time_constant: {tau}, rate_limit: {rate}}}").replace(
+        "B: [[0], [1]]", f"B: [[0], [{b}]]")
     spec = load_scenario_text(text, tmp_path).spec
     spec = dataclasses.replace(spec, controllers=tuple(
         c for c in spec.controllers if c.name == "back"))
@@ -310,14 +313,14 @@ def test_back_calculation_through_a_servo_at_its_rate_limit_matches_an_independe
     def f(t, z):
         x, delta, xi = z[:2], z[2:3], z[3:]
         e = x - xd
-        s = W @ e + GAMMA * xi
+        s = W @ e + gamma * xi
         u_cmd = -Kx @ x + Fd @ xd - eta * G @ np.clip(s / width, -1.0, 1.0)
         u_pos = np.clip(u_cmd, -LIMIT, LIMIT)
         slope = (u_pos - delta) / tau
         ramping = np.abs(slope) > rate
         short = np.where(ramping, delta - u_cmd, u_pos - u_cmd)
         phases.add((bool(ramping[0]), bool(u_pos[0] != u_cmd[0])))
-        dxi = W @ e - k * width / (eta * GAMMA) * np.linalg.pinv(G) @ short
+        dxi = W @ e - k * width / (eta * gamma) * np.linalg.pinv(G) @ short
         return np.concatenate([A @ x + B @ delta, np.clip(slope, -rate, rate), dxi])
 
     t = tr.t[::20]
@@ -327,7 +330,7 @@ def test_back_calculation_through_a_servo_at_its_rate_limit_matches_an_independe
     # every case of the rule is met: ramping beyond the limit, ramping within it, and
     # at the limit without ramping
     assert {(True, True), (True, False), (False, True)} <= phases
-    xi = integral(prepared, tr, "back")[::20, 0]
+    xi = ((tr.s - (tr.x - tr.x_ref) @ np.asarray(d.W).T) / gamma)[::20, 0]
     assert np.abs(xi).max() > 0.1
     np.testing.assert_allclose(xi, ref.y[3], atol=1e-5 * np.abs(xi).max())
     np.testing.assert_allclose(tr.x[::20], ref.y[:2].T, atol=1e-5)
