@@ -334,3 +334,29 @@ def test_back_calculation_through_a_servo_at_its_rate_limit_matches_an_independe
     assert np.abs(xi).max() > 0.1
     np.testing.assert_allclose(xi, ref.y[3], atol=1e-5 * np.abs(xi).max())
     np.testing.assert_allclose(tr.x[::20], ref.y[:2].T, atol=1e-5)
+
+
+def test_back_calculation_without_a_switching_term_is_the_plain_integral(tmp_path):
+    # eta = 0: the switching term never acts, so s does not reach the command and the
+    # back-calculation has nothing to act through: xi' = W e, as without anti-windup
+    base = scenario_text(t_final=2.0).replace("eta: 1.0", "eta: 0.0")
+    spec = load_scenario_text(base, tmp_path).spec
+    prepared, trs = simulation.run(spec)
+    xi_back = integral(prepared, trs["back"], "back")
+    xi_none = integral(prepared, trs["none"], "none")
+    np.testing.assert_allclose(xi_back, xi_none, rtol=1e-12, atol=1e-12)
+    assert np.abs(xi_none).max() > 0.1
+
+
+def test_back_calculation_through_an_unlimited_servo(tmp_path):
+    # a rate-limited servo and no position limit: the shortfall while ramping only
+    text = scenario_text(gain=1.5, step=0.0, t_final=2.0).replace(
+        "u1: {limits: [-0.5, 0.5]}", "u1: {time_constant: 0.1, rate_limit: 1.0}")
+    spec = load_scenario_text(text, tmp_path).spec
+    spec = dataclasses.replace(spec, controllers=tuple(
+        c for c in spec.controllers if c.name in ("back", "none")))
+    prepared, trs = simulation.run(spec)
+    xi_back = integral(prepared, trs["back"], "back")
+    xi_none = integral(prepared, trs["none"], "none")
+    assert not trs["back"].diverged
+    assert np.abs(xi_back - xi_none).max() > 1e-3  # the ramping shortfall acts
