@@ -679,3 +679,10 @@ def test_numbers_that_differ_in_the_first_digit_only_after_rounding():
     # (the first differing precision, 1, plus one, at least five) show them
     assert diff._format_numbers(1.4999, 1.5001) == ("1.4999 -> 1.5001 (abs 2.0e-04, rel "
                                                     "1.3e-04)")
+
+
+def test_no_more_line_when_every_difference_is_shown():
+    lines = tuple(f"t.csv: line {i}" for i in range(3))
+    report = diff.DiffReport((FileDiff("t.csv", lines, 3, 3, n_changed_cells=3),))
+    assert "more differences not shown" not in report.render(max_lines=3)
+    assert "  ... 1 more differences not shown" in report.render(max_lines=2)
