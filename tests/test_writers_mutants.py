@@ -265,3 +265,54 @@ def test_write_text_refuses_a_lone_surrogate_before_writing(tmp_path):
     assert _message(exc) == ("cannot write the page: its text holds '\\udc80', which UTF-8 "
                              "cannot hold", str(target))
     assert os.listdir(tmp_path) == ["a.md"] and target.read_text() == "old"
+
+
+def test_the_default_what_is_file_and_write_text_passes_its_own(tmp_path):
+    (tmp_path / "d").mkdir()
+    with pytest.raises(InputError) as exc:
+        writers.write_bytes(tmp_path / "d", b"x")
+    assert "so the file is not written there" in _message(exc)[0]
+    with pytest.raises(InputError) as exc:
+        writers.write_text(tmp_path / "d", "x")
+    assert "so the file is not written there" in _message(exc)[0]
+    with pytest.raises(InputError) as exc:
+        writers.write_text(tmp_path / "d", "x", what="page")
+    assert "so the page is not written there" in _message(exc)[0]
+    with pytest.raises(InputError) as exc:
+        writers.write_text(tmp_path / "a.md", "\udc80")
+    assert _message(exc)[0].startswith("cannot write the file: its text holds")
+
+
+def test_the_temporary_has_no_suffix_unless_asked(tmp_path):
+    names = []
+    writers.replace_file(tmp_path / "t.csv", lambda tmp: (names.append(tmp.name),
+                                                          tmp.write_text("x")))
+    prefix = writers.temporary_name(tmp_path / "t.csv")
+    assert names[0].startswith(prefix) and len(names[0]) == len(prefix) + 8
+
+
+def test_a_write_that_removed_its_temporary_still_fails_cleanly(tmp_path):
+    def gone(tmp: Path) -> None:
+        os.unlink(tmp)
+        raise OSError(5, "Input/output error")
+
+    with pytest.raises(InputError) as exc:
+        writers.replace_file(tmp_path / "t.csv", gone)
+    assert _message(exc)[0] == "cannot write the file: Input/output error"
+
+
+def test_clean_leftovers_reads_the_pid_before_the_first_dash_and_survives_races(
+        tmp_path, monkeypatch):
+    dead = _dead_pid()
+    odd = tmp_path / f".t.csv.tmp-{dead}-ab-cd"  # a random part with a dash
+    odd.write_text("x")
+    writers.clean_leftovers(tmp_path / "t.csv")
+    assert not odd.exists()
+    gone = tmp_path / f".t.csv.tmp-{dead}-zz"
+    gone.write_text("x")
+
+    def vanished(path):
+        raise FileNotFoundError(2, "No such file or directory")
+
+    monkeypatch.setattr(writers.os, "unlink", vanished)  # removed meanwhile by another
+    writers.clean_leftovers(tmp_path / "t.csv")  # no error
