@@ -362,3 +362,66 @@ def test_rules_with_a_rate_limited_servo_match_an_independent_integration(tmp_pa
     assert np.abs(xi).max() > 1e-3
     np.testing.assert_allclose(tr.x[::20], ref.y[:2].T, rtol=0, atol=1e-8)
     np.testing.assert_allclose(xi, ref.y[3], rtol=0, atol=1e-8 * max(1.0, np.abs(xi).max()))
+
+
+@pytest.mark.parametrize("gamma, b", [(GAMMA, 1.0), (0.5, 2.0)])
+def test_back_calculation_through_a_servo_at_its_rate_limit_matches_an_independent_integration(
+        tmp_path, gamma, b):
+    """A servo (time constant 0.1 s, rate limit 1/s) behind the position limit: while it
+    ramps the shortfall is the servo's output minus the command (the limit's shortfall
+    does not count twice); once it no longer ramps, the limit's alone. Integrated by scipy
+    from the equations: delta' = clip((clip(u_cmd) - delta) / tau, -r, r), the plant
+    driven by delta."""
+    # (gamma 0.5, B = 2: the tracking gain eta gamma / w below 1 and G^+ not 1)
+    tau, rate, k = 0.1, 1.0, 1.5
+    text = SCENARIO.format(gain=k, gamma=gamma, step=0.0, limit=LIMIT, t_final=4.0).replace(
+        "u1: {limits: [-0.5, 0.5]}",
+        f"u1: {{limits: [-0.5, 0.5], time_constant: {tau}, rate_limit: {rate}}}").replace(
+        "B: [[0], [1]]", f"B: [[0], [{b}]]")
+    spec = load_scenario_text(text, tmp_path).spec
+    spec = dataclasses.replace(spec, controllers=tuple(
+        c for c in spec.controllers if c.name == "back"))
+    prepared, trs = simulation.run(spec)
+    tr, d = trs["back"], prepared.designs["back"]
+    A, B = np.asarray(spec.plant.A), np.asarray(spec.plant.B)
+    Kx, Fd, W, G = (np.asarray(m) for m in (d.Kx, d.Fd, d.W, d.G))
+    eta, width = 1.0, 1.0
+    xd = np.array([1.0, 0.0])
+    phases = set()
+
+    def f(t, z):
+        x, delta, xi = z[:2], z[2:3], z[3:]
+        e = x - xd
+        s = W @ e + gamma * xi
+        u_cmd = -Kx @ x + Fd @ xd - eta * G @ np.clip(s / width, -1.0, 1.0)
+        u_pos = np.clip(u_cmd, -LIMIT, LIMIT)
+        slope = (u_pos - delta) / tau
+        ramping = np.abs(slope) > rate
+        short = np.where(ramping, delta - u_cmd, u_pos - u_cmd)
+        phases.add((bool(ramping[0]), bool(u_pos[0] != u_cmd[0])))
+        dxi = W @ e - k * width / (eta * gamma) * np.linalg.pinv(G) @ short
+        return np.concatenate([A @ x + B @ delta, np.clip(slope, -rate, rate), dxi])
+
+    t = tr.t[::20]
+    ref = solve_ivp(f, (0.0, t[-1]), np.zeros(4), t_eval=t, method="LSODA", rtol=1e-10,
+                    atol=1e-12, max_step=1e-3)
+    assert ref.success
+    # every case of the rule is met: ramping beyond the limit, ramping within it, and
+    # at the limit without ramping
+    assert {(True, True), (True, False), (False, True)} <= phases
+    xi = ((tr.s - (tr.x - tr.x_ref) @ np.asarray(d.W).T) / gamma)[::20, 0]
+    assert np.abs(xi).max() > 0.1
+    np.testing.assert_allclose(xi, ref.y[3], atol=1e-5 * np.abs(xi).max())
+    np.testing.assert_allclose(tr.x[::20], ref.y[:2].T, atol=1e-5)
+
+
+def test_back_calculation_without_a_switching_term_is_the_plain_integral(tmp_path):
+    # eta = 0: the switching term never acts, so s does not reach the command and the
+    # back-calculation has nothing to act through: xi' = W e, as without anti-windup
+    base = scenario_text(t_final=2.0).replace("eta: 1.0", "eta: 0.0")
+    spec = load_scenario_text(base, tmp_path).spec
+    prepared, trs = simulation.run(spec)
+    xi_back = integral(prepared, trs["back"], "back")
+    xi_none = integral(prepared, trs["none"], "none")
+    np.testing.assert_allclose(xi_back, xi_none, rtol=1e-12, atol=1e-12)
+    assert np.abs(xi_none).max() > 0.1
