@@ -91,20 +91,27 @@ def test_recovery_overshoot_falls_with_antiwindup(windup):
     assert late["cond"] < 0.1 * late["none"] and late["back"] < 0.1 * late["none"]
 
 
-@pytest.mark.parametrize("rule", ["back_calculation", "conditional"])
-def test_rules_match_an_independent_integration(tmp_path, rule):
-    """The loop integrated by scipy from its equations: u = clip(u_eq + u_sw), and
-    xi' = W e (conditional: 0 while clipped) - k (w / (eta gamma)) G^+ (u - u_cmd)."""
+def one_rule(tmp_path, text, rule):
+    """The scenario ``text`` run with its controller of ``rule`` alone: the controller's
+    name, the prepared run, its trajectory and (A, B, Kx, Fd, W, G) as arrays."""
     path = tmp_path / "aw.yaml"
-    path.write_text(scenario_text(gain=1.5, step=0.0, t_final=6.0))
+    path.write_text(text)
     spec = load_scenario(path).spec
     name = "back" if rule == "back_calculation" else "cond"
     spec = dataclasses.replace(spec, controllers=tuple(
         c for c in spec.controllers if c.name == name))
     prepared, trs = simulation.run(spec)
-    tr, d = trs[name], prepared.designs[name]
-    A, B = np.asarray(spec.plant.A), np.asarray(spec.plant.B)
-    Kx, Fd, W, G = (np.asarray(m) for m in (d.Kx, d.Fd, d.W, d.G))
+    d = prepared.designs[name]
+    mats = tuple(np.asarray(m) for m in (spec.plant.A, spec.plant.B, d.Kx, d.Fd, d.W, d.G))
+    return name, prepared, trs[name], mats
+
+
+@pytest.mark.parametrize("rule", ["back_calculation", "conditional"])
+def test_rules_match_an_independent_integration(tmp_path, rule):
+    """The loop integrated by scipy from its equations: u = clip(u_eq + u_sw), and
+    xi' = W e (conditional: 0 while clipped) - k (w / (eta gamma)) G^+ (u - u_cmd)."""
+    name, prepared, tr, (A, B, Kx, Fd, W, G) = one_rule(
+        tmp_path, scenario_text(gain=1.5, step=0.0, t_final=6.0), rule)
     eta, width, k = 1.0, 1.0, 1.5
     xd = np.array([1.0, 0.0])
 
@@ -312,21 +319,12 @@ def test_rules_with_a_rate_limited_servo_match_an_independent_integration(tmp_pa
     those equations: conditional holds xi while either is so, back-calculation feeds
     back k (w / (eta gamma)) G^+ (delivered - u_cmd)."""
     tau, rate, k = 0.05, 0.4, 1.5
-    path = tmp_path / "aw.yaml"
     text = RATE_SCENARIO.format(gain=k, gamma=GAMMA, step=0.0, limit=LIMIT, t_final=6.0,
                                 rate=rate, tau=tau, width=width)
     bound = LIMIT if limited else np.inf
     if not limited:
         text = text.replace(f"limits: [-{LIMIT}, {LIMIT}], ", "")
-    path.write_text(text)
-    spec = load_scenario(path).spec
-    name = "back" if rule == "back_calculation" else "cond"
-    spec = dataclasses.replace(spec, controllers=tuple(
-        c for c in spec.controllers if c.name == name))
-    prepared, trs = simulation.run(spec)
-    tr, d = trs[name], prepared.designs[name]
-    A, B = np.asarray(spec.plant.A), np.asarray(spec.plant.B)
-    Kx, Fd, W, G = (np.asarray(m) for m in (d.Kx, d.Fd, d.W, d.G))
+    name, prepared, tr, (A, B, Kx, Fd, W, G) = one_rule(tmp_path, text, rule)
     eta = 1.0
     xd = np.array([1.0, 0.0])
 

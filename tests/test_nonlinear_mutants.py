@@ -14,7 +14,6 @@ import pytest
 
 from smcsq.f16 import model
 from smcsq.f16.atmosphere import speed_of_sound_one
-from smcsq.files.config import Source, scenario_from_data
 from smcsq.simulation import nonlinear
 from smcsq.simulation.nonlinear import (
     VARIABLES,
@@ -27,25 +26,7 @@ from smcsq.simulation.nonlinear import (
     _nonnegative,
 )
 
-# A loop on the nonlinear F-16 (tests/test_nonlinear.py's BASE), defined here.
-BASE = {
-    "name": "nl", "plant": {"model": "f16_nonlinear", "altitude": 500.0},
-    "controllers": ["pseudo_inverse", "squaring"],
-    "design": {"Q": {"track": "gamma_fp", "weight": 1e9}, "R": [0.01, 1000.0], "gamma": 20.0},
-    "references": {"V_t": {"type": "sine", "amplitude": 0.001},
-                   "gamma_fp": {"type": "cosine", "amplitude": -0.001},
-                   "q": {"type": "sine", "amplitude": 0.001},
-                   "theta": {"type": "cosine", "amplitude": -0.001}},
-    "initial_state": {"gamma_fp": -0.001, "theta": -0.001},
-    "simulation": {"t_final": 2.0, "dt": 0.001},
-}
-
-
-def spec_of(data: dict, **plant):
-    d = copy.deepcopy(data)
-    d["plant"] = {**d["plant"], "simulate": "nonlinear", **plant}
-    return scenario_from_data(Source(d, "nl.yaml", {})).spec
-
+from .test_nonlinear import BASE, spec_of
 
 TRIM = dict(V_t=502.0, alpha=0.05, theta=0.05, q=0.0, h=500.0, power=15.0, elevator=-2.0,
             throttle=0.15, u_g=0.0, w_g=0.0)
