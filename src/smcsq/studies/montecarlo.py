@@ -359,21 +359,6 @@ def run_monte_carlo(spec: ScenarioSpec, count: int, *, batch: int = BATCH,
     return MonteCarlo(spec=spec, prepared=prepared, seeds=seeds, rows=rows, draws=draws)
 
 
-def tracked_metric_values(frame: pd.DataFrame, spec: ScenarioSpec) -> dict[str, np.ndarray]:
-    """Per controller, the tracked states' RMS error and the total effort (for plots)."""
-    out: dict[str, np.ndarray] = {}
-    names = [spec.plant.state_names[i] for i in spec.tracked]
-    for controller, group in frame.groupby("controller", sort=False):
-        cols = []
-        for name in names:
-            sel = group[(group["variable"] == name) & (group["metric"] == "rms_error")]
-            cols.append(sel["value"].to_numpy())
-        sel = group[(group["variable"] == "total") & (group["metric"] == "control_effort")]
-        cols.append(sel["value"].to_numpy())
-        out[str(controller)] = np.column_stack(cols)
-    return out
-
-
 def plot_panels(spec: ScenarioSpec) -> list[tuple[str, str, str]]:
     """What the distribution figure shows, ``(variable, metric, label)``: the tracked
     states' RMS and largest error, each input's control effort and the total effort
