@@ -10,6 +10,7 @@ the nominal plant. Only metrics are kept, so memory does not grow with ``N``.
 
 from __future__ import annotations
 
+import math
 import threading
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
@@ -112,10 +113,30 @@ def aggregate(values: np.ndarray, how: str) -> float:
         return float(np.median(v))
     if how == "p95":
         with np.errstate(invalid="ignore"):  # inf - inf between two infinite samples
-            return float(np.percentile(v, 95.0))
+            p = float(np.percentile(v, 95.0))
+        if math.isnan(p) and not np.isnan(v).any():
+            return _p95_infinite(np.sort(v))
+        return p
     if how == "worst":
         return float(np.max(v))
     raise ValueError(f"unknown aggregate {how!r}; valid: {', '.join(AGGREGATES)}")
+
+
+def _p95_infinite(s: np.ndarray) -> float:
+    """The 95th percentile of the sorted ``s`` when an order statistic it interpolates
+    between is infinite (a reaching time of a realisation that never reaches the
+    surface): numpy's interpolation ``b - (b - a)(1 - t)`` then computes inf - inf and
+    gives NaN, where the interpolation is the infinite statistic (both equal: that one;
+    ``t = 0``: ``a``). NaN only between -inf and inf."""
+    x = 0.95 * (s.size - 1)
+    lo = math.floor(x)
+    a, b = s[lo], s[min(lo + 1, s.size - 1)]
+    t = x - lo
+    if a == b or t == 0.0:
+        return float(a)
+    if math.isinf(a) and math.isinf(b):
+        return float("nan")
+    return float(a if math.isinf(a) else b)
 
 
 def distributions(frame: pd.DataFrame) -> pd.DataFrame:
