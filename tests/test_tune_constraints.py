@@ -146,6 +146,19 @@ def test_a_diverging_controller_makes_a_trial_infeasible(tmp_path):
     assert result["constraints"][-1] == 0.25 and not result["feasible"]
 
 
+def test_the_diverged_fraction_of_no_realisation_is_nan_and_silent():
+    # np.mean of nothing is NaN too, but with a RuntimeWarning ("Mean of empty slice").
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert math.isnan(Evaluation([]).fraction_diverged("squaring"))
+        rows = [{("squaring", "total", "diverged"): d} for d in (1.0, 0.0, 0.0, 1.0, 1.0)]
+        assert Evaluation(rows).fraction_diverged("squaring") == 0.6
+        # a controller without the flag in a row: NaN there, never counted diverged
+        assert Evaluation(rows).fraction_diverged("other") == 0.0
+
+
 def test_a_trial_is_feasible_when_no_violation_is_positive():
     assert feasible(SimpleNamespace(user_attrs={"constraints": [-1.0, 0.0]}))
     assert not feasible(SimpleNamespace(user_attrs={"constraints": [-1.0, 0.5]}))
