@@ -644,10 +644,11 @@ def test_default_batches_shrink_towards_the_end_and_keep_the_order():
     sizes = [len(b) for b in guided]
     assert max(sizes) == 16 and sizes[-8:] == [1] * 8
     assert sizes == sorted(sizes, reverse=True)
-    # Each batch is at most a quarter of what is left per worker.
+    # Each batch is a quarter of what is left per worker (rounded down; 16 at most, 1
+    # at least).
     done = 0
     for n in sizes:
-        assert n <= max(1, (1000 - done) // 8)
+        assert n == max(1, min(16, (1000 - done) // 8))
         done += n
     fixed = sweeps._batches(list(range(10)), 3)  # --batch 3: as given
     assert [len(b) for b in fixed] == [3, 3, 3, 1]
