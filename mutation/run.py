@@ -49,7 +49,7 @@ TIMEOUTS = HERE / "timeouts.toml"
 GROUPS = HERE / "groups.toml"
 WORK = ROOT / "mutants"
 RECORDS = HERE / "results"
-LINKED = ("src", "tests", "tools", "configs", "results")
+LINKED = ("src", "tests", "tools", "configs", "results", "docs")
 KILLED = {"killed", "timeout", "caught by type check", "segfault"}
 
 
