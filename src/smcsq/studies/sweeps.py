@@ -602,7 +602,6 @@ def assemble(sweep: LoadedSweep, root: Path, failed: list[tuple[str, str]] | Non
     heat = sweep.model.heatmap_metric
     wanted_all = wanted | {heat, "control_effort", "diverged"}
     cells: dict[tuple[int, str, str], float] = {}  # (point, controller, metric) -> value
-    units: dict[str, str] = {}  # metric -> unit of the tabulated variable
     point_units: dict[tuple[int, str], str] = {}  # (point, metric) -> its unit there
     first_manifest: dict = {}  # the plant's names and units, for the figures' labels
     controllers: list[str] = []
@@ -649,7 +648,6 @@ def assemble(sweep: LoadedSweep, root: Path, failed: list[tuple[str, str]] | Non
                         key_variable = "total" if metric in TOTAL_METRICS else tracked_state
                         if variable == key_variable:
                             cells[(p.index, controller, metric)] = float(value)
-                            units.setdefault(metric, unit)
                             point_units[(p.index, metric)] = unit
         install(tmp, root / "sweep.csv", tolerance(sweep.name))
     if sweep.model.tables is not None and table_axis is not None:
