@@ -128,14 +128,14 @@ def _p95_infinite(s: np.ndarray) -> float:
     surface): numpy's interpolation ``b - (b - a)(1 - t)`` then computes inf - inf and
     gives NaN, where the interpolation is the infinite statistic (both equal: that one;
     ``t = 0``: ``a``). NaN only between -inf and inf."""
-    x = 0.95 * (s.size - 1)
+    x = 0.95 * (s.size - 1)  # < size - 1: a single value never gets here (no NaN)
     lo = math.floor(x)
-    a, b = s[lo], s[min(lo + 1, s.size - 1)]
+    a, b = s[lo], s[lo + 1]
     t = x - lo
     if a == b or t == 0.0:
         return float(a)
     if math.isinf(a) and math.isinf(b):
-        return float("nan")
+        return math.nan
     return float(a if math.isinf(a) else b)
 
 
