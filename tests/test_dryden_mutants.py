@@ -8,6 +8,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 from scipy.linalg import expm, solve_continuous_lyapunov
 
 from smcsq.models.dryden import dryden_parameters, forming_filters, gust_from_normals
@@ -35,3 +36,26 @@ def test_a_realisation_uses_the_cholesky_factors_of_the_covariances():
     Qd = Phi @ E[:n, n:]
     x1 = Phi @ x0 + np.linalg.cholesky(0.5 * (Qd + Qd.T)) @ Z[1:3, 0, 1]
     np.testing.assert_allclose(w[0, 1], (C @ x1).item(), rtol=1e-9)
+
+
+def test_the_transition_matrix_guard_refuses_more_than_round_off_above_the_diagonal():
+    """_lower_triangular: entries above the diagonal up to 1e-12 of the largest |entry|
+    (at least 1) are round-off and dropped; more is an internal error, on the first
+    superdiagonal as anywhere else."""
+    from smcsq.models.dryden import _lower_triangular
+
+    L = np.array([[0.5, 0.0, 0.0], [0.2, 0.4, 0.0], [0.1, 0.3, 0.9]])
+    noisy = L.copy()
+    noisy[0, 2] = 0.9e-12
+    np.testing.assert_array_equal(_lower_triangular(noisy), L)
+    for i, j in ((0, 1), (1, 2), (0, 2)):
+        bad = L.copy()
+        bad[i, j] = 1.5e-12  # above 1e-12 x max(1, 0.9), below twice that
+        with pytest.raises(RuntimeError, match="not lower triangular"):
+            _lower_triangular(bad)
+    big = 1e3 * L
+    big[0, 1] = 0.9e-9  # relative to the largest entry, 900
+    np.testing.assert_array_equal(_lower_triangular(big), 1e3 * L)
+    big[0, 1] = 1.1e-9
+    with pytest.raises(RuntimeError):
+        _lower_triangular(big)
