@@ -488,6 +488,59 @@ def declare(groups: list[Group], names: list[str], reason: str) -> int:
     return 0
 
 
+def rekey(groups: list[Group]) -> int:
+    """Follow the claims of ``groups`` to their mutants' new numbers after a source
+    change renumbered them: a claim whose mutant is no longer an unkilled one with its
+    mutated text moves to the one unkilled mutant of the same function with that text;
+    with none, it is dropped (the mutant is killed or gone); with several, kept and
+    named."""
+    text = EQUIVALENT.read_text()
+    known = claims(EQUIVALENT)
+    header = re.compile(r'^\["(smcsq\.[^"]+)"\]$', re.M)
+    blocks = {m.group(1): m for m in header.finditer(text)}
+    moves: dict[str, str | None] = {}
+    for g in groups:
+        status = results(g)
+
+        def line_of(name: str) -> tuple[str, str] | None:
+            removed, added = changed_lines(diff_of(g, name))
+            if added:
+                return "mutated", added[0].strip()
+            return ("deleted", removed[0].strip()) if removed else None
+
+        for name, claim in known.items():
+            if not g.owns(name):
+                continue
+            want = ("mutated", claim["mutated"]) if "mutated" in claim else (
+                "deleted", claim.get("deleted", ""))
+            if name in status and status[name] not in KILLED and line_of(name) == want:
+                continue
+            prefix = name.rsplit("__mutmut_", 1)[0] + "__mutmut_"
+            found = [m for m, st in status.items() if m.startswith(prefix)
+                     and st not in KILLED and m not in known and line_of(m) == want]
+            if len(found) > 1:
+                print(f"{name}: {len(found)} mutants match its text; kept", file=sys.stderr)
+                continue
+            moves[name] = found[0] if found else None
+    out, last = [], 0
+    ordered = sorted(blocks.values(), key=lambda m: m.start())
+    for i, m in enumerate(ordered):
+        name = m.group(1)
+        if name not in moves:
+            continue
+        end = ordered[i + 1].start() if i + 1 < len(ordered) else len(text)
+        out.append(text[last:m.start()])
+        if moves[name] is not None:
+            out.append(f"[{toml_value(moves[name])}]" + text[m.end():end])
+            print(f"{name} -> {moves[name]}")
+        else:
+            print(f"{name}: killed or gone; claim dropped")
+        last = end
+    out.append(text[last:])
+    EQUIVALENT.write_text("".join(out).replace("\n\n\n\n", "\n\n"))
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("names", nargs="*", help="with --reuse: mutant names or globs")
@@ -503,6 +556,9 @@ def main(argv: list[str] | None = None) -> int:
                         help="run only the groups without a record, or whose files changed "
                              "since their record")
     parser.add_argument("--summary-only", action="store_true")
+    parser.add_argument("--rekey", action="store_true",
+                        help="follow the claims of the groups (--group) to their mutants' "
+                             "new numbers after a source change (see rekey)")
     parser.add_argument("--declare-equivalent", metavar="REASON",
                         help="append the named survivors to equivalent.toml with REASON "
                              "(their mutated lines are filled in from the diffs)")
@@ -510,6 +566,8 @@ def main(argv: list[str] | None = None) -> int:
     groups = load_groups()
     if args.declare_equivalent:
         return declare(groups, args.names, args.declare_equivalent)
+    if args.rekey:
+        return rekey([g for g in groups if not args.group or g.name in args.group])
     unknown = set(args.group) - {g.name for g in groups}
     if unknown:
         parser.error(f"unknown group(s) {sorted(unknown)}; groups: {[g.name for g in groups]}")
