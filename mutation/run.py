@@ -502,7 +502,7 @@ def rekey(groups: list[Group]) -> int:
     for g in groups:
         status = results(g)
 
-        def line_of(name: str) -> tuple[str, str] | None:
+        def line_of(name: str, g: Group = g) -> tuple[str, str] | None:
             removed, added = changed_lines(diff_of(g, name))
             if added:
                 return "mutated", added[0].strip()
