@@ -1,8 +1,10 @@
 """The six-degree-of-freedom F-16's data range, state maps and trim read-outs
 (smcsq.f16.sixdof, smcsq.f16.turn) against independent computations: the first variable
 outside the range found by brute force, the normal acceleration from the turn's
-centripetal acceleration in the local-level frame (the mutation survivors of
-mutation/results/f16_sixdof.json)."""
+centripetal acceleration in the local-level frame; the lateral look-ups
+(smcsq.f16.lateral) against the book's printed entries and its own index arithmetic
+(tests/reference_f16_sixdof.py); the helpers that build the tables at import, called
+directly (the mutation survivors of mutation/results/f16_sixdof.json)."""
 
 from __future__ import annotations
 
@@ -12,9 +14,11 @@ import numpy as np
 import pytest
 
 from smcsq.base.errors import InputError
-from smcsq.f16 import atmosphere, model, sixdof
+from smcsq.f16 import atmosphere, lateral, model, sixdof
 from smcsq.f16.model import F16Parameters
 from smcsq.f16.turn import trim_six_dof
+
+from .reference_f16_sixdof import book_odd  # the book's own index arithmetic
 
 P30 = F16Parameters(xcg=0.3)
 
@@ -197,3 +201,133 @@ def test_a_turn_rate_and_a_bank_together_are_refused():
     (problem,) = exc.value.problems
     assert problem.message == "give a turn rate or a bank angle, not both"
     assert problem.path == ("bank",)
+
+
+# --- the lateral tables' helpers and look-ups (smcsq.f16.lateral) -----------------------
+
+def test_the_lateral_table_helpers_themselves():
+    # the module-level tables are built at import; their helpers called directly
+    t = lateral._table([[1, 2, 3], [4, 5, 6]])  # rows as printed: one per beta
+    assert t.dtype == np.float64 and t.tolist() == [[1.0, 4.0], [2.0, 5.0], [3.0, 6.0]]
+    assert not t.flags.writeable and t.flags.owndata  # stored [alpha, beta], a copy
+    c = lateral._column([1, 2, 3])
+    assert c.dtype == np.float64 and c.tolist() == [1.0, 2.0, 3.0]
+    assert not c.flags.writeable
+    for table in (lateral.CL_TABLE, lateral.CN_TABLE, lateral.DLDA_TABLE, lateral.DNDR_TABLE):
+        assert table.shape == (12, 7) and not table.flags.writeable
+    for column in lateral.LATERAL_DAMPING:
+        assert column.shape == (12,) and not column.flags.writeable
+
+
+def test_cl_and_cn_at_small_sideslip_are_the_books_interpolation():
+    # between the |beta| = 0 row (zero) and the 5 deg row; at alpha = 0 the book prints
+    # CL(0, 5) = -0.008 and CN(0, 5) = 0.018 (the same in AeroBenchVVPython's listing)
+    for beta in (0.5, 0.9, 1.0, 2.5):
+        assert float(lateral.cl(0.0, beta)) == pytest.approx(-0.008 * beta / 5.0, rel=1e-12)
+        assert float(lateral.cl(0.0, -beta)) == pytest.approx(0.008 * beta / 5.0, rel=1e-12)
+        assert float(lateral.cn(0.0, beta)) == pytest.approx(0.018 * beta / 5.0, rel=1e-12)
+        assert float(lateral.cn(0.0, -beta)) == pytest.approx(-0.018 * beta / 5.0, rel=1e-12)
+    rng = np.random.default_rng(36)
+    alphas = rng.uniform(-12.0, 47.0, 40)
+    betas = np.concatenate([rng.uniform(-1.0, 1.0, 20), rng.uniform(-33.0, 33.0, 20)])
+    for table in (lateral.CL_TABLE, lateral.CN_TABLE):
+        got = lateral.odd_in_beta(table, alphas, betas)
+        want = [book_odd(table, a, b) for a, b in zip(alphas, betas, strict=True)]
+        np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-15)
+
+
+def test_odd_in_beta_at_zero_sideslip_is_the_books_sign():
+    # the book's CL = DUM * SIGN(1.0, BETA): Fortran's SIGN(1.0, 0.0) is +1, so the
+    # beta = 0 row is read as it stands (a table with a non-zero row shows it)
+    table = np.arange(1.0, 85.0).reshape(12, 7)
+    alphas = np.array([-10.0, -2.5, 0.0, 12.0, 45.0])
+    got = lateral.odd_in_beta(table, alphas, 0.0)
+    np.testing.assert_allclose(got, [book_odd(table, a, 0.0) for a in alphas], rtol=1e-14)
+    assert np.all(got > 0.0)
+    # with the book's tables (zero row) CL and CN at beta = 0 are +0.0, not -0.0
+    assert not np.any(np.signbit(lateral.cl(alphas, 0.0)))
+    assert not np.any(np.signbit(lateral.cn(alphas, 0.0)))
+
+
+def test_odd_in_beta_is_odd_for_any_integer_sideslip():
+    # read at |beta| of the value, not of a fixed-width integer (np.abs(int8(-128)) wraps)
+    for b in (np.int8(-128), np.int16(-7), np.int64(-3)):
+        assert float(lateral.cl(10.0, b)) == -float(lateral.cl(10.0, -float(b)))
+        assert float(lateral.cn(10.0, b)) == -float(lateral.cn(10.0, -float(b)))
+
+
+def test_side_force_and_control_sums_are_in_double_precision():
+    # a float32 argument is the number it holds: the look-ups compute in float64 (the
+    # book's CY = -0.02 beta + 0.021 ail/20 + 0.086 rdr/30, AeroBenchVVPython's too)
+    values = (7.3, 11.7, -3.1, 0.35, -19.9, 23.3)
+    for b, ail, rdr in zip(values, values[1:] + values[:1], values[2:] + values[:2],
+                           strict=True):
+        b32, a32, r32 = np.float32(b), np.float32(ail), np.float32(rdr)
+        bb, aa, rr = float(b32), float(a32), float(r32)
+        got = lateral.cy(b32, a32, r32)
+        assert got.dtype == np.float64
+        assert float(got) == -0.02 * bb + 0.021 * aa / 20.0 + 0.086 * rr / 30.0
+        for alpha in (-7.0, 12.5, 33.0):
+            got = lateral.coefficients(alpha, bb, a32, r32)
+            want = lateral.coefficients(alpha, bb, aa, rr)
+            for g, w in zip(got, want, strict=True):
+                assert g.dtype == np.float64 and float(g) == float(w)
+
+
+# --- the data range without a gust, its units, and the state maps' dtype -----------------
+
+def test_without_a_gust_the_angles_are_the_states_own():
+    # no gust given: alpha_air = alpha, beta_air = beta, V_air = V_t (the edges are inside)
+    a_lo, b_hi = math.radians(-10.0), math.radians(30.0)
+    assert sixdof.data_range_violation(500.0, a_lo, b_hi, 0.0, 0.0) is None
+    assert sixdof.data_range_violation(500.0, 0.1, -b_hi, 0.7, 0.0) is None
+    v = sixdof.data_range_violation(500.0, math.radians(50.0), 0.0, 0.4, 0.0)
+    assert v.variable == "alpha" and v.value == pytest.approx(50.0, rel=1e-14)
+    v = sixdof.data_range_violation(500.0, 0.1, math.radians(-35.0), 0.4, 0.0)
+    assert v.variable == "beta" and v.value == pytest.approx(-35.0, rel=1e-14)
+    x = np.zeros(13)
+    x[[sixdof.VT, sixdof.ALPHA, sixdof.BETA, sixdof.PHI]] = 500.0, a_lo, b_hi, 0.6
+    assert sixdof.envelope_violation(x) is None
+    x[sixdof.BETA] = -b_hi
+    assert sixdof.envelope_violation(x) is None
+    x[sixdof.ALPHA] = math.radians(46.0)
+    v = sixdof.envelope_violation(x)
+    assert v.variable == "alpha" and v.value == pytest.approx(46.0, rel=1e-14)
+    x[sixdof.ALPHA], x[sixdof.BETA] = 0.1, math.radians(31.0)
+    v = sixdof.envelope_violation(x)
+    assert v.variable == "beta" and v.value == pytest.approx(31.0, rel=1e-14)
+    x[sixdof.BETA], x[sixdof.VT], x[sixdof.H] = 0.0, 1200.0, 1000.0
+    v = sixdof.envelope_violation(x)
+    mach = 1200.0 / math.sqrt(1.4 * 1716.3 * 519.0 * (1.0 - 0.703e-5 * 1000.0))
+    assert v.variable == "mach" and v.value == pytest.approx(mach, rel=1e-12)
+
+
+def test_no_airspeed_or_no_speed_is_outside_the_range():
+    # V_air = V_t - u_g = 0: outside (the range is V_air > 0), not checked further
+    v = sixdof.data_range_violation(100.0, 0.1, 0.0, 0.0, 0.0, ug=100.0)
+    assert v is not None and v.variable == "V_t" and v.value == 0.0
+    # V_t = 0 with a head gust (V_air > 0): still outside, reported, no ZeroDivisionError
+    v = sixdof.data_range_violation(0.0, 0.1, 0.0, 0.0, 0.0, ug=-10.0)
+    assert v is not None and v.variable == "V_t"
+
+
+def test_violations_carry_their_units():
+    v = sixdof.data_range_violation(-5.0, 0.1, 0.0, 0.0, 0.0)
+    assert (v.unit, str(v)) == ("ft/s", "V_t = -5 ft/s is outside the data range 0 to inf ft/s")
+    units = {n: u for n, u, _, _ in sixdof.DATA_RANGE}
+    assert units == {"V_t": "ft/s", "alpha": "deg", "beta": "deg", "elevator": "deg",
+                     "aileron": "deg", "rudder": "deg", "h": "ft", "mach": "", "throttle": ""}
+    v = sixdof.data_range_violation(500.0, 0.1, 0.0, 0.0, 0.0, 0.5, 0.0, 0.0, -31.0)
+    assert (v.variable, v.unit) == ("rudder", "deg")
+    assert str(v) == "rudder = -31 deg is outside the data range -30 to 30 deg"
+    v = sixdof.data_range_violation(500.0, 0.1, 0.0, 0.0, 60000.0)
+    assert (v.variable, v.unit) == ("h", "ft")
+
+
+def test_the_longitudinal_state_is_float_whatever_the_input():
+    x13 = np.arange(13)  # integers (or float32) in: the model's float64 states out
+    out = sixdof.longitudinal_state(x13)
+    assert out.dtype == np.float64 and out.tolist() == [0.0, 1.0, 4.0, 7.0, 11.0, 12.0]
+    out = sixdof.longitudinal_state(np.full(13, 0.1, dtype=np.float32))
+    assert out.dtype == np.float64 and out[0] == float(np.float32(0.1))
+    assert sixdof.full_state([1, 2, 3, 4, 5, 6]).dtype == np.float64
