@@ -1,7 +1,9 @@
 """smcsq.files.diff piece by piece: the JSON walk (every field counted, each difference's
 line word for word, records matched by key, numbers within tolerance, booleans never
 numbers), the field paths and shortened values, the pandas parser flag, the cells of
-text columns and the summaries (the mutation survivors of mutation/results/diff.json)."""
+text columns and the summaries; diff_frames' tidy tables (a value column on either side),
+its line budget and counts, NaN and ambiguous keys, empty tables and int64 extremes (the
+mutation survivors of mutation/results/diff.json)."""
 
 from __future__ import annotations
 
@@ -686,3 +688,103 @@ def test_no_more_line_when_every_difference_is_shown():
     report = diff.DiffReport((FileDiff("t.csv", lines, 3, 3, n_changed_cells=3),))
     assert "more differences not shown" not in report.render(max_lines=3)
     assert "  ... 1 more differences not shown" in report.render(max_lines=2)
+
+
+# --- diff_frames: which table is tidy, the line budget, the counts, keys ----------------
+
+def _frames(**columns):
+    return pd.DataFrame(columns)
+
+
+def test_a_table_is_tidy_when_either_side_has_a_value_column():
+    # every other common column is then a key (numbers too), rows matched by key, no #n
+    with_value = _frames(scenario=["s1", "s2"], t=np.array([0, 1]), value=[1.0, 2.0])
+    without = _frames(scenario=["s1", "s2"], t=np.array([0, 2]))
+    for a, b, column in ((with_value, without, "missing column 'value' (in A only)"),
+                         (without, with_value, "extra column 'value' (in B only)")):
+        d = diff_frames(a, b, rtol=0.0, atol=0.0, name="t.csv")
+        t_a, t_b = a["t"].iat[1], b["t"].iat[1]
+        assert d.differences == (f"t.csv: {column}", f"t.csv: missing row scenario=s2 t={t_a}",
+                                 f"t.csv: extra row scenario=s2 t={t_b}")
+        assert (d.n_differences, d.n_missing_rows, d.n_extra_rows, d.n_rows_compared) == (
+            3, 1, 1, 1)
+
+
+def test_the_line_budget_is_max_lines_and_the_counts_are_complete():
+    a = _frames(k=list("abcde"), v=[1.0, 2.0, 3.0, 4.0, 5.0])
+    b = _frames(k=list("abcde"), v=[1.5, 2.5, 3.5, 4.5, 5.5])
+    for max_lines in (0, 1, 2, 4):
+        d = diff_frames(a, b, rtol=0.0, atol=0.0, name="t.csv", max_lines=max_lines)
+        assert len(d.differences) == max_lines and d.n_differences == 5
+    d = diff_frames(a, b, rtol=0.0, atol=0.0, name="t.csv", max_lines=2)
+    assert d.differences == ("t.csv: k=a #0 column v: 1.0000 -> 1.5000 (abs 5.0e-01, "
+                             "rel 5.0e-01)",
+                             "t.csv: k=b #0 column v: 2.0000 -> 2.5000 (abs 5.0e-01, "
+                             "rel 2.5e-01)")
+    # the budget also caps the column and ambiguous-key lines
+    c = _frames(k=["x", "x"], p=[1.0, 2.0], q=[1.0, 2.0], value=[1.0, 2.0])
+    d = diff_frames(c, c[["k", "value"]], rtol=0.0, atol=0.0, max_lines=1)
+    assert d.differences == ("missing column 'p' (in A only)",) and d.n_differences == 4
+
+
+def test_every_missing_column_missing_row_and_ambiguous_key_is_counted():
+    a = _frames(k=["x", "y", "z"], p=[1.0, 2.0, 3.0], q=[1.0, 2.0, 3.0], value=[1.0, 2.0, 3.0])
+    b = _frames(k=["x", "y"], value=[1.0, 2.0])
+    d = diff_frames(a, b, rtol=0.0, atol=0.0)
+    # two missing columns; keys k, so z is missing
+    assert d.differences == ("missing column 'p' (in A only)", "missing column 'q' (in A only)",
+                             "missing row k=z (value=3.0)")
+    assert (d.n_differences, d.n_missing_rows, d.n_rows_compared) == (3, 1, 2)
+    # ambiguous keys on both sides, after a missing column: each counted
+    a = _frames(k=["x", "x", "y", "y", "y"], p=np.arange(5.0), value=np.arange(5.0))
+    b = _frames(k=["x", "x", "y"], value=[0.0, 1.0, 2.0])
+    d = diff_frames(a, b, rtol=0.0, atol=0.0)
+    assert d.differences[:4] == ("missing column 'p' (in A only)",
+                                 "ambiguous key k=x: 2 rows in A", "ambiguous key k=y: 3 rows in A",
+                                 "ambiguous key k=x: 2 rows in B")
+    assert d.n_differences == 1 + 2 + 1 + 2  # column, ambiguous (A 2, B 1), 2 rows of y missing
+    assert d.n_missing_rows == 2 and d.n_changed_cells == 0
+
+
+def test_a_missing_number_in_a_key_column_is_a_key_of_its_own():
+    # a sweep axis with a blank cell (NaN): the rows still match by key
+    a = _frames(metric=["m", "m", "m"], gain=[1.0, math.nan, 2.0], value=[1.0, 2.0, 3.0])
+    b = _frames(metric=["m", "m", "m"], gain=[2.0, 1.0, math.nan], value=[3.0, 1.0, 2.5])
+    d = diff_frames(a, b, rtol=0.0, atol=0.0)
+    assert d.n_rows_compared == 3 and d.differences == (
+        "metric=m gain=nan: 2.0000 -> 2.5000 (abs 5.0e-01, rel 2.5e-01)",)
+
+
+def test_empty_tables_compare():
+    header = _frames(metric=pd.Series([], dtype=object), value=pd.Series([], dtype=float))
+    one = _frames(metric=["m"], value=[1.0])
+    d = diff_frames(header, header, rtol=0.0, atol=0.0)
+    assert d.same and d.n_rows_compared == 0
+    d = diff_frames(header, one, rtol=0.0, atol=0.0)
+    assert d.differences == ("extra row metric=m (value=1.0)",) and d.n_extra_rows == 1
+    d = diff_frames(one, header, rtol=0.0, atol=0.0)
+    assert d.differences == ("missing row metric=m (value=1.0)",) and d.n_missing_rows == 1
+    plain = _frames(x=[1.0, 2.0])
+    d = diff_frames(plain.iloc[:0], plain, rtol=0.0, atol=0.0)
+    assert d.differences == ("extra row row 0", "extra row row 1")
+
+
+def test_ambiguous_keys_are_named_once_per_key_and_side():
+    a = _frames(k=["x", "y", "x", "x"], value=[1.0, 2.0, 3.0, 4.0])
+    b = _frames(k=["x", "y", "y"], value=[1.0, 2.0, 2.0])
+    d = diff_frames(a, b, rtol=0.0, atol=0.0)
+    assert d.differences[:2] == ("ambiguous key k=x: 3 rows in A",
+                                 "ambiguous key k=y: 2 rows in B")
+    # two ambiguous keys; x #1 and x #2 missing, y #1 extra
+    assert (d.n_differences, d.n_missing_rows, d.n_extra_rows) == (5, 2, 1)
+
+
+def test_integers_far_apart_are_never_equal():
+    # int64 columns compared as numbers (float64): no wrap-around of a - b
+    big = np.array([9_000_000_000_000_000_000], dtype=np.int64)
+    a, b = _frames(k=["x"], v=big), _frames(k=["x"], v=-big)
+    d = diff_frames(a, b, rtol=0.1, atol=0.0)
+    assert d.n_changed_cells == 1
+    assert d.differences == ("k=x #0 column v: 9000000000000000000 -> -9000000000000000000 "
+                             "(abs 1.8e+19, rel 2.0e+00)",)
+    assert diff_frames(a, a, rtol=0.0, atol=0.0).same
