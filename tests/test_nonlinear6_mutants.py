@@ -13,6 +13,7 @@ import pytest
 from smcsq.f16 import sixdof
 from smcsq.f16.atmosphere import speed_of_sound_one
 from smcsq.simulation import nonlinear6
+from smcsq.simulation.nonlinear import Relinearisation
 from smcsq.simulation.nonlinear6 import VARIABLES6, cell_distance6, inspect6
 
 TRIM = dict(V_t=502.0, alpha=0.05, beta=0.0, phi=0.0, theta=0.05, p=0.0, q=0.0, r=0.0,
@@ -183,3 +184,48 @@ def test_the_lag_engine_differentiates_the_power_and_the_gust_columns():
     ih = block.n
     assert block.P[idx["power"], ih + 1] == 1.0 and block.T[ih + 1, idx["power"]] == 1.0
     assert block.P[idx["h"], ih] == 1.0 and block.T[ih, idx["h"]] == 1.0
+
+
+# --- when the six-degree-of-freedom loop re-linearises ----------------------------------
+
+def _thresholds6(rule: Relinearisation) -> tuple[float, ...]:
+    """The threshold of each field of inspect6's key ``(V_air, alpha_air deg, theta, q, h,
+    pow, elevator, throttle, beta_air deg, phi, p, r, aileron, rudder)``: the rule's own
+    longitudinal ones, and the lateral ones as the default rule's like variables (beta as
+    alpha, phi as theta, p and r as q, aileron and rudder as the elevator), all scaled."""
+    d, k = Relinearisation(), rule.scale
+    return (k * rule.airspeed, k * rule.alpha_deg, k * rule.theta, k * rule.q,
+            k * rule.altitude, k * rule.power, k * rule.elevator_deg, k * rule.throttle,
+            k * d.alpha_deg, k * d.theta, k * d.q, k * d.q, k * d.elevator_deg,
+            k * d.elevator_deg)
+
+
+# every threshold different (but p and r, aileron and rudder: equal by construction)
+RULE6 = Relinearisation(airspeed=0.75, alpha_deg=0.0625, theta=0.03125, q=0.1875,
+                        altitude=16.0, power=0.4375, elevator_deg=0.28125, throttle=0.015625,
+                        scale=20.0)
+
+
+@pytest.mark.parametrize("rule", [Relinearisation(), RULE6], ids=["default", "custom"])
+def test_the_loop_relinearises_when_one_variable_moved_past_its_threshold(rule):
+    moved = nonlinear6.SixDofEquations.moved_rule(rule)
+    th = _thresholds6(rule)
+    assert th[8:] == tuple(rule.scale * x for x in (0.5, 0.05, 0.125, 0.125, 5.0, 5.0))
+    # a point far from zero, every field different: no move is no move
+    far = tuple(1000.0 * (i + 1) for i in range(14))
+    assert not moved(far, far)
+    # each field alone, from k0 = th (so the distances below are exact): at its
+    # threshold either way not moved, one ulp further moved
+    for i in range(14):
+        k0 = list(th)
+        for at, past in ((2.0 * th[i], math.nextafter(2.0 * th[i], math.inf)),
+                         (0.0, -math.ulp(th[i]))):
+            key = list(k0)
+            key[i] = at
+            assert abs(key[i] - k0[i]) == th[i]
+            assert not moved(tuple(key), tuple(k0)), (i, at)
+            key[i] = past
+            assert moved(tuple(key), tuple(k0)), (i, past)
+        # and a move of a tenth of the threshold in every field at once is no move
+        key = [x + 0.1 * t for x, t in zip(far, th, strict=True)]
+        assert not moved(tuple(key), far)
