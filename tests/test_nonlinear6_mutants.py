@@ -229,3 +229,78 @@ def test_the_loop_relinearises_when_one_variable_moved_past_its_threshold(rule):
         # and a move of a tenth of the threshold in every field at once is no move
         key = [x + 0.1 * t for x, t in zip(far, th, strict=True)]
         assert not moved(tuple(key), far)
+
+
+def test_the_cell_distance_of_a_banked_aircraft_in_a_gust_is_air_relative():
+    # wings not level: the gust's w_g and v_g rotate into alpha and beta by the bank
+    # (alpha_air 0.03 deg above its cell's edge, the nearest of all; Mach 0.5, mid-cell)
+    phi, ug, vg, wg = 0.9, 10.0, -15.0, 25.0
+    vt = ug + 0.5 * speed_of_sound_one(3000.0)
+    alpha = math.radians(5.03) + (wg * math.cos(phi) - vg * math.sin(phi)) / vt
+    v = _v(alpha=alpha, beta=math.radians(3.0), phi=phi, w_g=wg, v_g=vg, u_g=ug,
+           elevator=-4.0, throttle=0.0, power=20.0, h=3000.0, V_t=vt)
+    v_air, a_deg, b_deg = _air(v)
+    assert a_deg == pytest.approx(5.03, abs=1e-9)
+    stop, _, cells = inspect6(0.0, v)
+    assert stop is None and cells[:2] == (math.floor(a_deg / 5.0), math.floor(b_deg / 5.0))
+    mach = v_air / speed_of_sound_one(3000.0)
+    ka, kb = cells[:2]
+    edges = [a_deg - 5.0 * ka, 5.0 * (ka + 1) - a_deg, b_deg - 5.0 * kb, 5.0 * (kb + 1) - b_deg,
+             -4.0 + 12.0, 0.0 + 4.0, mach - 0.2 * cells[3], 0.2 * (cells[3] + 1) - mach,
+             10000.0 - 3000.0, 0.77, 50.0 / 64.94, 50.0 - 20.0]  # h: cell 0
+    assert cells[4] == 0 and cell_distance6(cells, v) == pytest.approx(min(edges), rel=1e-9)
+    assert cell_distance6(cells, v) == pytest.approx(0.03, abs=1e-9)
+
+
+class _Ctx:
+    """The two signals and the size SixDofPlantBlock._variable_rows reads."""
+
+    def __init__(self, size: int, signals: dict[str, np.ndarray]):
+        self.size, self._signals = size, signals
+        self.seg, self.modes = 0, ()
+
+    def signal(self, name: str) -> np.ndarray:
+        return self._signals[name]
+
+
+def test_the_gust_channels_and_input_disturbances_enter_the_variables():
+    from smcsq.f16.turn import trim_six_dof
+    from smcsq.simulation.scenario import NonlinearPlant
+
+    nl = NonlinearPlant("f16", trim_six_dof(502.0, 500.0), "static", axes="all")
+    plant = nonlinear6.linear_plant6(nl)
+    aileron = plant.input_names.index("aileron")
+    routes = (("u_g", 0), ("input", aileron), ("w_g", 0), ("v_g", 0))
+    block = nonlinear6.SixDofPlantBlock(plant, nl, routes)
+    size = block.n_states + 3
+    rng = np.random.default_rng(12)
+    U = rng.normal(size=(4, size))
+    CH = rng.normal(size=(4, size))
+    rows = block._variable_rows(_Ctx(size, {"u_applied": U, "channels": CH}))
+    idx = {n: i for i, n in enumerate(VARIABLES6)}
+    np.testing.assert_array_equal(rows[idx["u_g"]], CH[0])
+    np.testing.assert_array_equal(rows[idx["w_g"]], CH[2])
+    np.testing.assert_array_equal(rows[idx["v_g"]], CH[3])
+    np.testing.assert_allclose(rows[idx["aileron"]], np.degrees(U[aileron] + CH[1]),
+                               rtol=1e-15)
+    for name in ("elevator", "rudder"):
+        i = plant.input_names.index(name)
+        np.testing.assert_allclose(rows[idx[name]], np.degrees(U[i]), rtol=1e-15)
+    np.testing.assert_array_equal(rows[idx["throttle"]], U[plant.input_names.index("throttle")])
+
+
+def test_closed_loop6_passes_the_relinearisation_rule_on(monkeypatch):
+    seen = {}
+
+    def fake(loop, spec, relinearisation, **kw):
+        seen.update(loop=loop, spec=spec, rule=relinearisation, **kw)
+        return "loop"
+
+    monkeypatch.setattr(nonlinear6, "closed_loop", fake)
+    rule = Relinearisation(scale=0.5)
+    assert nonlinear6.closed_loop6("L", "S", rule) == "loop"
+    assert seen == {"loop": "L", "spec": "S", "rule": rule,
+                    "block_type": nonlinear6.SixDofPlantBlock,
+                    "equations_type": nonlinear6.SixDofEquations}
+    nonlinear6.closed_loop6("L", "S")
+    assert seen["rule"] is None
