@@ -304,3 +304,76 @@ def test_closed_loop6_passes_the_relinearisation_rule_on(monkeypatch):
                     "equations_type": nonlinear6.SixDofEquations}
     nonlinear6.closed_loop6("L", "S")
     assert seen["rule"] is None
+
+
+def _nearest_kinks(x: float, kinks) -> float:
+    """Distance from ``x`` to the nearest kink at or below it and above it (none: no
+    edge on that side)."""
+    below = max((k for k in kinks if k <= x), default=None)
+    above = min((k for k in kinks if k > x), default=None)
+    return min(x - below if below is not None else math.inf,
+               above - x if above is not None else math.inf)
+
+
+def test_the_cell_distance_is_the_distance_to_the_nearest_kinks():
+    # the kinks inside the data range, from the tables' grids: alpha -5 ... 40 (the ends
+    # -10 and 45 are the range's, extrapolated beyond), beta every 5 from -25 to 25, the
+    # elevator at -12, 0, 12, Mach at 0.2 ... 0.8, h at 10 000 ... 40 000 ft; the throttle
+    # at 0.77 and at military power (50 / 64.94), the power at 50 %
+    kinks = (range(-5, 41, 5), range(-25, 26, 5), (-12, 0, 12), (0.2, 0.4, 0.6, 0.8),
+             range(10000, 40001, 10000))
+    rng = np.random.default_rng(10)
+    n = 0
+    for _ in range(3000):
+        v = _random(rng)
+        stop, _, cells = inspect6(0.0, v)
+        if stop is not None:
+            continue
+        n += 1
+        v_air, a_deg, b_deg = _air(v)
+        x = (a_deg, b_deg, v[11], v_air / speed_of_sound_one(v[8]), v[8])
+        want = [_nearest_kinks(xi, k) for xi, k in zip(x, kinks, strict=True)]
+        thr, pw = v[10], v[9]
+        want += [abs(thr - 0.77), abs(thr - 50.0 / 64.94), abs(pw - 50.0)]
+        assert cell_distance6(cells, v) == pytest.approx(min(want), rel=1e-9, abs=1e-12), v
+    assert n > 200
+    # and at the ends of each grid, just inside the data range: no edge there
+    for changes in ({"alpha": math.radians(-9.99)}, {"alpha": math.radians(44.99)},
+                    {"beta": math.radians(-29.99)}, {"beta": math.radians(29.99)},
+                    {"elevator": -24.99}, {"elevator": 24.99}, {"V_t": 11.0},
+                    {"V_t": 1100.0, "h": 2000.0}, {"h": 10.0}, {"h": 49990.0}):
+        v = _v(**changes)
+        stop, _, cells = inspect6(0.0, v)
+        assert stop is None, changes
+        v_air, a_deg, b_deg = _air(v)
+        x = (a_deg, b_deg, v[11], v_air / speed_of_sound_one(v[8]), v[8])
+        want = [_nearest_kinks(xi, k) for xi, k in zip(x, kinks, strict=True)]
+        want += [abs(v[10] - 0.77), abs(v[10] - 50.0 / 64.94), abs(v[9] - 50.0)]
+        assert cell_distance6(cells, v) == pytest.approx(min(want), rel=1e-9), changes
+
+
+def test_the_initial_exit_is_of_the_trim_moved_by_the_initial_deviations_in_still_air():
+    from types import SimpleNamespace
+
+    from smcsq.f16.turn import trim_six_dof
+    from smcsq.simulation.scenario import NonlinearPlant
+
+    trim = trim_six_dof(502.0, 500.0)
+    nl = NonlinearPlant("f16", trim, "static", axes="all")
+    plant = SimpleNamespace(state_names=nonlinear6.STATES6)
+
+    def x0(**dev):
+        return np.array([dev.get(name, 0.0) for name in nonlinear6.STATES6])
+
+    assert nonlinear6.initial_exit6(nl, plant, x0()) is None
+    # alpha = alpha_trim + (theta - gamma_fp) deviations
+    stop = nonlinear6.initial_exit6(nl, plant, x0(theta=math.radians(47.0),
+                                                  gamma_fp=math.radians(-3.0)))
+    assert stop.variable == "alpha" and stop.above and stop.bound == 45.0
+    assert stop.value == pytest.approx(math.degrees(trim.alpha) + 50.0, rel=1e-12)
+    stop = nonlinear6.initial_exit6(nl, plant, x0(beta=math.radians(-35.0), phi=0.3))
+    assert stop.variable == "beta" and not stop.above and stop.bound == -30.0
+    assert stop.value == pytest.approx(math.degrees(trim.beta) - 35.0, rel=1e-12)
+    stop = nonlinear6.initial_exit6(nl, plant, x0(V_t=700.0))
+    assert stop.variable == "mach" and stop.above
+    assert stop.value == pytest.approx(1202.0 / speed_of_sound_one(500.0), rel=1e-12)
