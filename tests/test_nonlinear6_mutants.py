@@ -370,6 +370,7 @@ def test_the_initial_exit_is_of_the_trim_moved_by_the_initial_deviations_in_stil
     stop = nonlinear6.initial_exit6(nl, plant, x0(theta=math.radians(47.0),
                                                   gamma_fp=math.radians(-3.0)))
     assert stop.variable == "alpha" and stop.above and stop.bound == 45.0
+    assert stop.time == 0.0  # the initial state: at t = 0
     assert stop.value == pytest.approx(math.degrees(trim.alpha) + 50.0, rel=1e-12)
     stop = nonlinear6.initial_exit6(nl, plant, x0(beta=math.radians(-35.0), phi=0.3))
     assert stop.variable == "beta" and not stop.above and stop.bound == -30.0
@@ -377,3 +378,20 @@ def test_the_initial_exit_is_of_the_trim_moved_by_the_initial_deviations_in_stil
     stop = nonlinear6.initial_exit6(nl, plant, x0(V_t=700.0))
     assert stop.variable == "mach" and stop.above
     assert stop.value == pytest.approx(1202.0 / speed_of_sound_one(500.0), rel=1e-12)
+
+
+def test_the_equations_count_their_evaluations():
+    from smcsq.f16.turn import trim_six_dof
+    from smcsq.simulation.scenario import NonlinearPlant
+
+    trim = trim_six_dof(502.0, 500.0)
+    eq = nonlinear6.SixDofEquations(NonlinearPlant("f16", trim, "static", axes="all"),
+                                    gust=False)
+    assert eq.evaluations == 0
+    v = np.array([*np.asarray(trim.x)[list(sixdof.REDUCED)], *trim.u, 0.0, 0.0, 0.0])
+    f0 = eq(v)
+    assert eq.evaluations == 1 and f0.shape == (10,)
+    eq(v)
+    assert eq.evaluations == 2
+    eq.linearise(v, f0, 0)
+    assert eq.evaluations == 2 + len(eq.columns)  # one-sided: one more per column
