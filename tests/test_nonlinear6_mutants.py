@@ -395,3 +395,64 @@ def test_the_equations_count_their_evaluations():
     assert eq.evaluations == 2
     eq.linearise(v, f0, 0)
     assert eq.evaluations == 2 + len(eq.columns)  # one-sided: one more per column
+
+
+# --- the linearisation the laws are designed on -----------------------------------------
+
+def _gust_response(trim) -> np.ndarray:
+    """d(plant-state derivative)/d[u_g, w_g, v_g] at the trim by central differences of
+    smcsq.f16.sixdof's derivative (static engine), on the states V_t, gamma_fp = theta -
+    alpha, q, theta, beta, phi, p, r."""
+    f = sixdof.derivative_function(trim.params, "static")
+    v = [*np.asarray(trim.x)[list(sixdof.REDUCED)], *trim.u]
+    h = 1e-3
+    cols = []
+    for g in (0, 2, 1):  # u_g, w_g, v_g among f's (u_g, v_g, w_g)
+        gp, gm = [0.0] * 3, [0.0] * 3
+        gp[g], gm[g] = h, -h
+        d = (np.array(f(*v, *gp)) - np.array(f(*v, *gm))) / (2 * h)
+        vt, al, be, ph, th, p, q, r = d[:8]
+        cols.append([vt, th - al, q, th, be, ph, p, r])
+    return np.array(cols).T
+
+
+def test_the_linear_plant_names_its_variables_and_its_gust_response():
+    from smcsq.f16.turn import trim_six_dof
+    from smcsq.simulation.scenario import NonlinearPlant
+
+    trim = trim_six_dof(502.0, 500.0)
+    nl = NonlinearPlant("f16", trim, "static", axes="all")
+    plant = nonlinear6.linear_plant6(nl)
+    assert plant.name == "f16_nonlinear"
+    assert plant.state_names == nonlinear6.STATES6 and plant.input_names == nonlinear6.INPUTS6
+    assert plant.state_units == ("ft/s", "rad", "rad/s", "rad", "rad", "rad", "rad/s", "rad/s")
+    assert plant.input_units == ("rad", "1", "rad", "rad")
+    ad = plant.airdata
+    names = nonlinear6.STATES6
+    assert (ad.airspeed, ad.flight_path, ad.pitch, ad.sideslip) == (
+        names.index("V_t"), names.index("gamma_fp"), names.index("theta"),
+        names.index("beta"))
+    assert ad.trim_airspeed == 502.0
+    want = _gust_response(trim)
+    assert ad.gust_inputs.shape == (8, 3)
+    np.testing.assert_allclose(ad.gust_inputs, want, rtol=1e-5, atol=1e-9)
+    assert plant.description == (
+        "Stevens & Lewis F-16, six degrees of freedom, linearised at V_t = 502 ft/s, h = 500 "
+        "ft, gamma = 0 deg, xcg = 0.35, wings level; deviations from trim (gamma_fp = theta "
+        "- alpha); nonlinear six-degree-of-freedom equations simulated about the trim "
+        "(engine static); the laws are designed on this linearisation")
+    linear = nonlinear6.linear_plant6(nl, simulated=False)
+    assert linear.description.endswith(
+        "(gamma_fp = theta - alpha); this linearisation simulated (simulate: linearised)")
+
+
+def test_the_linear_plant_of_a_turn_says_so():
+    from smcsq.f16.model import F16Parameters
+    from smcsq.f16.turn import trim_six_dof
+    from smcsq.simulation.scenario import NonlinearPlant
+
+    trim = trim_six_dof(502.0, 0.0, 0.0, 0.3, params=F16Parameters(xcg=0.3))
+    plant = nonlinear6.linear_plant6(NonlinearPlant("f16", trim, "static", axes="all"))
+    bank = f"{math.degrees(trim.phi):.4g}"
+    assert (f"xcg = 0.3, turning at 0.3 rad/s, bank {bank} deg; deviations from trim"
+            in plant.description)
