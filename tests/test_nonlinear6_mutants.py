@@ -12,6 +12,7 @@ import pytest
 
 from smcsq.f16 import sixdof
 from smcsq.f16.atmosphere import speed_of_sound_one
+from smcsq.f16.model import RAD_TO_DEG
 from smcsq.simulation import nonlinear6
 from smcsq.simulation.nonlinear import Relinearisation
 from smcsq.simulation.nonlinear6 import VARIABLES6, cell_distance6, inspect6
@@ -456,3 +457,67 @@ def test_the_linear_plant_of_a_turn_says_so():
     bank = f"{math.degrees(trim.phi):.4g}"
     assert (f"xcg = 0.3, turning at 0.3 rad/s, bank {bank} deg; deviations from trim"
             in plant.description)
+
+
+def test_finite_rates_whose_sum_overflows_are_inside_not_a_crash():
+    # phi, theta, p, q, r and the power are not range variables: finite is inside, even
+    # when their sum overflows (this raised AssertionError: inspect6 said outside, the
+    # named check found nothing outside); a non-finite one is still named
+    v = _v(p=1e308, q=1e308)
+    stop, key, cells = inspect6(0.0, v)
+    assert stop is None and key[3] == 1e308 and key[10] == 1e308 and cells
+    stop = inspect6(0.0, _v(p=1e308, q=1e308, r=math.inf))[0]
+    assert stop is not None and stop.variable == "r" and stop.value == math.inf
+
+
+def test_every_bound_of_the_data_range_is_inside():
+    def exactly(target_deg: float) -> float:
+        """A radian value whose degrees are exactly target_deg."""
+        x = target_deg / RAD_TO_DEG
+        for _ in range(8):
+            if x * RAD_TO_DEG == target_deg:
+                return x
+            x = math.nextafter(x, math.inf if x * RAD_TO_DEG < target_deg else -math.inf)
+        raise AssertionError(target_deg)
+
+    a_sound = speed_of_sound_one(500.0)
+    for changes in ({"alpha": exactly(-10.0)}, {"alpha": exactly(45.0)},
+                    # (no float x has x * 180/pi == +-30.0 exactly: beta_air never
+                    # equals its bounds)
+                    {"elevator": -25.0}, {"elevator": 25.0}, {"aileron": -21.5},
+                    {"aileron": 21.5}, {"rudder": -30.0}, {"rudder": 30.0}, {"h": 0.0},
+                    {"h": 50000.0, "V_t": 400.0}, {"throttle": 0.0}, {"throttle": 1.0},
+                    {"V_t": a_sound},  # Mach 1 exactly
+                    {"V_t": 5e-324}):  # Mach 0: the airspeed's quotient underflows
+        v = _v(**changes)
+        assert _violation(v) is None, changes
+        stop, _, cells = inspect6(0.0, v)
+        assert stop is None and len(cells) == 8, changes
+    # at the upper ends the cells are the last ones (alpha 45 deg: floor 9, clamped to 8)
+    top = _v(alpha=exactly(45.0), elevator=25.0, h=50000.0, V_t=speed_of_sound_one(50000.0))
+    assert inspect6(0.0, top)[2][:5] == (8, 0, 1, 4, 4)
+    assert inspect6(0.0, _v(elevator=-25.0))[2][2] == -2
+    # just outside each: the named check's variable
+    for changes, name in (({"alpha": math.nextafter(exactly(45.0), 1.0)}, "alpha"),
+                          ({"h": math.nextafter(0.0, -1.0)}, "h"),
+                          ({"throttle": math.nextafter(1.0, 2.0)}, "throttle"),
+                          ({"V_t": math.nextafter(a_sound, 2e3)}, "mach")):
+        stop = inspect6(0.0, _v(**changes))[0]
+        assert stop is not None and stop.variable == name, changes
+
+
+def test_no_speed_or_no_airspeed_is_an_exit():
+    for changes in ({"V_t": 0.0, "u_g": -10.0}, {"V_t": -5.0, "u_g": -10.0},
+                    {"V_t": 100.0, "u_g": 100.0}, {"V_t": -1.0}):
+        stop = inspect6(0.0, _v(**changes))[0]
+        assert stop is not None and stop.variable == "V_t", changes
+
+
+@pytest.mark.parametrize("gust", ["u_g", "v_g", "w_g"])
+def test_each_gust_component_alone_acts_air_relative(gust):
+    v = _v(phi=0.4, **{gust: 12.0})
+    v_air, a_deg, b_deg = _air(v)
+    stop, key, _ = inspect6(0.0, v)
+    assert stop is None
+    assert key[0] == pytest.approx(v_air, rel=1e-15) and key[1] == pytest.approx(a_deg, rel=1e-13)
+    assert key[8] == pytest.approx(b_deg, rel=1e-13, abs=1e-15)

@@ -106,7 +106,10 @@ def inspect6(t: float, v: list[float]
     mach = v_air / speed_of_sound_one(h)
     if not (_A_LO <= a_deg <= _A_HI and _B_LO <= b_deg <= _B_HI and _E_LO <= el <= _E_HI
             and _AI_LO <= ail <= _AI_HI and _R_LO <= rdr <= _R_HI and _M_LO <= mach <= _M_HI
-            and 0.0 <= thr <= 1.0 and math.isfinite(phi + theta + p + q + r + pw)):
+            and 0.0 <= thr <= 1.0
+            and (math.isfinite(phi + theta + p + q + r + pw)  # one test on the common path;
+                 # a sum of finite values can overflow: then each of them is tested
+                 or all(map(math.isfinite, (phi, theta, p, q, r, pw))))):
         return _exit6(t, v), (), ()
     ka = math.floor(a_deg * 0.2)
     kb = math.floor(b_deg * 0.2)
