@@ -497,6 +497,10 @@ def test_every_bound_of_the_data_range_is_inside():
     top = _v(alpha=exactly(45.0), elevator=25.0, h=50000.0, V_t=speed_of_sound_one(50000.0))
     assert inspect6(0.0, top)[2][:5] == (8, 0, 1, 4, 4)
     assert inspect6(0.0, _v(elevator=-25.0))[2][2] == -2
+    # the throttle commanding military power exactly (64.94 thr = 50.0 to the bit) is on
+    # the military side of that break
+    assert 64.94 * (50.0 / 64.94) == 50.0
+    assert inspect6(0.0, _v(throttle=50.0 / 64.94))[2][5:7] == (False, True)
     # just outside each: the named check's variable
     for changes, name in (({"alpha": math.nextafter(exactly(45.0), 1.0)}, "alpha"),
                           ({"h": math.nextafter(0.0, -1.0)}, "h"),
