@@ -285,3 +285,18 @@ def test_a_state_is_still_in_its_mode_while_every_guard_holds():
     rated["actuators"] = {"elevator": {"rate_limit": 0.5}}
     rated["controllers"] = ["pseudo_inverse"]
     assert prepare(spec_of(rated)).loops["pseudo_inverse"].integrator.still_in is None
+
+
+def test_finite_rates_whose_sum_overflows_are_inside_not_a_crash():
+    """_inspect tests theta + q + pw for finiteness in one go; finite values whose sum
+    overflows are still finite (not range-checked), so inside the data range -- before,
+    _exit_of's assertion failed on them (no variable outside)."""
+    from smcsq.simulation.nonlinear import _inspect
+
+    inside = [500.0, 0.05, 1e308, 1e308, 10000.0, 50.0, 0.0, 0.5, 0.0, 0.0]
+    exit_, values, cells = _inspect(0.0, inside)
+    assert exit_ is None and values[2:4] == (1e308, 1e308) and cells
+    bad = list(inside)
+    bad[3] = math.inf
+    exit_, values, cells = _inspect(0.0, bad)
+    assert exit_ is not None and exit_.variable == "q" and values == () and cells == ()

@@ -191,7 +191,9 @@ def _inspect(t: float, v: list[float]
     the common path is kept to plain comparisons)."""
     vt, alpha, theta, q, h, pw, el, thr, ug, wg = v
     air = air_relative_in_range(vt, alpha, h, el, thr, ug, wg)
-    if air is None or not math.isfinite(theta + q + pw):
+    if air is None or not (math.isfinite(theta + q + pw)  # one test on the common path;
+                           # a sum of finite values can overflow: then each is tested
+                           or all(map(math.isfinite, (theta, q, pw)))):
         return _exit_of(t, v), (), ()
     v_air, a_deg, mach = air
     ka = math.floor(a_deg * 0.2)
