@@ -267,6 +267,12 @@ def test_smcsqs_own_rows_are_taken_as_written():
     assert sweeps._plain_rows(OWN.rstrip("\n")) == rows  # no final newline
     assert sweeps._plain_rows(OWN.split("\n")[0] + "\n") == []  # a header alone
     assert list(sweeps._metric_lines(OWN)) == [(r, r.split(",")) for r in rows]
+    # a cell with a space in it is a cell like any other
+    spaced = OWN.replace(",m\n", ",m per s\n")
+    assert sweeps._plain_rows(spaced) == [rows[0].replace(",m", ",m per s"), rows[1]]
+    # CRLF without a quote: parsed, the CR not kept in the last cell
+    assert list(sweeps._metric_lines(OWN.replace("\n", "\r\n"))) == [
+        (r, r.split(",")) for r in rows]
 
 
 @pytest.mark.parametrize("text", [
@@ -426,7 +432,7 @@ def test_a_folder_where_a_sweep_file_goes_is_refused_by_name(swept, target, what
     (root / target).mkdir()
     with pytest.raises(InputError) as info:
         sweeps.assemble(load_sweep(path), root)
-    assert what in str(info.value)
+    assert f"so the {what} is not written" in str(info.value)
 
 
 def test_the_heat_map_is_given_the_points_cells_units_and_first_manifest(swept,
