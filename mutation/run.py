@@ -225,11 +225,12 @@ def run_group(group: Group, names: list[str], max_children: int, fresh: bool) ->
             widen_test_map(group, shared)
         code = subprocess.call(cmd, cwd=group.work, stdout=out, stderr=subprocess.STDOUT)
     seconds = time.monotonic() - start
-    runs = [] if fresh else load_record(group).get("runs", [])
+    previous = {} if fresh else load_record(group)
+    runs = previous.get("runs", [])
     runs.append({"date": dt.datetime.now().isoformat(timespec="seconds"),
                  "seconds": round(seconds, 1), "max_children": max_children,
                  "names": names, "exit": code})
-    write_record(group, runs, commit)
+    write_record(group, runs, commit, previous)
     print(f"[{group.name}] done in {seconds / 60:.1f} min (exit {code})", flush=True)
     return code
 
@@ -259,8 +260,21 @@ def mutmut_diff(group: Group, name: str) -> str:
         os.chdir(cwd)
 
 
-def write_record(group: Group, runs: list[dict], commit: str) -> None:
+def keep_earlier_kills(status: dict[str, str], previous: dict[str, str]) -> dict[str, str]:
+    """``status`` with the mutants mutmut now reports "not checked" but an earlier run of
+    the same code killed given their earlier status. mutmut 3.8 forgets every result when
+    a group's test selection changes, and a ``--reuse`` run then tests only the mutants it
+    names: the others were killed by tests that are still there (tests are added, not
+    taken away, between the runs of a record), so they stay killed."""
+    return {n: previous[n] if st == "not checked" and previous.get(n) in KILLED else st
+            for n, st in status.items()}
+
+
+def write_record(group: Group, runs: list[dict], commit: str,
+                 previous: dict | None = None) -> None:
     status = mutmut_results(group)
+    if previous:
+        status = keep_earlier_kills(status, previous.get("status", {}))
     diffs = {n: mutmut_diff(group, n) for n, st in sorted(status.items())
              if st not in KILLED or st == "timeout"}
     import mutmut
