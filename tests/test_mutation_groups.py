@@ -75,3 +75,17 @@ def test_each_group_names_existing_files_functions_and_tests(groups):
             assert (ROOT / file).is_file(), (g.name, test)
             if name:
                 assert f"def {name}(" in (ROOT / file).read_text(), (g.name, test)
+
+
+def test_a_reuse_run_keeps_the_kills_mutmut_forgot():
+    """mutmut 3.8 resets every result when a group's tests change; a --reuse run tests
+    only the mutants it names, so the others, reported "not checked", keep an earlier
+    kill -- but not an earlier survival, and a fresh result always wins."""
+    keep = _run_module().keep_earlier_kills
+    status = {"a": "not checked", "b": "not checked", "c": "survived", "d": "killed",
+              "e": "not checked"}
+    previous = {"a": "killed", "b": "survived", "c": "killed", "d": "survived",
+                "e": "timeout"}
+    assert keep(status, previous) == {"a": "killed", "b": "not checked", "c": "survived",
+                                      "d": "killed", "e": "timeout"}
+    assert keep(status, {}) == status
