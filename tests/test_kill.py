@@ -19,7 +19,9 @@ from .conftest import ROOT
 SWEEP = """\
 name: killed
 base: {base}
-axes: [{{path: design.gamma, range: {{start: 5.0, stop: 40.0, num: 48}}}}]
+# 144 points: a quiet machine runs 48 in about a second, and a SIGTERM 0.3 s after the
+# first point could find all 48 done ("killed part-way" then fails)
+axes: [{{path: design.gamma, range: {{start: 5.0, stop: 40.0, num: 144}}}}]
 """
 
 
@@ -71,7 +73,7 @@ def test_a_killed_sweep_leaves_no_orphans_and_resumes_identically(tmp_path, how)
     proc.wait(timeout=30)
     assert _gone(children, within=10.0), "pool workers outlived their parent"
     done = _complete_points(out / "killed")
-    assert 1 <= len(done) < 48  # killed part-way
+    assert 1 <= len(done) < 144  # killed part-way
     assert _sweep(path, out, "--resume").wait(timeout=300) == 0
     assert (out / "killed" / "sweep.csv").read_bytes() == (
         reference / "killed" / "sweep.csv").read_bytes()
