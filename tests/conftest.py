@@ -75,6 +75,20 @@ def random_plant(rng: np.random.Generator, n: int, m: int):
     return plants.matrix_plant(A, B)
 
 
+def inside_draws(inspect, draw, seed: int, n: int = 3000, least: int = 200):
+    """``(v, key, cells)`` for each of ``n`` random states ``draw(rng)`` that an F-16
+    loop's data-range check ``inspect(0.0, v)`` finds inside; at least ``least`` of them."""
+    rng = np.random.default_rng(seed)
+    found = 0
+    for _ in range(n):
+        v = draw(rng)
+        stop, key, cells = inspect(0.0, v)
+        if stop is None:
+            found += 1
+            yield v, key, cells
+    assert found > least, f"only {found} of {n} draws inside the data range"
+
+
 def assert_rejected(tmp_path: Path, text: str, field: str, message: str,
                     command: str = "run") -> None:
     """A scenario file with ``text`` exits 2 naming ``field`` and ``message``, without a

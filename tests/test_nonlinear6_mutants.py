@@ -17,6 +17,8 @@ from smcsq.simulation import nonlinear6
 from smcsq.simulation.nonlinear import Relinearisation
 from smcsq.simulation.nonlinear6 import VARIABLES6, cell_distance6, inspect6
 
+from .conftest import inside_draws
+
 TRIM = dict(V_t=502.0, alpha=0.05, beta=0.0, phi=0.0, theta=0.05, p=0.0, q=0.0, r=0.0,
             h=500.0, power=15.0, throttle=0.15, elevator=-2.0, aileron=0.0, rudder=0.0,
             u_g=0.0, v_g=0.0, w_g=0.0)
@@ -102,14 +104,7 @@ def _cells(v):
 
 
 def test_inside_the_key_and_cells_are_the_air_relative_variables_and_table_cells():
-    rng = np.random.default_rng(9)
-    inside = 0
-    for _ in range(3000):
-        v = _random(rng)
-        stop, key, cells = inspect6(0.0, v)
-        if stop is not None:
-            continue
-        inside += 1
+    for v, key, cells in inside_draws(inspect6, _random, seed=9):
         v_air, a_deg, b_deg = _air(v)
         phi, theta, p, q, r, h, pw, thr, el, ail, rdr = v[3:14]
         np.testing.assert_allclose(key, (v_air, a_deg, theta, q, h, pw, el, thr, b_deg, phi,
@@ -117,7 +112,6 @@ def test_inside_the_key_and_cells_are_the_air_relative_variables_and_table_cells
         want = _cells(v)
         assert cells[:5] == want[:5] and cells[5:7] == want[5:7] and cells[7] == want[7], (
             v, cells, want)
-    assert inside > 200
 
 
 def test_cells_of_still_air_and_at_the_breaks():
@@ -323,21 +317,13 @@ def test_the_cell_distance_is_the_distance_to_the_nearest_kinks():
     # at 0.77 and at military power (50 / 64.94), the power at 50 %
     kinks = (range(-5, 41, 5), range(-25, 26, 5), (-12, 0, 12), (0.2, 0.4, 0.6, 0.8),
              range(10000, 40001, 10000))
-    rng = np.random.default_rng(10)
-    n = 0
-    for _ in range(3000):
-        v = _random(rng)
-        stop, _, cells = inspect6(0.0, v)
-        if stop is not None:
-            continue
-        n += 1
+    for v, _, cells in inside_draws(inspect6, _random, seed=10):
         v_air, a_deg, b_deg = _air(v)
         x = (a_deg, b_deg, v[11], v_air / speed_of_sound_one(v[8]), v[8])
         want = [_nearest_kinks(xi, k) for xi, k in zip(x, kinks, strict=True)]
         thr, pw = v[10], v[9]
         want += [abs(thr - 0.77), abs(thr - 50.0 / 64.94), abs(pw - 50.0)]
         assert cell_distance6(cells, v) == pytest.approx(min(want), rel=1e-9, abs=1e-12), v
-    assert n > 200
     # and at the ends of each grid, just inside the data range: no edge there
     for changes in ({"alpha": math.radians(-9.99)}, {"alpha": math.radians(44.99)},
                     {"beta": math.radians(-29.99)}, {"beta": math.radians(29.99)},

@@ -26,6 +26,7 @@ from smcsq.simulation.nonlinear import (
     _nonnegative,
 )
 
+from .conftest import inside_draws
 from .test_nonlinear import BASE, spec_of
 
 TRIM = dict(V_t=502.0, alpha=0.05, theta=0.05, q=0.0, h=500.0, power=15.0, elevator=-2.0,
@@ -110,14 +111,7 @@ def _cells(v):
 
 
 def test_inside_the_key_and_cells_are_the_air_relative_variables_and_table_cells():
-    rng = np.random.default_rng(19)
-    inside = 0
-    for _ in range(3000):
-        v = _random(rng)
-        stop, key, cells = _inspect(0.0, v)
-        if stop is not None:
-            continue
-        inside += 1
+    for v, key, cells in inside_draws(_inspect, _random, seed=19):
         vt, alpha, theta, q, h, pw, el, thr, ug, wg = v
         np.testing.assert_allclose(key, (vt - ug, math.degrees(alpha - wg / vt), theta, q, h,
                                          pw, el, thr), rtol=1e-13, atol=1e-13)
@@ -126,7 +120,6 @@ def test_inside_the_key_and_cells_are_the_air_relative_variables_and_table_cells
         np.testing.assert_allclose(k, (math.degrees(alpha - wg / vt), el,
                                        (vt - ug) / speed_of_sound_one(h), h, thr, pw),
                                    rtol=1e-13, atol=1e-13)
-    assert inside > 200
 
 
 def test_cells_at_the_breaks():
